@@ -1,0 +1,33 @@
+# ag2jax: `make test` and `make train TASK=pull_drawer` set everything up on a fresh clone.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+TASK   ?= pull_drawer
+CAMERA ?= front
+SEED   ?= 0
+# Persistent XLA compilation cache shared by tests, training and benchmarks.
+export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
+export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
+
+.PHONY: install test train benchmark clean-cache
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q tests
+
+train: $(STAMP)
+	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED)
+
+benchmark: $(STAMP)
+	$(PY) benchmarks/throughput.py
+
+clean-cache:
+	rm -rf .cache/jax

@@ -1,0 +1,5 @@
+"""Proxy-agent MJX environments."""
+
+from ag2jax.envs.proxy_env import ProgressReward, ProxyEnv, ProxyEnvConfig, RewardFn, make
+
+__all__ = ["ProgressReward", "ProxyEnv", "ProxyEnvConfig", "RewardFn", "make"]

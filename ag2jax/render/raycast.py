@@ -1,0 +1,164 @@
+"""A ray-cast renderer on `mjx.ray`: shaded RGB, z-depth and geom id, inside jit.
+
+Per pixel (one ray from the camera centre through the pixel):
+
+    t, g   = mjx.ray(model, data, origin, dir)        # range and geom id (-1: miss)
+    p      = origin + t dir,  n = outward normal of geom g at p (analytic per primitive)
+    rgb    = albedo(g) (ambient + (1 - ambient) max(0, n . l) s)
+    s      = 0 if a shadow ray from p towards the light hits a geom, else 1 (optional)
+    depth  = t (dir . forward)   (z-depth in metres; +inf on a miss)
+
+Lighting is one directional light ``l``; albedo is the geom's material colour.
+Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
+(primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
+state at all (bit-identical when only the agent moves).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from ag2jax.render.camera import camera_rays, ray_directions, camera_basis
+from ag2jax.scenes.builder import AGENT_GROUP
+from ag2jax.tasks.config import Camera
+
+
+@dataclasses.dataclass(frozen=True)
+class RenderConfig:
+    height: int = 128
+    width: int = 128
+    shadows: bool = False
+    show_agent: bool = False
+    light_dir: tuple[float, float, float] = (-0.35, -0.6, 1.0)   # towards the light
+    ambient: float = 0.35
+    background: tuple[float, float, float] = (0.80, 0.86, 0.92)
+    backend: str = "ray"
+    chunk: int | None = None      # envs rendered at once by render_batch (None: all)
+
+    def __post_init__(self):
+        for k in ("height", "width"):
+            v = getattr(self, k)
+            if not isinstance(v, int) or not 8 <= v <= 4096:
+                raise ValueError(f"RenderConfig.{k} must be an int in [8, 4096], got {v!r}")
+        if not 0.0 <= self.ambient <= 1.0:
+            raise ValueError(f"RenderConfig.ambient must be in [0, 1], got {self.ambient}")
+        if self.chunk is not None and self.chunk < 1:
+            raise ValueError(f"RenderConfig.chunk must be >= 1 or None, got {self.chunk}")
+
+
+class Frame(NamedTuple):
+    rgb: jnp.ndarray       # uint8 [..., H, W, 3]
+    depth: jnp.ndarray     # float32 [..., H, W], z-depth (m), +inf where nothing is hit
+    geom_id: jnp.ndarray   # int32 [..., H, W], -1 where nothing is hit
+
+
+def geom_albedo(m: mujoco.MjModel) -> np.ndarray:
+    """[ngeom, 3] RGB per geom: its material colour if it has one, else its own rgba."""
+    rgb = m.geom_rgba[:, :3].copy()
+    has_mat = m.geom_matid >= 0
+    rgb[has_mat] = m.mat_rgba[m.geom_matid[has_mat], :3]
+    return rgb.astype(np.float32)
+
+
+def _local_normal(gtype, size, p):
+    """Outward normal in the geom frame at local surface point ``p`` for each primitive."""
+    eps = 1e-9
+    unit = lambda v: v / (jnp.linalg.norm(v) + eps)   # noqa: E731
+    n_plane = jnp.array([0.0, 0.0, 1.0])
+    n_sphere = unit(p)
+    n_capsule = unit(p - jnp.array([0.0, 0.0, 1.0]) * jnp.clip(p[2], -size[1], size[1]))
+    n_ellipsoid = unit(p / (size ** 2 + eps))
+    ratio = jnp.abs(p) / (size + eps)
+    axis = jnp.argmax(ratio)
+    n_box = jnp.sign(p[axis]) * jax.nn.one_hot(axis, 3)
+    G = mujoco.mjtGeom
+    return jnp.select(
+        [gtype == G.mjGEOM_PLANE, gtype == G.mjGEOM_SPHERE, gtype == G.mjGEOM_CAPSULE,
+         gtype == G.mjGEOM_ELLIPSOID, gtype == G.mjGEOM_BOX],
+        [n_plane, n_sphere, n_capsule, n_ellipsoid, n_box], n_plane)
+
+
+class RayRenderer:
+    """Renders a single `mjx.Data` (vmap or `render_batch` for many) from any camera."""
+
+    def __init__(self, m: mujoco.MjModel, mx: mjx.Model, cfg: RenderConfig = RenderConfig()):
+        if m.nmat == 0:
+            raise ValueError("the model needs at least one material (mjx.ray indexes mat_rgba)")
+        self.m, self.mx, self.cfg = m, mx, cfg
+        groups = [1] * mujoco.mjNGROUP
+        if not cfg.show_agent:
+            groups[AGENT_GROUP] = 0
+        self._groups = tuple(groups)
+        self._albedo = jnp.asarray(geom_albedo(m))
+        self._gtype = jnp.asarray(m.geom_type)
+        self._gsize = jnp.asarray(m.geom_size, jnp.float32)
+        light = np.asarray(cfg.light_dir, np.float32)
+        self._light = jnp.asarray(light / np.linalg.norm(light))
+        self._bg = jnp.asarray(cfg.background, jnp.float32)
+
+    def with_config(self, **changes) -> "RayRenderer":
+        return RayRenderer(self.m, self.mx, dataclasses.replace(self.cfg, **changes))
+
+    def _cast(self, d, origin, dirs):
+        return jax.vmap(lambda v: mjx.ray(self.mx, d, origin, v, self._groups))(dirs)
+
+    def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
+        """Renders rays ``dirs`` [H*W, 3] from ``origin`` for one env's data."""
+        cfg = self.cfg
+        dist, gid = self._cast(d, origin, dirs)
+        hit = gid >= 0
+        g = jnp.maximum(gid, 0)
+        p = origin[None] + dist[:, None] * dirs
+        rot = d.geom_xmat[g]                                            # [N, 3, 3]
+        p_local = jnp.einsum("nji,nj->ni", rot, p - d.geom_xpos[g])
+        n_local = jax.vmap(_local_normal)(self._gtype[g], self._gsize[g], p_local)
+        n = jnp.einsum("nij,nj->ni", rot, n_local)
+        n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)   # face the camera
+        lambert = jnp.maximum(jnp.sum(n * self._light[None], -1), 0.0)
+        if cfg.shadows:
+            sdist, _ = jax.vmap(
+                lambda q, nn: mjx.ray(self.mx, d, q + 5e-3 * nn, self._light, self._groups))(p, n)
+            lambert = jnp.where(sdist > 1e-3, 0.0, lambert)
+        shade = cfg.ambient + (1.0 - cfg.ambient) * lambert
+        rgb = jnp.where(hit[:, None], self._albedo[g] * shade[:, None], self._bg[None])
+        depth = jnp.where(hit, dist * (dirs @ forward), jnp.inf)
+        H, W = cfg.height, cfg.width
+        rgb8 = jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
+        return Frame(rgb8.reshape(H, W, 3), depth.reshape(H, W).astype(jnp.float32),
+                     gid.reshape(H, W).astype(jnp.int32))
+
+    def render(self, d: mjx.Data, cam: Camera) -> Frame:
+        """One env, one fixed camera."""
+        origin, dirs, fwd = camera_rays(cam, self.cfg.height, self.cfg.width)
+        return self.render_rays(d, origin, dirs, fwd)
+
+    def render_pose(self, d: mjx.Data, pos, lookat, fovy) -> Frame:
+        """One env, a camera pose given as (traced) arrays: for camera jitter."""
+        dirs = ray_directions(pos, lookat, fovy, self.cfg.height, self.cfg.width)
+        fwd, _, _ = camera_basis(pos, lookat)
+        return self.render_rays(d, jnp.asarray(pos, jnp.float32), dirs, fwd)
+
+    def render_batch(self, d: mjx.Data, cam: Camera) -> Frame:
+        """A batch of envs (leading axis of ``d``) from one camera; chunked if cfg.chunk."""
+        origin, dirs, fwd = camera_rays(cam, self.cfg.height, self.cfg.width)
+        one = lambda dd: self.render_rays(dd, origin, dirs, fwd)   # noqa: E731
+        if self.cfg.chunk is None:
+            return jax.vmap(one)(d)
+        return jax.lax.map(one, d, batch_size=self.cfg.chunk)
+
+
+_BACKENDS = {"ray": RayRenderer}
+
+
+def make_renderer(m: mujoco.MjModel, mx: mjx.Model, cfg: RenderConfig = RenderConfig()):
+    """The renderer of ``cfg.backend``. Backends share RayRenderer's methods."""
+    if cfg.backend not in _BACKENDS:
+        raise ValueError(f"unknown render backend {cfg.backend!r}; valid: {sorted(_BACKENDS)}")
+    return _BACKENDS[cfg.backend](m, mx, cfg)

@@ -1,0 +1,141 @@
+"""Small helpers on top of `mujoco.MjSpec` for scenes made of MJX-friendly primitives.
+
+Everything here builds geometry from planes, boxes, capsules and spheres only (MJX's JAX
+collision pipeline has no cylinder-box / cylinder-mesh pairs), and every scene carries a
+material palette (``mjx.ray`` indexes ``mat_rgba`` and crashes on a model without materials).
+
+Geoms never collide unless built with ``collide=True``: articulated parts are held by their
+joint limits, and only free objects need contacts with their support. This keeps the MJX
+collision pass tiny, which is what makes thousands of environments per GPU cheap.
+
+Geom groups: ``SCENE_GROUP`` (0) is everything a camera sees; ``AGENT_GROUP`` (5) is the
+agent (proxy sphere, later the robot), which the renderer excludes unless asked.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+SCENE_GROUP = 0
+AGENT_GROUP = 5
+
+# name -> RGBA. Scenes may add their own materials; these are always present.
+PALETTE: dict[str, tuple[float, float, float, float]] = {
+    "floor": (0.55, 0.55, 0.58, 1.0),
+    "wall": (0.85, 0.83, 0.78, 1.0),
+    "wood": (0.62, 0.42, 0.24, 1.0),
+    "wood_dark": (0.42, 0.27, 0.14, 1.0),
+    "white": (0.92, 0.92, 0.90, 1.0),
+    "metal": (0.70, 0.72, 0.75, 1.0),
+    "dark": (0.18, 0.18, 0.20, 1.0),
+    "red": (0.85, 0.15, 0.12, 1.0),
+    "green": (0.20, 0.70, 0.25, 1.0),
+    "blue": (0.15, 0.35, 0.85, 1.0),
+    "yellow": (0.95, 0.80, 0.15, 1.0),
+    "interior": (0.30, 0.55, 0.75, 1.0),
+    "agent": (0.95, 0.35, 0.75, 1.0),
+}
+
+_GEOM = mujoco.mjtGeom
+_LIMITED = mujoco.mjtLimited.mjLIMITED_TRUE
+
+
+def new_spec(timestep: float, model_name: str) -> mujoco.MjSpec:
+    """An empty spec with the palette, MJX-friendly solver options and a floor-less world."""
+    spec = mujoco.MjSpec()
+    spec.modelname = model_name
+    spec.compiler.degree = False          # all angles in radians
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    spec.option.iterations = 4
+    spec.option.ls_iterations = 8
+    for name, rgba in PALETTE.items():
+        spec.add_material(name=name, rgba=list(rgba))
+    return spec
+
+
+def set_material(spec: mujoco.MjSpec, name: str, rgba: Sequence[float]) -> None:
+    """Overrides (or adds) a palette colour, used to vary appearance procedurally."""
+    mat = spec.material(name)
+    if mat is None:
+        spec.add_material(name=name, rgba=list(rgba))
+    else:
+        mat.rgba = list(rgba)
+
+
+def _geom_common(geom, name: str, material: str, collide: bool, group: int, mass: float | None):
+    geom.name = name
+    geom.material = material
+    geom.group = group
+    geom.contype = 1 if collide else 0
+    geom.conaffinity = 1 if collide else 0
+    if mass is not None:
+        geom.mass = mass
+    return geom
+
+
+def box(body, name: str, pos: Sequence[float], half: Sequence[float], material: str,
+        collide: bool = False, group: int = SCENE_GROUP, mass: float | None = None,
+        quat: Sequence[float] | None = None):
+    """Adds a box with half-sizes ``half`` at ``pos`` (body frame)."""
+    if min(half) <= 0:
+        raise ValueError(f"box {name!r}: half-sizes must be positive, got {tuple(half)}")
+    g = body.add_geom(type=_GEOM.mjGEOM_BOX, pos=list(pos), size=list(half))
+    if quat is not None:
+        g.quat = list(quat)
+    return _geom_common(g, name, material, collide, group, mass)
+
+
+def capsule(body, name: str, p0: Sequence[float], p1: Sequence[float], radius: float,
+            material: str, collide: bool = False, group: int = SCENE_GROUP,
+            mass: float | None = None):
+    """Adds a capsule between points ``p0`` and ``p1`` (body frame)."""
+    g = body.add_geom(type=_GEOM.mjGEOM_CAPSULE, fromto=list(p0) + list(p1), size=[radius, 0, 0])
+    return _geom_common(g, name, material, collide, group, mass)
+
+
+def sphere(body, name: str, pos: Sequence[float], radius: float, material: str,
+           collide: bool = False, group: int = SCENE_GROUP, mass: float | None = None):
+    g = body.add_geom(type=_GEOM.mjGEOM_SPHERE, pos=list(pos), size=[radius, 0, 0])
+    return _geom_common(g, name, material, collide, group, mass)
+
+
+def floor(spec: mujoco.MjSpec, half_extent: float = 3.0, material: str = "floor",
+          collide: bool = False):
+    g = spec.worldbody.add_geom(type=_GEOM.mjGEOM_PLANE, size=[half_extent, half_extent, 0.1])
+    return _geom_common(g, "floor", material, collide, SCENE_GROUP, None)
+
+
+def add_joint(body, name: str, kind: str, axis: Sequence[float], range_: Sequence[float],
+              damping: float, frictionloss: float, pos: Sequence[float] = (0, 0, 0)):
+    """Adds a limited slide or hinge joint (the articulated task part)."""
+    types = {"slide": mujoco.mjtJoint.mjJNT_SLIDE, "hinge": mujoco.mjtJoint.mjJNT_HINGE}
+    if kind not in types:
+        raise ValueError(f"joint {name!r}: kind must be one of {sorted(types)}, got {kind!r}")
+    return body.add_joint(name=name, type=types[kind], axis=list(axis), pos=list(pos),
+                          range=list(range_), limited=_LIMITED, damping=damping,
+                          frictionloss=frictionloss)
+
+
+def add_proxy(spec: mujoco.MjSpec, radius: float, workspace_lo: Sequence[float],
+              workspace_hi: Sequence[float], kp: float, kv: float, mass: float = 1.0) -> None:
+    """The proxy agent: a sphere on three world-aligned slide joints with PD position servos.
+
+    The body sits at the world origin, so the three joint positions *are* the sphere's world
+    position; the joint ranges are the workspace box. The sphere never collides and lives in
+    ``AGENT_GROUP`` so cameras can leave it out. Gravity is compensated (it floats).
+    """
+    body = spec.worldbody.add_body(name="proxy", pos=[0, 0, 0])
+    body.gravcomp = 1.0
+    for i, axis_name in enumerate("xyz"):
+        axis = np.eye(3)[i]
+        body.add_joint(name=f"proxy_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE,
+                       axis=list(axis), range=[workspace_lo[i], workspace_hi[i]],
+                       limited=_LIMITED, armature=0.01)
+        act = spec.add_actuator(name=f"proxy_{axis_name}", target=f"proxy_{axis_name}",
+                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=kp, kv=kv)
+    sphere(body, "proxy_sphere", (0, 0, 0), radius, "agent", group=AGENT_GROUP, mass=mass)

@@ -1,0 +1,138 @@
+"""`TaskConfig`: everything that defines one benchmark task, as a frozen dataclass.
+
+A task is an object family with parameters (the scene), the object's degree of freedom
+(a slide/hinge joint, or a free body's position), start and goal states, a latched success
+band, attach points derived from grasp geoms, three cameras and the proxy's start.
+
+Progress and success (jit-able, on the object state ``x``: joint position q, or the free
+body's world position p):
+
+    joint:  progress = clip((q - q0) / (q* - q0), 0, 1),   success = |q - q*| < tol
+    free:   progress = clip(1 - |p - p*| / |p0 - p*|, 0, 1), success = |p - p*| < tol
+
+which reproduces every "score" and "success" of Ag2Manip's code for the tasks here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Literal
+
+import jax.numpy as jnp
+import numpy as np
+
+Vec3 = tuple[float, float, float]
+CAMERA_NAMES = ("front", "left", "right")
+
+
+@dataclasses.dataclass(frozen=True)
+class Camera:
+    """A pinhole camera looking from ``pos`` at ``lookat`` (world z-up), square pixels."""
+
+    name: str
+    pos: Vec3
+    lookat: Vec3
+    fovy: float = 45.0   # vertical field of view, degrees (Ag2Manip's code does not state one)
+
+    def __post_init__(self):
+        if np.allclose(self.pos, self.lookat):
+            raise ValueError(f"camera {self.name!r}: pos and lookat coincide")
+        if not 1.0 <= self.fovy <= 170.0:
+            raise ValueError(f"camera {self.name!r}: fovy must be in [1, 170] degrees, got {self.fovy}")
+
+
+@dataclasses.dataclass(frozen=True)
+class AttachSpec:
+    """Where the proxy may attach, derived from a box geom of the object.
+
+    ``mode='bar'``: the geom's centre and two points at +-``spread`` of its half-length along
+    its longest axis (a handle bar). ``mode='faces'``: the centres of the listed faces of the
+    box, named in the geom frame ('+x', '-x', '+y', '-y', '+z', '-z').
+    """
+
+    geom: str = "handle"
+    mode: Literal["bar", "faces"] = "bar"
+    faces: tuple[str, ...] = ()
+    spread: float = 0.6
+
+    def __post_init__(self):
+        if self.mode not in ("bar", "faces"):
+            raise ValueError(f"AttachSpec.mode must be 'bar' or 'faces', got {self.mode!r}")
+        bad = [f for f in self.faces if f not in ("+x", "-x", "+y", "-y", "+z", "-z")]
+        if bad:
+            raise ValueError(f"AttachSpec.faces: unknown {bad}; valid: +x -x +y -y +z -z")
+        if self.mode == "faces" and not self.faces:
+            raise ValueError("AttachSpec(mode='faces') needs at least one face")
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """One task. ``init``/``goal`` are (q,) for joint tasks and (x, y, z) for free bodies."""
+
+    name: str
+    suite: str
+    paper_id: str
+    family: str
+    params: Any
+    kind: Literal["joint", "free"]
+    init: tuple[float, ...]
+    goal: tuple[float, ...]
+    tol: float
+    attach: tuple[AttachSpec, ...]
+    cameras: tuple[Camera, ...]
+    proxy_start: Vec3
+    workspace: tuple[Vec3, Vec3]
+    max_force: float
+    twin: str | None = None
+    object_body: str = "object"
+    object_joint: str = "object_joint"
+    episode_length: int = 75
+    control_dt: float = 1.0 / 60.0
+    substeps: int = 2
+    description: str = ""
+
+    def __post_init__(self):
+        n = 1 if self.kind == "joint" else 3
+        if self.kind not in ("joint", "free"):
+            raise ValueError(f"task {self.name!r}: kind must be 'joint' or 'free', got {self.kind!r}")
+        if len(self.init) != n or len(self.goal) != n:
+            raise ValueError(f"task {self.name!r}: init/goal must have {n} values for kind {self.kind!r}")
+        if tuple(c.name for c in self.cameras) != CAMERA_NAMES:
+            raise ValueError(f"task {self.name!r}: cameras must be named {CAMERA_NAMES}")
+        if self.tol <= 0 or self.max_force <= 0 or self.episode_length <= 0:
+            raise ValueError(f"task {self.name!r}: tol, max_force and episode_length must be > 0")
+        lo, hi = np.asarray(self.workspace[0]), np.asarray(self.workspace[1])
+        if not np.all(lo < hi) or not np.all((lo <= self.proxy_start) & (self.proxy_start <= hi)):
+            raise ValueError(f"task {self.name!r}: proxy_start {self.proxy_start} outside workspace")
+
+    # ------------------------------------------------------------------ derived quantities
+    @property
+    def physics_dt(self) -> float:
+        return self.control_dt / self.substeps
+
+    def camera(self, name: str) -> Camera:
+        for cam in self.cameras:
+            if cam.name == name:
+                return cam
+        raise ValueError(f"unknown camera {name!r} for task {self.name!r}; valid: {list(CAMERA_NAMES)}")
+
+    def progress(self, x: jnp.ndarray) -> jnp.ndarray:
+        """Task progress in [0, 1] of object state ``x`` (Ag2Manip's per-task score)."""
+        init, goal = jnp.asarray(self.init), jnp.asarray(self.goal)
+        if self.kind == "joint":
+            return jnp.clip((x[..., 0] - init[0]) / (goal[0] - init[0]), 0.0, 1.0)
+        d0 = float(np.linalg.norm(np.subtract(self.init, self.goal)))
+        return jnp.clip(1.0 - jnp.linalg.norm(x - goal, axis=-1) / d0, 0.0, 1.0)
+
+    def success(self, x: jnp.ndarray) -> jnp.ndarray:
+        """Whether object state ``x`` is inside the success band (not latched; the env latches)."""
+        goal = jnp.asarray(self.goal)
+        if self.kind == "joint":
+            return jnp.abs(x[..., 0] - goal[0]) < self.tol
+        return jnp.linalg.norm(x - goal, axis=-1) < self.tol
+
+    @property
+    def goal_distance(self) -> float:
+        """|goal - init| in the task's units (m or rad): the distance the object must travel."""
+        return float(math.dist(self.init, self.goal))

@@ -1,0 +1,145 @@
+"""Reader of the clip dataset written by :func:`ag2jax.vision.agent_removal.write_dataset`.
+
+:class:`FrameDataset` implements the ``ClipDataset`` protocol used by pretraining::
+
+    num_clips: int
+    lengths: np.ndarray            # frames per clip, int64 [num_clips]
+    clip_ids: list[str]
+    frames(clip_index, frame_indices) -> uint8 [n, H, W, 3]
+
+When all frames fit in ``max_memory_bytes`` (default: half the currently available RAM) they are
+decoded once into a single uint8 array ``[sum(lengths), H, W, 3]`` addressed through per-clip
+offsets; otherwise frames are decoded from the PNG files on every request.  Either way every listed
+frame file is checked to exist when the dataset is opened.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pathlib
+
+import cv2
+import numpy as np
+
+from ag2jax.vision.agent_removal import FRAME_NAME, MANIFEST_FORMAT, MANIFEST_NAME
+
+_DEFAULT_MEMORY = 4 << 30
+
+
+def available_memory_bytes() -> int:
+    """Currently available physical memory (``sysconf``), or 4 GiB when it cannot be queried."""
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return _DEFAULT_MEMORY
+
+
+def read_manifest(root: str | pathlib.Path) -> dict:
+    """Load and validate ``root/manifest.json``; errors name the file and the problem."""
+    root = pathlib.Path(root)
+    path = root / MANIFEST_NAME
+    if not root.is_dir():
+        raise FileNotFoundError(f"clip dataset directory not found: {root}")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: {root} is not an ag2jax clip dataset (write one "
+                                f"with `python -m ag2jax preprocess`)")
+    try:
+        manifest = json.loads(path.read_text())
+    except ValueError as e:
+        raise ValueError(f"{path} is not valid JSON: {e}") from None
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
+        fmt = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
+        raise ValueError(f"{path} has format {fmt!r}; expected {MANIFEST_FORMAT!r}")
+    for key in ("resolution", "clips"):
+        if key not in manifest:
+            raise ValueError(f"{path} lacks the {key!r} entry")
+    for i, c in enumerate(manifest["clips"]):
+        if not isinstance(c, dict) or not isinstance(c.get("id"), str) \
+                or not isinstance(c.get("num_frames"), int) or c["num_frames"] < 1:
+            raise ValueError(f"{path}: clips[{i}] must be {{'id': str, 'num_frames': int >= 1, ...}}"
+                             f", got {c!r}")
+    return manifest
+
+
+class FrameDataset:
+    """Frames of a clip dataset, in memory (``array`` + ``offsets``) or decoded lazily."""
+
+    def __init__(self, root: str | pathlib.Path, resolution: int | None = None, *,
+                 max_memory_bytes: int | None = None):
+        self.root = pathlib.Path(root)
+        manifest = read_manifest(self.root)
+        self.manifest = manifest
+        self.stored_resolution = int(manifest["resolution"])
+        self.resolution = int(resolution) if resolution is not None else self.stored_resolution
+        if self.resolution < 1:
+            raise ValueError(f"resolution must be a positive int, got {resolution}")
+        self.agent_removed = bool(manifest.get("agent_removed", False))
+        self.clip_ids: list[str] = [c["id"] for c in manifest["clips"]]
+        self.lengths = np.array([c["num_frames"] for c in manifest["clips"]], np.int64)
+        self.num_clips = len(self.clip_ids)
+        self.offsets = np.concatenate([[0], np.cumsum(self.lengths)]).astype(np.int64)
+        self._paths = [[self.root / "clips" / cid / FRAME_NAME.format(i) for i in range(n)]
+                       for cid, n in zip(self.clip_ids, self.lengths)]
+        for paths in self._paths:
+            for p in paths:
+                if not p.is_file():
+                    raise FileNotFoundError(f"frame file {p} listed in {self.root / MANIFEST_NAME} "
+                                            f"is missing")
+        need = int(self.offsets[-1]) * self.resolution ** 2 * 3
+        budget = available_memory_bytes() // 2 if max_memory_bytes is None else max_memory_bytes
+        self.array: np.ndarray | None = None
+        if need <= budget:
+            self.array = np.empty((int(self.offsets[-1]), self.resolution, self.resolution, 3),
+                                  np.uint8)
+            for k, paths in enumerate(self._paths):
+                for i, p in enumerate(paths):
+                    self.array[self.offsets[k] + i] = self._decode(p)
+
+    @property
+    def in_memory(self) -> bool:
+        return self.array is not None
+
+    def _decode(self, path: pathlib.Path) -> np.ndarray:
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if img is None:
+            raise ValueError(f"frame file {path} cannot be decoded")
+        if img.shape[:2] != (self.stored_resolution,) * 2:
+            raise ValueError(f"frame file {path} is {img.shape[1]}x{img.shape[0]} but the manifest "
+                             f"says resolution {self.stored_resolution}")
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+        if self.resolution != self.stored_resolution:
+            img = cv2.resize(img, (self.resolution, self.resolution), interpolation=cv2.INTER_AREA)
+        return img
+
+    def frames(self, clip_index: int, frame_indices: np.ndarray) -> np.ndarray:
+        """uint8 RGB frames ``[n, H, W, 3]`` of clip ``clip_index`` at ``frame_indices``."""
+        if not 0 <= int(clip_index) < self.num_clips:
+            raise IndexError(f"clip_index {clip_index} out of range [0, {self.num_clips})")
+        idx = np.asarray(frame_indices, np.int64).reshape(-1)
+        n = int(self.lengths[clip_index])
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise IndexError(f"frame indices {idx.min()}..{idx.max()} out of range [0, {n}) for "
+                             f"clip {self.clip_ids[clip_index]!r}")
+        if self.array is not None:
+            return self.array[self.offsets[clip_index] + idx]
+        paths = self._paths[clip_index]
+        out = np.empty((idx.size, self.resolution, self.resolution, 3), np.uint8)
+        for j, i in enumerate(idx):
+            out[j] = self._decode(paths[i])
+        return out
+
+    def __len__(self) -> int:
+        return self.num_clips
+
+    def __repr__(self) -> str:
+        return (f"FrameDataset({str(self.root)!r}, clips={self.num_clips}, "
+                f"frames={int(self.offsets[-1])}, resolution={self.resolution}, "
+                f"agent_removed={self.agent_removed}, in_memory={self.in_memory})")
+
+
+def load_clip_dataset(root: str | pathlib.Path, resolution: int | None = None, *,
+                      max_memory_bytes: int | None = None) -> FrameDataset:
+    """Open the dataset in ``root`` (see :class:`FrameDataset`); resize frames with INTER_AREA to
+    ``resolution`` x ``resolution`` if given."""
+    return FrameDataset(root, resolution, max_memory_bytes=max_memory_bytes)

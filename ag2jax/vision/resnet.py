@@ -1,0 +1,304 @@
+"""ResNet image encoder (Flax linen) mapping uint8 RGB frames to K-dim embeddings.
+
+Computation, for images ``x`` of shape ``[B, H, W, 3]`` with values in ``[0, 255]``::
+
+    x_n = (x / 255 - mean) / std              # ImageNet mean/std, per channel, in float32
+    h   = ResNet-{18,34,50}(x_n)              # conv7x7/2 -> maxpool3x3/2 -> 4 stages, in ``dtype``
+    g   = mean_{h,w} h                        # global average pool, float32, [B, C]
+    z   = W g + b                             # linear head, float32, [B, embed_dim]
+
+ResNet-18/34 use basic blocks (two 3x3 convs), ResNet-50 bottleneck blocks (1x1, 3x3, 1x1
+with 4x expansion); stage widths 64/128/256/512 and stride 2 at the first block of stages 2-4.
+BatchNorm uses batch statistics in training mode (``train=True``, updating running averages
+with momentum 0.9) and the running statistics at inference (``train=False``).  Convolutions and
+BatchNorm compute in ``dtype`` (bfloat16 by default) while all parameters are stored in
+float32; the pooled features and the head are float32, so ``z`` is float32.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import os
+import pathlib
+import shutil
+import tempfile
+from typing import Any, Mapping, Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+VALID_DEPTHS = (18, 34, 50)
+VALID_DTYPES = ("bfloat16", "float32", "float16")
+# depth -> (blocks per stage, block kind)
+_STAGES: dict[int, tuple[tuple[int, ...], str]] = {
+    18: ((2, 2, 2, 2), "basic"),
+    34: ((3, 4, 6, 3), "basic"),
+    50: ((3, 4, 6, 3), "bottleneck"),
+}
+_WEIGHTS_FILE = "variables.msgpack"
+_CONFIG_FILE = "encoder_config.json"
+_FORMAT = "ag2jax-encoder-v1"
+
+Variables = dict[str, Any]
+
+
+@dataclasses.dataclass(frozen=True)
+class EncoderConfig:
+    """Encoder architecture: ResNet ``depth`` (18/34/50), embedding size, compute dtype name."""
+
+    depth: int = 50
+    embed_dim: int = 1024
+    dtype: str = "bfloat16"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.depth, bool) or self.depth not in VALID_DEPTHS:
+            raise ValueError(f"EncoderConfig.depth={self.depth!r} is not supported; valid choices: 18, 34, 50")
+        if isinstance(self.embed_dim, bool) or not isinstance(self.embed_dim, (int, np.integer)) or self.embed_dim < 1:
+            raise ValueError(f"EncoderConfig.embed_dim={self.embed_dim!r} must be a positive integer")
+        if self.dtype not in VALID_DTYPES:
+            raise ValueError(f"EncoderConfig.dtype={self.dtype!r} is not supported; valid choices: {', '.join(VALID_DTYPES)}")
+
+    @property
+    def compute_dtype(self) -> jnp.dtype:
+        return jnp.dtype(self.dtype)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"depth": int(self.depth), "embed_dim": int(self.embed_dim), "dtype": self.dtype}
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "EncoderConfig":
+        unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
+        if unknown:
+            raise ValueError(f"unknown EncoderConfig fields {sorted(unknown)}; valid: depth, embed_dim, dtype")
+        return cls(**d)
+
+
+def check_images(images: Any) -> None:
+    """Raise ``ValueError`` unless ``images`` is an integer (uint8-like) array of shape [B, H, W, 3].
+
+    Only shape and dtype are checked, so this also works on tracers inside ``jax.jit``; the values
+    are assumed to lie in [0, 255].  Float inputs are rejected because images already scaled to
+    [0, 1] would silently be normalised wrongly.
+    """
+    shape = getattr(images, "shape", None)
+    dtype = getattr(images, "dtype", None)
+    if shape is None or dtype is None:
+        raise ValueError(f"images must be an array of shape [B, H, W, 3], got {type(images).__name__}")
+    if len(shape) != 4 or shape[-1] != 3:
+        raise ValueError(f"images must have shape [B, H, W, 3] (rank 4, 3 RGB channels), got shape {tuple(shape)}")
+    if not jnp.issubdtype(dtype, jnp.integer):
+        raise ValueError(
+            f"images must be uint8-like integers in [0, 255], got dtype {dtype}; "
+            "convert float images with (x * 255).round().astype(np.uint8)"
+        )
+
+
+class ImageNetNormalize(nn.Module):
+    """``(x / 255 - mean) / std`` per RGB channel in float32 (ImageNet statistics)."""
+
+    @nn.compact
+    def __call__(self, images: jax.Array) -> jax.Array:
+        mean = jnp.asarray(IMAGENET_MEAN, jnp.float32)
+        std = jnp.asarray(IMAGENET_STD, jnp.float32)
+        return (images.astype(jnp.float32) / 255.0 - mean) / std
+
+
+class BasicBlock(nn.Module):
+    """Two 3x3 convs with BN; identity (or 1x1 projection) shortcut; ``relu(F(x) + s(x))``."""
+
+    features: int
+    strides: int
+    dtype: Any
+    train: bool
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
+            f, (k, k), (s, s), padding="SAME", use_bias=False, dtype=self.dtype, param_dtype=jnp.float32, name=name
+        )
+        norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
+            use_running_average=not self.train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
+            param_dtype=jnp.float32, scale_init=nn.initializers.zeros if zero else nn.initializers.ones, name=name,
+        )
+        y = nn.relu(norm("bn1")(conv(self.features, 3, self.strides, "conv1")(x)))
+        y = norm("bn2", zero=True)(conv(self.features, 3, 1, "conv2")(y))
+        if x.shape[-1] != self.features or self.strides != 1:
+            x = norm("bn_proj")(conv(self.features, 1, self.strides, "conv_proj")(x))
+        return nn.relu(y + x)
+
+
+class BottleneckBlock(nn.Module):
+    """1x1 (f) -> 3x3 (f, stride) -> 1x1 (4f) convs with BN; projection shortcut when shapes differ."""
+
+    features: int
+    strides: int
+    dtype: Any
+    train: bool
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
+            f, (k, k), (s, s), padding="SAME", use_bias=False, dtype=self.dtype, param_dtype=jnp.float32, name=name
+        )
+        norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
+            use_running_average=not self.train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
+            param_dtype=jnp.float32, scale_init=nn.initializers.zeros if zero else nn.initializers.ones, name=name,
+        )
+        out = 4 * self.features
+        y = nn.relu(norm("bn1")(conv(self.features, 1, 1, "conv1")(x)))
+        y = nn.relu(norm("bn2")(conv(self.features, 3, self.strides, "conv2")(y)))
+        y = norm("bn3", zero=True)(conv(out, 1, 1, "conv3")(y))
+        if x.shape[-1] != out or self.strides != 1:
+            x = norm("bn_proj")(conv(out, 1, self.strides, "conv_proj")(x))
+        return nn.relu(y + x)
+
+
+class ResNetEncoder(nn.Module):
+    """uint8 [B, H, W, 3] -> float32 [B, embed_dim]; see the module docstring for the math."""
+
+    depth: int = 50
+    embed_dim: int = 1024
+    dtype: Any = jnp.bfloat16
+
+    @nn.compact
+    def __call__(self, images: jax.Array, train: bool = False) -> jax.Array:
+        check_images(images)
+        blocks, kind = _STAGES[self.depth]
+        block_cls = BasicBlock if kind == "basic" else BottleneckBlock
+        x = ImageNetNormalize(name="normalize")(images).astype(self.dtype)
+        x = nn.Conv(64, (7, 7), (2, 2), padding=((3, 3), (3, 3)), use_bias=False, dtype=self.dtype,
+                    param_dtype=jnp.float32, name="stem_conv")(x)
+        x = nn.BatchNorm(use_running_average=not train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
+                         param_dtype=jnp.float32, name="stem_bn")(x)
+        x = nn.relu(x)
+        x = nn.max_pool(x, (3, 3), (2, 2), padding="SAME")
+        for stage, n in enumerate(blocks):
+            for b in range(n):
+                strides = 2 if (stage > 0 and b == 0) else 1
+                x = block_cls(64 * 2**stage, strides, self.dtype, train, name=f"stage{stage + 1}_block{b + 1}")(x)
+        pooled = jnp.mean(x.astype(jnp.float32), axis=(1, 2))
+        z = nn.Dense(self.embed_dim, dtype=jnp.float32, param_dtype=jnp.float32, name="head")(pooled)
+        return z.astype(jnp.float32)
+
+
+def build_encoder(cfg: EncoderConfig) -> ResNetEncoder:
+    """The (stateless) Flax module described by ``cfg``."""
+    return ResNetEncoder(depth=cfg.depth, embed_dim=cfg.embed_dim, dtype=cfg.compute_dtype)
+
+
+def _image_hw(image_size: int | Sequence[int]) -> tuple[int, int]:
+    hw = (image_size, image_size) if isinstance(image_size, (int, np.integer)) else tuple(image_size)
+    if len(hw) != 2 or any(int(s) < 1 for s in hw):
+        raise ValueError(f"image_size must be an int or (H, W) of positive ints, got {image_size!r}")
+    return int(hw[0]), int(hw[1])
+
+
+def init_encoder(cfg: EncoderConfig, rng: jax.Array, image_size: int | Sequence[int]) -> Variables:
+    """Randomly initialised variables ``{'params': ..., 'batch_stats': ...}`` (float32 leaves).
+
+    ``image_size`` (int or (H, W)) only fixes the trace shape; the weights themselves are
+    resolution independent thanks to the global average pool.
+    """
+    return _init_fn(cfg, _image_hw(image_size))(rng)
+
+
+@functools.lru_cache(maxsize=16)
+def _init_fn(cfg: EncoderConfig, hw: tuple[int, int]):
+    """Jitted initialiser per (cfg, image size), cached so repeated calls do not recompile."""
+
+    def init(rng: jax.Array) -> Variables:
+        variables = build_encoder(cfg).init(rng, jnp.zeros((1, *hw, 3), jnp.uint8), train=False)
+        return {"params": variables["params"], "batch_stats": variables["batch_stats"]}
+
+    return jax.jit(init)
+
+
+def embed(variables: Mapping[str, Any], images: jax.Array, cfg: EncoderConfig) -> jax.Array:
+    """Inference embeddings ``z = f(images)`` (float32 [B, embed_dim]) with BN running statistics.
+
+    Pure function of its arguments (weights are passed in, nothing is global or mutated), so it
+    can be used inside ``jax.jit``, ``jax.vmap`` and ``lax.scan`` bodies.
+    """
+    check_images(images)
+    return build_encoder(cfg).apply(
+        {"params": variables["params"], "batch_stats": variables["batch_stats"]}, images, train=False
+    )
+
+
+def embed_train(variables: Mapping[str, Any], images: jax.Array, cfg: EncoderConfig) -> tuple[jax.Array, Any]:
+    """Training-mode forward pass: BN uses batch statistics; returns ``(z, new_batch_stats)``."""
+    check_images(images)
+    z, updates = build_encoder(cfg).apply(
+        {"params": variables["params"], "batch_stats": variables["batch_stats"]},
+        images, train=True, mutable=["batch_stats"],
+    )
+    return z, updates["batch_stats"]
+
+
+def _is_encoder_dir(path: pathlib.Path) -> bool:
+    return path.is_dir() and (path / _CONFIG_FILE).is_file()
+
+
+def save_encoder(path: str | os.PathLike, variables: Mapping[str, Any], cfg: EncoderConfig,
+                 overwrite: bool = False) -> pathlib.Path:
+    """Write the encoder artifact: directory ``path`` with ``variables.msgpack`` + ``encoder_config.json``.
+
+    Refuses (``FileExistsError``) when ``path`` exists unless ``overwrite=True``; even then only a
+    previous encoder artifact is replaced, never an unrelated file or directory.  The write goes to
+    a temporary sibling directory that is renamed into place, so a crash leaves no partial artifact.
+    """
+    path = pathlib.Path(path)
+    if path.exists():
+        if not overwrite:
+            raise FileExistsError(f"encoder artifact {path} already exists; pass overwrite=True to replace it")
+        if not _is_encoder_dir(path):
+            raise FileExistsError(f"{path} exists and is not an ag2jax encoder artifact; refusing to overwrite it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {"params": variables["params"], "batch_stats": variables["batch_stats"]}
+    state = jax.tree.map(lambda a: np.asarray(jax.device_get(a)), state)
+    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
+    try:
+        (tmp / _WEIGHTS_FILE).write_bytes(serialization.msgpack_serialize(serialization.to_state_dict(state)))
+        meta = {"format": _FORMAT, "config": cfg.to_dict()}
+        (tmp / _CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
+        if path.exists():
+            shutil.rmtree(path)
+        tmp.rename(path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return path
+
+
+def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
+    """Read an artifact written by :func:`save_encoder`; returns ``(variables, cfg)``.
+
+    The restored tree is checked against the structure and shapes implied by ``cfg``.
+    """
+    path = pathlib.Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no encoder artifact at {path} (expected a directory written by save_encoder)")
+    if not _is_encoder_dir(path) or not (path / _WEIGHTS_FILE).is_file():
+        raise FileNotFoundError(f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside")
+    meta = json.loads((path / _CONFIG_FILE).read_text())
+    if meta.get("format") != _FORMAT:
+        raise ValueError(f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}")
+    cfg = EncoderConfig.from_dict(meta["config"])
+    restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
+    expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), jnp.zeros((1, 32, 32, 3), jnp.uint8)))
+    expected = {"params": expected["params"], "batch_stats": expected["batch_stats"]}
+    exp_struct = jax.tree.structure(expected)
+    if jax.tree.structure(restored) != exp_struct:
+        raise ValueError(f"{path / _WEIGHTS_FILE}: variable tree does not match a {cfg} encoder")
+    for got, want in zip(jax.tree.leaves(restored), jax.tree.leaves(expected)):
+        if tuple(got.shape) != tuple(want.shape):
+            raise ValueError(f"{path / _WEIGHTS_FILE}: array of shape {got.shape} where {cfg} needs {want.shape}")
+    variables = jax.tree.map(jnp.asarray, restored)
+    return {"params": variables["params"], "batch_stats": variables["batch_stats"]}, cfg

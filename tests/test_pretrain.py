@@ -1,0 +1,173 @@
+"""Encoder pretraining: loss goes down, checkpoints, exact resume after a crash, refusal to overwrite.
+
+ResNet18 at 32 px on 8 moving-bar clips, 4 clips per batch, 3 negatives.  All runs share one
+``PretrainConfig`` so they share one compiled train step.
+"""
+
+import csv
+import dataclasses
+import os
+import pathlib
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from ag2jax.vision.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
+from ag2jax.vision.losses import sample_negative_indices
+from ag2jax.vision.pretrain import (
+    PretrainConfig, batch_loss, init_state, make_batch, pretrain, sample_batch_indices,
+)
+from ag2jax.vision.resnet import EncoderConfig, load_encoder
+
+CFG = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32), batch_clips=4, lr=3e-4, resolution=32,
+                     num_steps=6, log_every=1, ckpt_every=3, num_negatives=3, seed=0)
+
+
+@pytest.fixture(scope="module")
+def dataset():
+    return InMemoryClips(moving_bar_clips(num_clips=8, length=12, size=32, seed=0))
+
+
+@pytest.fixture(scope="module")
+def full_run(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("pretrain") / "full"
+    return pretrain(CFG, dataset, out, progress=False), out
+
+
+class CrashingClips:
+    """Wraps a dataset and raises once frames for update ``crash_step`` are requested."""
+
+    def __init__(self, inner: ClipDataset, crash_step: int, batch_clips: int) -> None:
+        self.inner, self.num_clips, self.lengths = inner, inner.num_clips, inner.lengths
+        self.budget = crash_step * batch_clips  # frames() is called once per clip of each batch
+
+    def frames(self, clip_index, frame_indices):
+        if self.budget <= 0:
+            raise RuntimeError("simulated crash")
+        self.budget -= 1
+        return self.inner.frames(clip_index, frame_indices)
+
+
+def test_dataset_protocol(dataset):
+    assert isinstance(dataset, ClipDataset)
+    assert dataset.num_clips == 8 and dataset.lengths.tolist() == [12] * 8
+    f = dataset.frames(3, np.array([0, 5, 11]))
+    assert f.shape == (3, 32, 32, 3) and f.dtype == np.uint8
+    small = InMemoryClips(moving_bar_clips(2, 4, 48), resolution=32)
+    assert small.frames(1, np.array([0])).shape == (1, 32, 32, 3)
+    with pytest.raises(ValueError, match=">= 3"):
+        InMemoryClips([np.zeros((2, 8, 8, 3), np.uint8)])
+
+
+def test_batches_are_pure_in_seed_and_step(dataset):
+    a = sample_batch_indices(CFG, dataset.lengths, 5)
+    b = sample_batch_indices(CFG, dataset.lengths, 5)
+    c = sample_batch_indices(CFG, dataset.lengths, 6)
+    np.testing.assert_array_equal(a[0], b[0])
+    np.testing.assert_array_equal(a[1], b[1])
+    assert not (np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1]))
+    clip_ids, frame_idx = a
+    assert len(set(clip_ids.tolist())) == CFG.batch_clips  # distinct clips: negatives never the same clip
+    assert np.all(np.diff(frame_idx, axis=1) > 0)
+    assert make_batch(CFG, dataset, 5).shape == (4, 3, 32, 32, 3)
+
+
+def test_loss_decreases(full_run, dataset):
+    result, out = full_run
+    frames = gather_frames(dataset, np.arange(8), np.tile([[1, 5, 10]], (8, 1)), 32)
+    neg = sample_negative_indices(jax.random.PRNGKey(5), 8, 3)
+    evaluate = jax.jit(lambda v, f: batch_loss(v, f, neg, CFG)[0])
+    state0 = init_state(CFG)
+    before = float(evaluate({"params": state0.params, "batch_stats": state0.batch_stats}, frames))
+    after = float(evaluate(result.variables, frames))
+    assert after < 0.9 * before, (before, after)
+    assert [int(m["step"]) for m in result.metrics] == list(range(1, 7))
+    assert all(np.isfinite(m["loss"]) for m in result.metrics)
+
+
+def test_run_artifacts(full_run):
+    result, out = full_run
+    assert result.final_step == 6 and result.encoder_path == out / "encoder"
+    variables, enc_cfg = load_encoder(out / "encoder")
+    assert enc_cfg == CFG.encoder
+    np.testing.assert_array_equal(np.asarray(variables["params"]["head"]["kernel"]),
+                                  np.asarray(result.variables["params"]["head"]["kernel"]))
+    assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [3, 6]
+    with (out / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["step", "loss", "l_tcn", "l_vip", "l_reg", "clips_per_s"]
+    assert [float(r["loss"]) for r in rows] == [m["loss"] for m in result.metrics]
+    assert any(p.name.startswith("events.out.tfevents") for p in (out / "tb").iterdir())
+
+
+def test_resume_after_crash_is_exact(full_run, dataset, tmp_path):
+    result, _ = full_run
+    out = tmp_path / "crashy"
+    with pytest.raises(RuntimeError, match="simulated crash"):
+        pretrain(CFG, CrashingClips(dataset, crash_step=5, batch_clips=4), out, progress=False)
+    assert not (out / "encoder").exists()
+    with (out / "metrics.csv").open() as f:
+        assert len(list(csv.DictReader(f))) == 5  # steps 4-5 ran past the step-3 checkpoint
+    resumed = pretrain(CFG, dataset, out, progress=False)
+    assert resumed.final_step == result.final_step == 6
+    assert [m["step"] for m in resumed.metrics] == [m["step"] for m in result.metrics]
+    assert [m["loss"] for m in resumed.metrics] == [m["loss"] for m in result.metrics]
+    for a, b in zip(jax.tree.leaves(resumed.variables), jax.tree.leaves(result.variables)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_finished_run_is_not_overwritten(full_run, dataset):
+    result, out = full_run
+    stamp = (out / "encoder" / "variables.msgpack").stat().st_mtime_ns
+    with pytest.raises(FileExistsError, match="resume=True"):
+        pretrain(CFG, dataset, out, resume=False, progress=False)
+    again = pretrain(CFG, dataset, out, resume=True, progress=False)  # already finished: just loads
+    assert again.final_step == 6 and [m["loss"] for m in again.metrics] == [m["loss"] for m in result.metrics]
+    assert (out / "encoder" / "variables.msgpack").stat().st_mtime_ns == stamp
+    with pytest.raises(ValueError, match="lr"):
+        pretrain(dataclasses.replace(CFG, lr=1e-3), dataset, out, progress=False)
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="tcn, vip"):
+        PretrainConfig(loss="triplet")
+    with pytest.raises(ValueError, match="num_negatives \\+ 1 = 4"):
+        PretrainConfig(batch_clips=3, num_negatives=3)
+    with pytest.raises(ValueError, match="batch_clips=4 distinct clips"):
+        pretrain(CFG, InMemoryClips(moving_bar_clips(3, 5, 32)), "/nonexistent/never-created", progress=False)
+    assert PretrainConfig.from_dict(CFG.to_dict()) == CFG
+
+
+_TWO_DEVICE_SCRIPT = """
+import numpy as np, jax
+from ag2jax.vision.clips import InMemoryClips, moving_bar_clips
+from ag2jax.vision.pretrain import PretrainConfig, init_state, make_batch, make_mesh, make_train_step
+from ag2jax.vision.resnet import EncoderConfig
+assert jax.local_device_count() == 2, jax.devices()
+cfg = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32, dtype="float32"), batch_clips=4, lr=3e-4,
+                     resolution=32, num_negatives=3)
+ds = InMemoryClips(moving_bar_clips(8, 12, 32))
+losses = []
+for devices in (jax.local_devices()[:1], jax.local_devices()):
+    mesh = make_mesh(devices)
+    state, step = init_state(cfg, mesh), make_train_step(cfg, mesh)
+    for s in range(2):
+        state, m = step(state, {"frames": make_batch(cfg, ds, s)})
+    losses.append(float(m["loss"]))
+    assert len(state.params["head"]["kernel"].sharding.device_set) == len(devices)
+np.testing.assert_allclose(losses[0], losses[1], rtol=1e-4)
+print("OK", losses)
+"""
+
+
+def test_data_parallel_matches_single_device():
+    """Two forced host devices: sharded batch + replicated state give the single-device losses."""
+    flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
+    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")  # inherits the compilation-cache settings
+    root = pathlib.Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "-c", _TWO_DEVICE_SCRIPT], cwd=root, env=env, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0 and "OK" in proc.stdout, proc.stdout + proc.stderr
