@@ -6,11 +6,12 @@ STAMP  := $(VENV)/.installed
 TASK   ?= pull_drawer
 CAMERA ?= front
 SEED   ?= 0
+PROFILE ?= gpu
 # Persistent XLA compilation cache shared by tests, training and benchmarks.
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
 
-.PHONY: install test train benchmark clean-cache
+.PHONY: install test train benchmark pretrain clean-cache
 
 install: $(STAMP)
 
@@ -25,6 +26,9 @@ test: $(STAMP)
 
 train: $(STAMP)
 	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED)
+
+pretrain: $(STAMP)
+	$(PY) -m ag2jax pretrain --profile $(PROFILE)
 
 benchmark: $(STAMP)
 	$(PY) benchmarks/throughput.py

@@ -8,3 +8,9 @@ Data flows top to bottom through the sub-packages:
 """
 
 __version__ = "0.1.0"
+
+
+def train(task_cfg=None, **kwargs):
+    """``ag2jax.train(TrainConfig | task name, resume=None) -> TrainResult`` (see ag2jax.api)."""
+    from ag2jax.api import train as _train
+    return _train(task_cfg, **kwargs)

@@ -18,7 +18,7 @@ import pytest
 from ag2jax.vision.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
 from ag2jax.vision.losses import sample_negative_indices
 from ag2jax.vision.pretrain import (
-    PretrainConfig, batch_loss, init_state, make_batch, pretrain, sample_batch_indices,
+    PretrainConfig, batch_loss, init_state, make_batch, make_train_step, pretrain, sample_batch_indices,
 )
 from ag2jax.vision.resnet import EncoderConfig, load_encoder
 
@@ -171,3 +171,14 @@ def test_data_parallel_matches_single_device():
     proc = subprocess.run([sys.executable, "-c", _TWO_DEVICE_SCRIPT], cwd=root, env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0 and "OK" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_vip_objective_step(dataset):
+    cfg = dataclasses.replace(CFG, loss="vip")
+    state, step = init_state(cfg), make_train_step(cfg)
+    batch = make_batch(cfg, dataset, 0)
+    assert batch.shape == (4, 4, 32, 32, 3)  # (o_0, o_t, o_t+1, goal) per clip
+    head0 = np.asarray(state.params["head"]["kernel"]).copy()
+    state, m = step(state, {"frames": batch})
+    assert int(state.step) == 1 and np.isfinite(float(m["l_vip"])) and np.isfinite(float(m["grad_norm"]))
+    assert not np.array_equal(np.asarray(state.params["head"]["kernel"]), head0)

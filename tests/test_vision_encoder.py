@@ -32,7 +32,8 @@ def _images(n, size, seed=0):
 def test_default_config_is_resnet50_bf16():
     cfg = EncoderConfig()
     assert (cfg.depth, cfg.embed_dim, cfg.dtype) == (50, 1024, "bfloat16")
-    shapes = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), jnp.zeros((1, 64, 64, 3), jnp.uint8)))
+    dummy = jnp.zeros((1, 64, 64, 3), jnp.uint8)
+    shapes = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), dummy))
     n_params = sum(int(np.prod(s.shape)) for s in jax.tree.leaves(shapes["params"]))
     # ResNet-50 trunk (~23.5M) + 2048x1024 head.
     assert 25_000_000 < n_params < 26_000_000, n_params

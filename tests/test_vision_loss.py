@@ -93,7 +93,8 @@ def test_tcn_rejects_bad_shapes():
 
 def test_negatives_never_from_same_clip():
     batch, n = 6, 3
-    draws = jax.jit(jax.vmap(lambda k: sample_negative_indices(k, batch, n)))(jax.random.split(jax.random.PRNGKey(1), 500))
+    keys = jax.random.split(jax.random.PRNGKey(1), 500)
+    draws = jax.jit(jax.vmap(lambda k: sample_negative_indices(k, batch, n)))(keys)
     draws = np.asarray(draws)
     assert draws.shape == (500, batch, n)
     assert draws.min() >= 0 and draws.max() < batch
@@ -135,7 +136,8 @@ def test_frame_sampler_rejects_short_clips():
 
 def test_vip_sampler_order():
     lengths = np.array([3, 4, 40], np.int32)
-    idx = np.asarray(jax.jit(jax.vmap(lambda k: sample_vip_indices(k, lengths)))(jax.random.split(jax.random.PRNGKey(3), 1000)))
+    keys = jax.random.split(jax.random.PRNGKey(3), 1000)
+    idx = np.asarray(jax.jit(jax.vmap(lambda k: sample_vip_indices(k, lengths)))(keys))
     s, t, t1, g = np.moveaxis(idx, -1, 0)
     assert np.all(s >= 0) and np.all(s <= t) and np.all(t1 == t + 1) and np.all(t1 <= g) and np.all(g < lengths)
     assert np.all(s < g)

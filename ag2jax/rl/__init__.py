@@ -1,0 +1,1 @@
+"""Goal-conditioned RL: visual reward, brax PPO glue, training configs."""

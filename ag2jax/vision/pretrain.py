@@ -81,7 +81,8 @@ class PretrainConfig:
                 raise ValueError(f"PretrainConfig.{name}={v!r} must be a positive integer")
         if self.batch_clips < self.num_negatives + 1:
             raise ValueError(
-                f"PretrainConfig.batch_clips={self.batch_clips} must be >= num_negatives + 1 = {self.num_negatives + 1} "
+                f"PretrainConfig.batch_clips={self.batch_clips} must be >= num_negatives + 1 = "
+                f"{self.num_negatives + 1} "
                 "(negatives come from other clips of the batch)"
             )
         if not self.lr > 0:
@@ -172,13 +173,15 @@ def _step_key(cfg: PretrainConfig) -> PretrainConfig:
 
 @functools.lru_cache(maxsize=8)
 def _init_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]):
-    return jax.jit(functools.partial(_init_state, cfg), out_shardings=NamedSharding(make_mesh(list(devices)), PartitionSpec()))
+    repl = NamedSharding(make_mesh(list(devices)), PartitionSpec())
+    return jax.jit(functools.partial(_init_state, cfg), out_shardings=repl)
 
 
 def init_state(cfg: PretrainConfig, mesh: Mesh | None = None) -> PretrainState:
     """Fresh state (deterministic in ``cfg.seed``), replicated over ``mesh``."""
     mesh = mesh or make_mesh()
-    return _init_fn(cfg, tuple(mesh.devices.flat))()
+    key = dataclasses.replace(cfg, num_steps=1, log_every=1, ckpt_every=1)  # fields irrelevant to the init
+    return _init_fn(key, tuple(mesh.devices.flat))()
 
 
 def abstract_state(cfg: PretrainConfig, mesh: Mesh) -> PretrainState:
@@ -246,7 +249,9 @@ def sample_batch_indices(cfg: PretrainConfig, lengths: np.ndarray, step: int) ->
     Computed on the host CPU device.
     """
     if len(lengths) < cfg.batch_clips:
-        raise ValueError(f"dataset has {len(lengths)} clips but batch_clips={cfg.batch_clips} distinct clips are needed")
+        raise ValueError(
+            f"dataset has {len(lengths)} clips but batch_clips={cfg.batch_clips} distinct clips are needed"
+        )
     dev = _host_device()
     key = jax.device_put(jax.random.fold_in(_root_key(cfg.seed, 1), step), dev)
     clip_ids, frame_idx = _sample_indices(key, jax.device_put(np.asarray(lengths, np.int32), dev),
@@ -317,7 +322,8 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
     from tensorboardX import SummaryWriter  # local import: heavy, only needed for training
 
     out = pathlib.Path(out_dir)
-    enc_path, ckpt_dir, cfg_path, csv_path = out / "encoder", out / "checkpoints", out / "pretrain_config.json", out / "metrics.csv"
+    enc_path, ckpt_dir = out / "encoder", out / "checkpoints"
+    cfg_path, csv_path = out / "pretrain_config.json", out / "metrics.csv"
     has_ckpt = ckpt_dir.is_dir() and any(p.name.isdigit() for p in ckpt_dir.iterdir())
     if not resume and (enc_path.exists() or has_ckpt):
         what = "a finished run (encoder/)" if enc_path.exists() else "checkpoints of an earlier run"

@@ -63,7 +63,9 @@ class EncoderConfig:
         if isinstance(self.embed_dim, bool) or not isinstance(self.embed_dim, (int, np.integer)) or self.embed_dim < 1:
             raise ValueError(f"EncoderConfig.embed_dim={self.embed_dim!r} must be a positive integer")
         if self.dtype not in VALID_DTYPES:
-            raise ValueError(f"EncoderConfig.dtype={self.dtype!r} is not supported; valid choices: {', '.join(VALID_DTYPES)}")
+            raise ValueError(
+                f"EncoderConfig.dtype={self.dtype!r} is not supported; valid choices: {', '.join(VALID_DTYPES)}"
+            )
 
     @property
     def compute_dtype(self) -> jnp.dtype:
@@ -268,9 +270,13 @@ def save_encoder(path: str | os.PathLike, variables: Mapping[str, Any], cfg: Enc
         (tmp / _WEIGHTS_FILE).write_bytes(serialization.msgpack_serialize(serialization.to_state_dict(state)))
         meta = {"format": _FORMAT, "config": cfg.to_dict()}
         (tmp / _CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        if path.exists():
-            shutil.rmtree(path)
-        tmp.rename(path)
+        if path.exists():  # move the old artifact aside first so one complete artifact always exists
+            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+            path.rename(old / path.name)
+            tmp.rename(path)
+            shutil.rmtree(old)
+        else:
+            tmp.rename(path)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
@@ -286,13 +292,16 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
     if not path.exists():
         raise FileNotFoundError(f"no encoder artifact at {path} (expected a directory written by save_encoder)")
     if not _is_encoder_dir(path) or not (path / _WEIGHTS_FILE).is_file():
-        raise FileNotFoundError(f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside")
+        raise FileNotFoundError(
+            f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside"
+        )
     meta = json.loads((path / _CONFIG_FILE).read_text())
     if meta.get("format") != _FORMAT:
         raise ValueError(f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}")
     cfg = EncoderConfig.from_dict(meta["config"])
     restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
-    expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), jnp.zeros((1, 32, 32, 3), jnp.uint8)))
+    dummy = jnp.zeros((1, 32, 32, 3), jnp.uint8)
+    expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), dummy))
     expected = {"params": expected["params"], "batch_stats": expected["batch_stats"]}
     exp_struct = jax.tree.structure(expected)
     if jax.tree.structure(restored) != exp_struct:

@@ -1,0 +1,5 @@
+import sys
+
+from ag2jax.cli import main
+
+sys.exit(main())

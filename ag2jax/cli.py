@@ -1,0 +1,37 @@
+"""``python -m ag2jax <command>``: each command module registers itself with
+``add_subcommand(subparsers)`` and sets ``func(args) -> int``."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# Modules that provide add_subcommand(subparsers); imported lazily so `--help` is quick.
+COMMAND_MODULES = (
+    "ag2jax.rl.train_cli",
+    "ag2jax.render.goal_cli",
+    "ag2jax.vision.preprocess",
+    "ag2jax.vision.demos_cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m ag2jax", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).add_subcommand(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, FileExistsError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,202 @@
+"""Training configuration: frozen dataclasses loaded from ``experiments/*.json``.
+
+Resolution order (later wins): ``ppo_default.json`` ``common`` -> its ``profiles[profile]`` ->
+``<task>.json`` ``common`` -> its ``profiles[profile]`` -> caller overrides. Unknown keys are
+rejected everywhere with the list of valid ones.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+from typing import Any, Mapping
+
+from ag2jax import tasks as tasks_lib
+from ag2jax.rl.reward import REWARD_MODES
+from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
+
+EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[2] / "experiments"
+PROFILES = ("cpu", "gpu")
+ACTIVATIONS = ("elu", "relu", "swish", "tanh")
+
+
+def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
+    valid = sorted(f.name for f in dataclasses.fields(cls))
+    bad = sorted(set(d) - set(valid))
+    if bad:
+        raise ValueError(f"{where}: unknown key(s) {bad}; valid keys: {valid}")
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """brax PPO settings. One env step per training step is counted per env.
+
+    Env steps per PPO update: ``batch_size * num_minibatches * unroll_length``; training runs
+    ``num_checkpoints`` epochs of ``ceil(num_timesteps / (num_checkpoints * that))`` updates,
+    each epoch ending with an orbax checkpoint and a brax evaluation.
+    """
+
+    num_envs: int = 16
+    num_timesteps: int = 38400
+    num_checkpoints: int = 8
+    unroll_length: int = 25
+    batch_size: int = 16
+    num_minibatches: int = 4
+    num_updates_per_batch: int = 4
+    learning_rate: float = 1e-3
+    entropy_cost: float = 1e-3
+    discounting: float = 0.97
+    gae_lambda: float = 0.95
+    clipping_epsilon: float = 0.2
+    reward_scaling: float = 1.0
+    normalize_observations: bool = True
+    max_grad_norm: float | None = 1.0
+    hidden_layers: tuple[int, ...] = (128, 128, 128)
+    activation: str = "elu"
+    num_eval_envs: int = 8
+
+    def __post_init__(self):
+        object.__setattr__(self, "hidden_layers", tuple(int(h) for h in self.hidden_layers))
+        for k in ("num_envs", "num_timesteps", "num_checkpoints", "unroll_length", "batch_size",
+                  "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"ppo.{k} must be a positive int, got {v!r}")
+        if (self.batch_size * self.num_minibatches) % self.num_envs:
+            raise ValueError(f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
+                             f"must be a multiple of ppo.num_envs ({self.num_envs})")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}")
+        if not 0 < self.discounting <= 1 or not 0 <= self.gae_lambda <= 1:
+            raise ValueError("ppo.discounting must be in (0, 1] and ppo.gae_lambda in [0, 1]")
+
+    @property
+    def steps_per_update(self) -> int:
+        return self.batch_size * self.num_minibatches * self.unroll_length
+
+    @property
+    def updates_per_epoch(self) -> int:
+        return -(-self.num_timesteps // (self.num_checkpoints * self.steps_per_update))
+
+    @property
+    def steps_per_epoch(self) -> int:
+        return self.updates_per_epoch * self.steps_per_update
+
+    @property
+    def total_steps(self) -> int:
+        """Env steps actually run (num_timesteps rounded up to whole updates per epoch)."""
+        return self.num_checkpoints * self.steps_per_epoch
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything one goal-conditioned training run needs (``ag2jax.train(cfg)``).
+
+    ``encoder``: path of an encoder written by ``save_encoder`` (None: the default encoder,
+    pretrained first if absent; unused by ``reward='oracle'``). ``encoder_dtype`` overrides the
+    encoder's compute dtype (None keeps the saved one, bf16 by default).
+    """
+
+    task: TaskConfig
+    camera: str = "front"
+    seed: int = 0
+    reward: str = "shaped"
+    alpha: float = 3.0
+    encoder: str | None = None
+    encoder_dtype: str | None = None
+    image_size: int = 32
+    profile: str = "cpu"
+    out_dir: str = "runs"
+    run_name: str | None = None
+    eval_episodes: int = 16
+    video_size: int = 128
+    ppo: PPOConfig = PPOConfig()
+
+    def __post_init__(self):
+        if not isinstance(self.task, TaskConfig):
+            raise ValueError(f"TrainConfig.task must be a TaskConfig, got {type(self.task).__name__}")
+        if self.camera not in CAMERA_NAMES:
+            raise ValueError(f"unknown camera {self.camera!r}; valid: {list(CAMERA_NAMES)}")
+        if self.reward not in REWARD_MODES:
+            raise ValueError(f"unknown reward mode {self.reward!r}; valid: {list(REWARD_MODES)}")
+        if self.profile not in PROFILES:
+            raise ValueError(f"unknown profile {self.profile!r}; valid: {list(PROFILES)}")
+        if not isinstance(self.image_size, int) or not 8 <= self.image_size <= 512:
+            raise ValueError(f"image_size must be an int in [8, 512], got {self.image_size!r}")
+        if self.eval_episodes < 1:
+            raise ValueError(f"eval_episodes must be >= 1, got {self.eval_episodes}")
+        if self.alpha < 0:
+            raise ValueError(f"alpha must be >= 0, got {self.alpha}")
+
+    # ------------------------------------------------------------------ (de)serialisation
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["task"] = self.task.name
+        d["ppo"] = dataclasses.asdict(self.ppo)
+        d["ppo"]["hidden_layers"] = list(self.ppo.hidden_layers)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "TrainConfig":
+        """From a dict like :meth:`to_dict`'s (``task`` a name or TaskConfig, ``ppo`` a dict)."""
+        d = {k: v for k, v in d.items() if not k.startswith("_")}
+        _reject_unknown(cls, d, "TrainConfig")
+        if "task" not in d:
+            raise ValueError("TrainConfig needs 'task' (a task name or TaskConfig)")
+        ppo = d.get("ppo", {})
+        if isinstance(ppo, Mapping):
+            _reject_unknown(PPOConfig, ppo, "TrainConfig.ppo")
+            ppo = PPOConfig(**ppo)
+        task = d["task"]
+        task = tasks_lib.get(task) if isinstance(task, str) else task
+        return cls(**{**d, "task": task, "ppo": ppo})
+
+    def replace(self, **overrides: Any) -> "TrainConfig":
+        """Overrides top-level fields and/or PPO fields (flat, e.g. ``num_envs=8``)."""
+        top = {f.name for f in dataclasses.fields(self)}
+        ppo_keys = {f.name for f in dataclasses.fields(PPOConfig)}
+        bad = sorted(set(overrides) - top - ppo_keys)
+        if bad:
+            raise ValueError(f"unknown config key(s) {bad}; valid keys: {sorted(top | ppo_keys)}")
+        ppo = {k: v for k, v in overrides.items() if k in ppo_keys and k not in top}
+        rest = {k: v for k, v in overrides.items() if k in top}
+        if isinstance(rest.get("task"), str):
+            rest["task"] = tasks_lib.get(rest["task"])
+        new_ppo = dataclasses.replace(rest.pop("ppo", self.ppo), **ppo)
+        return dataclasses.replace(self, **rest, ppo=new_ppo)
+
+
+def _merge(base: dict, upd: Mapping[str, Any]) -> dict:
+    out = dict(base)
+    for k, v in upd.items():
+        if k.startswith("_"):
+            continue
+        out[k] = _merge(out.get(k, {}), v) if isinstance(v, Mapping) else v
+    return out
+
+
+def _read_layer(path: pathlib.Path, profile: str) -> dict:
+    data = json.loads(path.read_text())
+    bad = sorted(k for k in set(data) - {"common", "profiles"} if not k.startswith("_"))
+    if bad:
+        raise ValueError(f"{path}: unknown top-level key(s) {bad}; valid: ['common', 'profiles']")
+    return _merge(data.get("common", {}), data.get("profiles", {}).get(profile, {}))
+
+
+def load_config(task: str | TaskConfig, profile: str = "cpu", overrides: Mapping[str, Any] | None = None,
+                experiments_dir: str | pathlib.Path | None = None) -> TrainConfig:
+    """The resolved :class:`TrainConfig` of ``task`` for ``profile`` ('cpu' or 'gpu')."""
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; valid: {list(PROFILES)}")
+    task_cfg = tasks_lib.get(task) if isinstance(task, str) else task
+    root = pathlib.Path(experiments_dir) if experiments_dir else EXPERIMENTS_DIR
+    default = root / "ppo_default.json"
+    if not default.is_file():
+        raise FileNotFoundError(f"shared PPO defaults {default} not found")
+    d = _read_layer(default, profile)
+    task_file = root / f"{task_cfg.name}.json"
+    if task_file.is_file():
+        d = _merge(d, _read_layer(task_file, profile))
+    cfg = TrainConfig.from_dict({**d, "task": task_cfg, "profile": profile})
+    return cfg.replace(**dict(overrides or {}))

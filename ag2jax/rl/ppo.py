@@ -1,0 +1,169 @@
+"""brax PPO on the proxy env with the visual reward: training loop glue, checkpoints, eval.
+
+``run_ppo`` calls ``brax.training.agents.ppo.train`` with :func:`wrap_for_training` and splits
+training into ``num_checkpoints`` epochs; after each epoch brax's ``policy_params_fn`` hook
+writes an orbax checkpoint ``checkpoints/<step:012d>/`` (brax's PPO checkpoint format: params
+= (normalizer, policy, value) plus ``ppo_network_config.json``) and ``progress_fn`` gets brax's
+evaluation metrics. Resuming restores the params of the newest checkpoint (brax's
+``restore_params``) and trains the remaining epochs; the Adam moments and the env states start
+fresh (brax 0.14.2 does not checkpoint them), so a resumed run is not bit-identical to an
+uninterrupted one but runs to the same step count.
+"""
+
+from __future__ import annotations
+
+import functools
+import pathlib
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from brax.training.agents.ppo import checkpoint as ppo_checkpoint
+from brax.training.agents.ppo import networks as ppo_networks
+from brax.training.agents.ppo import train as ppo_train
+from flax import linen as nn
+
+from ag2jax.rl import compat
+from ag2jax.rl.config import PPOConfig
+from ag2jax.rl.wrappers import wrap_for_training
+
+_ACT = {"elu": nn.elu, "relu": nn.relu, "swish": nn.swish, "tanh": nn.tanh}
+CKPT_DIR = "checkpoints"
+
+
+def network_factory(cfg: PPOConfig):
+    """MLP policy and value nets (``cfg.hidden_layers``, ``cfg.activation``) for brax PPO."""
+    hl = tuple(cfg.hidden_layers)
+    return functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=hl,
+                             value_hidden_layer_sizes=hl, activation=_ACT[cfg.activation])
+
+
+def list_checkpoints(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Path]]:
+    """(step, path) of the complete checkpoints of a run, oldest first."""
+    root = pathlib.Path(run_dir) / CKPT_DIR
+    out = []
+    if root.is_dir():
+        for p in root.iterdir():
+            if p.is_dir() and p.name.isdigit() and (p / ppo_checkpoint._CONFIG_FNAME).is_file():
+                out.append((int(p.name), p))
+    return sorted(out)
+
+
+def load_params(path: str | pathlib.Path):
+    """(normalizer, policy, value) params of one checkpoint directory."""
+    return tuple(ppo_checkpoint.load(str(path)))
+
+
+def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step: int = 0,
+            restore_params: Any = None, on_eval: Callable[[int, dict], None] = lambda s, m: None,
+            on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None):
+    """Trains from ``start_step`` to ``cfg.total_steps``; returns ``(make_policy, params)``.
+
+    ``start_step`` must be a whole number of epochs (a checkpoint step). ``on_eval(step, m)``
+    gets brax's metrics (``eval/episode_reward``, ``eval/episode_final_success``,
+    ``training/sps``, ...) after every epoch (and at the start); ``on_checkpoint(step, path)``
+    after every checkpoint. Steps are absolute (``start_step`` + brax's own counter).
+    """
+    compat.install()
+    if start_step % cfg.steps_per_epoch:
+        raise ValueError(f"start_step {start_step} is not a multiple of the epoch size {cfg.steps_per_epoch}")
+    done_epochs = start_step // cfg.steps_per_epoch
+    epochs = cfg.num_checkpoints - done_epochs
+    factory = network_factory(cfg)
+    ckpt_root = pathlib.Path(run_dir) / CKPT_DIR
+    net_cfg = ppo_checkpoint.network_config(observation_size=env.observation_size,
+                                            action_size=env.action_size,
+                                            normalize_observations=cfg.normalize_observations,
+                                            network_factory=factory)
+
+    def policy_params_fn(step, make_policy, params):
+        if step == 0:
+            return
+        s = start_step + int(step)
+        ppo_checkpoint.save(str(ckpt_root), s, params, net_cfg)
+        on_checkpoint(s, ckpt_root / f"{s:012d}")
+
+    def progress_fn(step, metrics):
+        on_eval(start_step + int(step), {k: float(np.asarray(v)) for k, v in metrics.items()})
+
+    if epochs <= 0:   # nothing left to train (resuming a finished run)
+        return make_policy_fn(env, cfg), restore_params
+    make_policy, params, _ = ppo_train.train(
+        environment=env, num_timesteps=epochs * cfg.steps_per_epoch, num_evals=epochs + 1,
+        episode_length=env.episode_length, wrap_env_fn=wrap_for_training, num_envs=cfg.num_envs,
+        unroll_length=cfg.unroll_length, batch_size=cfg.batch_size, num_minibatches=cfg.num_minibatches,
+        num_updates_per_batch=cfg.num_updates_per_batch, learning_rate=cfg.learning_rate,
+        entropy_cost=cfg.entropy_cost, discounting=cfg.discounting, gae_lambda=cfg.gae_lambda,
+        clipping_epsilon=cfg.clipping_epsilon, reward_scaling=cfg.reward_scaling,
+        normalize_observations=cfg.normalize_observations, max_grad_norm=cfg.max_grad_norm,
+        network_factory=factory, seed=seed + 7919 * done_epochs, num_eval_envs=cfg.num_eval_envs,
+        deterministic_eval=False, progress_fn=progress_fn, policy_params_fn=policy_params_fn,
+        restore_params=restore_params, max_devices_per_host=1)
+    return make_policy, params
+
+
+def _normalizer():
+    from brax.training.acme import running_statistics
+    return running_statistics.normalize
+
+
+def make_policy_fn(env, cfg: PPOConfig):
+    """``make_policy(params, deterministic)`` without training (for loading checkpoints)."""
+    kw = {"preprocess_observations_fn": _normalizer()} if cfg.normalize_observations else {}
+    net = network_factory(cfg)(env.observation_size, env.action_size, **kw)
+    return ppo_networks.make_inference_fn(net)
+
+
+def evaluate(env, make_policy, params, episodes: int, seed: int = 0) -> dict[str, Any]:
+    """Runs ``episodes`` parallel episodes with the stochastic policy and one deterministic one.
+
+    Returns per-episode latched success and return, their means, and the deterministic
+    episode's success (the env's resets are deterministic, so one episode suffices).
+    """
+    T = env.episode_length
+    reset = jax.vmap(env.reset)
+    vstep = jax.vmap(env.step)
+
+    def run(policy, keys):
+        state = reset(keys)
+
+        def body(carry, _):
+            s, k, ret = carry
+            k, sub = jax.random.split(k)
+            a, _ = policy(s.obs, sub)
+            s = vstep(s, a)
+            return (s, k, ret + s.reward), None
+
+        (s, _, ret), _ = jax.lax.scan(body, (state, keys[0], jnp.zeros(keys.shape[0])), None, length=T)
+        return s.info["success"], ret
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
+    succ, ret = jax.jit(functools.partial(run, make_policy(params, deterministic=False)))(keys)
+    dsucc, dret = jax.jit(functools.partial(run, make_policy(params, deterministic=True)))(keys[:1])
+    succ, ret = np.asarray(succ), np.asarray(ret)
+    return {"episodes": int(episodes), "success_rate": float(succ.mean()),
+            "successes": int(succ.sum()), "episode_success": succ.tolist(),
+            "mean_return": float(ret.mean()), "episode_return": ret.tolist(),
+            "deterministic_success": float(np.asarray(dsucc)[0]),
+            "deterministic_return": float(np.asarray(dret)[0])}
+
+
+def rollout_frames(env, make_policy, params, renderer, camera, seed: int = 0) -> np.ndarray:
+    """uint8 [T + 1, H, W, 3]: one deterministic-policy episode rendered with ``renderer``."""
+    policy = make_policy(params, deterministic=True)
+    cam = env.task.camera(camera)
+
+    def run(key):
+        s0 = env.reset(key)
+
+        def body(s, k):
+            a, _ = policy(s.obs[None], k)
+            s = env.step(s, a[0])
+            return s, s.pipeline_state
+
+        _, traj = jax.lax.scan(body, s0, jax.random.split(key, env.episode_length))
+        ds = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0.pipeline_state, traj)
+        return jax.lax.map(lambda d: renderer.render(d, cam).rgb, ds)
+
+    return np.asarray(jax.jit(run)(jax.random.PRNGKey(seed)))

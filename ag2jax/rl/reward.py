@@ -1,0 +1,145 @@
+"""Goal-conditioned visual reward (Ag2Manip Sec. III-C), computed inside the jitted env step.
+
+Per control step t, for every env, the task camera is rendered with the agent hidden and
+embedded by the frozen encoder f (inference mode: BatchNorm running statistics, compute dtype
+of the encoder config, bf16 by default)::
+
+    z_t = f(render(s_t)),   z_g = f(goal image)          (z_g: once per (task, camera))
+    S_t = -||z_t - z_g||_2                                (similarity, <= 0)
+    beta = S_0                                            (per env, stored at reset)
+    R_t = exp((1 + alpha 1[S_t - beta > 0]) (S_t - beta) / |beta|) - 1,   alpha = 3
+
+The paper writes ``(S_t - beta) / beta``; because S (and so beta) is negative that would
+flip the sign (moving towards the goal would be punished), so ``|beta|`` is used. Progress
+beyond the start (S_t > beta) is amplified by ``1 + alpha``; R_t > -1 always, R_0 = 0.
+
+Reward modes (one switch, :data:`REWARD_MODES`):
+
+- ``shaped``      R_t above (default).
+- ``similarity``  plain S_t (the paper's "w/o Rew.Shp." ablation).
+- ``oracle``      dense state-based progress (:class:`OracleReward`): task progress in [0, 1]
+                  plus a reach term, ``R = progress + w (1 if attached else exp(-d / d0))``
+                  with d the proxy's distance to the nearest attach point. Uses privileged
+                  simulator state: an upper bound for sanity checks ONLY, never a result.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from mujoco import mjx
+
+from ag2jax.render.goal import render_goal
+from ag2jax.render.raycast import RenderConfig
+from ag2jax.vision.resnet import EncoderConfig, embed
+
+REWARD_MODES = ("shaped", "similarity", "oracle")
+_BETA_EPS = 1e-6   # |beta| floor: an env that starts exactly at the goal embedding
+
+
+class OracleReward:
+    """ORACLE (privileged state): ``progress(x) + w * (1 if attached else exp(-d / d0))``.
+
+    ``ProgressReward`` alone is zero until the proxy attaches and moves the object; the
+    reach term makes it dense. For sanity checks and upper bounds only.
+    """
+
+    name = "oracle"
+
+    def __init__(self, reach_weight: float = 0.5, reach_scale: float = 0.1):
+        self.reach_weight, self.reach_scale = float(reach_weight), float(reach_scale)
+
+    def reset(self, env, data):
+        return {}
+
+    def __call__(self, env, data, info):
+        d = jnp.min(jnp.linalg.norm(env.attach_world(data) - env.proxy_pos(data)[None], axis=-1))
+        reach = jnp.where(info["phase"] > 0.5, 1.0, jnp.exp(-d / self.reach_scale))
+        return env.task.progress(env.object_state(data)) + self.reach_weight * reach, {}
+
+
+def check_mode(mode: str) -> str:
+    if mode not in REWARD_MODES:
+        raise ValueError(f"unknown reward mode {mode!r}; valid: {list(REWARD_MODES)}")
+    return mode
+
+
+def shaped_reward(s: jax.Array, beta: jax.Array, alpha: float = 3.0) -> jax.Array:
+    """``exp((1 + alpha 1[s - beta > 0]) (s - beta) / |beta|) - 1`` (|beta| floored at 1e-6)."""
+    s = jnp.asarray(s, jnp.float32)
+    beta = jnp.asarray(beta, jnp.float32)
+    gain = 1.0 + alpha * (s - beta > 0).astype(jnp.float32)
+    return jnp.expm1(gain * (s - beta) / jnp.maximum(jnp.abs(beta), _BETA_EPS))
+
+
+class VisualReward:
+    """``RewardFn`` for :class:`ag2jax.envs.ProxyEnv`: render -> embed -> S_t -> reward.
+
+    Build it with :func:`make_reward`. Per env (vmap adds the batch axis): ``reset`` stores
+    ``beta = S_0`` and ``similarity`` in ``info``; ``__call__`` returns the step reward and the
+    new ``similarity``. The start state's S_0 is precomputed (every reset starts there), so
+    the env's NaN guard does not render a second frame per step.
+    """
+
+    def __init__(self, renderer, camera, variables: Mapping[str, Any], encoder_cfg: EncoderConfig,
+                 z_goal: jax.Array, mode: str = "shaped", alpha: float = 3.0):
+        if check_mode(mode) == "oracle":
+            raise ValueError("VisualReward is for 'shaped'/'similarity'; 'oracle' is OracleReward")
+        if alpha < 0:
+            raise ValueError(f"reward alpha must be >= 0, got {alpha}")
+        self.name, self.mode, self.alpha = mode, mode, float(alpha)
+        self.renderer, self.camera = renderer, camera
+        self.variables, self.encoder_cfg = variables, encoder_cfg
+        self.z_goal = jnp.asarray(z_goal, jnp.float32)
+        self._start, self._s_start = None, None
+
+    def embed_frame(self, rgb: jax.Array) -> jax.Array:
+        """uint8 [H, W, 3] -> z [K] (``embed`` wants a batch; vmap batches it further)."""
+        return embed(self.variables, rgb[None], self.encoder_cfg)[0]
+
+    def similarity(self, data: mjx.Data) -> jax.Array:
+        """S = -||f(render(data)) - z_g||_2 for one env."""
+        z = self.embed_frame(self.renderer.render(data, self.camera).rgb)
+        return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
+
+    def cache_start(self, data0: mjx.Data) -> None:
+        """Precomputes S of the env's start state ``data0`` (matched by identity in ``reset``)."""
+        self._start = data0
+        self._s_start = jnp.asarray(jax.jit(self.similarity)(data0), jnp.float32)
+
+    def reset(self, env, data):
+        s0 = self._s_start if (data is self._start and self._s_start is not None) else self.similarity(data)
+        return {"beta": s0, "similarity": s0}
+
+    def __call__(self, env, data, info):
+        s = self.similarity(data)
+        r = shaped_reward(s, info["beta"], self.alpha) if self.mode == "shaped" else s
+        return r, {"similarity": s}
+
+
+def make_reward(env, mode: str = "shaped", camera: str = "front",
+                encoder: tuple[Mapping[str, Any], EncoderConfig] | None = None,
+                image_size: int = 128, alpha: float = 3.0):
+    """The reward function of ``mode`` for ``env``'s task, plus the goal image (or None).
+
+    Returns ``(reward_fn, goal_rgb)``; assign ``env.reward_fn = reward_fn`` before jitting.
+    ``oracle`` needs no encoder and returns ``(OracleReward(), None)``.
+    """
+    check_mode(mode)
+    cam = env.task.camera(camera)
+    if mode == "oracle":
+        return OracleReward(), None
+    if encoder is None:
+        raise ValueError(f"reward mode {mode!r} needs an encoder (variables, EncoderConfig)")
+    variables, enc_cfg = encoder
+    rcfg = RenderConfig(height=image_size, width=image_size)
+    goal = render_goal(env, camera, rcfg)
+    z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
+    rf = VisualReward(env.renderer(rcfg), cam, variables, enc_cfg, z_goal, mode, alpha)
+    data0 = getattr(env, "_data0", None)   # the start state every ProxyEnv reset returns
+    if data0 is not None:
+        rf.cache_start(data0)
+    return rf, np.asarray(goal)

@@ -1,0 +1,52 @@
+"""``python -m ag2jax train``: goal-conditioned PPO on one task (see ``ag2jax.api.train``)."""
+
+from __future__ import annotations
+
+import argparse
+
+from ag2jax.tasks.config import CAMERA_NAMES
+
+_RESUME_EXCLUSIVE = ("task", "camera", "seed", "reward", "num_envs", "steps", "encoder", "out", "profile")
+
+
+def add_subcommand(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "train", help="train PPO with the visual goal reward",
+        description="Train PPO on a task with Ag2Manip's shaped visual reward. Defaults come from "
+                    "experiments/ppo_default.json (+ experiments/<task>.json). The CPU profile "
+                    "(default) is sized so `make train TASK=pull_drawer` finishes in about 15 min on "
+                    "2 cores; --profile gpu uses >= 2048 envs.")
+    p.add_argument("--task", help="task name (see ag2jax.tasks.names())")
+    p.add_argument("--camera", choices=CAMERA_NAMES, default=None, help="task camera (default: front)")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--reward", choices=("shaped", "similarity", "oracle"), default=None,
+                   help="shaped (default) | similarity (w/o reward shaping) | oracle (state-based; sanity checks only)")
+    p.add_argument("--num-envs", type=int, default=None)
+    p.add_argument("--steps", type=int, default=None, help="total env steps")
+    p.add_argument("--encoder", default=None, help="encoder directory (default: pretrain the default one if absent)")
+    p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a killed run from its newest checkpoint")
+    p.add_argument("--profile", choices=("cpu", "gpu"), default=None, help="default hyper-parameter profile (cpu)")
+    p.add_argument("--out", default=None, help="parent directory of run directories (default: runs)")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from ag2jax.api import train
+    from ag2jax.rl.config import load_config
+
+    if args.resume:
+        given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) is not None]
+        if given:
+            print(f"note: --resume uses the run's stored config; ignoring {', '.join('--' + g.replace('_', '-') for g in given)}")
+        train(resume=args.resume)
+        return 0
+    if not args.task:
+        raise ValueError("--task is required (or --resume RUN_DIR)")
+    over = {"camera": args.camera, "seed": args.seed, "reward": args.reward, "num_envs": args.num_envs,
+            "num_timesteps": args.steps, "encoder": args.encoder, "out_dir": args.out}
+    cfg = load_config(args.task, args.profile or "cpu", {k: v for k, v in over.items() if v is not None})
+    if cfg.profile == "cpu":
+        print("CPU profile: sized to finish in about 15 min on 2 cores (plus encoder pretraining if needed).")
+    train(cfg)
+    return 0

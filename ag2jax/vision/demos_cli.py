@@ -1,0 +1,53 @@
+"""``make-demos`` and ``pretrain`` subcommands.
+
+``make-demos``: render the embedded hand-avatar demonstration dataset (frames + masks, see
+:mod:`ag2jax.vision.demos`). ``pretrain``: the whole default-encoder chain, each stage skipped
+if its output exists: make-demos -> preprocess (agent removal with the rendered masks) ->
+encoder pretraining (:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (ResNet50,
+128 px, a few hundred clips) and 'cpu' (ResNet18, 32 px: a smoke-test encoder only).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from ag2jax.vision import demos
+
+
+def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = subparsers.add_parser("make-demos", help="render the hand-avatar demo videos + masks",
+                              description=__doc__, formatter_class=fmt)
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (videos/, masks/)")
+    p.add_argument("--profile", choices=sorted(demos.PROFILES), default="cpu",
+                   help="default sizes (default cpu)")
+    p.add_argument("--clips", type=int, default=None, help="number of clips (profile default)")
+    p.add_argument("--frames", type=int, default=None, help="frames per clip (profile default)")
+    p.add_argument("--resolution", type=int, default=None, help="square frame size in px")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing demo dataset in --out (never other content)")
+    p.set_defaults(func=_make_demos)
+
+    q = subparsers.add_parser("pretrain", help="make-demos -> preprocess -> pretrain the encoder",
+                              description=__doc__, formatter_class=fmt)
+    q.add_argument("--profile", choices=sorted(demos.PROFILES), default="gpu")
+    q.add_argument("--out", default=None, metavar="DIR",
+                   help="run folder (default: $AG2JAX_HOME or ~/.cache/ag2jax, pretrain-<profile>)")
+    q.add_argument("--steps", type=int, default=None, help="pretraining updates (profile default)")
+    q.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
+                   help="continue an interrupted run in --out (default on)")
+    q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
+    q.set_defaults(func=_pretrain)
+
+
+def _make_demos(args: argparse.Namespace) -> int:
+    demos.make_demos(args.out, args.profile, args.clips, args.frames, args.resolution, args.seed,
+                     args.overwrite)
+    return 0
+
+
+def _pretrain(args: argparse.Namespace) -> int:
+    enc = demos.run_chain(args.profile, args.out, args.steps, args.resume, args.seed)
+    print(f"encoder: {enc}")
+    return 0

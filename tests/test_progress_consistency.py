@@ -1,0 +1,46 @@
+"""Spearman rank correlation (scipy-free) and the Table II progress-consistency pipeline."""
+
+from __future__ import annotations
+
+import importlib.util
+import pathlib
+
+import numpy as np
+import pytest
+
+_PATH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "progress_consistency.py"
+_spec = importlib.util.spec_from_file_location("progress_consistency", _PATH)
+pc = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(pc)
+
+
+def test_rankdata_averages_ties():
+    np.testing.assert_array_equal(pc.rankdata([10, 20, 20, 5]), [2.0, 3.5, 3.5, 1.0])
+    np.testing.assert_array_equal(pc.rankdata([1, 1, 1]), [2.0, 2.0, 2.0])
+
+
+def test_spearman_hand_computed():
+    assert pc.spearman([1, 2, 3, 4], [10, 20, 30, 40]) == pytest.approx(1.0)
+    assert pc.spearman([1, 2, 3, 4], [4, 3, 2, 1]) == pytest.approx(-1.0)
+    # ranks x = (1,2,3,4,5), y = (2,1,4,3,5): d^2 sum = 4 -> rho = 1 - 6*4/(5*24) = 0.8
+    assert pc.spearman([1, 2, 3, 4, 5], [2, 1, 4, 3, 5]) == pytest.approx(0.8)
+    # ties: y ranks (1.5, 1.5, 3, 4); x ranks (1,2,3,4) -> cov/(sd sd) = 4.5 / sqrt(5 * 4.5)
+    assert pc.spearman([1, 2, 3, 4], [7, 7, 8, 9]) == pytest.approx(4.5 / np.sqrt(5 * 4.5))
+    # monotone transforms do not change rho
+    x = np.random.default_rng(0).normal(size=20)
+    y = x + np.random.default_rng(1).normal(size=20)
+    assert pc.spearman(x, y) == pytest.approx(pc.spearman(np.exp(x), y ** 3 + 0 * y))
+    assert np.isnan(pc.spearman([1, 2, 3], [5, 5, 5]))
+    with pytest.raises(ValueError, match="equal length"):
+        pc.spearman([1, 2], [1, 2, 3])
+
+
+def test_pipeline_on_one_task_with_a_random_encoder(tmp_path):
+    encoders = pc.load_encoders(None, random_depth=18, resolution=32)
+    rows = pc.evaluate(["pull_drawer"], encoders, resolution=32, n_traj=2, stride=5, log=None)
+    assert len(rows) == 2 and {r["encoder"] for r in rows} == {"random"}
+    for r in rows:
+        assert -1.0 <= r["rho"] <= 1.0 and r["frames"] == 15
+        assert r["expert_progress"] > 0.5, "the scripted expert should move the drawer"
+    table = pc.markdown(rows, ["partmanip"])
+    assert "random (ours)" in table and "0.740" in table

@@ -1,0 +1,123 @@
+"""Ray-cast renderer: agent-agnostic frames, state dependence, depth, goal images, errors."""
+
+import cv2
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from ag2jax import envs
+from ag2jax.render.goal import load_goal_image, render_goal, save_goal_images, save_png
+from ag2jax.render.raycast import RayRenderer, RenderConfig, make_renderer
+from ag2jax.tasks.config import Camera
+from ag2jax.tasks.model import goal_qpos
+
+CFG = RenderConfig(height=48, width=48)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    env = envs.make("pull_drawer")
+    render = jax.jit(lambda d: env.renderer(CFG).render(d, env.task.camera("front")))
+    render_agent = jax.jit(lambda d: env.renderer(CFG.__class__(48, 48, show_agent=True))
+                           .render(d, env.task.camera("front")))
+    return env, render, render_agent
+
+
+def _moved(env, qpos_changes):
+    q = np.array(env.tm.qpos0)
+    for i, v in qpos_changes.items():
+        q[i] = v
+    return env.state_at(q)
+
+
+def test_shapes_and_dtypes(scene):
+    env, render, _ = scene
+    f = render(env.state_at(env.tm.qpos0))
+    assert f.rgb.shape == (48, 48, 3) and f.rgb.dtype == jnp.uint8
+    assert f.depth.shape == (48, 48) and f.depth.dtype == jnp.float32
+    assert f.geom_id.shape == (48, 48) and f.geom_id.dtype == jnp.int32
+    assert int(f.geom_id.max()) >= 0 and len(np.unique(np.asarray(f.rgb).reshape(-1, 3), axis=0)) > 5
+
+
+def test_image_changes_when_drawer_opens(scene):
+    env, render, _ = scene
+    closed = np.asarray(render(env.state_at(env.tm.qpos0)).rgb, np.int32)
+    opened = np.asarray(render(_moved(env, {env.tm.object_qadr: 0.4})).rgb, np.int32)
+    assert np.abs(closed - opened).max() > 50 and (np.abs(closed - opened).sum(-1) > 0).mean() > 0.02
+
+
+def test_frame_is_identical_when_only_the_proxy_moves(scene):
+    env, render, render_agent = scene
+    a = env.tm.proxy_qadr
+    # Move the proxy right in front of the camera, in view.
+    near = _moved(env, {a: 0.0, a + 1: -0.4, a + 2: 1.0})
+    far = _moved(env, {a: 0.3, a + 1: -0.8, a + 2: 1.3})
+    fa, fb = render(near), render(far)
+    for x, y in zip(fa, fb):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    va, vb = render_agent(near), render_agent(far)
+    assert np.any(np.asarray(va.rgb) != np.asarray(vb.rgb))   # the visible flag shows it
+
+
+def test_depth_matches_a_known_distance():
+    env = envs.make("pull_drawer")
+    # Looking straight down at the empty floor from 1.25 m: z-depth is 1.25 everywhere.
+    cam = Camera("down", (2.4, 2.4, 1.25), (2.4, 2.4, 0.0), fovy=30.0)
+    f = jax.jit(lambda d: env.renderer(RenderConfig(32, 32)).render(d, cam))(env.state_at(env.tm.qpos0))
+    floor = mujoco.mj_name2id(env.mj_model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    assert np.all(np.asarray(f.geom_id) == floor)
+    np.testing.assert_allclose(np.asarray(f.depth), 1.25, atol=1e-4)
+
+
+def test_batch_render_matches_single(scene):
+    env, render, _ = scene
+    ds = jax.tree.map(lambda a, b: jnp.stack([a, b]), env.state_at(env.tm.qpos0),
+                      _moved(env, {env.tm.object_qadr: 0.3}))
+    r = env.renderer(RenderConfig(48, 48, chunk=1))
+    batch = jax.jit(lambda d: r.render_batch(d, env.task.camera("front")))(ds)
+    assert batch.rgb.shape == (2, 48, 48, 3)
+    np.testing.assert_array_equal(np.asarray(batch.rgb[0]), np.asarray(render(env.state_at(env.tm.qpos0)).rgb))
+
+
+def test_goal_images_saved_and_loaded(tmp_path, scene):
+    env, render, _ = scene
+    paths = save_goal_images(env, tmp_path / "pull_drawer", cfg=CFG)
+    assert sorted(paths) == ["front", "left", "right"]
+    goal = load_goal_image(paths["front"], 48)
+    start = np.asarray(render(env.state_at(env.tm.qpos0)).rgb)
+    np.testing.assert_array_equal(goal, render_goal(env, "front", CFG))
+    assert np.abs(goal.astype(int) - start).max() > 50
+    np.testing.assert_array_equal(goal, np.asarray(render(env.state_at(goal_qpos(env.task, env.tm))).rgb))
+    with pytest.raises(FileExistsError):
+        save_goal_images(env, tmp_path / "pull_drawer", cfg=CFG)
+    # A user JPG at another size is resized to the rollout resolution.
+    cv2.imwrite(str(tmp_path / "user.jpg"), np.full((100, 80, 3), 200, np.uint8))
+    assert load_goal_image(tmp_path / "user.jpg", 48).shape == (48, 48, 3)
+
+
+def test_bad_goal_images_and_config_raise_clear_errors(tmp_path, scene):
+    env, _, _ = scene
+    (tmp_path / "broken.png").write_bytes(b"not an image at all")
+    with pytest.raises(ValueError, match="could not be read as an image"):
+        load_goal_image(tmp_path / "broken.png", 32)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_goal_image(tmp_path / "missing.png", 32)
+    with pytest.raises(ValueError, match="unknown camera 'top'"):
+        render_goal(env, "top", CFG)
+    with pytest.raises(ValueError, match="unknown render backend 'opengl'; valid: \\['ray'\\]"):
+        make_renderer(env.mj_model, env.mjx_model, RenderConfig(backend="opengl"))
+    with pytest.raises(ValueError, match="height"):
+        RenderConfig(height=3)
+    save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
+    with pytest.raises(FileExistsError):
+        save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
+
+
+def test_renderer_requires_a_material():
+    m = mujoco.MjModel.from_xml_string(
+        "<mujoco><worldbody><geom type='sphere' size='0.1'/></worldbody></mujoco>")
+    with pytest.raises(ValueError, match="at least one material"):
+        RayRenderer(m, mjx.put_model(m, impl="jax"))
