@@ -24,10 +24,12 @@ from ag2jax.render.goal import render_goal, save_png
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.config import TrainConfig, load_config
-from ag2jax.rl.reward import make_reward
+from ag2jax.rl.reward import OracleReward, make_reward
 from ag2jax.tasks.config import TaskConfig
 
-CSV_FIELDS = ("step", "reward", "success", "progress", "sps", "elapsed_s")
+# reward, train_success: training episodes (the reward being optimised); success, progress:
+# brax evaluation episodes (stochastic policy) on the same task.
+CSV_FIELDS = ("step", "reward", "train_success", "success", "progress", "sps", "elapsed_s")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +92,12 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
     return variables, enc_cfg, path
 
 
+def build_eval_env(cfg: TrainConfig) -> ProxyEnv:
+    """The task's env with the cheap ORACLE reward: for success evaluation only (success is
+    reward-independent), so the renderer and encoder are compiled once, for training."""
+    return ProxyEnv(cfg.task, reward_fn=OracleReward())
+
+
 def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
     """The training env with ``cfg.reward`` installed, and the goal image at ``cfg.image_size``."""
     env = ProxyEnv(cfg.task)
@@ -101,8 +109,10 @@ def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
 
 
 def _row(step: int, m: dict[str, float], elapsed: float, T: int) -> dict[str, float]:
-    return {"step": step, "reward": m.get("eval/episode_reward", float("nan")),
-            "success": m.get("eval/episode_final_success", float("nan")),
+    nan = float("nan")
+    return {"step": step, "reward": m.get("episode/sum_reward", nan),
+            "train_success": m.get("episode/final_success", nan),
+            "success": m.get("eval/episode_final_success", nan),
             "progress": m.get("eval/episode_progress", float("nan")) / T,
             "sps": m.get("training/sps", float("nan")), "elapsed_s": elapsed}
 
@@ -128,9 +138,11 @@ def plot_curve(rows: list[dict], path: pathlib.Path, title: str) -> None:
     steps = [r["step"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
     a.plot(steps, [r["reward"] for r in rows], marker="o")
-    a.set(xlabel="env steps", ylabel="eval episode reward", title=title)
-    b.plot(steps, [r["success"] for r in rows], marker="o", color="tab:green")
-    b.set(xlabel="env steps", ylabel="eval success rate", ylim=(-0.05, 1.05))
+    a.set(xlabel="env steps", ylabel="training episode reward", title=title)
+    b.plot(steps, [r["success"] for r in rows], marker="o", color="tab:green", label="eval")
+    b.plot(steps, [r["train_success"] for r in rows], marker=".", color="tab:gray", label="training")
+    b.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
+    b.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -166,6 +178,9 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
         cfg = TrainConfig.from_dict(stored)
         ckpts = ppo_lib.list_checkpoints(run_dir)
         start_step, restore = (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
+        if start_step >= cfg.ppo.total_steps and (run_dir / "summary.json").is_file():
+            raise FileExistsError(f"--resume {run_dir}: the run is already complete (summary.json, "
+                                  f"{start_step} steps); start a new run instead")
         log(f"resuming {run_dir} from step {start_step} ({len(ckpts)} checkpoint(s))")
     else:
         if cfg is None:
@@ -183,6 +198,7 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
                                     dataclasses.asdict(enc_cfg) if enc_cfg else None}}
         (run_dir / "config.json").write_text(json.dumps(stored, indent=2) + "\n")
     env, goal = build_env(cfg, (variables, enc_cfg) if variables is not None else None)
+    eval_env = build_eval_env(cfg)
     if not (run_dir / "goal.png").exists():
         save_png(run_dir / "goal.png", goal)
 
@@ -210,26 +226,27 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
         _write_csv(run_dir / "metrics.csv", rows)
         done = step - start_step
         eta = el / done * (total - step) if done > 0 else float("nan")
-        log(f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f}  "
+        log(f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f} "
+            f"(train {row['train_success']:.2f})  "
             f"{row['sps']:8.0f} steps/s  elapsed {_fmt(elapsed0 + el)}  "
             f"ETA {_fmt(eta) if done > 0 else '(compiling)'}")
 
     make_policy, params = ppo_lib.run_ppo(
         env, cfg.ppo, cfg.seed, run_dir, start_step=start_step, restore_params=restore,
-        on_eval=on_eval, on_checkpoint=on_checkpoint or (lambda s, p: None))
+        on_eval=on_eval, on_checkpoint=on_checkpoint or (lambda s, p: None), eval_env=eval_env)
     tb.close()
     plot_curve(rows, run_dir / "curve.png", f"{cfg.task.name} / {cfg.camera} / {cfg.reward}")
 
     log(f"evaluating {cfg.eval_episodes} episodes ...")
-    ev = ppo_lib.evaluate(env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
+    ev, traj = ppo_lib.evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
     renderer = env.renderer(RenderConfig(cfg.video_size, cfg.video_size, show_agent=True))
-    frames = ppo_lib.rollout_frames(env, make_policy, params, renderer, cfg.camera, seed=cfg.seed)
+    frames = ppo_lib.render_frames(renderer, env.task.camera(cfg.camera), traj)
     video = run_dir / "eval.mp4"
     if video.exists():
         video = run_dir / f"eval-{int(time.time())}.mp4"
     write_video(video, frames)
     summary = {"task": cfg.task.name, "suite": cfg.task.suite, "camera": cfg.camera, "seed": cfg.seed,
-               "reward": cfg.reward, "steps": total, **ev,
+               "reward": cfg.reward, "steps": total, **ev, "returns_are": "oracle reward (evaluation env)",
                "success": ev["deterministic_success"], "wall_s": elapsed0 + time.time() - t0,
                "device": jax.devices()[0].device_kind, "run_dir": str(run_dir), "video": video.name}
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

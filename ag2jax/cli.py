@@ -13,6 +13,7 @@ COMMAND_MODULES = (
     "ag2jax.render.goal_cli",
     "ag2jax.vision.preprocess",
     "ag2jax.vision.demos_cli",
+    "ag2jax.retarget.cli",
 )
 
 

@@ -115,7 +115,7 @@ def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: in
     """name -> embed(uint8 [N, R, R, 3]) -> [N, D]; ``spec`` is 'name=path,...' (may be None)."""
     import jax
 
-    from ag2jax.vision.resnet import EncoderConfig, embed, init_encoder, load_encoder
+    from ag2jax.vision.resnet import EncoderConfig, embed, embed_train, init_encoder, load_encoder
 
     def wrap(variables, cfg):
         f = jax.jit(lambda im: embed(variables, im, cfg))
@@ -130,7 +130,12 @@ def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: in
             raise ValueError(f"encoder name {name!r} used twice (or reserved: 'random')")
         out[name] = wrap(*load_encoder(pathlib.Path(path).expanduser()))
     cfg = EncoderConfig(depth=random_depth, embed_dim=256, dtype="float32")
-    out["random"] = wrap(init_encoder(cfg, jax.random.PRNGKey(seed), resolution), cfg)
+    variables = init_encoder(cfg, jax.random.PRNGKey(seed), resolution)
+    # A random-init ResNet with its initial BN running statistics (mean 0, var 1) maps our
+    # rendered frames to (near-)identical embeddings (dead ReLUs); the random baseline therefore
+    # normalises with the statistics of the evaluated batch (one trajectory + its goal image).
+    f = jax.jit(lambda im: embed_train(variables, im, cfg)[0])
+    out["random"] = lambda images: np.asarray(f(images))
     return out
 
 

@@ -35,12 +35,21 @@ def test_spearman_hand_computed():
         pc.spearman([1, 2], [1, 2, 3])
 
 
-def test_pipeline_on_one_task_with_a_random_encoder(tmp_path):
-    encoders = pc.load_encoders(None, random_depth=18, resolution=32)
-    rows = pc.evaluate(["pull_drawer"], encoders, resolution=32, n_traj=2, stride=5, log=None)
-    assert len(rows) == 2 and {r["encoder"] for r in rows} == {"random"}
+def test_pipeline_on_one_task(tmp_path):
+    # raw pixels as the "encoder": finite, and the distance to the goal image must shrink as
+    # the expert opens the drawer, so rho must be clearly positive
+    pixels = lambda im: im.reshape(len(im), -1).astype(np.float64)  # noqa: E731
+    rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None)
+    assert len(rows) == 2 and {r["encoder"] for r in rows} == {"pixels"}
     for r in rows:
         assert -1.0 <= r["rho"] <= 1.0 and r["frames"] == 15
+        assert r["rho"] > 0.5
         assert r["expert_progress"] > 0.5, "the scripted expert should move the drawer"
     table = pc.markdown(rows, ["partmanip"])
-    assert "random (ours)" in table and "0.740" in table
+    assert "pixels (ours)" in table and "0.740" in table
+
+
+def test_random_encoder_embeds():
+    enc = pc.load_encoders(None, random_depth=18, resolution=32)["random"]
+    z = enc(np.random.default_rng(0).integers(0, 255, (4, 32, 32, 3), dtype=np.uint8))
+    assert z.shape[0] == 4 and np.all(np.isfinite(z)) and np.ptp(z, axis=0).max() > 0

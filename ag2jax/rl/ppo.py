@@ -3,8 +3,15 @@
 ``run_ppo`` calls ``brax.training.agents.ppo.train`` with :func:`wrap_for_training` and splits
 training into ``num_checkpoints`` epochs; after each epoch brax's ``policy_params_fn`` hook
 writes an orbax checkpoint ``checkpoints/<step:012d>/`` (brax's PPO checkpoint format: params
-= (normalizer, policy, value) plus ``ppo_network_config.json``) and ``progress_fn`` gets brax's
-evaluation metrics. Resuming restores the params of the newest checkpoint (brax's
+= (normalizer, policy, value) plus ``ppo_network_config.json``) and ``progress_fn`` gets
+
+- ``episode/*``: means over the training episodes finished in the epoch (the reward actually
+  optimised: ``episode/sum_reward``; ``episode/final_success``), from brax's training-metrics
+  logger (one host callback per PPO update, none per env step);
+- ``eval/*``: brax's evaluator on ``eval_env`` (``num_eval_envs`` stochastic-policy episodes,
+  also before training). Success does not depend on the reward, so callers pass an env with the
+  cheap oracle reward here to avoid compiling the renderer and encoder a second time; its
+  ``eval/episode_reward`` is then the ORACLE return. Resuming restores the params of the newest checkpoint (brax's
 ``restore_params``) and trains the remaining epochs; the Adam moments and the env states start
 fresh (brax 0.14.2 does not checkpoint them), so a resumed run is not bit-identical to an
 uninterrupted one but runs to the same step count.
@@ -57,13 +64,15 @@ def load_params(path: str | pathlib.Path):
 
 def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step: int = 0,
             restore_params: Any = None, on_eval: Callable[[int, dict], None] = lambda s, m: None,
-            on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None):
+            on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None,
+            run_evals: bool = True, eval_env=None):
     """Trains from ``start_step`` to ``cfg.total_steps``; returns ``(make_policy, params)``.
 
     ``start_step`` must be a whole number of epochs (a checkpoint step). ``on_eval(step, m)``
     gets brax's metrics (``eval/episode_reward``, ``eval/episode_final_success``,
     ``training/sps``, ...) after every epoch (and at the start); ``on_checkpoint(step, path)``
     after every checkpoint. Steps are absolute (``start_step`` + brax's own counter).
+    ``run_evals=False`` skips brax's evaluator (``on_eval`` then gets training metrics only).
     """
     compat.install()
     if start_step % cfg.steps_per_epoch:
@@ -84,8 +93,15 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
         ppo_checkpoint.save(str(ckpt_root), s, params, net_cfg)
         on_checkpoint(s, ckpt_root / f"{s:012d}")
 
+    pending: dict[str, float] = {}
+
     def progress_fn(step, metrics):
-        on_eval(start_step + int(step), {k: float(np.asarray(v)) for k, v in metrics.items()})
+        m = {k: float(np.asarray(v)) for k, v in metrics.items()}
+        if any(k.startswith("episode/") for k in m):   # training-episode logger: once per epoch
+            pending.update(m)
+            return
+        on_eval(start_step + int(step), {**m, **pending})
+        pending.clear()
 
     if epochs <= 0:   # nothing left to train (resuming a finished run)
         return make_policy_fn(env, cfg), restore_params
@@ -99,7 +115,8 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
         normalize_observations=cfg.normalize_observations, max_grad_norm=cfg.max_grad_norm,
         network_factory=factory, seed=seed + 7919 * done_epochs, num_eval_envs=cfg.num_eval_envs,
         deterministic_eval=False, progress_fn=progress_fn, policy_params_fn=policy_params_fn,
-        restore_params=restore_params, max_devices_per_host=1)
+        restore_params=restore_params, max_devices_per_host=1, run_evals=run_evals, eval_env=eval_env,
+        log_training_metrics=True, training_metrics_steps=cfg.steps_per_epoch)
     return make_policy, params
 
 
@@ -115,55 +132,39 @@ def make_policy_fn(env, cfg: PPOConfig):
     return ppo_networks.make_inference_fn(net)
 
 
-def evaluate(env, make_policy, params, episodes: int, seed: int = 0) -> dict[str, Any]:
-    """Runs ``episodes`` parallel episodes with the stochastic policy and one deterministic one.
+def evaluate(env, make_policy, params, episodes: int, seed: int = 0) -> tuple[dict[str, Any], Any]:
+    """``episodes`` parallel episodes with the stochastic policy plus one deterministic one.
 
-    Returns per-episode latched success and return, their means, and the deterministic
-    episode's success (the env's resets are deterministic, so one episode suffices).
+    One jitted ``lax.scan`` (the env step, renderer and encoder compile once). Returns
+    (metrics, the deterministic episode's ``mjx.Data`` trajectory [T + 1] for the video):
+    per-episode latched success and return, their means, and the deterministic episode's
+    success (the env's resets are deterministic, so one such episode suffices).
     """
-    T = env.episode_length
-    reset = jax.vmap(env.reset)
-    vstep = jax.vmap(env.step)
-
-    def run(policy, keys):
-        state = reset(keys)
-
-        def body(carry, _):
-            s, k, ret = carry
-            k, sub = jax.random.split(k)
-            a, _ = policy(s.obs, sub)
-            s = vstep(s, a)
-            return (s, k, ret + s.reward), None
-
-        (s, _, ret), _ = jax.lax.scan(body, (state, keys[0], jnp.zeros(keys.shape[0])), None, length=T)
-        return s.info["success"], ret
-
-    keys = jax.random.split(jax.random.PRNGKey(seed), episodes)
-    succ, ret = jax.jit(functools.partial(run, make_policy(params, deterministic=False)))(keys)
-    dsucc, dret = jax.jit(functools.partial(run, make_policy(params, deterministic=True)))(keys[:1])
-    succ, ret = np.asarray(succ), np.asarray(ret)
-    return {"episodes": int(episodes), "success_rate": float(succ.mean()),
-            "successes": int(succ.sum()), "episode_success": succ.tolist(),
-            "mean_return": float(ret.mean()), "episode_return": ret.tolist(),
-            "deterministic_success": float(np.asarray(dsucc)[0]),
-            "deterministic_return": float(np.asarray(dret)[0])}
-
-
-def rollout_frames(env, make_policy, params, renderer, camera, seed: int = 0) -> np.ndarray:
-    """uint8 [T + 1, H, W, 3]: one deterministic-policy episode rendered with ``renderer``."""
-    policy = make_policy(params, deterministic=True)
-    cam = env.task.camera(camera)
+    stoch, det = make_policy(params, deterministic=False), make_policy(params, deterministic=True)
+    n = episodes + 1
+    is_det = (jnp.arange(n) == episodes)[:, None]
 
     def run(key):
-        s0 = env.reset(key)
+        s0 = jax.vmap(env.reset)(jax.random.split(key, n))
 
-        def body(s, k):
-            a, _ = policy(s.obs[None], k)
-            s = env.step(s, a[0])
-            return s, s.pipeline_state
+        def body(carry, k):
+            s, ret = carry
+            a = jnp.where(is_det, det(s.obs, k)[0], stoch(s.obs, k)[0])
+            s = jax.vmap(env.step)(s, a)
+            return (s, ret + s.reward), jax.tree.map(lambda x: x[-1], s.pipeline_state)
 
-        _, traj = jax.lax.scan(body, s0, jax.random.split(key, env.episode_length))
-        ds = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0.pipeline_state, traj)
-        return jax.lax.map(lambda d: renderer.render(d, cam).rgb, ds)
+        (s, ret), traj = jax.lax.scan(body, (s0, jnp.zeros(n)), jax.random.split(key, env.episode_length))
+        traj = jax.tree.map(lambda a, b: jnp.concatenate([a[-1][None], b]), s0.pipeline_state, traj)
+        return s.info["success"], ret, traj
 
-    return np.asarray(jax.jit(run)(jax.random.PRNGKey(seed)))
+    succ, ret, traj = jax.jit(run)(jax.random.PRNGKey(seed))
+    succ, ret = np.asarray(succ), np.asarray(ret)
+    return {"episodes": int(episodes), "success_rate": float(succ[:-1].mean()),
+            "successes": int(succ[:-1].sum()), "episode_success": succ[:-1].tolist(),
+            "mean_return": float(ret[:-1].mean()), "episode_return": ret[:-1].tolist(),
+            "deterministic_success": float(succ[-1]), "deterministic_return": float(ret[-1])}, traj
+
+
+def render_frames(renderer, camera, traj) -> np.ndarray:
+    """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory."""
+    return np.asarray(jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj))

@@ -1,0 +1,90 @@
+"""``python -m ag2jax retarget RUN_DIR``: retarget a run's proxy trajectory to the Panda.
+
+Reads ``RUN_DIR/proxy_trajectory.npz`` (`ag2jax.retarget.trajectory.ProxyTrajectory`),
+writes ``RUN_DIR/retarget/joints.npz`` (joints [N, 9], targets [N, 4, 4], gripper, segment,
+IK residuals), ``result.json`` (robot vs proxy success, grasp, IK failures and times) and
+``robot.mp4`` (ray-cast render, robot primitives visible).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import time
+
+import numpy as np
+
+from ag2jax.retarget.trajectory import FILENAME, ProxyTrajectory
+
+
+def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str = "front",
+                 size: int = 128, fps: int = 30) -> pathlib.Path:
+    """Renders qpos rows [F, nq] of the plan's robot scene with the ray renderer to ``path``."""
+    import jax
+    import jax.numpy as jnp
+    from mujoco import mjx
+
+    from ag2jax import tasks as tasks_lib
+    from ag2jax.api import write_video
+    from ag2jax.render.raycast import RayRenderer, RenderConfig
+    from ag2jax.retarget.retarget import scene_model
+    m = scene_model(p.task, p.placement)
+    mx = mjx.put_model(m, impl="jax")
+    rr = RayRenderer(m, mx, RenderConfig(size, size, show_agent=True))
+    cam = tasks_lib.get(p.task).camera(camera)
+    d0 = mjx.make_data(mx, impl="jax")
+
+    @jax.jit
+    def frame(q):
+        d = mjx.kinematics(mx, d0.replace(qpos=q))
+        return rr.render(d, cam).rgb
+    frames = np.stack([np.asarray(frame(jnp.asarray(q, d0.qpos.dtype))) for q in qpos])
+    return write_video(path, frames, fps)
+
+
+def run_retarget(run_dir: str | pathlib.Path, video: bool = True, log=print) -> dict:
+    """Retargets, replays and (optionally) renders; returns the result dict (also saved)."""
+    from ag2jax.retarget.replay import replay
+    from ag2jax.retarget.retarget import retarget
+    run_dir = pathlib.Path(run_dir)
+    traj = ProxyTrajectory.load(run_dir / FILENAME)
+    out = run_dir / "retarget"
+    out.mkdir(exist_ok=True)
+    t0 = time.perf_counter()
+    p = retarget(traj)
+    t_plan = time.perf_counter() - t0
+    frames: list[np.ndarray] = []
+    r = replay(p, every=3 if video else 0, on_frame=lambda d: frames.append(d.qpos.copy()))
+    np.savez(out / "joints.npz", joints=p.joints, targets=p.targets, gripper=p.gripper,
+             segment=p.segment, pos_residual=p.ik.pos_residual, rot_residual=p.ik.rot_residual,
+             dt=p.dt, weld_step=p.weld_step)
+    res = {"task": p.task, "robot_success": r.success, "proxy_success": traj.proxy_success,
+           "grasped": r.grasped, "grasp_mode": "weld at closure (contacts fingers/hand-handle)",
+           "grasp_error_m": r.grasp_error, "final_object_state": np.asarray(r.object_state[-1]).tolist(),
+           "ik_seconds": p.ik.seconds, "plan_seconds": t_plan, "steps": len(p.targets),
+           "ik_max_pos_residual_m": float(p.ik.pos_residual.max()),
+           "ik_max_rot_residual_rad": float(p.ik.rot_residual.max()),
+           "unreachable": [dataclasses.asdict(f) for f in p.ik.failures],
+           "placement": dataclasses.asdict(p.placement)}
+    if video and frames:
+        res["video"] = render_video(p, np.stack(frames), out / "robot.mp4").name
+    (out / "result.json").write_text(json.dumps(res, indent=2) + "\n")
+    log(f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
+        f"{'success' if traj.proxy_success else 'failure'}), {len(p.ik.failures)} unreachable "
+        f"target(s), IK {p.ik.seconds:.2f} s -> {out}")
+    return res
+
+
+def _main(args: argparse.Namespace) -> int:
+    res = run_retarget(args.run_dir, video=not args.no_video)
+    return 0 if res["robot_success"] else 1
+
+
+def add_subcommand(subparsers) -> None:
+    p = subparsers.add_parser("retarget", help="retarget a run's proxy trajectory to a Franka Panda",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("run_dir", help=f"run directory holding {FILENAME}")
+    p.add_argument("--no-video", action="store_true", help="skip robot.mp4")
+    p.set_defaults(func=_main)

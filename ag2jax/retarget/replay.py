@@ -1,0 +1,92 @@
+"""Replays a retargeted joint trajectory on the simulated Panda (MuJoCo C) and scores it.
+
+Each robot control step (``plan.dt``) sets the position-servo targets of the 7 arm joints
+and the 2 fingers (ctrl = q_t, w_t / 2) and runs ``round(dt / timestep)`` physics steps.
+The links carry ideal gravity compensation. Grasping: the fingers touch the handle by
+contact (fingers/hand vs ``handle`` only), and -- because a friction grasp of a 2.4 cm
+primitive handle through stiff position servos slips -- the grasp is **held by a weld
+equality activated at closure** (``grasp_weld``, hand <-> object, relative pose = the one
+at closure, so activation moves nothing), only if the grasp site is within
+``weld_tolerance`` of its grasp target at that moment. The task's success predicate is
+evaluated after every step and latched, as in the proxy env.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import mujoco
+import numpy as np
+
+from ag2jax import tasks as tasks_lib
+from ag2jax.retarget import robot as R
+from ag2jax.retarget.retarget import RobotPlan, scene_model
+
+
+@dataclasses.dataclass
+class ReplayResult:
+    success: bool
+    grasped: bool                 # weld engaged at closure
+    grasp_error: float            # m, grasp site - grasp target at closure
+    object_state: np.ndarray      # [N] object joint position (or [N, 3] free body position)
+    tracking_error: np.ndarray    # [N] m, grasp site - target
+    qpos: np.ndarray              # [N, nq]
+
+
+def _activate_weld(m: mujoco.MjModel, d: mujoco.MjData, eq: int) -> None:
+    """Sets the weld's relative pose to the current one (body2 in body1's frame) and enables it."""
+    b1, b2 = m.eq_obj1id[eq], m.eq_obj2id[eq]
+    r1 = d.xmat[b1].reshape(3, 3)
+    relpos = r1.T @ (d.xpos[b2] - d.xpos[b1])
+    q1inv, relq = np.zeros(4), np.zeros(4)
+    mujoco.mju_negQuat(q1inv, d.xquat[b1])
+    mujoco.mju_mulQuat(relq, q1inv, d.xquat[b2])
+    m.eq_data[eq, :3] = 0.0
+    m.eq_data[eq, 3:6] = relpos
+    m.eq_data[eq, 6:10] = relq
+    m.eq_data[eq, 10] = 1.0
+    d.eq_active[eq] = 1
+
+
+def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
+           on_frame=None) -> ReplayResult:
+    """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps."""
+    if p.ik is None:
+        raise ValueError("replay needs a solved plan (call retarget.solve first)")
+    task = tasks_lib.get(p.task)
+    m = scene_model(p.task, p.placement)
+    m = copy.copy(m)   # eq_data is edited at closure: never touch the cached model
+    ix = R.robot_index(m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, task)
+    d.ctrl[ix.arm_act] = d.qpos[ix.arm_qadr]
+    d.ctrl[ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
+    mujoco.mj_forward(m, d)
+    sub = max(1, int(round(p.dt / m.opt.timestep)))
+    jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
+    qa, n_obj = m.jnt_qposadr[jnt], (1 if task.kind == "joint" else 3)
+    joints = p.joints
+    N = len(joints)
+    obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
+    success, grasped, gerr = False, False, float("nan")
+    for i in range(N):
+        d.ctrl[ix.arm_act] = joints[i, :7]
+        d.ctrl[ix.finger_act] = joints[i, 7:]
+        for _ in range(sub):
+            mujoco.mj_step(m, d)
+        if not np.all(np.isfinite(d.qpos)):
+            raise FloatingPointError(f"replay of {p.task!r}: simulation diverged at robot step {i}")
+        err[i] = np.linalg.norm(d.site_xpos[ix.grasp_site] - p.targets[i, :3, 3])
+        if i == p.weld_step:
+            gerr = float(err[i])
+            if gerr <= weld_tolerance:
+                _activate_weld(m, d, ix.weld)
+                grasped = True
+        x = d.qpos[qa:qa + n_obj].copy()
+        obj[i], qs[i] = x, d.qpos
+        success = success or bool(task.success(x))
+        if on_frame is not None and every and i % every == 0:
+            on_frame(d)
+    d.eq_active[ix.weld] = 0
+    return ReplayResult(success, grasped, gerr, obj[:, 0] if n_obj == 1 else obj, err, qs)

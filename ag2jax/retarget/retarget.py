@@ -1,0 +1,215 @@
+"""Proxy trajectory -> 6D grasp-site targets -> joint trajectory (paper: "Robot-Specific
+Action Retargeting").
+
+Robot control steps are ``control_dt / time_scale`` long. Segments, in order:
+
+1. lead-in: slerp/lerp from the ready-pose hand to the first exploration target;
+2. exploration: p_t^hand = p_t^proxy + d_pre n with the fixed approach rotation R_G of the
+   grasp at the initial state (so the hand reaches the pre-grasp pose as the proxy reaches
+   the attach point);
+3. pre-grasp: to T_pre = (R_G, c + d_pre n) at the attach point c of the switch step k;
+4. approach: T_pre -> T_G = (R_G, c); 5. close: the gripper closes to ``w - squeeze``;
+6. interaction: the object's recorded motion drives the grasp frame rigidly,
+   T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
+
+Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The base placement is
+searched over ``PlacementConfig`` candidates (reach, drop): the first whose key poses
+(pre-grasp, grasp at init, grasp at the goal state) are all reachable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import mujoco
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from ag2jax import tasks as tasks_lib
+from ag2jax.retarget import robot as R
+from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
+from ag2jax.retarget.ik import FrankaIK, IKConfig, IKResult, pose
+from ag2jax.retarget.trajectory import ProxyTrajectory
+from ag2jax.tasks.config import TaskConfig
+from ag2jax.tasks.model import compile_task
+
+# Segment labels per robot step.
+LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
+
+
+@dataclasses.dataclass(frozen=True)
+class RetargetConfig:
+    time_scale: int = 3          # robot steps per proxy step
+    lead_steps: int = 40
+    pre_steps: int = 20
+    approach_steps: int = 20
+    settle_steps: int = 10
+    close_steps: int = 20
+    hold_steps: int = 40
+    pregrasp: float = 0.08       # m back along the outward normal
+    squeeze: float = 0.004       # m narrower than the handle when closed
+    ik: IKConfig = IKConfig()
+
+
+@dataclasses.dataclass(frozen=True)
+class PlacementConfig:
+    """Base placement candidates (`robot.placement_for` reach / drop), tried in order."""
+
+    candidates: tuple[tuple[float, float], ...] = ((0.65, 0.7), (0.55, 0.7), (0.65, 0.6),
+                                                   (0.55, 0.6), (0.75, 0.7))
+
+
+@dataclasses.dataclass
+class RobotPlan:
+    task: str
+    placement: R.RobotPlacement
+    targets: np.ndarray      # [N, 4, 4] grasp-site poses
+    gripper: np.ndarray      # [N] commanded jaw width (m)
+    segment: np.ndarray      # [N] segment label
+    grasp: ParallelGrasp
+    weld_step: int           # robot step at which the grasp closes
+    dt: float                # robot control step (s)
+    ik: IKResult | None = None
+
+    @property
+    def joints(self) -> np.ndarray:
+        """[N, 9]: 7 arm joints + 2 finger joints."""
+        if self.ik is None:
+            raise ValueError("plan has no IK solution yet")
+        m = scene_model(self.task, self.placement)
+        ix = R.robot_index(m)
+        fingers = np.repeat(self.gripper[:, None] / 2, 2, axis=1)
+        return np.concatenate([self.ik.q[:, ix.arm_qadr], fingers], axis=1)
+
+
+@functools.lru_cache(maxsize=16)
+def scene_model(task_name: str, placement: R.RobotPlacement) -> mujoco.MjModel:
+    return R.robot_scene_spec(tasks_lib.get(task_name), placement, visual_meshes=False).compile()
+
+
+def _interp(T0: np.ndarray, T1: np.ndarray, n: int) -> list[np.ndarray]:
+    """n poses from T0 (excluded) to T1 (included): lerp positions, slerp rotations."""
+    sl = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))
+    return [pose(sl(a).as_matrix(), (1 - a) * T0[:3, 3] + a * T1[:3, 3])
+            for a in np.linspace(0, 1, n + 1)[1:]]
+
+
+def _upsample(Ts: list[np.ndarray], k: int) -> list[np.ndarray]:
+    out = [Ts[0]]
+    for a, b in zip(Ts[:-1], Ts[1:]):
+        out += _interp(a, b, k)
+    return out
+
+
+def _object_pose(traj: ProxyTrajectory, t: int) -> np.ndarray:
+    q = traj.object_quat[t]
+    return pose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), traj.object_pos[t])
+
+
+def _set_object(m, d, task: TaskConfig, x) -> None:
+    jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
+    a = m.jnt_qposadr[jnt]
+    d.qpos[a:a + len(x)] = x
+    mujoco.mj_kinematics(m, d)
+
+
+def grasp_at(task: TaskConfig, m: mujoco.MjModel, object_qpos, attach_idx: int,
+             ref_rot: np.ndarray, pregrasp: float) -> ParallelGrasp:
+    """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``."""
+    _, tm = compile_task(task)
+    if not 0 <= attach_idx < len(tm.attach_local):
+        raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, task)
+    _set_object(m, d, task, np.atleast_1d(object_qpos))
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
+    c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
+    _, rot, half = handle_box(m, d, task.attach[0].geom)
+    return parallel_grasp(c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp)
+
+
+def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, task)
+    mujoco.mj_kinematics(m, d)
+    ix = R.robot_index(m)
+    return d.qpos.copy(), pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
+
+
+@functools.lru_cache(maxsize=16)
+def choose_placement(task_name: str, cfg: PlacementConfig = PlacementConfig(),
+                     pregrasp: float = 0.08) -> R.RobotPlacement:
+    """The first candidate placement whose key grasp poses are reachable by IK."""
+    task = tasks_lib.get(task_name)
+    tried = []
+    for reach, drop in cfg.candidates:
+        pl = R.placement_for(task, reach=reach, drop=drop)
+        m = scene_model(task_name, pl)
+        q0, T0 = _ready_hand(m, task)
+        g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp)
+        g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp)
+        keys = _interp(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
+        keys += _interp(keys[-1], pose(g1.rot, g1.pos), 10)
+        res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
+        if res.ok:
+            return pl
+        tried.append((reach, drop, len(res.failures)))
+    raise ValueError(f"task {task_name!r}: no reachable base placement among (reach, drop, "
+                     f"#unreachable) = {tried}")
+
+
+def plan(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
+         placement: R.RobotPlacement | None = None) -> RobotPlan:
+    """Grasp-site targets, gripper widths and segment labels for a proxy trajectory."""
+    task = tasks_lib.get(traj.task)
+    k = traj.switch_step
+    if k is None:
+        raise ValueError(f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): "
+                         "nothing to retarget")
+    placement = placement or choose_placement(traj.task, pregrasp=cfg.pregrasp)
+    m = scene_model(traj.task, placement)
+    _, T_ready = _ready_hand(m, task)
+    g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp)
+    g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp)
+    targets: list[np.ndarray] = []
+    seg: list[int] = []
+    width: list[float] = []
+
+    def add(Ts, label, w):
+        targets.extend(Ts)
+        seg.extend([label] * len(Ts))
+        width.extend([w] * len(Ts) if np.isscalar(w) else list(w))
+
+    wmax = R.GRIPPER_MAX_WIDTH
+    explore = [pose(g.rot, traj.proxy_pos[t] + cfg.pregrasp * g.normal) for t in range(k)]
+    add(_interp(T_ready, explore[0], cfg.lead_steps), LEAD, wmax)
+    add(_upsample(explore, cfg.time_scale), EXPLORE, wmax)
+    T_pre, T_g = pose(g.rot, g.pregrasp_pos), pose(g.rot, g.pos)
+    add(_interp(targets[-1], T_pre, cfg.pre_steps) + [T_pre] * cfg.settle_steps, PRE, wmax)
+    add(_interp(T_pre, T_g, cfg.approach_steps) + [T_g] * cfg.settle_steps, APPROACH, wmax)
+    closed = max(g.width - cfg.squeeze, 0.0)
+    add([T_g] * cfg.close_steps, CLOSE, np.linspace(wmax, closed, cfg.close_steps))
+    weld_step = len(targets) - 1
+    Tk_inv = np.linalg.inv(_object_pose(traj, k))
+    inter = [_object_pose(traj, t) @ Tk_inv @ T_g for t in range(k, len(traj.proxy_pos))]
+    add(_upsample(inter, cfg.time_scale)[1:], INTERACT, closed)
+    add([targets[-1]] * cfg.hold_steps, HOLD, closed)
+    return RobotPlan(traj.task, placement, np.stack(targets), np.asarray(width), np.asarray(seg),
+                     g, weld_step, traj.control_dt / cfg.time_scale)
+
+
+def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> RobotPlan:
+    """Fills ``p.ik`` with the joint trajectory (unreachable targets reported in it)."""
+    task = tasks_lib.get(p.task)
+    m = scene_model(p.task, p.placement)
+    q0, _ = _ready_hand(m, task)
+    p.ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(
+        q0, p.targets, posture=q0, strict=strict)
+    return p
+
+
+def retarget(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
+             strict: bool = False) -> RobotPlan:
+    """``plan`` + ``solve``: the robot plan with its joint trajectory."""
+    return solve(plan(traj, cfg), cfg.ik, strict)

@@ -1,0 +1,234 @@
+"""`FrankaEnv`: the native-action ablation ("w/o Act.Repr."), the Panda itself as the agent.
+
+Same interface as `ag2jax.envs.ProxyEnv` (brax ``Env``: ``reset(rng)``, ``step(state, a)``,
+``info``/``metrics`` keys, ``RewardFn`` hook, ``object_state``, ``attach_world``,
+``proxy_pos`` (here: the grasp site), ``renderer``, ``state_at``, ``tm``), so the visual
+reward and PPO run unchanged. One control step = ``substeps`` MJX steps. Actions in [-1, 1]:
+
+- ``joint_delta`` (8): u <- clip(u + dq_max a[:7], ctrlrange) for the arm servos;
+- ``ee_delta`` (4): dp = dp_max a[:3] for the grasp site, mapped to joints by damped
+  least squares, dq = J^T (J J^T + lambda I)^-1 dp (J: site position Jacobian, arm dofs),
+  u = clip(q + dq);
+- the last entry sets the gripper: each finger's target (1 - a) / 2 * 0.04 m (a = 1: closed).
+
+The robot is in ``AGENT_GROUP`` (hidden in reward renders). Contacts: only the two finger
+pad boxes and the hand primitives against the ``handle`` (grasp by friction; no weld).
+``info['phase']`` is 1 while the gripper is closed to less than the handle-sized width
+within 3 cm of an attach point (for the oracle reward's reach term).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from brax.envs.base import Env, State
+from mujoco import mjx
+
+from ag2jax import tasks as tasks_lib
+from ag2jax.envs.proxy_env import ProgressReward, RewardFn
+from ag2jax.render.raycast import RenderConfig, make_renderer
+from ag2jax.retarget import robot as R
+from ag2jax.tasks.config import TaskConfig
+from ag2jax.tasks.model import TaskModel, compile_task
+
+ACTIONS = ("joint_delta", "ee_delta")
+
+
+@dataclasses.dataclass(frozen=True)
+class FrankaEnvConfig:
+    action: str = "joint_delta"
+    max_joint_delta: float = 0.05   # rad per control step at |a| = 1
+    max_ee_delta: float = 0.02      # m per control step at |a| = 1
+    substeps: int = 4
+    dls_damping: float = 1e-3
+    placement: R.RobotPlacement | None = None   # None: searched (retarget.choose_placement)
+
+    def __post_init__(self):
+        if self.action not in ACTIONS:
+            raise ValueError(f"FrankaEnvConfig.action {self.action!r} unknown; valid: {list(ACTIONS)}")
+        if self.max_joint_delta <= 0 or self.max_ee_delta <= 0 or self.substeps < 1:
+            raise ValueError("FrankaEnvConfig: deltas must be > 0 and substeps >= 1")
+
+
+def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
+    """The primitive-only robot scene for MJX (no weld; finger capsules do not collide)."""
+    from ag2jax.retarget.retarget import choose_placement
+    pl = cfg.placement or choose_placement(task.name)
+    spec = R.robot_scene_spec(task, pl, visual_meshes=False,
+                              timestep=task.control_dt / cfg.substeps)
+    spec.option.iterations, spec.option.ls_iterations = 4, 8
+    for eq in list(spec.equalities):
+        spec.delete(eq)
+    for b in spec.bodies:
+        if "finger" in b.name:
+            for g in b.geoms:
+                if g.type != mujoco.mjtGeom.mjGEOM_BOX:
+                    g.contype = 0
+    return spec.compile()
+
+
+class FrankaEnv(Env):
+    def __init__(self, task: TaskConfig | str, config: FrankaEnvConfig = FrankaEnvConfig(),
+                 reward_fn: RewardFn | None = None):
+        self.task = tasks_lib.get(task) if isinstance(task, str) else task
+        self.config = config
+        self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
+        m = franka_model(self.task, config)
+        self.mj_model = m
+        self.ix = R.robot_index(m)
+        _, ptm = compile_task(self.task)
+        jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, self.task.object_joint)
+        body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.task.object_body)
+        self.tm = TaskModel(proxy_qadr=-1, proxy_dadr=-1, object_body=body,
+                            object_qadr=int(m.jnt_qposadr[jnt]), object_dadr=int(m.jnt_dofadr[jnt]),
+                            object_joint=jnt, kind=self.task.kind, attach_local=ptm.attach_local,
+                            qpos0=R.ready_qpos(m, self.task))
+        self.mjx_model = mjx.put_model(m, impl="jax")
+        q0 = jnp.asarray(self.tm.qpos0)
+        ctrl0 = np.zeros(m.nu)
+        ctrl0[self.ix.arm_act] = R.READY_Q
+        ctrl0[self.ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
+        d0 = mjx.make_data(self.mjx_model, impl="jax").replace(qpos=q0, ctrl=jnp.asarray(ctrl0))
+        self._data0 = mjx.forward(self.mjx_model, d0)
+        self._attach_local = jnp.asarray(ptm.attach_local, jnp.float32)
+        self._lo = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 0])
+        self._hi = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 1])
+        hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.task.attach[0].geom)
+        self._handle_width = float(2 * np.min(m.geom_size[hid]))
+        self._obj_n = 1 if self.task.kind == "joint" else 3
+
+    # ----------------------------------------------------------------- brax Env interface
+    @property
+    def observation_size(self) -> int:
+        return 22 + (2 if self.task.kind == "joint" else 13)
+
+    @property
+    def action_size(self) -> int:
+        return 8 if self.config.action == "joint_delta" else 4
+
+    @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
+    def dt(self) -> float:
+        return self.task.control_dt
+
+    @property
+    def episode_length(self) -> int:
+        return self.task.episode_length
+
+    # ----------------------------------------------------------------- state helpers
+    def proxy_pos(self, d: mjx.Data) -> jax.Array:
+        """The agent's point: the grasp site (world)."""
+        return d.site_xpos[self.ix.grasp_site]
+
+    def attach_world(self, d: mjx.Data) -> jax.Array:
+        b = self.tm.object_body
+        return d.xpos[b][None] + self._attach_local @ d.xmat[b].T
+
+    def object_state(self, d: mjx.Data) -> jax.Array:
+        a = self.tm.object_qadr
+        return d.qpos[a:a + self._obj_n]
+
+    def _width(self, d):
+        return d.qpos[self.ix.finger_qadr[0]] + d.qpos[self.ix.finger_qadr[1]]
+
+    def _obs(self, d, info):
+        ix, qa, da = self.ix, self.tm.object_qadr, self.tm.object_dadr
+        p = self.proxy_pos(d)
+        att = self.attach_world(d)
+        nearest = att[jnp.argmin(jnp.linalg.norm(att - p[None], axis=-1))]
+        obj = (jnp.stack([d.qpos[qa], d.qvel[da]]) if self.task.kind == "joint"
+               else jnp.concatenate([d.qpos[qa:qa + 7], d.qvel[da:da + 6]]))
+        t = info["step"].astype(jnp.float32) / self.episode_length
+        return jnp.concatenate([d.qpos[ix.arm_qadr], d.qvel[ix.arm_dadr], self._width(d)[None], p,
+                                nearest - p, obj, t[None]]).astype(jnp.float32)
+
+    def _initial_info(self):
+        zero = jnp.zeros((), jnp.float32)
+        return {"step": jnp.zeros((), jnp.int32), "target": jnp.asarray(R.READY_Q, jnp.float32),
+                "phase": zero, "attach_idx": jnp.zeros((), jnp.int32), "success": zero,
+                "truncation": zero}
+
+    def _metrics(self, d, info, nan_reset):
+        return {"success": info["success"], "progress": self.task.progress(self.object_state(d)),
+                "phase": info["phase"], "nan_reset": nan_reset}
+
+    def reset(self, rng: jax.Array) -> State:
+        del rng
+        d = self._data0
+        info = self._initial_info()
+        info.update(self.reward_fn.reset(self, d))
+        zero = jnp.zeros((), jnp.float32)
+        return State(pipeline_state=d, obs=self._obs(d, info), reward=zero, done=zero,
+                     metrics=self._metrics(d, info, zero), info=info)
+
+    def _arm_target(self, d, info, a):
+        if self.config.action == "joint_delta":
+            return info["target"] + self.config.max_joint_delta * a[:7]
+        dp = self.config.max_ee_delta * a[:3]
+        jacp, _ = mjx.jac(self.mjx_model, d, self.proxy_pos(d), self.ix.hand_body)
+        J = jacp[self.ix.arm_dadr].T                                   # [3, 7]
+        lam = self.config.dls_damping
+        dq = J.T @ jnp.linalg.solve(J @ J.T + lam * jnp.eye(3), dp)
+        return d.qpos[self.ix.arm_qadr] + dq
+
+    def step(self, state: State, action: jax.Array) -> State:
+        info = dict(state.info)
+        d = state.pipeline_state
+        a = jnp.clip(action, -1.0, 1.0)
+        target = jnp.clip(self._arm_target(d, info, a), self._lo, self._hi).astype(jnp.float32)
+        finger = (1.0 - a[-1]) / 2 * (R.GRIPPER_MAX_WIDTH / 2)
+        ctrl = d.ctrl.at[self.ix.arm_act].set(target).at[self.ix.finger_act].set(finger)
+
+        def body(dd, _):
+            return mjx.step(self.mjx_model, dd), None
+        d = jax.lax.scan(body, d.replace(ctrl=ctrl), None, length=self.config.substeps)[0]
+
+        att = self.attach_world(d)
+        dist = jnp.linalg.norm(att - self.proxy_pos(d)[None], axis=-1)
+        idx = jnp.argmin(dist)
+        phase = ((dist[idx] < 0.03) & (self._width(d) < self._handle_width + 0.004)).astype(jnp.float32)
+        ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
+        step = info["step"] + 1
+        success = jnp.maximum(info["success"],
+                              self.task.success(self.object_state(d)).astype(jnp.float32))
+        info.update(step=step, target=target, phase=phase, attach_idx=idx.astype(jnp.int32),
+                    success=success)
+        reward, extra = self.reward_fn(self, d, info)
+        info.update(extra)
+        fresh = self._initial_info()
+        fresh.update(self.reward_fn.reset(self, self._data0))
+        d = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), self._data0, d)
+        info = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), {k: fresh[k] for k in info}, info)
+        reward = jnp.where(ok, reward, 0.0).astype(jnp.float32)
+        nan_reset = (~ok).astype(jnp.float32)
+        done = ((step >= self.episode_length) | ~ok).astype(jnp.float32)
+        info["truncation"] = done
+        return State(pipeline_state=d, obs=self._obs(d, info), reward=reward, done=done,
+                     metrics=self._metrics(d, info, nan_reset), info=info)
+
+    def renderer(self, cfg: RenderConfig = RenderConfig()):
+        return make_renderer(self.mj_model, self.mjx_model, cfg)
+
+    def state_at(self, qpos: np.ndarray) -> mjx.Data:
+        d = self._data0.replace(qpos=jnp.asarray(qpos, self._data0.qpos.dtype),
+                                qvel=jnp.zeros_like(self._data0.qvel))
+        return mjx.forward(self.mjx_model, d)
+
+
+def make_agent_env(task: TaskConfig | str, agent: str = "proxy", **kw):
+    """``agent='proxy'``: ProxyEnv; ``'franka'`` / ``'franka_ee'``: FrankaEnv (joint / EE deltas)."""
+    if agent == "proxy":
+        from ag2jax.envs import make
+        return make(task, **kw)
+    if agent in ("franka", "franka_joint"):
+        return FrankaEnv(task, FrankaEnvConfig(action="joint_delta", **kw))
+    if agent == "franka_ee":
+        return FrankaEnv(task, FrankaEnvConfig(action="ee_delta", **kw))
+    raise ValueError(f"unknown agent {agent!r}; valid: proxy, franka, franka_ee")

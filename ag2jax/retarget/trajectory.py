@@ -1,0 +1,103 @@
+"""`ProxyTrajectory`: what retargeting needs from one proxy rollout, as numpy arrays.
+
+Row 0 is the reset state, rows 1..T the states after each control step. Per row:
+proxy position p_t (world), phase (0 explore / 1 attached), attach index, the object's joint
+qpos (1 value, or 7 for a free body) and the object body pose (x_t, q_t) in world
+(quaternion w, x, y, z), and the latched success flag. Saved as ``proxy_trajectory.npz``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+from typing import Callable
+
+import jax
+import numpy as np
+
+FILENAME = "proxy_trajectory.npz"
+
+
+@dataclasses.dataclass(frozen=True)
+class ProxyTrajectory:
+    task: str
+    control_dt: float
+    proxy_pos: np.ndarray     # [T+1, 3]
+    phase: np.ndarray         # [T+1]
+    attach_idx: np.ndarray    # [T+1] int
+    object_qpos: np.ndarray   # [T+1, 1 | 7]
+    object_pos: np.ndarray    # [T+1, 3]
+    object_quat: np.ndarray   # [T+1, 4]
+    success: np.ndarray       # [T+1] latched
+
+    def __post_init__(self):
+        n = len(self.proxy_pos)
+        for f in ("phase", "attach_idx", "object_qpos", "object_pos", "object_quat", "success"):
+            if len(getattr(self, f)) != n:
+                raise ValueError(f"ProxyTrajectory.{f}: {len(getattr(self, f))} rows, expected {n}")
+
+    @property
+    def switch_step(self) -> int | None:
+        """First row with phase 1 (the attach step), or None if the proxy never attached."""
+        idx = np.flatnonzero(self.phase > 0.5)
+        return int(idx[0]) if len(idx) else None
+
+    @property
+    def proxy_success(self) -> bool:
+        return bool(self.success[-1] > 0.5)
+
+    def save(self, path: str | pathlib.Path) -> pathlib.Path:
+        path = pathlib.Path(path)
+        if path.is_dir():
+            path = path / FILENAME
+        arrays = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+        return path
+
+    @classmethod
+    def load(cls, path: str | pathlib.Path) -> "ProxyTrajectory":
+        path = pathlib.Path(path)
+        if path.is_dir():
+            path = path / FILENAME
+        if not path.is_file():
+            raise FileNotFoundError(f"no proxy trajectory at {path}")
+        z = np.load(path)
+        kw = {f.name: z[f.name] for f in dataclasses.fields(cls)}
+        kw["task"], kw["control_dt"] = str(kw["task"]), float(kw["control_dt"])
+        return cls(**kw)
+
+
+def _row(env, state) -> dict:
+    d = state.pipeline_state
+    b = env.tm.object_body
+    n = 1 if env.task.kind == "joint" else 7
+    a = env.tm.object_qadr
+    return {"proxy_pos": env.proxy_pos(d), "phase": state.info["phase"],
+            "attach_idx": state.info["attach_idx"], "object_qpos": d.qpos[a:a + n],
+            "object_pos": d.xpos[b], "object_quat": d.xquat[b], "success": state.info["success"]}
+
+
+def record_proxy_trajectory(env, policy: Callable, rng: jax.Array | None = None) -> ProxyTrajectory:
+    """Rolls ``policy(state) -> action`` for one episode of ``env`` (a ProxyEnv) and records it."""
+    from ag2jax.envs.rollout import rollout
+    if not callable(policy):
+        raise TypeError(f"policy must be callable state -> action, got {type(policy).__name__}")
+    s0 = env.reset(rng if rng is not None else jax.random.PRNGKey(0))
+
+    @jax.jit
+    def run(s):
+        _, rows = rollout(env, policy, s, keep=lambda st: _row(env, st))
+        return rows
+    rows = run(s0)
+    first = _row(env, s0)
+    cat = {k: np.concatenate([np.asarray(first[k])[None], np.asarray(v)]) for k, v in rows.items()}
+    cat["attach_idx"] = cat["attach_idx"].astype(np.int32)
+    return ProxyTrajectory(task=env.task.name, control_dt=float(env.dt), **cat)
+
+
+def expert_trajectory(task: str) -> ProxyTrajectory:
+    """The scripted expert's proxy trajectory on ``task`` (succeeds on every task)."""
+    from ag2jax.envs import make
+    from ag2jax.envs.expert import expert_action
+    env = make(task)
+    return record_proxy_trajectory(env, lambda s: expert_action(env, s))

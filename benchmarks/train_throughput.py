@@ -1,0 +1,117 @@
+"""Env-steps/s of the full PPO loop with the visual reward vs (a) the oracle reward and
+(b) the encoder alone on the same batch.
+
+    python benchmarks/train_throughput.py                 # 2048 and 4096 envs, 128 px, ResNet50
+    python benchmarks/train_throughput.py --quick         # tiny CPU smoke run
+
+For each env count: brax PPO (``ag2jax.rl.ppo.run_ppo``, two epochs; the second one is timed
+so compilation is excluded) with the shaped visual reward and with the oracle reward, and the
+jitted encoder on a [num_envs, H, W, 3] batch of rendered frames (images/s = env-steps/s if the
+encoder were the only cost). Prints visual/encoder-only and visual/oracle ratios (goal on an
+H100: visual >= 0.7 x encoder-only) and writes CSV + JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import pathlib
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+
+from ag2jax.rl.config import PPOConfig, load_config  # noqa: E402
+
+
+def ppo_sps(cfg, encoder) -> float:
+    from ag2jax.api import build_env
+    from ag2jax.rl.ppo import run_ppo
+    env, _ = build_env(cfg, encoder)
+    got = []
+    with tempfile.TemporaryDirectory() as d:
+        run_ppo(env, cfg.ppo, cfg.seed, pathlib.Path(d), run_evals=False,
+                on_eval=lambda s, m: got.append(m.get("training/sps")))
+    return float(got[-1])   # second epoch: compiled already
+
+
+def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
+    from ag2jax.api import build_env
+    from ag2jax.render.raycast import RenderConfig
+    from ag2jax.vision.resnet import embed
+    variables, enc_cfg = encoder
+    env, _ = build_env(cfg.replace(reward="oracle"))
+    r = env.renderer(RenderConfig(cfg.image_size, cfg.image_size))
+    cam = env.task.camera(cfg.camera)
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
+    frames = jax.jit(jax.vmap(lambda d: r.render(d, cam).rgb))(states.pipeline_state)
+    f = jax.jit(lambda v, x: embed(v, x, enc_cfg))
+    f(variables, frames).block_until_ready()
+    t = time.perf_counter()
+    for _ in range(iters):
+        z = f(variables, frames)
+    z.block_until_ready()
+    return num_envs * iters / (time.perf_counter() - t)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="pull_drawer")
+    ap.add_argument("--camera", default="front")
+    ap.add_argument("--envs", default="2048,4096")
+    ap.add_argument("--image-size", type=int, default=128)
+    ap.add_argument("--depth", type=int, default=50, help="random-init ResNet depth (weights do not matter here)")
+    ap.add_argument("--encoder", default=None, help="use this encoder instead of a random-init one")
+    ap.add_argument("--unroll", type=int, default=10)
+    ap.add_argument("--out", default="benchmarks/results")
+    ap.add_argument("--quick", action="store_true", help="tiny CPU smoke run (8 envs, 32 px, ResNet18)")
+    a = ap.parse_args(argv)
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder, load_encoder
+    if a.quick:
+        a.envs, a.image_size, a.depth, a.unroll = "8", 32, 18, 5
+    envs = [int(n) for n in a.envs.split(",")]
+    if a.encoder:
+        encoder = load_encoder(a.encoder)
+    else:
+        ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
+        encoder = (init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg)
+    device = jax.devices()[0].device_kind
+    print(f"device: {device} ({jax.default_backend()}), encoder ResNet{encoder[1].depth} "
+          f"{encoder[1].dtype}, {a.image_size} px, task {a.task}/{a.camera}")
+    rows = []
+    for n in envs:
+        batch = max(1, min(512, n // 4)) if not a.quick else n
+        mb = max(1, (4 * n) // batch) if not a.quick else 2
+        ppo = PPOConfig(num_envs=n, unroll_length=a.unroll, batch_size=batch, num_minibatches=mb,
+                        num_updates_per_batch=2, num_checkpoints=2, num_eval_envs=8,
+                        num_timesteps=2 * batch * mb * a.unroll)
+        cfg = load_config(a.task, "gpu" if not a.quick else "cpu",
+                          {"camera": a.camera, "image_size": a.image_size}).replace(ppo=ppo)
+        vis = ppo_sps(cfg.replace(reward="shaped"), encoder)
+        ora = ppo_sps(cfg.replace(reward="oracle"), None)
+        enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
+        row = {"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
+               "visual_sps": vis, "oracle_sps": ora, "encoder_only_sps": enc,
+               "visual_over_encoder": vis / enc, "visual_over_oracle": vis / ora}
+        rows.append(row)
+        print(f"envs {n:5d}: visual PPO {vis:10.0f} steps/s | oracle PPO {ora:10.0f} | encoder only "
+              f"{enc:10.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100) | "
+              f"visual/oracle {vis / ora:.3f}")
+    out = pathlib.Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"train_throughput{'_quick' if a.quick else ''}"
+    with open(f"{stem}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": rows}, indent=2) + "\n")
+    print(f"wrote {stem}.csv and {stem}.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

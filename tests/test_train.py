@@ -1,0 +1,118 @@
+"""Goal-conditioned PPO (tiny CPU configs): oracle learning, visual end-to-end, resume, errors."""
+
+import json
+import pathlib
+
+import jax
+import numpy as np
+import pytest
+
+from ag2jax.rl.config import TrainConfig, load_config
+
+TINY = dict(num_envs=8, unroll_length=10, batch_size=8, num_minibatches=2, num_updates_per_batch=2,
+            num_timesteps=1600, num_checkpoints=2, num_eval_envs=4, eval_episodes=4, video_size=32,
+            image_size=32)
+
+
+@pytest.fixture(scope="module")
+def encoder_dir(tmp_path_factory):
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder, save_encoder
+    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="bfloat16")
+    path = tmp_path_factory.mktemp("enc") / "encoder"
+    save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
+    return path
+
+
+def _artefacts(run: pathlib.Path):
+    for name in ("config.json", "goal.png", "metrics.csv", "curve.png", "eval.mp4", "summary.json"):
+        assert (run / name).is_file() and (run / name).stat().st_size > 0, name
+    assert any((run / "tb").iterdir())
+    assert any((run / "checkpoints").iterdir())
+
+
+def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
+    from ag2jax.api import train
+    cfg = load_config("pull_drawer", "cpu", {**TINY, "encoder": str(encoder_dir), "out_dir": str(tmp_path)})
+    res = train(cfg, log=lambda m: None)
+    _artefacts(res.run_dir)
+    s = json.loads((res.run_dir / "summary.json").read_text())
+    assert s["episodes"] == 4 and 0.0 <= s["success_rate"] <= 1.0 and s["reward"] == "shaped"
+    assert [m["step"] for m in res.metrics] == [0, 800, 1600]
+    assert np.isfinite(res.metrics[-1]["episode/sum_reward"])       # training episodes, visual reward
+    assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0
+    stored = json.loads((res.run_dir / "config.json").read_text())
+    assert TrainConfig.from_dict(stored).ppo == cfg.ppo
+    # a second run with the same config gets a new directory (nothing is overwritten)
+    assert res.run_dir.name == "pull_drawer-front-s0-shaped"
+
+
+# Shared by the oracle-learning and resume tests: identical graphs, so the second test hits the
+# compilation cache. 5 PPO updates of 1600 env steps per epoch.
+ORACLE = dict(reward="oracle", num_envs=16, unroll_length=25, batch_size=16, num_minibatches=4,
+              num_updates_per_batch=4, num_eval_envs=16, eval_episodes=16, video_size=32, learning_rate=1e-3)
+
+
+def test_oracle_ppo_improves_success(tmp_path):
+    from ag2jax.api import train
+    cfg = load_config("pull_drawer", "cpu", {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 32000,
+                                             "num_checkpoints": 4})
+    res = train(cfg, log=lambda m: None)
+    first, last = res.metrics[0], res.metrics[-1]
+    assert first["step"] == 0          # brax's evaluation of the untrained policy
+    assert last["eval/episode_final_success"] > first["eval/episode_final_success"]
+    assert res.success_rate > 0.0
+
+
+def test_resume_after_kill_reaches_same_steps(tmp_path):
+    from ag2jax import api
+    from ag2jax.rl.ppo import list_checkpoints
+    cfg = load_config("pull_drawer", "cpu", {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 24000,
+                                             "num_checkpoints": 3})
+
+    class Killed(RuntimeError):
+        pass
+
+    def kill(step, path):
+        raise Killed(step)
+
+    with pytest.raises(Killed):
+        api.train(cfg, log=lambda m: None, on_checkpoint=kill)
+    run = tmp_path / "pull_drawer-front-s0-oracle"
+    assert [s for s, _ in list_checkpoints(run)] == [8000]
+    assert not (run / "summary.json").exists()
+    res = api.train(resume=run, log=lambda m: None)
+    assert res.run_dir == run
+    assert [s for s, _ in list_checkpoints(run)] == [8000, 16000, 24000]
+    assert res.summary["steps"] == 24000 and (run / "summary.json").is_file()
+    import csv
+    steps = [int(float(r["step"])) for r in csv.DictReader((run / "metrics.csv").open())]
+    assert steps == [0, 8000, 16000, 24000]
+
+
+def test_bad_inputs(tmp_path):
+    from ag2jax.api import train
+    with pytest.raises(ValueError, match="unknown task 'nope'"):
+        load_config("nope")
+    with pytest.raises(ValueError, match="unknown camera 'top'.*front"):
+        load_config("pull_drawer", overrides={"camera": "top"})
+    with pytest.raises(ValueError, match=r"unknown config key\(s\) \['num_env'\].*num_envs"):
+        load_config("pull_drawer", overrides={"num_env": 4})
+    with pytest.raises(ValueError, match=r"unknown key\(s\) \['bogus'\]"):
+        TrainConfig.from_dict({"task": "pull_drawer", "bogus": 1})
+    with pytest.raises(ValueError, match="unknown profile"):
+        load_config("pull_drawer", "tpu")
+    with pytest.raises(ValueError, match="reward mode"):
+        load_config("pull_drawer", overrides={"reward": "sparse"})
+    cfg = load_config("pull_drawer", overrides={"encoder": str(tmp_path / "missing"), "out_dir": str(tmp_path)})
+    with pytest.raises(FileNotFoundError, match="encoder path .*missing"):
+        train(cfg, log=lambda m: None)
+    with pytest.raises(FileNotFoundError, match="not a run directory"):
+        train(resume=tmp_path, log=lambda m: None)
+
+
+def test_cli_errors(capsys, tmp_path):
+    from ag2jax.cli import main
+    assert main(["train", "--task", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown task 'nope'" in capsys.readouterr().err
+    assert main(["train", "--task", "pull_drawer", "--encoder", str(tmp_path / "x"), "--out", str(tmp_path)]) == 2
+    assert "encoder path" in capsys.readouterr().err
