@@ -16,6 +16,7 @@ state at all (bit-identical when only the agent moves).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import NamedTuple
 
@@ -105,6 +106,25 @@ class RayRenderer:
 
     def with_config(self, **changes) -> "RayRenderer":
         return RayRenderer(self.m, self.mx, dataclasses.replace(self.cfg, **changes))
+
+    def with_arrays(self, mx: mjx.Model | None = None, albedo=None, geom_size=None,
+                    light=None) -> "RayRenderer":
+        """A copy rendering with (possibly traced) arrays swapped in, for procedural scenes.
+
+        ``mx``: another MJX model of the same structure; ``albedo``: per-geom RGB [ngeom, 3];
+        ``geom_size``: [ngeom, 3]; ``light``: direction towards the light scaled by its
+        intensity (the default light is unit length), used as given.
+        """
+        r = copy.copy(self)
+        if mx is not None:
+            r.mx = mx
+        if albedo is not None:
+            r._albedo = jnp.asarray(albedo, jnp.float32)
+        if geom_size is not None:
+            r._gsize = jnp.asarray(geom_size, jnp.float32)
+        if light is not None:
+            r._light = jnp.asarray(light, jnp.float32)
+        return r
 
     def _cast(self, d, origin, dirs):
         return jax.vmap(lambda v: mjx.ray(self.mx, d, origin, v, self._groups))(dirs)

@@ -88,12 +88,13 @@ class FrankaEnv(Env):
                             object_joint=jnt, kind=self.task.kind, attach_local=ptm.attach_local,
                             qpos0=R.ready_qpos(m, self.task))
         self.mjx_model = mjx.put_model(m, impl="jax")
-        q0 = jnp.asarray(self.tm.qpos0)
-        ctrl0 = np.zeros(m.nu)
-        ctrl0[self.ix.arm_act] = R.READY_Q
-        ctrl0[self.ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
-        d0 = mjx.make_data(self.mjx_model, impl="jax").replace(qpos=q0, ctrl=jnp.asarray(ctrl0))
-        self._data0 = mjx.forward(self.mjx_model, d0)
+        # Start state by MuJoCo C (jitting mjx.forward here would cost ~25 s of CPU compile).
+        d0 = mujoco.MjData(m)
+        d0.qpos[:] = self.tm.qpos0
+        d0.ctrl[self.ix.arm_act] = R.READY_Q
+        d0.ctrl[self.ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
+        mujoco.mj_forward(m, d0)
+        self._data0 = mjx.put_data(m, d0, impl="jax")
         self._attach_local = jnp.asarray(ptm.attach_local, jnp.float32)
         self._lo = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 0])
         self._hi = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 1])
@@ -217,9 +218,10 @@ class FrankaEnv(Env):
         return make_renderer(self.mj_model, self.mjx_model, cfg)
 
     def state_at(self, qpos: np.ndarray) -> mjx.Data:
-        d = self._data0.replace(qpos=jnp.asarray(qpos, self._data0.qpos.dtype),
-                                qvel=jnp.zeros_like(self._data0.qvel))
-        return mjx.forward(self.mjx_model, d)
+        d = mujoco.MjData(self.mj_model)
+        d.qpos[:] = np.asarray(qpos)
+        mujoco.mj_forward(self.mj_model, d)
+        return mjx.put_data(self.mj_model, d, impl="jax")
 
 
 def make_agent_env(task: TaskConfig | str, agent: str = "proxy", **kw):

@@ -24,7 +24,6 @@ avatar geom. Layout written by :func:`make_demos` (read by ``python -m ag2jax pr
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import json
 import pathlib
@@ -168,8 +167,7 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
     mocap_id = int(v.m.body_mocapid[mujoco.mj_name2id(v.m, mujoco.mjtObj.mjOBJ_BODY, A.AVATAR_BODY)])
 
     def fn(mx, x):
-        r = copy.copy(base)
-        r.mx, r._albedo, r._gsize, r._light = mx, x["albedo"], x["gsize"], x["light"]
+        r = base.with_arrays(mx=mx, albedo=x["albedo"], geom_size=x["gsize"], light=x["light"])
         u = x["u"]
         t_r, t_g, t_m = x["timing"][0], x["timing"][1], x["timing"][2]
         s_obj = _smooth((u - t_g) / (t_m - t_g))
