@@ -26,6 +26,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # Multi-host: join the jax.distributed job named by AG2JAX_COORDINATOR / AG2JAX_NUM_PROCESSES /
+    # AG2JAX_PROCESS_ID before any command module can touch a JAX backend (no-op when unset).
+    from ag2jax.distributed import initialize_from_env, parse_env
+
+    try:
+        if parse_env() is not None:  # single-process runs leave the backend untouched here
+            initialize_from_env()
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -32,6 +32,17 @@ QUICK = dict(num_envs=8, unroll_length=10, batch_size=8, num_minibatches=2, num_
              image_size=32)
 
 
+def quick_encoder(out: pathlib.Path) -> pathlib.Path:
+    """A random-init ResNet18 (32 px) for --quick smoke runs, so no pretraining is needed."""
+    import jax
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder, save_encoder
+    path = out / "quick_encoder"
+    if not (path / "encoder_config.json").is_file():
+        cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32")
+        save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
+    return path
+
+
 def table(rows: list[dict], label: str) -> str:
     """Markdown: per-task successes, then our suite averages beside the paper's rows."""
     tasks = sorted({r["task"] for r in rows}, key=lambda t: [r["task"] for r in rows].index(t))
@@ -83,6 +94,9 @@ def main(argv=None) -> int:
         raise SystemExit("--seeds must be >= 1")
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.quick and not a.encoder and a.reward != "oracle":
+        a.encoder = str(quick_encoder(out))
+        print(f"--quick: random-init ResNet18 encoder {a.encoder} (smoke run only, not a result)")
     rows = []
     for t in names:
         for seed in range(a.seeds):

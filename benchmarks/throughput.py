@@ -5,7 +5,8 @@ Prints a markdown table and writes CSV + JSON to ``--out``:
 - physics: env control steps/s (each = ``substeps`` MJX physics steps) of ``pull_drawer``
   with random actions, ``--steps`` steps inside one jitted ``lax.scan``, for each env count;
 - render: frames/s of shaded RGB (+ depth + geom id) at each resolution and env count, agent
-  hidden, and of a bare ``mjx.ray`` depth + geom-id probe for comparison;
+  hidden, with the fused primitive caster (also with shadows) and with vmapped ``mjx.ray``,
+  and of a bare ``mjx.ray`` depth + geom-id probe for comparison;
 - compile: wall time to jit-compile one batched env step.
 
 Goals on one H100: >= 1M proxy-env physics steps/s; shaded RGB >= 200k frames/s at 128 px;
@@ -61,11 +62,13 @@ def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
             "physics_rate": sps * env.task.substeps, "compile_s": compile_s}
 
 
-def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, bare: bool) -> dict:
+def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, bare: bool,
+                 caster: str = "fused", shadows: bool = False) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     d = jax.jit(jax.vmap(env.reset))(keys).pipeline_state
     cam = env.task.camera("front")
-    renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk))
+    renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk, caster=caster,
+                                         shadows=shadows))
     if bare:
         origin, dirs, _ = camera_rays(cam, res, res)
         groups = renderer._groups
@@ -81,7 +84,8 @@ def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, 
     jax.block_until_ready(fn(d))
     compile_s = time.perf_counter() - t0
     dt = _time(fn, d, repeats=repeats)
-    return {"kind": "render_bare" if bare else "render_rgb", "envs": num_envs, "res": res,
+    kind = "render_bare" if bare else f"render_rgb_{caster}" + ("_shadows" if shadows else "")
+    return {"kind": kind, "envs": num_envs, "res": res,
             "rate": num_envs / dt, "physics_rate": "", "compile_s": compile_s}
 
 
@@ -123,11 +127,14 @@ def main(argv=None) -> int:
         print(rows[-1], flush=True)
     for res in map(int, args.resolutions.split(",")):
         for n in map(int, args.render_envs.split(",")):
-            for bare in (False, True):
+            variants = [(False, "fused", False), (False, "fused", True), (False, "mjx", False),
+                        (True, "mjx", False)]
+            for bare, caster, shadows in variants:
                 try:
-                    rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), bare))
+                    rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), bare,
+                                             caster, shadows))
                 except Exception as e:  # noqa: BLE001 - report OOMs etc. in the table
-                    rows.append({"kind": "render_bare" if bare else "render_rgb", "envs": n,
+                    rows.append({"kind": "render_bare" if bare else f"render_rgb_{caster}", "envs": n,
                                  "res": res, "rate": float("nan"), "physics_rate": "",
                                  "compile_s": float("nan"), "error": type(e).__name__})
                 print(rows[-1], flush=True)
@@ -145,8 +152,10 @@ def main(argv=None) -> int:
     pathlib.Path(f"{stem}.json").write_text(json.dumps(rows, indent=1))
     print(f"\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
     for r in rows:
-        name = {"physics": "env steps", "render_rgb": "RGB frames (shaded)",
-                "render_bare": "bare ray frames"}[r["kind"]]
+        name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster",
+                "render_rgb_fused_shadows": "RGB frames + shadows, fused caster",
+                "render_rgb_mjx": "RGB frames, vmapped mjx.ray",
+                "render_bare": "bare mjx.ray depth + geom id"}[r["kind"]]
         phys = f"{r['physics_rate']:,.0f}" if r["physics_rate"] != "" else ""
         print(f"| {name} | {r['envs']} | {r['res']} | {r['rate']:,.0f} | {phys} | {r['compile_s']:.1f} |"
               + (f" {r['error']}" if r.get("error") else ""))

@@ -10,8 +10,8 @@ import pytest
 from ag2jax.rl.config import TrainConfig, load_config
 
 TINY = dict(num_envs=8, unroll_length=10, batch_size=8, num_minibatches=2, num_updates_per_batch=2,
-            num_timesteps=1600, num_checkpoints=2, num_eval_envs=4, eval_episodes=4, video_size=32,
-            image_size=32)
+            num_timesteps=1600, num_checkpoints=2, num_eval_envs=16, eval_episodes=16, video_size=32,
+            image_size=32)   # evaluation sizes as ORACLE's: same eval graphs, compiled once
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     res = train(cfg, log=lambda m: None)
     _artefacts(res.run_dir)
     s = json.loads((res.run_dir / "summary.json").read_text())
-    assert s["episodes"] == 4 and 0.0 <= s["success_rate"] <= 1.0 and s["reward"] == "shaped"
+    assert s["episodes"] == 16 and 0.0 <= s["success_rate"] <= 1.0 and s["reward"] == "shaped"
     assert [m["step"] for m in res.metrics] == [0, 800, 1600]
     assert np.isfinite(res.metrics[-1]["episode/sum_reward"])       # training episodes, visual reward
     assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0

@@ -1,14 +1,17 @@
-"""A ray-cast renderer on `mjx.ray`: shaded RGB, z-depth and geom id, inside jit.
+"""A ray-cast renderer (`mjx.ray` semantics): shaded RGB, z-depth and geom id, inside jit.
 
 Per pixel (one ray from the camera centre through the pixel):
 
-    t, g   = mjx.ray(model, data, origin, dir)        # range and geom id (-1: miss)
+    t, g   = ray(model, data, origin, dir)            # range and geom id (-1: miss)
     p      = origin + t dir,  n = outward normal of geom g at p (analytic per primitive)
     rgb    = albedo(g) (ambient + (1 - ambient) max(0, n . l) s)
     s      = 0 if a shadow ray from p towards the light hits a geom, else 1 (optional)
     depth  = t (dir . forward)   (z-depth in metres; +inf on a miss)
 
 Lighting is one directional light ``l``; albedo is the geom's material colour.
+``RenderConfig.caster`` picks how rays are cast: ``'mjx'`` vmaps `mjx.ray` over pixels;
+``'fused'`` (default) intersects all rays with all primitives in one fused expression
+(`ag2jax.render.primitives`, same results, tested against `mjx.ray`).
 Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
 (primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
 state at all (bit-identical when only the agent moves).
@@ -26,7 +29,8 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from ag2jax.render.camera import camera_rays, ray_directions, camera_basis
+from ag2jax.render.camera import camera_basis, camera_rays, ray_directions
+from ag2jax.render.primitives import FusedCaster
 from ag2jax.scenes.builder import AGENT_GROUP
 from ag2jax.tasks.config import Camera
 
@@ -41,6 +45,7 @@ class RenderConfig:
     ambient: float = 0.35
     background: tuple[float, float, float] = (0.80, 0.86, 0.92)
     backend: str = "ray"
+    caster: str = "fused"         # 'fused' (primitives.FusedCaster) or 'mjx' (vmapped mjx.ray)
     chunk: int | None = None      # envs rendered at once by render_batch (None: all)
 
     def __post_init__(self):
@@ -50,6 +55,8 @@ class RenderConfig:
                 raise ValueError(f"RenderConfig.{k} must be an int in [8, 4096], got {v!r}")
         if not 0.0 <= self.ambient <= 1.0:
             raise ValueError(f"RenderConfig.ambient must be in [0, 1], got {self.ambient}")
+        if self.caster not in ("fused", "mjx"):
+            raise ValueError(f"RenderConfig.caster must be 'fused' or 'mjx', got {self.caster!r}")
         if self.chunk is not None and self.chunk < 1:
             raise ValueError(f"RenderConfig.chunk must be >= 1 or None, got {self.chunk}")
 
@@ -103,6 +110,7 @@ class RayRenderer:
         light = np.asarray(cfg.light_dir, np.float32)
         self._light = jnp.asarray(light / np.linalg.norm(light))
         self._bg = jnp.asarray(cfg.background, jnp.float32)
+        self._fused = FusedCaster(m, self._groups) if cfg.caster == "fused" else None
 
     def with_config(self, **changes) -> "RayRenderer":
         return RayRenderer(self.m, self.mx, dataclasses.replace(self.cfg, **changes))
@@ -127,7 +135,12 @@ class RayRenderer:
         return r
 
     def _cast(self, d, origin, dirs):
-        return jax.vmap(lambda v: mjx.ray(self.mx, d, origin, v, self._groups))(dirs)
+        """(range, geom id) per ray; ``origin`` [3] or [N, 3], ``dirs`` [N, 3] or [3]."""
+        if self._fused is not None:
+            return self._fused(d.geom_xpos, d.geom_xmat, self._gsize, origin, dirs)
+        origins = jnp.broadcast_to(origin, (max(origin.size, dirs.size) // 3, 3))
+        dirs = jnp.broadcast_to(dirs, origins.shape)
+        return jax.vmap(lambda o, v: mjx.ray(self.mx, d, o, v, self._groups))(origins, dirs)
 
     def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
         """Renders rays ``dirs`` [H*W, 3] from ``origin`` for one env's data."""
@@ -143,8 +156,7 @@ class RayRenderer:
         n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)   # face the camera
         lambert = jnp.maximum(jnp.sum(n * self._light[None], -1), 0.0)
         if cfg.shadows:
-            sdist, _ = jax.vmap(
-                lambda q, nn: mjx.ray(self.mx, d, q + 5e-3 * nn, self._light, self._groups))(p, n)
+            sdist, _ = self._cast(d, p + 5e-3 * n, self._light)
             lambert = jnp.where(sdist > 1e-3, 0.0, lambert)
         shade = cfg.ambient + (1.0 - cfg.ambient) * lambert
         rgb = jnp.where(hit[:, None], self._albedo[g] * shade[:, None], self._bg[None])

@@ -19,9 +19,23 @@ import numpy as np
 from ag2jax.retarget.trajectory import FILENAME, ProxyTrajectory
 
 
-def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str = "front",
-                 size: int = 128, fps: int = 30) -> pathlib.Path:
-    """Renders qpos rows [F, nq] of the plan's robot scene with the ray renderer to ``path``."""
+def robot_camera(p):
+    """A camera beside the robot-object line (task cameras sit behind the robot):
+    mid = (base + grasp) / 2, pos = mid + 1.8 r - 0.6 f + 0.6 z, with f the base's forward
+    and r = f x z its right."""
+    from ag2jax.tasks.config import Camera
+    yaw = p.placement.yaw
+    f = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    r = np.cross(f, [0.0, 0.0, 1.0])
+    mid = (np.asarray(p.placement.pos) + p.grasp.pos) / 2
+    pos = mid + 1.8 * r - 0.6 * f + [0.0, 0.0, 0.6]
+    return Camera("robot", tuple(pos), tuple(mid), 50.0)
+
+
+def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str | None = None,
+                 size: int = 160, fps: int = 30) -> pathlib.Path:
+    """Renders qpos rows [F, nq] of the plan's robot scene with the ray renderer to ``path``
+    (``camera``: a task camera name; None: `robot_camera`)."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
@@ -33,7 +47,7 @@ def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str = "front",
     m = scene_model(p.task, p.placement)
     mx = mjx.put_model(m, impl="jax")
     rr = RayRenderer(m, mx, RenderConfig(size, size, show_agent=True))
-    cam = tasks_lib.get(p.task).camera(camera)
+    cam = robot_camera(p) if camera is None else tasks_lib.get(p.task).camera(camera)
     d0 = mjx.make_data(mx, impl="jax")
 
     @jax.jit

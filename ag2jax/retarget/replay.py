@@ -49,9 +49,18 @@ def _activate_weld(m: mujoco.MjModel, d: mujoco.MjData, eq: int) -> None:
     d.eq_active[eq] = 1
 
 
+GRASP_MODES = ("weld", "friction")
+
+
 def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
-           on_frame=None) -> ReplayResult:
-    """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps."""
+           on_frame=None, grasp_mode: str = "weld") -> ReplayResult:
+    """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps.
+
+    ``grasp_mode='friction'`` never engages the weld: the object moves only through the
+    finger/hand contacts (``grasped`` then reports whether the site was within tolerance).
+    """
+    if grasp_mode not in GRASP_MODES:
+        raise ValueError(f"grasp_mode {grasp_mode!r} unknown; valid: {list(GRASP_MODES)}")
     if p.ik is None:
         raise ValueError("replay needs a solved plan (call retarget.solve first)")
     task = tasks_lib.get(p.task)
@@ -81,7 +90,8 @@ def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
         if i == p.weld_step:
             gerr = float(err[i])
             if gerr <= weld_tolerance:
-                _activate_weld(m, d, ix.weld)
+                if grasp_mode == "weld":
+                    _activate_weld(m, d, ix.weld)
                 grasped = True
         x = d.qpos[qa:qa + n_obj].copy()
         obj[i], qs[i] = x, d.qpos

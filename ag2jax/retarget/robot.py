@@ -156,6 +156,10 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
             g.contype, g.conaffinity = (GRASP_BIT, 0) if hand else (0, 0)
             g.material = "white"
             g.mass = 0.5
+    used = {g.meshname for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH}
+    for mesh in list(spec.meshes):
+        if mesh.name not in used:
+            spec.delete(mesh)   # collision meshes (replaced) and, without visuals, all
     hand = spec.body("panda0_link7")
     hand.add_site(name="grasp", pos=[0, 0, GRASP_SITE_Z], quat=[np.cos(-np.pi / 8), 0, 0,
                                                                   np.sin(-np.pi / 8)],

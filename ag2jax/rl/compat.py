@@ -16,17 +16,23 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 
-def device_put_replicated(x: Any, devices: Sequence[jax.Device]) -> Any:
+# brax's pmap axis name (brax.training.agents.ppo.train._PMAP_AXIS_NAME). pmap outputs are laid
+# out on a mesh with this axis name; using the same name makes the replicated training state's
+# sharding identical to that of later pmap outputs, so the pmapped epoch compiles only once.
+PMAP_AXIS = "i"
+
+
+def device_put_replicated(x: Any, devices: Sequence[jax.Device], axis_name: str = PMAP_AXIS) -> Any:
     """Replicates pytree ``x`` over ``devices`` with a new leading device axis.
 
     Every leaf ``a`` becomes ``stack([a] * len(devices))`` of shape ``[D, *a.shape]``, laid out
-    with one slice per device (``NamedSharding(Mesh(devices, ('d',)), P('d'))``), which is what
-    ``jax.pmap`` expects as a replicated input.
+    with one slice per device (``NamedSharding(Mesh(devices, (axis_name,)), P(axis_name))``),
+    which is what ``jax.pmap`` expects as a replicated input.
     """
     devices = list(devices)
     if not devices:
         raise ValueError("device_put_replicated: need at least one device")
-    sharding = NamedSharding(Mesh(np.asarray(devices), ("d",)), PartitionSpec("d"))
+    sharding = NamedSharding(Mesh(np.asarray(devices), (axis_name,)), PartitionSpec(axis_name))
 
     def put(a):
         a = jnp.asarray(a)

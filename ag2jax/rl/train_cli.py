@@ -14,8 +14,8 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
         "train", help="train PPO with the visual goal reward",
         description="Train PPO on a task with Ag2Manip's shaped visual reward. Defaults come from "
                     "experiments/ppo_default.json (+ experiments/<task>.json). The CPU profile "
-                    "(default) is sized so `make train TASK=pull_drawer` finishes in about 15 min on "
-                    "2 cores; --profile gpu uses >= 2048 envs.")
+                    "(default) is sized so `make train TASK=pull_drawer` finishes in <= 15 min on "
+                    "2 idle cores, default encoder pretraining included; --profile gpu uses 2048 envs.")
     p.add_argument("--task", help="task name (see ag2jax.tasks.names())")
     p.add_argument("--camera", choices=CAMERA_NAMES, default=None, help="task camera (default: front)")
     p.add_argument("--seed", type=int, default=None)
@@ -47,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
             "num_timesteps": args.steps, "encoder": args.encoder, "out_dir": args.out}
     cfg = load_config(args.task, args.profile or "cpu", {k: v for k, v in over.items() if v is not None})
     if cfg.profile == "cpu":
-        print("CPU profile: sized to finish in about 15 min on 2 cores (plus encoder pretraining if needed).")
+        print("CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle cores "
+              "including the default encoder pretraining; use --profile gpu for paper-scale runs.")
     train(cfg)
     return 0

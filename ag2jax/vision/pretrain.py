@@ -6,7 +6,7 @@ One update at step ``s``:
    the frame indices (``i<j<k`` for TCN, ``(s, t, t+1, g)`` for VIP); frames are read from the
    dataset and stacked to uint8 ``[B, F, R, R, 3]``.  The batch is a pure function of
    ``(seed, s)``, so a resumed run sees exactly the batches of an uninterrupted one.
-2. device: the batch is sharded over a 1-D mesh of all local devices on the clip axis, the
+2. device: the batch is sharded over a 1-D mesh of all devices of the job on the clip axis, the
    state is replicated; embeddings use training-mode BatchNorm (statistics over the global batch,
    GSPMD inserts the cross-device reductions); negatives are drawn from ``state.rng``; the loss
    gradient updates the params with Adam (optax).
@@ -14,6 +14,12 @@ One update at step ``s``:
 ``pretrain`` writes under ``out_dir``: ``pretrain_config.json``, ``checkpoints/`` (orbax),
 ``metrics.csv`` (step, loss, l_tcn, l_vip, l_reg, clips_per_s), ``tb/`` (tensorboard events) and
 the final encoder artifact ``encoder/`` (:func:`ag2jax.vision.resnet.save_encoder`).
+
+Multi-process (``jax.distributed``, see :mod:`ag2jax.distributed`): every process computes the
+same global index set for step ``s`` and reads only the clips of the rows its own devices hold
+(:func:`process_rows`); the global batch is assembled with ``jax.make_array_from_callback``.
+Only process 0 writes the config, CSV, tensorboard events and the final encoder; checkpoints are
+written collectively by orbax (``out_dir`` must be on a file system every process sees).
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import dataclasses
 import functools
 import json
 import math
+import os
 import pathlib
 import sys
 import time
@@ -37,6 +44,7 @@ import optax
 import orbax.checkpoint as ocp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ag2jax.distributed import barrier
 from ag2jax.vision.clips import ClipDataset, gather_frames
 from ag2jax.vision.losses import (
     sample_frame_indices, sample_negative_indices, sample_vip_indices, tcn_loss, vip_loss,
@@ -128,8 +136,8 @@ class PretrainResult:
 
 
 def make_mesh(devices: list[jax.Device] | None = None) -> Mesh:
-    """1-D mesh (axis ``'data'``) over ``devices`` (default: all local devices)."""
-    return Mesh(np.asarray(devices if devices is not None else jax.local_devices()), (DATA_AXIS,))
+    """1-D mesh (axis ``'data'``) over ``devices`` (default: all devices of all processes)."""
+    return Mesh(np.asarray(devices if devices is not None else jax.devices()), (DATA_AXIS,))
 
 
 def make_optimizer(cfg: PretrainConfig) -> optax.GradientTransformation:
@@ -219,7 +227,7 @@ def _train_step_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]):
 def make_train_step(cfg: PretrainConfig, mesh: Mesh | None = None):
     """Jitted ``train_step(state, batch) -> (state, metrics)``; ``batch = {'frames': uint8 [B, F, R, R, 3]}``.
 
-    Data parallel over ``mesh`` (default: all local devices): batch sharded on the clip axis,
+    Data parallel over ``mesh`` (default: all devices of the job): batch sharded on the clip axis,
     state replicated; the input state is donated.  ``B`` must be divisible by the device count.
     Compiled functions are cached per configuration.
     """
@@ -237,9 +245,9 @@ def _sample_indices(key: jax.Array, lengths: jax.Array, batch_clips: int, loss: 
 
 def _host_device() -> jax.Device:
     try:
-        return jax.devices("cpu")[0]
+        return jax.local_devices(backend="cpu")[0]
     except RuntimeError:  # CPU backend disabled (e.g. JAX_PLATFORMS=cuda): sample on the default device
-        return jax.devices()[0]
+        return jax.local_devices()[0]
 
 
 def sample_batch_indices(cfg: PretrainConfig, lengths: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
@@ -259,10 +267,38 @@ def sample_batch_indices(cfg: PretrainConfig, lengths: np.ndarray, step: int) ->
     return np.asarray(clip_ids), np.asarray(frame_idx)
 
 
-def make_batch(cfg: PretrainConfig, dataset: ClipDataset, step: int) -> np.ndarray:
-    """Host batch of update ``step``: uint8 [batch_clips, frames_per_clip, R, R, 3]."""
+def make_batch(cfg: PretrainConfig, dataset: ClipDataset, step: int,
+               rows: tuple[int, int] | None = None) -> np.ndarray:
+    """Host batch of update ``step``: uint8 [batch_clips, frames_per_clip, R, R, 3].
+
+    ``rows=(lo, hi)`` returns only rows ``lo:hi`` of the global batch (only those clips are read).
+    """
     clip_ids, frame_idx = sample_batch_indices(cfg, np.asarray(dataset.lengths), step)
+    if rows is not None:
+        clip_ids, frame_idx = clip_ids[rows[0]:rows[1]], frame_idx[rows[0]:rows[1]]
     return gather_frames(dataset, clip_ids, frame_idx, cfg.resolution)
+
+
+def process_rows(sharding: NamedSharding, batch_size: int) -> tuple[int, int]:
+    """``(lo, hi)``: the rows of a ``batch_size`` global batch held by this process's devices under ``sharding``.
+
+    The span covering all of this process's shards (contiguous for a 1-D mesh over ``jax.devices()``);
+    the whole batch in a single-process run.
+    """
+    spans = [idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
+             for idx in sharding.addressable_devices_indices_map((batch_size,)).values()]
+    return min(lo for lo, _ in spans), max(hi for _, hi in spans)
+
+
+def global_batch(local: np.ndarray, rows: tuple[int, int], batch_size: int, sharding: NamedSharding) -> jax.Array:
+    """The global ``jax.Array`` [batch_size, ...] from this process's rows ``rows`` (``local``)."""
+    lo = rows[0]
+
+    def shard(idx: tuple[slice, ...]) -> np.ndarray:
+        start, stop = idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
+        return local[start - lo:stop - lo]
+
+    return jax.make_array_from_callback((batch_size, *local.shape[1:]), sharding, shard)
 
 
 def _check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
@@ -331,14 +367,20 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
     _check_dataset(cfg, dataset)
     mesh = make_mesh()
     n_dev = mesh.devices.size
+    n_proc, primary = jax.process_count(), jax.process_index() == 0
     if cfg.batch_clips % n_dev:
-        raise ValueError(f"batch_clips={cfg.batch_clips} must be divisible by the {n_dev} local devices")
+        where = f"{n_dev} devices of {n_proc} processes" if n_proc > 1 else f"{n_dev} local devices"
+        raise ValueError(f"batch_clips={cfg.batch_clips} must be divisible by the {where}")
     out.mkdir(parents=True, exist_ok=True)
     if cfg_path.exists():
         _check_resume_config(cfg_path, cfg)
-    cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
+    barrier("ag2jax_pretrain_config_checked")  # every process has read the old config before it is rewritten
+    if primary:
+        cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
 
-    log = (lambda msg: print(msg, file=sys.stderr, flush=True)) if progress else (lambda msg: None)
+    tag = f"[pretrain p{jax.process_index()}/{n_proc}]" if n_proc > 1 else "[pretrain]"
+    log = (lambda msg: print(msg.replace("[pretrain]", tag, 1), file=sys.stderr, flush=True)) if progress \
+        else (lambda msg: None)
     options = ocp.CheckpointManagerOptions(max_to_keep=3, create=True, enable_async_checkpointing=False)
     with ocp.CheckpointManager(ckpt_dir.absolute(), options=options) as mngr:
         latest = mngr.latest_step()
@@ -353,21 +395,26 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
             variables, _ = load_encoder(enc_path)
             log(f"[pretrain] {out} already finished ({start} >= {cfg.num_steps} steps); loaded {enc_path}")
             return PretrainResult(jax.device_get(variables), cfg, rows, enc_path, start)
-        _write_csv(csv_path, rows)  # drop rows logged after the checkpoint we resumed from
+        barrier("ag2jax_pretrain_csv_read")  # every process has read the CSV before process 0 rewrites it
+        if primary:
+            _write_csv(csv_path, rows)  # drop rows logged after the checkpoint we resumed from
 
         train_step = make_train_step(cfg, mesh)
         data_sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))
-        writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if start else None)
+        rows_here = process_rows(data_sharding, cfg.batch_clips)
+        writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if start else None) if primary else None
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
         try:
-            pending = pool.submit(make_batch, cfg, dataset, start) if start < cfg.num_steps else None
+            pending = pool.submit(make_batch, cfg, dataset, start, rows_here) if start < cfg.num_steps else None
             t_ref, ref_step = time.perf_counter(), start
-            with csv_path.open("a", newline="") as fcsv:
+            with (csv_path.open("a", newline="") if primary else open(os.devnull, "w")) as fcsv:
                 wcsv = csv.DictWriter(fcsv, fieldnames=CSV_FIELDS)
                 for s in range(start, cfg.num_steps):
                     frames = pending.result()
-                    pending = pool.submit(make_batch, cfg, dataset, s + 1) if s + 1 < cfg.num_steps else None
-                    state, metrics = train_step(state, {"frames": jax.device_put(frames, data_sharding)})
+                    pending = (pool.submit(make_batch, cfg, dataset, s + 1, rows_here) if s + 1 < cfg.num_steps
+                               else None)
+                    batch = global_batch(frames, rows_here, cfg.batch_clips, data_sharding)
+                    state, metrics = train_step(state, {"frames": batch})
                     done = s + 1
                     if s == start:  # exclude compilation from the throughput
                         jax.block_until_ready(metrics)
@@ -382,9 +429,9 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
                         rows.append(row)
                         wcsv.writerow({k: repr(float(row[k])) for k in CSV_FIELDS})
                         fcsv.flush()
-                        for k, v in m.items():
+                        for k, v in (m.items() if writer is not None else ()):
                             writer.add_scalar(f"pretrain/{k}", v, done)
-                        if math.isfinite(rate):
+                        if writer is not None and math.isfinite(rate):
                             writer.add_scalar("pretrain/clips_per_s", rate, done)
                         eta = (cfg.num_steps - done) * cfg.batch_clips / rate if rate > 0 else float("nan")
                         log(f"[pretrain] step {done}/{cfg.num_steps} loss {m['loss']:.4f} "
@@ -394,11 +441,15 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
             mngr.wait_until_finished()
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
-            writer.close()
+            if writer is not None:
+                writer.close()
 
     variables = jax.device_get({"params": state.params, "batch_stats": state.batch_stats})
-    if enc_path.exists():
-        log(f"[pretrain] replacing the encoder of the earlier, shorter run at {enc_path} (resume extended it)")
-    save_encoder(enc_path, variables, cfg.encoder, overwrite=enc_path.exists())
-    log(f"[pretrain] wrote {enc_path}")
+    barrier("ag2jax_pretrain_trained")  # all processes saw the old encoder (if any) before it is replaced
+    if primary:
+        if enc_path.exists():
+            log(f"[pretrain] replacing the encoder of the earlier, shorter run at {enc_path} (resume extended it)")
+        save_encoder(enc_path, variables, cfg.encoder, overwrite=enc_path.exists())
+        log(f"[pretrain] wrote {enc_path}")
+    barrier("ag2jax_pretrain_encoder_written")
     return PretrainResult(variables, cfg, rows, enc_path, int(state.step))

@@ -1,0 +1,188 @@
+"""Retargeting proxy skills to the Franka Panda: colliders, grasps, IK, replay, CLI, FrankaEnv."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from ag2jax import tasks
+from ag2jax.retarget import grasp as G
+from ag2jax.retarget import ik as IK
+from ag2jax.retarget import retarget as RT
+from ag2jax.retarget import robot as R
+from ag2jax.retarget.replay import replay
+from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
+
+_PRIMS = {int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE)}
+
+
+@pytest.fixture(scope="module")
+def drawer_model():
+    t = tasks.get("pull_drawer")
+    pl = RT.choose_placement(t.name)
+    return t, RT.scene_model(t.name, pl)
+
+
+def _robot_geoms(m):
+    root = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{R.PREFIX}panda0_link0")
+    return [g for g in range(m.ngeom) if m.body_rootid[m.geom_bodyid[g]] == root]
+
+
+def test_colliders_are_primitives_and_meshes_visual_only():
+    t = tasks.get("pull_drawer")
+    m = R.robot_scene_spec(t, R.placement_for(t), visual_meshes=True).compile()
+    geoms = _robot_geoms(m)
+    meshes = [g for g in geoms if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH]
+    colliders = [g for g in geoms if m.geom_contype[g] or m.geom_conaffinity[g]]
+    assert len(meshes) >= 10, "visual meshes missing"
+    assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in meshes)
+    assert colliders and all(m.geom_type[g] in _PRIMS for g in colliders)
+    # every link with a collision mesh got fitted primitives (link0..link7)
+    bodies = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
+              for g in geoms if m.geom_type[g] in _PRIMS}
+    assert {f"{R.PREFIX}panda0_link{i}" for i in range(8)} <= bodies
+    # robot colliders only touch the handle
+    handle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
+    others = [g for g in range(m.ngeom) if g not in geoms and g != handle]
+    assert not any(m.geom_contype[g] & m.geom_conaffinity[o] or m.geom_contype[o] & m.geom_conaffinity[g]
+                   for g in colliders for o in others)
+
+
+def test_fit_primitive_capsule_and_errors():
+    v = np.random.default_rng(0).uniform([-0.05, -0.05, -0.2], [0.05, 0.05, 0.2], (200, 3))
+    kind, fromto, r = R.fit_primitive(v)
+    assert kind == "capsule" and abs(fromto[5] - fromto[2]) > 0.2 and 0.04 < r[0] < 0.06
+    with pytest.raises(ValueError, match="vertices"):
+        R.fit_primitive(np.zeros((2, 3)))
+
+
+def test_grasp_from_handle_geometry(drawer_model):
+    t, m = drawer_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, t)
+    mujoco.mj_kinematics(m, d)
+    c, rot, half = G.handle_box(m, d)
+    g = G.parallel_grasp(c, rot, half, np.eye(3))
+    np.testing.assert_allclose(g.normal, [0, -1, 0], atol=1e-9)      # drawer front faces -y
+    np.testing.assert_allclose(g.rot[:, 2], [0, 1, 0], atol=1e-9)    # approach into the handle
+    assert abs(g.rot[2, 1]) == pytest.approx(1.0)                   # close across the bar (z)
+    assert g.width == pytest.approx(0.024)
+    np.testing.assert_allclose(g.rot.T @ g.rot, np.eye(3), atol=1e-9)
+    assert np.linalg.det(g.rot) == pytest.approx(1.0)
+    with pytest.raises(G.GraspInfeasible, match="handle"):
+        G.parallel_grasp(c, rot, np.array([0.09, 0.05, 0.06]), np.eye(3))
+
+
+def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
+    t, m = drawer_model
+    ix = R.robot_index(m)
+    d = mujoco.MjData(m)
+    q0 = R.ready_qpos(m, t)
+    rng = np.random.default_rng(1)
+    targets = []
+    for _ in range(6):   # poses reachable by construction: FK of perturbed ready poses
+        d.qpos[:] = q0
+        d.qpos[ix.arm_qadr] += rng.uniform(-0.5, 0.5, 7)
+        mujoco.mj_kinematics(m, d)
+        targets.append(IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site]))
+    solver = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS)
+    res = solver.solve_trajectory(q0, np.stack(targets))
+    assert res.ok, [str(f) for f in res.failures]
+    assert res.pos_residual.max() <= 0.005 and res.rot_residual.max() <= 0.05
+    # verify independently by FK of the returned joints
+    for q, T in zip(res.q, targets):
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        assert np.linalg.norm(d.site_xpos[ix.grasp_site] - T[:3, 3]) <= 0.005
+    far = targets[0].copy()
+    far[:3, 3] += [0.0, 0.0, 2.0]   # 2 m above: out of the Panda's reach
+    res = solver.solve_trajectory(q0, np.stack([targets[0], far]))
+    assert [f.step for f in res.failures] == [1]
+    assert res.failures[0].pos_residual > 0.5
+    with pytest.raises(IK.IKError, match="unreachable"):
+        solver.solve_trajectory(q0, np.stack([far]), strict=True)
+    with pytest.raises(ValueError, match="4, 4"):
+        solver.solve_trajectory(q0, np.zeros((2, 3, 3)))
+
+
+@pytest.fixture(scope="module")
+def expert_trajs():
+    return {name: expert_trajectory(name) for name in ("pull_drawer", "open_door")}
+
+
+@pytest.mark.parametrize("name", ["pull_drawer", "open_door"])
+def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
+    traj = expert_trajs[name]
+    assert traj.proxy_success and traj.switch_step is not None
+    p = RT.retarget(traj)
+    assert p.ik.ok, [str(f) for f in p.ik.failures]
+    assert p.joints.shape == (len(p.targets), 9)
+    r = replay(p)
+    assert r.grasped, f"{name}: grasp site {r.grasp_error:.3f} m from the grasp at closure"
+    assert r.success, f"{name}: robot failed, object state {r.object_state[-1]}"
+    # before the grasp closes the object has not moved: the robot, not the script, moved it
+    assert abs(r.object_state[p.weld_step] - tasks.get(name).init[0]) < 0.02
+
+
+def test_replay_without_interaction_fails(expert_trajs):
+    """A proxy trajectory whose object never moves gives a robot that does not succeed."""
+    traj = expert_trajs["pull_drawer"]
+    k = traj.switch_step
+    frozen = ProxyTrajectory(**{**traj.__dict__, "object_qpos": np.repeat(traj.object_qpos[:1], len(traj.phase), 0),
+                                "object_pos": np.repeat(traj.object_pos[:1], len(traj.phase), 0),
+                                "object_quat": np.repeat(traj.object_quat[:1], len(traj.phase), 0)})
+    assert frozen.switch_step == k
+    r = replay(RT.retarget(frozen))
+    assert r.grasped and not r.success
+
+
+def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
+    traj = expert_trajs["pull_drawer"]
+    traj.save(tmp_path)
+    back = ProxyTrajectory.load(tmp_path)
+    assert back.task == "pull_drawer" and np.array_equal(back.proxy_pos, traj.proxy_pos)
+    never = ProxyTrajectory(**{**traj.__dict__, "phase": np.zeros_like(traj.phase)})
+    with pytest.raises(ValueError, match="never attaches"):
+        RT.plan(never)
+    from ag2jax.cli import main
+    assert main(["retarget", str(tmp_path), "--no-video"]) == 0
+    res = json.loads((tmp_path / "retarget" / "result.json").read_text())
+    assert res["robot_success"] and res["proxy_success"] and res["unreachable"] == []
+    z = np.load(tmp_path / "retarget" / "joints.npz")
+    assert z["joints"].shape[1] == 9
+    assert main(["retarget", str(tmp_path / "missing")]) == 2
+
+
+def test_franka_env_jits_on_cpu_with_two_envs():
+    from ag2jax.retarget.robot_env import FrankaEnv
+    env = FrankaEnv("pull_drawer")
+    m = env.mj_model
+    colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
+    assert all(m.geom_type[g] in _PRIMS for g in colliding) and m.nmesh == 0
+    reset, step = jax.jit(jax.vmap(env.reset)), jax.jit(jax.vmap(env.step))
+    s = reset(jax.random.split(jax.random.PRNGKey(0), 2))
+    assert s.obs.shape == (2, env.observation_size)
+    a = jnp.zeros((2, env.action_size)).at[1, 0].set(1.0)
+    for _ in range(3):
+        s = step(s, a)
+    q = np.asarray(s.pipeline_state.qpos[:, env.ix.arm_qadr[0]])
+    assert abs(q[0]) < 1e-3 and q[1] > 0.05        # joint 1 follows its delta target
+    assert np.isfinite(np.asarray(s.obs)).all()
+    assert set(s.info) >= {"step", "phase", "attach_idx", "success", "truncation"}
+    assert set(s.metrics) == {"success", "progress", "phase", "nan_reset"}
+    assert env.renderer().cfg.show_agent is False
+
+
+def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
+    """A policy that never attaches: the trajectory is saved, retargeting reports why not."""
+    from ag2jax import envs
+    from ag2jax.retarget.hooks import after_train
+    env = envs.make("pull_drawer")
+    idle = lambda params, deterministic: (lambda obs, key: (jnp.zeros((obs.shape[0], 3)), {}))  # noqa: E731
+    res = after_train(tmp_path, env, idle, None, retarget=True, video=False, log=lambda m: None)
+    traj = ProxyTrajectory.load(tmp_path)
+    assert traj.switch_step is None and not traj.proxy_success
+    assert res["robot_success"] is False and "never attaches" in res["error"]
