@@ -121,3 +121,26 @@ def test_renderer_requires_a_material():
         "<mujoco><worldbody><geom type='sphere' size='0.1'/></worldbody></mujoco>")
     with pytest.raises(ValueError, match="at least one material"):
         RayRenderer(m, mjx.put_model(m, impl="jax"))
+
+
+@pytest.mark.parametrize("name", ["pull_drawer", "pick_up_cube"])   # boxes, planes, capsules, sphere
+def test_fused_caster_matches_mjx_ray(name):
+    env = envs.make(name)
+    d = env.state_at(env.tm.qpos0)
+    cam = env.task.camera("left")
+    out = {}
+    for caster in ("mjx", "fused"):
+        r = env.renderer(RenderConfig(40, 40, caster=caster, show_agent=True))
+        out[caster] = jax.jit(lambda dd: r.render(dd, cam))(d)
+    np.testing.assert_array_equal(np.asarray(out["mjx"].geom_id), np.asarray(out["fused"].geom_id))
+    np.testing.assert_allclose(np.asarray(out["mjx"].depth), np.asarray(out["fused"].depth), atol=1e-4)
+    assert len(np.unique(np.asarray(out["fused"].geom_id))) >= 4
+
+
+def test_shadows_darken_the_floor_behind_objects(scene):
+    env, render, _ = scene
+    shadowed = env.renderer(RenderConfig(48, 48, shadows=True))
+    d = env.state_at(env.tm.qpos0)
+    a = np.asarray(render(d).rgb, np.int32)
+    b = np.asarray(jax.jit(lambda dd: shadowed.render(dd, env.task.camera("front")))(d).rgb, np.int32)
+    assert np.all(b <= a) and (a - b).max() > 30

@@ -18,6 +18,8 @@ def test_shaped_reward_values():
     assert float(shaped_reward(0.0, beta, alpha=0.0)) == pytest.approx(np.e - 1, rel=1e-5)
     # |beta| (not beta): dividing by the negative beta would flip the sign
     assert float(shaped_reward(-8.0, beta)) > 0 > float(shaped_reward(-12.0, beta))
+    # |beta| floor: float noise on a degenerate (near-constant) encoder stays ~0
+    assert abs(float(shaped_reward(-2.73e-6, -2.90e-6, eps=1e-3))) < 1e-3
 
 
 def test_shaped_reward_monotone_and_bounded():

@@ -38,8 +38,8 @@ class PPOConfig:
     """
 
     num_envs: int = 16
-    num_timesteps: int = 38400
-    num_checkpoints: int = 8
+    num_timesteps: int = 28800
+    num_checkpoints: int = 6
     unroll_length: int = 25
     batch_size: int = 16
     num_minibatches: int = 4

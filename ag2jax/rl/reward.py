@@ -37,7 +37,8 @@ from ag2jax.render.raycast import RenderConfig
 from ag2jax.vision.resnet import EncoderConfig, embed
 
 REWARD_MODES = ("shaped", "similarity", "oracle")
-_BETA_EPS = 1e-6   # |beta| floor: an env that starts exactly at the goal embedding
+_BETA_EPS = 1e-6      # absolute |beta| floor
+_BETA_REL_EPS = 1e-3  # |beta| floor relative to ||z_g|| (float noise guard, see VisualReward)
 
 
 class OracleReward:
@@ -67,12 +68,12 @@ def check_mode(mode: str) -> str:
     return mode
 
 
-def shaped_reward(s: jax.Array, beta: jax.Array, alpha: float = 3.0) -> jax.Array:
-    """``exp((1 + alpha 1[s - beta > 0]) (s - beta) / |beta|) - 1`` (|beta| floored at 1e-6)."""
+def shaped_reward(s: jax.Array, beta: jax.Array, alpha: float = 3.0, eps: float = _BETA_EPS) -> jax.Array:
+    """``exp((1 + alpha 1[s - beta > 0]) (s - beta) / max(|beta|, eps)) - 1``."""
     s = jnp.asarray(s, jnp.float32)
     beta = jnp.asarray(beta, jnp.float32)
     gain = 1.0 + alpha * (s - beta > 0).astype(jnp.float32)
-    return jnp.expm1(gain * (s - beta) / jnp.maximum(jnp.abs(beta), _BETA_EPS))
+    return jnp.expm1(gain * (s - beta) / jnp.maximum(jnp.abs(beta), eps))
 
 
 class VisualReward:
@@ -82,6 +83,12 @@ class VisualReward:
     ``beta = S_0`` and ``similarity`` in ``info``; ``__call__`` returns the step reward and the
     new ``similarity``. The start state's S_0 is precomputed (every reset starts there), so
     the env's NaN guard does not render a second frame per step.
+
+    Numerical guard: |beta| is floored at ``eps = max(1e-6, 1e-3 ||z_g||)``. The same frame
+    embedded in two differently fused XLA graphs differs by float noise (~1e-7 ||z||); for an
+    encoder that maps every frame to nearly the same point (e.g. random-init), |beta| is of that
+    order and dividing by it would turn the noise into O(1) rewards. A trained encoder has
+    |beta| >> eps, where the floor never acts.
     """
 
     def __init__(self, renderer, camera, variables: Mapping[str, Any], encoder_cfg: EncoderConfig,
@@ -94,6 +101,7 @@ class VisualReward:
         self.renderer, self.camera = renderer, camera
         self.variables, self.encoder_cfg = variables, encoder_cfg
         self.z_goal = jnp.asarray(z_goal, jnp.float32)
+        self.eps = max(_BETA_EPS, _BETA_REL_EPS * float(jnp.linalg.norm(self.z_goal)))
         self._start, self._s_start = None, None
 
     def embed_frame(self, rgb: jax.Array) -> jax.Array:
@@ -106,7 +114,7 @@ class VisualReward:
         return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
 
     def cache_start(self, data0: mjx.Data) -> None:
-        """Precomputes S of the env's start state ``data0`` (matched by identity in ``reset``)."""
+        """Precomputes S of the env's start state ``data0`` for the env's NaN guard (below)."""
         self._start = data0
         self._s_start = jnp.asarray(jax.jit(self.similarity)(data0), jnp.float32)
 
@@ -116,7 +124,7 @@ class VisualReward:
 
     def __call__(self, env, data, info):
         s = self.similarity(data)
-        r = shaped_reward(s, info["beta"], self.alpha) if self.mode == "shaped" else s
+        r = shaped_reward(s, info["beta"], self.alpha, self.eps) if self.mode == "shaped" else s
         return r, {"similarity": s}
 
 

@@ -352,7 +352,8 @@ def run_chain(profile: str = "cpu", out: str | pathlib.Path | None = None, steps
         if log:
             log(summary.format().splitlines()[0])
     cfg = pretrain_config(profile, steps)
-    res = pretrain(cfg, load_clip_dataset(paths["dataset"]), paths["run"], resume=resume)
+    res = pretrain(cfg, load_clip_dataset(paths["dataset"], resolution=cfg.resolution), paths["run"],
+                   resume=resume)
     return res.encoder_path
 
 
