@@ -14,3 +14,17 @@ def train(task_cfg=None, **kwargs):
     """``ag2jax.train(TrainConfig | task name, resume=None) -> TrainResult`` (see ag2jax.api)."""
     from ag2jax.api import train as _train
     return _train(task_cfg, **kwargs)
+
+
+def _import_mjx_quietly() -> None:
+    """`mujoco.mjx` prints "Failed to import warp" when the optional warp backend is absent.
+    ag2jax always uses MJX's JAX implementation (impl='jax'), so that line is only noise."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        from mujoco import mjx  # noqa: F401
+
+
+_import_mjx_quietly()
+

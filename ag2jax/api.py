@@ -52,7 +52,7 @@ def _fmt(seconds: float) -> str:
 def new_run_dir(cfg: TrainConfig) -> pathlib.Path:
     """A fresh directory under ``cfg.out_dir`` (an existing one is never reused)."""
     base = cfg.run_name or f"{cfg.task.name}-{cfg.camera}-s{cfg.seed}-{cfg.reward}"
-    root = pathlib.Path(cfg.out_dir)
+    root = pathlib.Path(cfg.out_dir).resolve()
     root.mkdir(parents=True, exist_ok=True)
     for i in range(10_000):
         p = root / (base if i == 0 else f"{base}-{i}")
@@ -92,15 +92,25 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
     return variables, enc_cfg, path
 
 
+def _agent_env(cfg: TrainConfig):
+    """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
+    if cfg.agent == "proxy":
+        return ProxyEnv(cfg.task)
+    from ag2jax.retarget.robot_env import make_agent_env
+    return make_agent_env(cfg.task, cfg.agent)
+
+
 def build_eval_env(cfg: TrainConfig) -> ProxyEnv:
     """The task's env with the cheap ORACLE reward: for success evaluation only (success is
     reward-independent), so the renderer and encoder are compiled once, for training."""
-    return ProxyEnv(cfg.task, reward_fn=OracleReward())
+    env = _agent_env(cfg)
+    env.reward_fn = OracleReward()
+    return env
 
 
 def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
     """The training env with ``cfg.reward`` installed, and the goal image at ``cfg.image_size``."""
-    env = ProxyEnv(cfg.task)
+    env = _agent_env(cfg)
     rf, goal = make_reward(env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha)
     env.reward_fn = rf
     if goal is None:
@@ -171,7 +181,7 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
     if resume is not None:
         if cfg is not None:
             raise ValueError("pass either a config or resume=RUN_DIR, not both")
-        run_dir = pathlib.Path(resume)
+        run_dir = pathlib.Path(resume).resolve()
         if not (run_dir / "config.json").is_file():
             raise FileNotFoundError(f"--resume {run_dir}: not a run directory (no config.json)")
         stored = json.loads((run_dir / "config.json").read_text())
@@ -248,7 +258,11 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
     summary = {"task": cfg.task.name, "suite": cfg.task.suite, "camera": cfg.camera, "seed": cfg.seed,
                "reward": cfg.reward, "steps": total, **ev, "returns_are": "oracle reward (evaluation env)",
                "success": ev["deterministic_success"], "wall_s": elapsed0 + time.time() - t0,
-               "device": jax.devices()[0].device_kind, "run_dir": str(run_dir), "video": video.name}
+               "device": jax.devices()[0].device_kind, "run_dir": str(run_dir), "video": video.name,
+               "agent": cfg.agent}
+    if cfg.agent == "proxy" and cfg.retarget:
+        from ag2jax.retarget.hooks import after_train
+        summary["retarget"] = after_train(run_dir, eval_env, make_policy, params, retarget=True, log=log)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(f"done: success rate {ev['success_rate']:.2f} over {ev['episodes']} episodes "
         f"(deterministic policy: {'success' if ev['deterministic_success'] else 'failure'}); {run_dir}")

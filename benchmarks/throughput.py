@@ -150,7 +150,7 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     pathlib.Path(f"{stem}.json").write_text(json.dumps(rows, indent=1))
-    print(f"\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
+    print("\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
     for r in rows:
         name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster",
                 "render_rgb_fused_shadows": "RGB frames + shadows, fused caster",

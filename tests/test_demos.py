@@ -3,7 +3,6 @@ and the output goes through agent removal into a loadable dataset."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np

@@ -25,16 +25,15 @@ A NaN in the physics resets that env to its start state (reward 0, done, counted
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Protocol
+from typing import Any
 
 import jax
 import jax.numpy as jnp
-import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.render.raycast import RenderConfig, make_renderer
+from ag2jax.envs.base import ProgressReward, RewardFn, TaskEnv, start_data
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import ProxyGains, compile_task
 
@@ -55,28 +54,7 @@ class ProxyEnvConfig:
             raise ValueError("ProxyEnvConfig: max_force must be > 0 (or None for the task's)")
 
 
-class RewardFn(Protocol):
-    """Pluggable reward. ``reset`` returns extra info entries; ``__call__`` the step reward."""
-
-    def reset(self, env: "ProxyEnv", data: mjx.Data) -> dict[str, jax.Array]: ...
-
-    def __call__(self, env: "ProxyEnv", data: mjx.Data,
-                 info: dict[str, jax.Array]) -> tuple[jax.Array, dict[str, jax.Array]]: ...
-
-
-class ProgressReward:
-    """Oracle reward: the task's state-based progress in [0, 1]. For sanity checks only."""
-
-    name = "oracle"
-
-    def reset(self, env, data):
-        return {}
-
-    def __call__(self, env, data, info):
-        return env.task.progress(env.object_state(data)), {}
-
-
-class ProxyEnv(Env):
+class ProxyEnv(TaskEnv):
     """A functional MJX env: ``reset(rng) -> State``, ``step(state, action) -> State``."""
 
     def __init__(self, task: TaskConfig | str, config: ProxyEnvConfig = ProxyEnvConfig(),
@@ -86,14 +64,12 @@ class ProxyEnv(Env):
         self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
         self.mj_model, self.tm = compile_task(self.task, config.gains)
         self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
-        d0 = mjx.make_data(self.mjx_model, impl="jax").replace(qpos=jnp.asarray(self.tm.qpos0))
-        self._data0 = mjx.forward(self.mjx_model, d0)
+        self._data0 = start_data(self.mj_model, self.tm.qpos0)
         self._attach_local = jnp.asarray(self.tm.attach_local, jnp.float32)
         self._lo = jnp.asarray(self.task.workspace[0], jnp.float32)
         self._hi = jnp.asarray(self.task.workspace[1], jnp.float32)
         self._start = jnp.asarray(self.task.proxy_start, jnp.float32)
         self.max_force = float(config.max_force or self.task.max_force)
-        self._obj_n = 1 if self.task.kind == "joint" else 3
 
     # ----------------------------------------------------------------- brax Env interface
     @property
@@ -104,18 +80,6 @@ class ProxyEnv(Env):
     def action_size(self) -> int:
         return 3
 
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def dt(self) -> float:
-        return self.task.control_dt
-
-    @property
-    def episode_length(self) -> int:
-        return self.task.episode_length
-
     # ----------------------------------------------------------------- state helpers
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
         a = self.tm.proxy_qadr
@@ -125,53 +89,15 @@ class ProxyEnv(Env):
         a = self.tm.proxy_dadr
         return d.qvel[a:a + 3]
 
-    def attach_world(self, d: mjx.Data) -> jax.Array:
-        """World positions [P, 3] of the attach points."""
-        b = self.tm.object_body
-        return d.xpos[b][None] + self._attach_local @ d.xmat[b].T
-
-    def object_state(self, d: mjx.Data) -> jax.Array:
-        """(q,) for joint tasks, the body position (3,) for free ones."""
-        a = self.tm.object_qadr
-        return d.qpos[a:a + self._obj_n]
-
-    def _object_obs(self, d: mjx.Data) -> jax.Array:
-        qa, da = self.tm.object_qadr, self.tm.object_dadr
-        if self.task.kind == "joint":
-            return jnp.stack([d.qpos[qa], d.qvel[da]])
-        return jnp.concatenate([d.qpos[qa:qa + 7], d.qvel[da:da + 6]])
-
     def _obs(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         p = self.proxy_pos(d)
-        att = self.attach_world(d)
-        nearest = att[jnp.argmin(jnp.linalg.norm(att - p[None], axis=-1))]
-        t = info["step"].astype(jnp.float32) / self.episode_length
-        return jnp.concatenate([p, self.proxy_vel(d), nearest - p, info["phase"][None],
-                                self._object_obs(d), t[None]]).astype(jnp.float32)
+        return jnp.concatenate([p, self.proxy_vel(d), self.nearest_attach(d) - p, info["phase"][None],
+                                self.object_obs(d), self.time_feature(info)]).astype(jnp.float32)
 
     def _initial_info(self) -> dict[str, jax.Array]:
         zero = jnp.zeros((), jnp.float32)
         return {"step": jnp.zeros((), jnp.int32), "target": self._start, "phase": zero,
                 "attach_idx": jnp.zeros((), jnp.int32), "success": zero, "truncation": zero}
-
-    def _metrics(self, d, info, nan_reset) -> dict[str, jax.Array]:
-        return {"success": info["success"], "progress": self.task.progress(self.object_state(d)),
-                "phase": info["phase"], "nan_reset": nan_reset}
-
-    # ----------------------------------------------------------------- reset / step
-    def reset(self, rng: jax.Array) -> State:
-        del rng  # objects and proxy start at fixed poses, as in Ag2Manip's code
-        d = self._data0
-        info = self._initial_info()
-        info.update(self.reward_fn.reset(self, d))
-        zero = jnp.zeros((), jnp.float32)
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=zero, done=zero,
-                     metrics=self._metrics(d, info, zero), info=info)
-
-    def _physics(self, d: mjx.Data, n: int) -> mjx.Data:
-        def body(dd, _):
-            return mjx.step(self.mjx_model, dd), None
-        return jax.lax.scan(body, d, None, length=n)[0]
 
     def _with_proxy_at(self, d: mjx.Data, pos: jax.Array, where: jax.Array) -> mjx.Data:
         a, v = self.tm.proxy_qadr, self.tm.proxy_dadr
@@ -207,38 +133,8 @@ class ProxyEnv(Env):
         phase = jnp.where(interacting | attach_now, 1.0, 0.0)
         d = self._with_proxy_at(d, att[idx], phase > 0.5)
 
-        ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-        step = info["step"] + 1
-        success = jnp.maximum(info["success"], self.task.success(self.object_state(d)).astype(jnp.float32))
-        info.update(step=step, target=jnp.where(phase > 0.5, att[idx], target), phase=phase,
-                    attach_idx=idx, success=success)
-        reward, extra = self.reward_fn(self, d, info)
-        info.update(extra)
-
-        # NaN guard: swap in the start state for this env only.
-        fresh = self._initial_info()
-        fresh.update(self.reward_fn.reset(self, self._data0))
-        d = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), self._data0, d)
-        info = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0),
-                            {k: fresh[k] for k in info}, info)
-        reward = jnp.where(ok, reward, 0.0).astype(jnp.float32)
-        nan_reset = (~ok).astype(jnp.float32)
-        horizon = step >= self.episode_length
-        done = (horizon | ~ok).astype(jnp.float32)
-        info["truncation"] = done   # time limit or NaN reset: never a task failure
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=reward, done=done,
-                     metrics=self._metrics(d, info, nan_reset), info=info)
-
-    # ----------------------------------------------------------------- rendering
-    def renderer(self, cfg: RenderConfig = RenderConfig()):
-        """A renderer for this env's scene (agent hidden unless ``cfg.show_agent``)."""
-        return make_renderer(self.mj_model, self.mjx_model, cfg)
-
-    def state_at(self, qpos: np.ndarray) -> mjx.Data:
-        """Data with the given qpos, forward kinematics done (e.g. the goal state)."""
-        d = self._data0.replace(qpos=jnp.asarray(qpos, self._data0.qpos.dtype),
-                                qvel=jnp.zeros_like(self._data0.qvel))
-        return mjx.forward(self.mjx_model, d)
+        return self._finish(d, info, target=jnp.where(phase > 0.5, att[idx], target), phase=phase,
+                            attach_idx=idx)
 
 
 def make(task: TaskConfig | str, **config_overrides: Any) -> ProxyEnv:

@@ -25,12 +25,11 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.envs.proxy_env import ProgressReward, RewardFn
-from ag2jax.render.raycast import RenderConfig, make_renderer
+from ag2jax.envs.base import ProgressReward, RewardFn, TaskEnv, start_data
 from ag2jax.retarget import robot as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import TaskModel, compile_task
@@ -71,7 +70,7 @@ def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
     return spec.compile()
 
 
-class FrankaEnv(Env):
+class FrankaEnv(TaskEnv):
     def __init__(self, task: TaskConfig | str, config: FrankaEnvConfig = FrankaEnvConfig(),
                  reward_fn: RewardFn | None = None):
         self.task = tasks_lib.get(task) if isinstance(task, str) else task
@@ -88,19 +87,15 @@ class FrankaEnv(Env):
                             object_joint=jnt, kind=self.task.kind, attach_local=ptm.attach_local,
                             qpos0=R.ready_qpos(m, self.task))
         self.mjx_model = mjx.put_model(m, impl="jax")
-        # Start state by MuJoCo C (jitting mjx.forward here would cost ~25 s of CPU compile).
-        d0 = mujoco.MjData(m)
-        d0.qpos[:] = self.tm.qpos0
-        d0.ctrl[self.ix.arm_act] = R.READY_Q
-        d0.ctrl[self.ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
-        mujoco.mj_forward(m, d0)
-        self._data0 = mjx.put_data(m, d0, impl="jax")
+        ctrl0 = np.zeros(m.nu)
+        ctrl0[self.ix.arm_act] = R.READY_Q
+        ctrl0[self.ix.finger_act] = R.GRIPPER_MAX_WIDTH / 2
+        self._data0 = start_data(m, self.tm.qpos0, ctrl0)
         self._attach_local = jnp.asarray(ptm.attach_local, jnp.float32)
         self._lo = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 0])
         self._hi = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 1])
         hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.task.attach[0].geom)
         self._handle_width = float(2 * np.min(m.geom_size[hid]))
-        self._obj_n = 1 if self.task.kind == "joint" else 3
 
     # ----------------------------------------------------------------- brax Env interface
     @property
@@ -111,63 +106,26 @@ class FrankaEnv(Env):
     def action_size(self) -> int:
         return 8 if self.config.action == "joint_delta" else 4
 
-    @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
-    def dt(self) -> float:
-        return self.task.control_dt
-
-    @property
-    def episode_length(self) -> int:
-        return self.task.episode_length
-
     # ----------------------------------------------------------------- state helpers
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
         """The agent's point: the grasp site (world)."""
         return d.site_xpos[self.ix.grasp_site]
 
-    def attach_world(self, d: mjx.Data) -> jax.Array:
-        b = self.tm.object_body
-        return d.xpos[b][None] + self._attach_local @ d.xmat[b].T
-
-    def object_state(self, d: mjx.Data) -> jax.Array:
-        a = self.tm.object_qadr
-        return d.qpos[a:a + self._obj_n]
-
     def _width(self, d):
         return d.qpos[self.ix.finger_qadr[0]] + d.qpos[self.ix.finger_qadr[1]]
 
     def _obs(self, d, info):
-        ix, qa, da = self.ix, self.tm.object_qadr, self.tm.object_dadr
+        ix = self.ix
         p = self.proxy_pos(d)
-        att = self.attach_world(d)
-        nearest = att[jnp.argmin(jnp.linalg.norm(att - p[None], axis=-1))]
-        obj = (jnp.stack([d.qpos[qa], d.qvel[da]]) if self.task.kind == "joint"
-               else jnp.concatenate([d.qpos[qa:qa + 7], d.qvel[da:da + 6]]))
-        t = info["step"].astype(jnp.float32) / self.episode_length
         return jnp.concatenate([d.qpos[ix.arm_qadr], d.qvel[ix.arm_dadr], self._width(d)[None], p,
-                                nearest - p, obj, t[None]]).astype(jnp.float32)
+                                self.nearest_attach(d) - p, self.object_obs(d),
+                                self.time_feature(info)]).astype(jnp.float32)
 
     def _initial_info(self):
         zero = jnp.zeros((), jnp.float32)
         return {"step": jnp.zeros((), jnp.int32), "target": jnp.asarray(R.READY_Q, jnp.float32),
                 "phase": zero, "attach_idx": jnp.zeros((), jnp.int32), "success": zero,
                 "truncation": zero}
-
-    def _metrics(self, d, info, nan_reset):
-        return {"success": info["success"], "progress": self.task.progress(self.object_state(d)),
-                "phase": info["phase"], "nan_reset": nan_reset}
-
-    def reset(self, rng: jax.Array) -> State:
-        del rng
-        d = self._data0
-        info = self._initial_info()
-        info.update(self.reward_fn.reset(self, d))
-        zero = jnp.zeros((), jnp.float32)
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=zero, done=zero,
-                     metrics=self._metrics(d, info, zero), info=info)
 
     def _arm_target(self, d, info, a):
         if self.config.action == "joint_delta":
@@ -187,41 +145,13 @@ class FrankaEnv(Env):
         finger = (1.0 - a[-1]) / 2 * (R.GRIPPER_MAX_WIDTH / 2)
         ctrl = d.ctrl.at[self.ix.arm_act].set(target).at[self.ix.finger_act].set(finger)
 
-        def body(dd, _):
-            return mjx.step(self.mjx_model, dd), None
-        d = jax.lax.scan(body, d.replace(ctrl=ctrl), None, length=self.config.substeps)[0]
+        d = self._physics(d.replace(ctrl=ctrl), self.config.substeps)
 
         att = self.attach_world(d)
         dist = jnp.linalg.norm(att - self.proxy_pos(d)[None], axis=-1)
         idx = jnp.argmin(dist)
         phase = ((dist[idx] < 0.03) & (self._width(d) < self._handle_width + 0.004)).astype(jnp.float32)
-        ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
-        step = info["step"] + 1
-        success = jnp.maximum(info["success"],
-                              self.task.success(self.object_state(d)).astype(jnp.float32))
-        info.update(step=step, target=target, phase=phase, attach_idx=idx.astype(jnp.int32),
-                    success=success)
-        reward, extra = self.reward_fn(self, d, info)
-        info.update(extra)
-        fresh = self._initial_info()
-        fresh.update(self.reward_fn.reset(self, self._data0))
-        d = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), self._data0, d)
-        info = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), {k: fresh[k] for k in info}, info)
-        reward = jnp.where(ok, reward, 0.0).astype(jnp.float32)
-        nan_reset = (~ok).astype(jnp.float32)
-        done = ((step >= self.episode_length) | ~ok).astype(jnp.float32)
-        info["truncation"] = done
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=reward, done=done,
-                     metrics=self._metrics(d, info, nan_reset), info=info)
-
-    def renderer(self, cfg: RenderConfig = RenderConfig()):
-        return make_renderer(self.mj_model, self.mjx_model, cfg)
-
-    def state_at(self, qpos: np.ndarray) -> mjx.Data:
-        d = mujoco.MjData(self.mj_model)
-        d.qpos[:] = np.asarray(qpos)
-        mujoco.mj_forward(self.mj_model, d)
-        return mjx.put_data(self.mj_model, d, impl="jax")
+        return self._finish(d, info, target=target, phase=phase, attach_idx=idx.astype(jnp.int32))
 
 
 def make_agent_env(task: TaskConfig | str, agent: str = "proxy", **kw):

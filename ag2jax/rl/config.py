@@ -19,6 +19,7 @@ from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
 EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[2] / "experiments"
 PROFILES = ("cpu", "gpu")
 ACTIVATIONS = ("elu", "relu", "swish", "tanh")
+AGENTS = ("proxy", "franka", "franka_ee")
 
 
 def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
@@ -55,6 +56,7 @@ class PPOConfig:
     hidden_layers: tuple[int, ...] = (128, 128, 128)
     activation: str = "elu"
     num_eval_envs: int = 8
+    max_devices_per_host: int | None = None   # None: every local device (brax pmaps over them)
 
     def __post_init__(self):
         object.__setattr__(self, "hidden_layers", tuple(int(h) for h in self.hidden_layers))
@@ -66,6 +68,11 @@ class PPOConfig:
         if (self.batch_size * self.num_minibatches) % self.num_envs:
             raise ValueError(f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
                              f"must be a multiple of ppo.num_envs ({self.num_envs})")
+        if self.max_devices_per_host is not None and (
+                isinstance(self.max_devices_per_host, bool) or not isinstance(self.max_devices_per_host, int)
+                or self.max_devices_per_host < 1):
+            raise ValueError(f"ppo.max_devices_per_host must be a positive int or null, got "
+                             f"{self.max_devices_per_host!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}")
         if not 0 < self.discounting <= 1 or not 0 <= self.gae_lambda <= 1:
@@ -111,11 +118,17 @@ class TrainConfig:
     run_name: str | None = None
     eval_episodes: int = 16
     video_size: int = 128
+    agent: str = "proxy"          # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
+    retarget: bool = False        # retarget the trained proxy skill to the Panda at the end
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
         if not isinstance(self.task, TaskConfig):
             raise ValueError(f"TrainConfig.task must be a TaskConfig, got {type(self.task).__name__}")
+        if self.agent not in AGENTS:
+            raise ValueError(f"unknown agent {self.agent!r}; valid: {list(AGENTS)}")
+        if self.retarget and self.agent != "proxy":
+            raise ValueError("retarget=True needs agent='proxy' (the robot agent needs no retargeting)")
         if self.camera not in CAMERA_NAMES:
             raise ValueError(f"unknown camera {self.camera!r}; valid: {list(CAMERA_NAMES)}")
         if self.reward not in REWARD_MODES:

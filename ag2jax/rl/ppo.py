@@ -31,6 +31,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo_train
 from flax import linen as nn
 
+from ag2jax.distributed import check_num_envs
 from ag2jax.rl import compat
 from ag2jax.rl.config import PPOConfig
 from ag2jax.rl.wrappers import wrap_for_training
@@ -75,12 +76,13 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
     ``run_evals=False`` skips brax's evaluator (``on_eval`` then gets training metrics only).
     """
     compat.install()
+    check_num_envs(cfg.num_envs, cfg.max_devices_per_host)   # data-parallel over all devices
     if start_step % cfg.steps_per_epoch:
         raise ValueError(f"start_step {start_step} is not a multiple of the epoch size {cfg.steps_per_epoch}")
     done_epochs = start_step // cfg.steps_per_epoch
     epochs = cfg.num_checkpoints - done_epochs
     factory = network_factory(cfg)
-    ckpt_root = pathlib.Path(run_dir) / CKPT_DIR
+    ckpt_root = pathlib.Path(run_dir).resolve() / CKPT_DIR   # orbax needs absolute paths
     net_cfg = ppo_checkpoint.network_config(observation_size=env.observation_size,
                                             action_size=env.action_size,
                                             normalize_observations=cfg.normalize_observations,
@@ -115,7 +117,7 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
         normalize_observations=cfg.normalize_observations, max_grad_norm=cfg.max_grad_norm,
         network_factory=factory, seed=seed + 7919 * done_epochs, num_eval_envs=cfg.num_eval_envs,
         deterministic_eval=False, progress_fn=progress_fn, policy_params_fn=policy_params_fn,
-        restore_params=restore_params, max_devices_per_host=1, run_evals=run_evals, eval_env=eval_env,
+        restore_params=restore_params, max_devices_per_host=cfg.max_devices_per_host, run_evals=run_evals, eval_env=eval_env,
         log_training_metrics=True, training_metrics_steps=cfg.steps_per_epoch)
     return make_policy, params
 

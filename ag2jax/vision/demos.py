@@ -243,7 +243,7 @@ def sample_demos(num_clips: int, seed: int, families=S.FAMILIES) -> list[S.DemoS
     for i in range(num_clips):
         fam = families[i % len(families)]
         if fam not in mats:   # palette of this family's scene + avatar (names and base colours)
-            spec = build_spec(family_task := S.family_tasks(fam)[0])
+            spec = build_spec(S.family_tasks(fam)[0])
             A.add_avatar(spec)
             m = spec.compile()
             mats[fam] = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, j): tuple(m.mat_rgba[j, :3])
