@@ -75,11 +75,7 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
             raise FileNotFoundError(f"encoder path {path} does not exist (expected a directory written by "
                                     "ag2jax.vision.resnet.save_encoder; omit --encoder to use the default)")
     else:
-        try:
-            from ag2jax.vision import demos
-        except ImportError as e:
-            raise FileNotFoundError("no encoder given and ag2jax.vision.demos (the default encoder "
-                                    f"pretraining) is unavailable: {e}; pass --encoder PATH") from e
+        from ag2jax.vision import demos
         default = demos.default_paths(cfg.profile)["encoder"]
         if not (default / "encoder_config.json").is_file():
             log(f"No encoder at the default path {default}: running the default '{cfg.profile}' encoder "

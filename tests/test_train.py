@@ -116,3 +116,15 @@ def test_cli_errors(capsys, tmp_path):
     assert "unknown task 'nope'" in capsys.readouterr().err
     assert main(["train", "--task", "pull_drawer", "--encoder", str(tmp_path / "x"), "--out", str(tmp_path)]) == 2
     assert "encoder path" in capsys.readouterr().err
+
+
+def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):
+    """orbax refuses relative checkpoint paths: a relative --out must still work."""
+    from ag2jax.api import new_run_dir
+    from ag2jax.rl.config import load_config
+
+    monkeypatch.chdir(tmp_path)
+    cfg = load_config("pull_drawer", "cpu", {"out_dir": "runs"})
+    a, b = new_run_dir(cfg), new_run_dir(cfg)
+    assert a.is_absolute() and a.parent == (tmp_path / "runs").resolve()
+    assert a != b and a.is_dir() and b.is_dir()

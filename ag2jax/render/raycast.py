@@ -9,9 +9,10 @@ Per pixel (one ray from the camera centre through the pixel):
     depth  = t (dir . forward)   (z-depth in metres; +inf on a miss)
 
 Lighting is one directional light ``l``; albedo is the geom's material colour.
-``RenderConfig.caster`` picks how rays are cast: ``'mjx'`` vmaps `mjx.ray` over pixels;
-``'fused'`` (default) intersects all rays with all primitives in one fused expression
-(`ag2jax.render.primitives`, same results, tested against `mjx.ray`).
+``RenderConfig.caster`` picks how rays are cast: ``'mjx'`` (default, the measured path) vmaps
+`mjx.ray` over pixels; ``'fused'`` intersects all rays with all primitives in one fused
+expression (`ag2jax.render.primitives`; same results, tested against `mjx.ray`; its GPU speed
+is not measured yet).
 Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
 (primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
 state at all (bit-identical when only the agent moves).
@@ -45,7 +46,7 @@ class RenderConfig:
     ambient: float = 0.35
     background: tuple[float, float, float] = (0.80, 0.86, 0.92)
     backend: str = "ray"
-    caster: str = "fused"         # 'fused' (primitives.FusedCaster) or 'mjx' (vmapped mjx.ray)
+    caster: str = "mjx"           # 'mjx' (vmapped mjx.ray) or 'fused' (primitives.FusedCaster)
     chunk: int | None = None      # envs rendered at once by render_batch (None: all)
 
     def __post_init__(self):
