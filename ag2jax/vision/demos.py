@@ -248,7 +248,6 @@ def sample_demos(num_clips: int, seed: int, families=S.FAMILIES) -> list[S.DemoS
             m = spec.compile()
             mats[fam] = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, j): tuple(m.mat_rgba[j, :3])
                          for j in range(m.nmat)}
-            del family_task
         out.append(S.sample_demo(fam, rng, mats[fam], seed=int(rng.integers(2**31))))
     return out
 
