@@ -26,6 +26,18 @@ from ag2jax.scenes import builder as B
 Vec3 = tuple[float, float, float]
 
 
+def _carcass(w, center: Vec3, half: Vec3, t: float, side_mat: str, back_mat: str) -> None:
+    """Top, bottom, left, right and back panels (half thickness ``t``) of an open-front box."""
+    cx, cy, cz = center
+    hx, hy, hz = half
+    B.box(w, "carcass_top", (cx, cy, cz + hz - t), (hx, hy, t), side_mat)
+    B.box(w, "carcass_bottom", (cx, cy, cz - hz + t), (hx, hy, t), side_mat)
+    B.box(w, "carcass_left", (cx - hx + t, cy, cz), (t, hy, hz), side_mat)
+    B.box(w, "carcass_right", (cx + hx - t, cy, cz), (t, hy, hz), side_mat)
+    B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), back_mat)
+
+
+
 # ----------------------------------------------------------------------------- drawer
 @dataclasses.dataclass(frozen=True)
 class DrawerParams:
@@ -50,11 +62,7 @@ def build_drawer(spec: mujoco.MjSpec, p: DrawerParams) -> None:
     hx, hy, hz = p.half
     t = p.panel
     w = spec.worldbody
-    B.box(w, "carcass_top", (cx, cy, cz + hz - t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_bottom", (cx, cy, cz - hz + t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_left", (cx - hx + t, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_right", (cx + hx - t, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), "dark")
+    _carcass(w, p.center, p.half, t, p.carcass_mat, "dark")
     if cz - hz > 0.01:
         B.box(w, "plinth", (cx, cy, (cz - hz) / 2), (hx - 0.01, hy - 0.01, (cz - hz) / 2),
               p.front_mat)
@@ -105,11 +113,7 @@ def build_door(spec: mujoco.MjSpec, p: DoorParams) -> None:
     hx, hy, hz = p.half
     t = p.panel
     w = spec.worldbody
-    B.box(w, "carcass_top", (cx, cy, cz + hz - t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_bottom", (cx, cy, cz - hz + t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_left", (cx - hx + t, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_right", (cx + hx - t, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), p.interior_mat)
+    _carcass(w, p.center, p.half, t, p.carcass_mat, p.interior_mat)
     B.box(w, "shelf", (cx, cy, cz), (hx - 2 * t, hy - 2 * t, t), p.carcass_mat)
     B.box(w, "item", (cx + 0.3 * hx, cy, cz + t + 0.06), (0.05, 0.05, 0.06), "yellow")
     if cz - hz > 0.01:
@@ -150,12 +154,8 @@ def build_slide_cabinet(spec: mujoco.MjSpec, p: SlideCabinetParams) -> None:
     t = p.panel
     w = spec.worldbody
     B.box(w, "wall", (cx, cy + hy + 0.02, cz), (hx + 0.8, 0.02, hz + 0.7), p.wall_mat)
-    B.box(w, "carcass_top", (cx, cy, cz + hz - t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_bottom", (cx, cy, cz - hz + t), (hx, hy, t), p.carcass_mat)
-    B.box(w, "carcass_left", (cx - hx + t, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_right", (cx + hx - t, cy, cz), (t, hy, hz), p.carcass_mat)
+    _carcass(w, p.center, p.half, t, p.carcass_mat, p.interior_mat)
     B.box(w, "carcass_divider", (cx, cy, cz), (t, hy, hz), p.carcass_mat)
-    B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), p.interior_mat)
     B.box(w, "item", (cx + hx / 2, cy, cz - hz + 2 * t + 0.07), (0.06, 0.06, 0.07), "red")
     front_y = cy - hy
     body = w.add_body(name="object", pos=[cx + hx / 2, front_y - 3 * t, cz])
@@ -224,7 +224,7 @@ def build_cube(spec: mujoco.MjSpec, p: CubeParams) -> None:
     for i, (sx, sy) in enumerate(((-1, -1), (-1, 1), (1, -1), (1, 1))):
         x, y = tx + sx * (thx - 0.04), ty + sy * (thy - 0.04)
         B.capsule(w, f"table_leg_{i}", (x, y, 0.02), (x, y, tz - 0.02), 0.02, "dark")
-    B.box(w, "back_wall", (tx, ty + 1.2, 1.5), (3.0, 0.02, 1.5), "wall")
+    B.box(w, "back_wall", (tx, ty + 1.2, 1.5), (8.0, 0.02, 1.5), "wall")
     body = w.add_body(name="object", pos=list(p.cube_pos))
     body.gravcomp = 1.0
     j = body.add_freejoint(name="object_joint")
