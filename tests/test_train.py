@@ -128,3 +128,13 @@ def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):
     a, b = new_run_dir(cfg), new_run_dir(cfg)
     assert a.is_absolute() and a.parent == (tmp_path / "runs").resolve()
     assert a != b and a.is_dir() and b.is_dir()
+
+
+def test_agent_and_retarget_options_are_validated():
+    from ag2jax.rl.config import load_config
+
+    assert load_config("pull_drawer", "cpu", {"agent": "franka"}).agent == "franka"
+    with pytest.raises(ValueError, match="unknown agent 'ur5'; valid: \\['proxy', 'franka', 'franka_ee'\\]"):
+        load_config("pull_drawer", "cpu", {"agent": "ur5"})
+    with pytest.raises(ValueError, match="retarget=True needs agent='proxy'"):
+        load_config("pull_drawer", "cpu", {"agent": "franka", "retarget": True})
