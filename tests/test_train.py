@@ -55,12 +55,18 @@ ORACLE = dict(reward="oracle", num_envs=16, unroll_length=25, batch_size=16, num
 def test_oracle_ppo_improves_success(tmp_path):
     from ag2jax.api import train
     cfg = load_config("pull_drawer", "cpu", {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 32000,
-                                             "num_checkpoints": 4})
+                                             "num_checkpoints": 4, "retarget": True})
     res = train(cfg, log=lambda m: None)
     first, last = res.metrics[0], res.metrics[-1]
     assert first["step"] == 0          # brax's evaluation of the untrained policy
     assert last["eval/episode_final_success"] > first["eval/episode_final_success"]
     assert res.success_rate > 0.0
+    # retarget=True: the trained policy's proxy episode is saved and retargeted to the Panda.
+    assert (res.run_dir / "proxy_trajectory.npz").is_file()
+    rt = json.loads((res.run_dir / "summary.json").read_text())["retarget"]
+    assert isinstance(rt["robot_success"], bool)
+    if "error" not in rt:              # the policy attached: joints and the robot video exist
+        assert (res.run_dir / "retarget" / "joints.npz").is_file()
 
 
 def test_resume_after_kill_reaches_same_steps(tmp_path):
