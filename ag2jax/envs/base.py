@@ -109,11 +109,25 @@ class TaskEnv(Env):
         return jax.lax.scan(body, d, None, length=n)[0]
 
     # ----------------------------------------------------------------- reset / step tail
+    def _start_info(self) -> dict[str, jax.Array]:
+        """Info of the start state: ``_initial_info()`` plus ``reward_fn.reset`` at ``_data0``.
+
+        Every reset (and every NaN reset) starts from ``_data0``, so this is computed once per
+        reward function, eagerly even when first asked for inside a trace (a visual reward
+        would otherwise render and embed the start frame again in every step).
+        """
+        cached = getattr(self, "_start_info_cache", None)
+        if cached is None or cached[0] is not self.reward_fn:
+            with jax.ensure_compile_time_eval():
+                info = self._initial_info()
+                info.update(jax.jit(lambda d: self.reward_fn.reset(self, d))(self._data0))
+            self._start_info_cache = cached = (self.reward_fn, info)
+        return dict(cached[1])
+
     def reset(self, rng: jax.Array) -> State:
         del rng  # objects and agent start at fixed poses, as in Ag2Manip's code
         d = self._data0
-        info = self._initial_info()
-        info.update(self.reward_fn.reset(self, d))
+        info = self._start_info()
         zero = jnp.zeros((), jnp.float32)
         return State(pipeline_state=d, obs=self._obs(d, info), reward=zero, done=zero,
                      metrics=self._metrics(d, info, zero), info=info)
@@ -132,8 +146,7 @@ class TaskEnv(Env):
         info.update(step=step, success=success, **updates)
         reward, extra = self.reward_fn(self, d, info)
         info.update(extra)
-        fresh = self._initial_info()
-        fresh.update(self.reward_fn.reset(self, self._data0))
+        fresh = self._start_info()
         d = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), self._data0, d)
         info = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), {k: fresh[k] for k in info}, info)
         reward = jnp.where(ok, reward, 0.0).astype(jnp.float32)

@@ -81,8 +81,8 @@ class VisualReward:
 
     Build it with :func:`make_reward`. Per env (vmap adds the batch axis): ``reset`` stores
     ``beta = S_0`` and ``similarity`` in ``info``; ``__call__`` returns the step reward and the
-    new ``similarity``. The start state's S_0 is precomputed (every reset starts there), so
-    the env's NaN guard does not render a second frame per step.
+    new ``similarity``. The env computes its start state's reset entries once (see
+    ``TaskEnv._start_info``), so the NaN guard does not render a second frame per step.
 
     Numerical guard: |beta| is floored at ``eps = max(1e-6, 1e-3 ||z_g||)``. The same frame
     embedded in two differently fused XLA graphs differs by float noise (~1e-7 ||z||); for an
@@ -102,7 +102,6 @@ class VisualReward:
         self.variables, self.encoder_cfg = variables, encoder_cfg
         self.z_goal = jnp.asarray(z_goal, jnp.float32)
         self.eps = max(_BETA_EPS, _BETA_REL_EPS * float(jnp.linalg.norm(self.z_goal)))
-        self._start, self._s_start = None, None
 
     def embed_frame(self, rgb: jax.Array) -> jax.Array:
         """uint8 [H, W, 3] -> z [K] (``embed`` wants a batch; vmap batches it further)."""
@@ -113,13 +112,8 @@ class VisualReward:
         z = self.embed_frame(self.renderer.render(data, self.camera).rgb)
         return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
 
-    def cache_start(self, data0: mjx.Data) -> None:
-        """Precomputes S of the env's start state ``data0`` for the env's NaN guard (below)."""
-        self._start = data0
-        self._s_start = jnp.asarray(jax.jit(self.similarity)(data0), jnp.float32)
-
     def reset(self, env, data):
-        s0 = self._s_start if (data is self._start and self._s_start is not None) else self.similarity(data)
+        s0 = self.similarity(data)
         return {"beta": s0, "similarity": s0}
 
     def __call__(self, env, data, info):
@@ -147,7 +141,4 @@ def make_reward(env, mode: str = "shaped", camera: str = "front",
     goal = render_goal(env, camera, rcfg)
     z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
     rf = VisualReward(env.renderer(rcfg), cam, variables, enc_cfg, z_goal, mode, alpha)
-    data0 = getattr(env, "_data0", None)   # the start state every ProxyEnv reset returns
-    if data0 is not None:
-        rf.cache_start(data0)
     return rf, np.asarray(goal)
