@@ -19,7 +19,7 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
-from ag2jax.envs import ProxyEnv
+from ag2jax.envs import ProxyEnv, ProxyEnvConfig
 from ag2jax.render.goal import render_goal, save_png
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import ppo as ppo_lib
@@ -91,7 +91,7 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
 def _agent_env(cfg: TrainConfig):
     """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
     if cfg.agent == "proxy":
-        return ProxyEnv(cfg.task)
+        return ProxyEnv(cfg.task, ProxyEnvConfig(interact_radius=float(cfg.interact_radius)))
     from ag2jax.retarget.robot_env import make_agent_env
     return make_agent_env(cfg.task, cfg.agent)
 
@@ -107,7 +107,8 @@ def build_eval_env(cfg: TrainConfig) -> ProxyEnv:
 def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
     """The training env with ``cfg.reward`` installed, and the goal image at ``cfg.image_size``."""
     env = _agent_env(cfg)
-    rf, goal = make_reward(env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha)
+    rf, goal = make_reward(env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha,
+                           caster=cfg.render_caster)
     env.reward_fn = rf
     if goal is None:
         goal = render_goal(env, cfg.camera, RenderConfig(cfg.image_size, cfg.image_size))
@@ -256,9 +257,12 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
                "success": ev["deterministic_success"], "wall_s": elapsed0 + time.time() - t0,
                "device": jax.devices()[0].device_kind, "run_dir": str(run_dir), "video": video.name,
                "agent": cfg.agent}
-    if cfg.agent == "proxy" and cfg.retarget:
+    if cfg.agent == "proxy":   # the proxy episode is kept so `ag2jax retarget RUN_DIR` works later
         from ag2jax.retarget.hooks import after_train
-        summary["retarget"] = after_train(run_dir, eval_env, make_policy, params, retarget=True, log=log)
+        rt = after_train(run_dir, eval_env, make_policy, params, retarget=cfg.retarget, log=log)
+        summary["proxy_trajectory"] = "proxy_trajectory.npz"
+        if cfg.retarget:
+            summary["retarget"] = rt
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(f"done: success rate {ev['success_rate']:.2f} over {ev['episodes']} episodes "
         f"(deterministic policy: {'success' if ev['deterministic_success'] else 'failure'}); {run_dir}")

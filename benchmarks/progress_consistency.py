@@ -110,16 +110,46 @@ def expert_frames(task: str, resolution: int, variants=EXPERT_VARIANTS, stride: 
     return trajs, render_goal(env, "front", cfg), env.task.suite, progress
 
 
+def cached_expert_frames(task: str, resolution: int, n_traj: int, stride: int,
+                         cache: str | pathlib.Path | None = None):
+    """:func:`expert_frames` of the first ``n_traj`` variants, stored in / read from ``cache``
+    (``<task>-r<res>-n<n>-s<stride>.npz``) when a cache folder is given."""
+    path = None
+    if cache is not None:
+        path = pathlib.Path(cache) / f"{task}-r{resolution}-n{n_traj}-s{stride}.npz"
+        if path.is_file():
+            z = np.load(path)
+            return ([z[f"traj{i}"] for i in range(n_traj)], z["goal"], str(z["suite"]),
+                    z["progress"].tolist())
+    trajs, goal, suite, progress = expert_frames(task, resolution, EXPERT_VARIANTS[:n_traj], stride)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + ".tmp.npz")
+        np.savez_compressed(tmp, goal=goal, suite=suite, progress=np.asarray(progress),
+                            **{f"traj{i}": t for i, t in enumerate(trajs)})
+        tmp.replace(path)
+    return trajs, goal, suite, progress
+
+
 def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: int = 0
                   ) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-    """name -> embed(uint8 [N, R, R, 3]) -> [N, D]; ``spec`` is 'name=path,...' (may be None)."""
+    """name -> embed(uint8 [N, R, R, 3]) -> [N, D]; ``spec`` is 'name=path,...' (may be None).
+
+    Weights are arguments of one jitted function per encoder config, so encoders of the same
+    architecture share one compilation."""
+    import functools
+
     import jax
 
     from ag2jax.vision.resnet import EncoderConfig, embed, embed_train, init_encoder, load_encoder
 
+    @functools.lru_cache(maxsize=None)
+    def jitted(cfg):
+        return jax.jit(lambda v, im: embed(v, im, cfg))
+
     def wrap(variables, cfg):
-        f = jax.jit(lambda im: embed(variables, im, cfg))
-        return lambda images: np.asarray(f(images))
+        f = jitted(cfg)
+        return lambda images: np.asarray(f(variables, images))
 
     out = {}
     for item in [s for s in (spec or "").split(",") if s]:
@@ -165,12 +195,12 @@ def markdown(rows: list[dict], suites: list[str]) -> str:
 
 
 def evaluate(tasks: Sequence[str], encoders: dict, resolution: int, n_traj: int = 3,
-             stride: int = 1, log=print) -> list[dict]:
+             stride: int = 1, log=print, cache: str | pathlib.Path | None = None) -> list[dict]:
     """One row per (encoder, task, trajectory): rho, suite, final expert progress."""
     rows = []
     for task in tasks:
         t0 = time.perf_counter()
-        trajs, goal, suite, progress = expert_frames(task, resolution, EXPERT_VARIANTS[:n_traj], stride)
+        trajs, goal, suite, progress = cached_expert_frames(task, resolution, n_traj, stride, cache)
         for name, fn in encoders.items():
             for i, fr in enumerate(trajs):
                 rows.append({"encoder": name, "task": task, "suite": suite, "trajectory": i,
@@ -192,16 +222,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stride", type=int, default=1, help="keep every k-th frame")
     p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
     p.add_argument("--quick", action="store_true", help="CPU smoke run: ResNet18, 32 px, 2 tasks")
-    p.add_argument("--out", required=True, help="output folder (CSV, JSON, markdown)")
+    p.add_argument("--frames-cache", default=None, metavar="DIR",
+                   help="store / reuse the rendered expert frames here (one npz per task)")
+    p.add_argument("--frames-only", action="store_true",
+                   help="only render the expert frames into --frames-cache (no encoders)")
+    p.add_argument("--out", default=None, help="output folder (CSV, JSON, markdown); required "
+                   "unless --frames-only")
     a = p.parse_args(argv)
+    if a.frames_only and not a.frames_cache:
+        p.error("--frames-only needs --frames-cache DIR")
+    if not a.frames_only and not a.out:
+        p.error("--out is required")
     if a.quick:
         a.resolution, a.random_depth, a.stride = 32, 18, max(a.stride, 3)
         a.tasks = a.tasks or "pull_drawer,open_door"
     tasks = a.tasks.split(",") if a.tasks else registry.names()
     for t in tasks:
         registry.get(t)   # raises naming the valid tasks
+    if a.frames_only:
+        for t in tasks:
+            t0 = time.perf_counter()
+            cached_expert_frames(t, a.resolution, a.trajectories, a.stride, a.frames_cache)
+            print(f"[progress-consistency] frames of {t}: {time.perf_counter() - t0:.0f}s", flush=True)
+        return 0
     rows = evaluate(tasks, load_encoders(a.encoders, a.random_depth, a.resolution), a.resolution,
-                    a.trajectories, a.stride)
+                    a.trajectories, a.stride, cache=a.frames_cache)
     suites = sorted({r["suite"] for r in rows})
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

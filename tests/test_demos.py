@@ -112,3 +112,57 @@ def test_cli_registers_commands():
     assert args.clips == 3 and args.profile == "cpu"
     args = build_parser().parse_args(["pretrain", "--profile", "cpu", "--steps", "5"])
     assert args.steps == 5 and args.resume
+
+
+def test_twin_tasks_share_one_model_structure():
+    """open/close twins must not recompile the clip renderer (MJX keeps model names static)."""
+    import jax
+
+    samples = demos.sample_demos(12, 0, ("drawer", "door"))
+    templates, structures, tasks = {}, {}, {}
+    for s in samples:
+        v = demos.build_variant(s)
+        tmpl = templates.setdefault(s.family, v.mx)
+        structures.setdefault(s.family, set()).add(jax.tree.structure(demos._same_structure(v.mx, tmpl)))
+        tasks.setdefault(s.family, set()).add(s.task)
+    assert all(len(t) == 2 for t in tasks.values()), tasks   # both twins were sampled
+    assert all(len(r) == 1 for r in structures.values())
+
+
+def test_workers_give_the_same_dataset(tmp_path):
+    kw = dict(profile="cpu", clips=4, frames=3, resolution=16, seed=5, families=("drawer", "button"), log=None)
+    one = demos.make_demos(tmp_path / "one", **kw)
+    two = demos.make_demos(tmp_path / "two", workers=2, **kw)
+    assert [c["id"] for c in one["clips"]] == [c["id"] for c in two["clips"]]
+    for c in one["clips"]:
+        for sub in ("videos", "masks"):
+            for t in range(3):
+                np.testing.assert_array_equal(_load(tmp_path / "one", sub, c["id"], t),
+                                              _load(tmp_path / "two", sub, c["id"], t))
+    with pytest.raises(ValueError, match="workers"):
+        demos.make_demos(tmp_path / "bad", workers=0, **kw)
+
+
+def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch):
+    import shutil
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
+    ours, aa, vip = (demos.default_paths("gpu", v) for v in demos.VARIANTS)
+    home = tmp_path / "home"
+    assert ours["run"] == home / "pretrain-gpu" and ours["dataset"] == home / "pretrain-gpu" / "agent_removed"
+    assert aa["run"] == home / "pretrain-gpu-agent_aware" and aa["dataset"] == aa["run"] / "frames"
+    assert vip["dataset"] == ours["dataset"] and vip["encoder"] == home / "pretrain-gpu-vip" / "encoder"
+    assert len({p["demos"] for p in (ours, aa, vip)}) == 1          # one demo set for all three
+    assert demos.pretrain_config("cpu", 5, "vip").loss == "vip"
+    assert demos.pretrain_config("cpu", 5, "agent_aware").loss == "tcn"
+    with pytest.raises(ValueError, match="valid: ours, agent_aware, vip"):
+        demos.default_paths("gpu", "r3m")
+    # prepare_data reuses existing demos; 'agent_aware' keeps the frames exactly as rendered
+    out, man = tiny
+    root = tmp_path / "chain"
+    shutil.copytree(out, root / "demos")
+    from ag2jax.vision.dataset import read_manifest
+    data = demos.prepare_data("cpu", root, variant="agent_aware", log=None)
+    assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
+    removed = demos.prepare_data("cpu", root, variant="ours", log=None)
+    assert removed == root / "agent_removed" and read_manifest(removed)["agent_removed"] is True

@@ -182,3 +182,20 @@ def test_vip_objective_step(dataset):
     state, m = step(state, {"frames": batch})
     assert int(state.step) == 1 and np.isfinite(float(m["l_vip"])) and np.isfinite(float(m["grad_norm"]))
     assert not np.array_equal(np.asarray(state.params["head"]["kernel"]), head0)
+
+
+def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, tmp_path):
+    result, _ = full_run
+    out = tmp_path / "budget"
+    short = pretrain(CFG, dataset, out, progress=False, max_seconds=1e-9)   # spent after one update
+    assert short.final_step == 1 < CFG.num_steps
+    assert (out / "encoder" / "encoder_config.json").is_file()            # usable encoder at step 1
+    assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [1]
+    assert [m["step"] for m in short.metrics] == [1.0]
+    rest = pretrain(CFG, dataset, out, progress=False)                     # resume: same trajectory
+    assert rest.final_step == 6
+    assert [m["loss"] for m in rest.metrics] == [m["loss"] for m in result.metrics]
+    for a, b in zip(jax.tree.leaves(rest.variables), jax.tree.leaves(result.variables)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="max_seconds"):
+        pretrain(CFG, dataset, tmp_path / "bad", progress=False, max_seconds=0)

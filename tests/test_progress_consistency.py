@@ -39,7 +39,13 @@ def test_pipeline_on_one_task(tmp_path):
     # raw pixels as the "encoder": finite, and the distance to the goal image must shrink as
     # the expert opens the drawer, so rho must be clearly positive
     pixels = lambda im: im.reshape(len(im), -1).astype(np.float64)  # noqa: E731
-    rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None)
+    cache = tmp_path / "frames"
+    rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None,
+                       cache=cache)
+    assert [p.name for p in cache.iterdir()] == ["pull_drawer-r32-n2-s5.npz"]
+    again = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None,
+                        cache=cache)    # from the cache: the same frames, so the same rows
+    assert again == rows
     assert len(rows) == 2 and {r["encoder"] for r in rows} == {"pixels"}
     for r in rows:
         assert -1.0 <= r["rho"] <= 1.0 and r["frames"] == 15

@@ -37,6 +37,8 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     _artefacts(res.run_dir)
     s = json.loads((res.run_dir / "summary.json").read_text())
     assert s["episodes"] == 16 and 0.0 <= s["success_rate"] <= 1.0 and s["reward"] == "shaped"
+    # the proxy episode is always kept (for `ag2jax retarget RUN_DIR`); no retargeting was asked for
+    assert (res.run_dir / "proxy_trajectory.npz").is_file() and "retarget" not in s
     assert [m["step"] for m in res.metrics] == [0, 800, 1600]
     assert np.isfinite(res.metrics[-1]["episode/sum_reward"])       # training episodes, visual reward
     assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0
@@ -144,3 +146,24 @@ def test_agent_and_retarget_options_are_validated():
         load_config("pull_drawer", "cpu", {"agent": "ur5"})
     with pytest.raises(ValueError, match="retarget=True needs agent='proxy'"):
         load_config("pull_drawer", "cpu", {"agent": "franka", "retarget": True})
+
+
+def test_env_and_renderer_options_and_cli_set(tmp_path):
+    from ag2jax.api import _agent_env
+    from ag2jax.cli import main
+    from ag2jax.rl.config import load_config
+    from ag2jax.rl.train_cli import parse_sets
+
+    cfg = load_config("pull_drawer", "cpu")
+    assert cfg.interact_radius == 0.2 and cfg.render_caster == "mjx"    # experiments/ defaults
+    assert _agent_env(cfg).config.interact_radius == 0.2
+    assert TrainConfig(task=cfg.task).interact_radius == 0.10           # the paper's, in code
+    with pytest.raises(ValueError, match="render_caster 'gl'; valid: \\['mjx', 'fused'\\]"):
+        load_config("pull_drawer", "cpu", {"render_caster": "gl"})
+    with pytest.raises(ValueError, match="interact_radius"):
+        load_config("pull_drawer", "cpu", {"interact_radius": -1.0})
+    assert parse_sets(["image_size=64", "render_caster=fused", "hidden_layers=[64, 64]"]) == {
+        "image_size": 64, "render_caster": "fused", "hidden_layers": [64, 64]}
+    with pytest.raises(ValueError, match="KEY=VALUE"):
+        parse_sets(["image_size"])
+    assert main(["train", "--task", "pull_drawer", "--set", "bogus_key=1", "--out", str(tmp_path)]) == 2

@@ -20,6 +20,7 @@ EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[2] / "experiments"
 PROFILES = ("cpu", "gpu")
 ACTIVATIONS = ("elu", "relu", "swish", "tanh")
 AGENTS = ("proxy", "franka", "franka_ee")
+CASTERS = ("mjx", "fused")
 
 
 def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
@@ -103,6 +104,10 @@ class TrainConfig:
     ``encoder``: path of an encoder written by ``save_encoder`` (None: the default encoder,
     pretrained first if absent; unused by ``reward='oracle'``). ``encoder_dtype`` overrides the
     encoder's compute dtype (None keeps the saved one, bf16 by default).
+
+    ``interact_radius`` is the proxy's attach distance in m (``ProxyEnvConfig``; the paper's
+    text says 0.10, Ag2Manip's code, which produced its results, uses 0.2: experiments/ sets
+    0.2). ``render_caster`` picks the reward renderer's ray caster ('mjx' or 'fused').
     """
 
     task: TaskConfig
@@ -120,6 +125,8 @@ class TrainConfig:
     video_size: int = 128
     agent: str = "proxy"          # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
     retarget: bool = False        # retarget the trained proxy skill to the Panda at the end
+    interact_radius: float = 0.10  # proxy attach distance (m); experiments/ uses the code's 0.2
+    render_caster: str = "mjx"    # 'mjx' | 'fused' (see ag2jax.render.raycast)
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
@@ -141,6 +148,10 @@ class TrainConfig:
             raise ValueError(f"eval_episodes must be >= 1, got {self.eval_episodes}")
         if self.alpha < 0:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
+        if not (isinstance(self.interact_radius, (int, float)) and 0 < self.interact_radius <= 1):
+            raise ValueError(f"interact_radius must be a distance in (0, 1] m, got {self.interact_radius!r}")
+        if self.render_caster not in CASTERS:
+            raise ValueError(f"unknown render_caster {self.render_caster!r}; valid: {list(CASTERS)}")
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -124,8 +124,10 @@ class VisualReward:
 
 def make_reward(env, mode: str = "shaped", camera: str = "front",
                 encoder: tuple[Mapping[str, Any], EncoderConfig] | None = None,
-                image_size: int = 128, alpha: float = 3.0):
+                image_size: int = 128, alpha: float = 3.0, caster: str = "mjx"):
     """The reward function of ``mode`` for ``env``'s task, plus the goal image (or None).
+
+    ``caster`` is the renderer's ray caster (``RenderConfig.caster``: 'mjx' or 'fused').
 
     Returns ``(reward_fn, goal_rgb)``; assign ``env.reward_fn = reward_fn`` before jitting.
     ``oracle`` needs no encoder and returns ``(OracleReward(), None)``.
@@ -137,7 +139,7 @@ def make_reward(env, mode: str = "shaped", camera: str = "front",
     if encoder is None:
         raise ValueError(f"reward mode {mode!r} needs an encoder (variables, EncoderConfig)")
     variables, enc_cfg = encoder
-    rcfg = RenderConfig(height=image_size, width=image_size)
+    rcfg = RenderConfig(height=image_size, width=image_size, caster=caster)
     goal = render_goal(env, camera, rcfg)
     z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
     rf = VisualReward(env.renderer(rcfg), cam, variables, enc_cfg, z_goal, mode, alpha)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import json
 
 from ag2jax.tasks.config import CAMERA_NAMES
 
-_RESUME_EXCLUSIVE = ("task", "camera", "seed", "reward", "num_envs", "steps", "encoder", "out", "profile")
+_RESUME_EXCLUSIVE = ("task", "camera", "seed", "reward", "num_envs", "steps", "encoder", "out", "profile", "set")
 
 
 def add_subcommand(subparsers) -> argparse.ArgumentParser:
@@ -27,8 +28,25 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--resume", default=None, metavar="RUN_DIR", help="continue a killed run from its newest checkpoint")
     p.add_argument("--profile", choices=("cpu", "gpu"), default=None, help="default hyper-parameter profile (cpu)")
     p.add_argument("--out", default=None, help="parent directory of run directories (default: runs)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any TrainConfig / PPO field (VALUE parsed as JSON, else a string), "
+                        "e.g. --set image_size=64 --set render_caster=fused; repeatable")
     p.set_defaults(func=run)
     return p
+
+
+def parse_sets(items: list[str]) -> dict:
+    """``['a=1', 'b=fused']`` -> ``{'a': 1, 'b': 'fused'}`` (JSON values, bare strings allowed)."""
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"--set expects KEY=VALUE, got {item!r}")
+        try:
+            out[key.strip()] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key.strip()] = raw
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -36,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ag2jax.rl.config import load_config
 
     if args.resume:
-        given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) is not None]
+        given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) not in (None, [])]
         if given:
             print(f"note: --resume uses the run's stored config; ignoring {', '.join('--' + g.replace('_', '-') for g in given)}")
         train(resume=args.resume)
@@ -45,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--task is required (or --resume RUN_DIR)")
     over = {"camera": args.camera, "seed": args.seed, "reward": args.reward, "num_envs": args.num_envs,
             "num_timesteps": args.steps, "encoder": args.encoder, "out_dir": args.out}
-    cfg = load_config(args.task, args.profile or "cpu", {k: v for k, v in over.items() if v is not None})
+    over = {**{k: v for k, v in over.items() if v is not None}, **parse_sets(args.set)}
+    cfg = load_config(args.task, args.profile or "cpu", over)
     if cfg.profile == "cpu":
         print("CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle cores "
               "including the default encoder pretraining; use --profile gpu for paper-scale runs.")

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import pathlib
 import shutil
 import time
@@ -103,6 +104,9 @@ def build_variant(sample: S.DemoSample) -> SceneVariant:
     spec = build_spec(task, params=sample.params)
     geo = A.AvatarGeometry(scale=sample.hand_scale)
     joints = A.add_avatar(spec, geo)
+    # one model name per family: twin tasks (open/close, ...) then share one pytree structure
+    # (MJX keeps the names blob as static data), hence one compiled clip renderer
+    spec.modelname = f"demo_{sample.family}"
     m = spec.compile()
     # attach points of the object alone; the demo's own start/goal (inside the variant's range)
     _, tm = compile_task(dataclasses.replace(task, init=sample.q_start, goal=sample.q_end),
@@ -252,28 +256,20 @@ def sample_demos(num_clips: int, seed: int, families=S.FAMILIES) -> list[S.DemoS
     return out
 
 
-def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None = None,
-               frames: int | None = None, resolution: int | None = None, seed: int = 0,
-               overwrite: bool = False, families=S.FAMILIES, log=print) -> dict:
-    """Renders and writes the demo dataset (layout in the module docstring); returns the manifest."""
-    prof = get_profile(profile, clips=clips, frames=frames, resolution=resolution)
-    if prof.clips < 1 or prof.frames < 3 or prof.resolution < 8:
-        raise ValueError(f"need clips >= 1, frames >= 3, resolution >= 8; got {prof}")
-    out = pathlib.Path(out)
-    _prepare_out(out, overwrite)
-    t0 = time.perf_counter()
-    samples = sample_demos(prof.clips, seed, families)
-    fns: dict[str, tuple[Callable, Any]] = {}
+def _render_clips(out: pathlib.Path, prof: DemoProfile, items: list[tuple[int, S.DemoSample]],
+                  log=None, total: int | None = None, t0: float | None = None) -> list[dict]:
+    """Renders and writes the clips ``items`` ((index, sample) pairs); returns their records."""
+    templates: dict[str, Any] = {}
+    fns: dict[tuple[str, Any], Callable] = {}   # one compiled renderer per (family, model structure)
     records = []
-    for i, s in enumerate(samples):
+    t0 = time.perf_counter() if t0 is None else t0
+    for n, (i, s) in enumerate(items):
         v = build_variant(s)
-        if s.family not in fns:
-            fns[s.family] = (make_clip_fn(v, prof.resolution, prof.resolution), v.mx)
-        fn, template = fns[s.family]
-        mx = _same_structure(v.mx, template)
-        if jax.tree.structure(mx) != jax.tree.structure(template):   # falls back to a new compile
-            fn = make_clip_fn(v, prof.resolution, prof.resolution)
-        rgb, mask = jax.device_get(fn(mx, clip_inputs(v, s, prof.frames)))
+        mx = _same_structure(v.mx, templates.setdefault(s.family, v.mx))
+        key = (s.family, jax.tree.structure(mx))
+        if key not in fns:
+            fns[key] = make_clip_fn(v, prof.resolution, prof.resolution)
+        rgb, mask = jax.device_get(fns[key](mx, clip_inputs(v, s, prof.frames)))
         cid = f"{i:04d}_{s.task}"
         for sub in ("videos", "masks"):
             (out / sub / cid).mkdir()
@@ -281,8 +277,65 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
             _write_png(out / "videos" / cid / f"{t:05d}.png", np.asarray(rgb[t]))
             _write_png(out / "masks" / cid / f"{t:05d}.png", np.asarray(mask[t], np.uint8) * 255)
         records.append({"id": cid, "mask_fraction": float(np.mean(mask)), **_jsonable(s)})
-        if log and (i + 1) % max(1, prof.clips // 10) == 0:
-            log(f"[make-demos] {i + 1}/{prof.clips} clips ({time.perf_counter() - t0:.0f}s)")
+        if log and total and (n + 1) % max(1, total // 10) == 0:
+            log(f"[make-demos] {n + 1}/{total} clips ({time.perf_counter() - t0:.0f}s)")
+    return records
+
+
+def _render_group(out: str, prof: DemoProfile, items: list[tuple[int, S.DemoSample]]) -> list[dict]:
+    """Worker-process entry of :func:`make_demos` (spawned: a fresh JAX per worker)."""
+    return _render_clips(pathlib.Path(out), prof, items)
+
+
+def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None = None,
+               frames: int | None = None, resolution: int | None = None, seed: int = 0,
+               overwrite: bool = False, families=S.FAMILIES, log=print, workers: int = 1) -> dict:
+    """Renders and writes the demo dataset (layout in the module docstring); returns the manifest.
+
+    ``workers > 1`` renders the families in that many spawned processes (each compiles only its
+    own families' renderers; the output is the same as with one worker, clip for clip).
+    """
+    prof = get_profile(profile, clips=clips, frames=frames, resolution=resolution)
+    if prof.clips < 1 or prof.frames < 3 or prof.resolution < 8:
+        raise ValueError(f"need clips >= 1, frames >= 3, resolution >= 8; got {prof}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be a positive int, got {workers!r}")
+    out = pathlib.Path(out)
+    _prepare_out(out, overwrite)
+    t0 = time.perf_counter()
+    samples = sample_demos(prof.clips, seed, families)
+    items = list(enumerate(samples))
+    groups: dict[str, list] = {}
+    for it in items:
+        groups.setdefault(it[1].family, []).append(it)
+    if workers == 1 or len(groups) == 1:
+        records = _render_clips(out, prof, items, log, prof.clips, t0)
+    else:
+        import concurrent.futures
+        import multiprocessing
+        # Balance by clip count: round-robin the families over min(workers, families) jobs.
+        jobs: list[list] = [[] for _ in range(min(workers, len(groups)))]
+        for k, g in enumerate(sorted(groups.values(), key=len, reverse=True)):
+            jobs[k % len(jobs)].extend(g)
+        records = []
+        ctx = multiprocessing.get_context("spawn")
+        # workers inherit the environment: no GPU memory preallocation, so they can share a GPU
+        old_env = os.environ.get("XLA_PYTHON_CLIENT_PREALLOCATE")
+        os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
+        try:
+            pool = concurrent.futures.ProcessPoolExecutor(len(jobs), mp_context=ctx)
+            futs = [pool.submit(_render_group, str(out), prof, job) for job in jobs]
+        finally:
+            if old_env is None:
+                os.environ.pop("XLA_PYTHON_CLIENT_PREALLOCATE", None)
+            else:
+                os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = old_env
+        with pool:
+            for f in concurrent.futures.as_completed(futs):
+                records.extend(f.result())
+                if log:
+                    log(f"[make-demos] {len(records)}/{prof.clips} clips ({time.perf_counter() - t0:.0f}s)")
+        records.sort(key=lambda r: r["id"])
     manifest = {"profile": profile, "config": dataclasses.asdict(prof), "seed": seed,
                 "min_param_dist": S.MIN_PARAM_DIST, "min_camera_dist": S.MIN_CAMERA_DIST,
                 "seconds": time.perf_counter() - t0, "clips": records}
@@ -296,63 +349,101 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
 # ----------------------------------------------------------------------------- default encoder
 def ag2jax_home() -> pathlib.Path:
     """Root of generated artifacts: ``$AG2JAX_HOME`` if set, else ``~/.cache/ag2jax``."""
-    import os
-
     return pathlib.Path(os.environ.get("AG2JAX_HOME", pathlib.Path.home() / ".cache" / "ag2jax"))
 
 
-def default_paths(profile: str) -> dict[str, pathlib.Path]:
+# Encoders trained on the same demos (Table II's comparison): 'ours' (agent removed, TCN),
+# 'agent_aware' (agent NOT removed, TCN: our analog of R3M), 'vip' (agent removed, VIP loss).
+VARIANTS = ("ours", "agent_aware", "vip")
+
+
+def _check_variant(variant: str) -> None:
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown pretraining variant {variant!r}; valid: {', '.join(VARIANTS)}")
+
+
+def default_paths(profile: str, variant: str = "ours") -> dict[str, pathlib.Path]:
     """Where the default chain lives: ``<home>/demos-<profile>`` (make-demos),
     ``<home>/pretrain-<profile>/agent_removed`` (preprocess), ``<home>/pretrain-<profile>``
-    (pretrain run) and its final ``encoder`` directory."""
+    (pretrain run) and its final ``encoder`` directory.
+
+    Other variants run in ``<home>/pretrain-<profile>-<variant>``; 'vip' reuses the agent-removed
+    dataset of 'ours', 'agent_aware' keeps its own copy of the raw frames (``frames/``).
+    """
     get_profile(profile)
+    _check_variant(variant)
     home = ag2jax_home()
-    run = home / f"pretrain-{profile}"
-    return {"demos": home / f"demos-{profile}", "dataset": run / "agent_removed", "run": run,
-            "encoder": run / "encoder"}
+    base = home / f"pretrain-{profile}"
+    run = base if variant == "ours" else home / f"pretrain-{profile}-{variant}"
+    data = run / "frames" if variant == "agent_aware" else base / "agent_removed"
+    return {"demos": home / f"demos-{profile}", "dataset": data, "run": run, "encoder": run / "encoder"}
 
 
-def pretrain_config(profile: str, steps: int | None = None):
+def pretrain_config(profile: str, steps: int | None = None, variant: str = "ours"):
     """The `PretrainConfig` of a profile (ResNet50 @128 px for 'gpu', ResNet18 @32 px for 'cpu')."""
     from ag2jax.vision.pretrain import PretrainConfig
     from ag2jax.vision.resnet import EncoderConfig
 
+    _check_variant(variant)
     p = get_profile(profile)
     n = steps or p.pretrain_steps
     return PretrainConfig(encoder=EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim,
                                                 dtype=p.dtype),
                           batch_clips=p.batch_clips, resolution=p.pretrain_resolution,
                           num_steps=n, log_every=max(1, min(100, n // 10)),
-                          ckpt_every=max(1, min(1000, n)), loss="tcn")
+                          ckpt_every=max(1, min(1000, n)), loss="vip" if variant == "vip" else "tcn")
 
 
-def run_chain(profile: str = "cpu", out: str | pathlib.Path | None = None, steps: int | None = None,
-              resume: bool = True, seed: int = 0, log=print) -> pathlib.Path:
-    """make-demos (if absent) -> preprocess (agent removal, if absent) -> pretrain; returns the
-    encoder path. ``out`` replaces ``<home>`` for all three stages."""
-    from ag2jax.vision.dataset import load_clip_dataset
+def chain_paths(profile: str, out: str | pathlib.Path | None = None,
+                variant: str = "ours") -> dict[str, pathlib.Path]:
+    """:func:`default_paths`, or with ``out`` replacing ``<home>`` for all three stages
+    (``out/demos``, ``out/agent_removed`` or ``out/frames``, run in ``out``)."""
+    paths = default_paths(profile, variant)
+    if out is None:
+        return paths
+    root = pathlib.Path(out)
+    data = root / ("frames" if variant == "agent_aware" else "agent_removed")
+    return {"demos": root / "demos", "dataset": data, "run": root, "encoder": root / "encoder"}
+
+
+def prepare_data(profile: str = "cpu", out: str | pathlib.Path | None = None, seed: int = 0,
+                 log=print, variant: str = "ours", workers: int = 1) -> pathlib.Path:
+    """The first two stages of :func:`run_chain` (make-demos, then agent removal, or the plain
+    frames for 'agent_aware'), each skipped if its output exists; returns the dataset path."""
     from ag2jax.vision.preprocess import preprocess
-    from ag2jax.vision.pretrain import pretrain
 
-    paths = default_paths(profile)
-    if out is not None:
-        root = pathlib.Path(out)
-        paths = {"demos": root / "demos", "dataset": root / "agent_removed", "run": root,
-                 "encoder": root / "encoder"}
+    log = log or (lambda msg: None)
+    paths = chain_paths(profile, out, variant)
     prof = get_profile(profile)
     if not (paths["demos"] / MANIFEST).is_file():
         log(f"[pretrain] rendering demos into {paths['demos']}")
-        make_demos(paths["demos"], profile, seed=seed, log=log)
+        make_demos(paths["demos"], profile, seed=seed, log=log, workers=workers)
     if not (paths["dataset"] / "manifest.json").is_file():
-        log(f"[pretrain] removing the agent -> {paths['dataset']}")
-        summary = preprocess(str(paths["demos"] / "videos"), str(paths["demos"] / "masks"),
-                             str(paths["dataset"]), resolution=prof.resolution,
-                             max_frames=prof.frames)
-        if log:
-            log(summary.format().splitlines()[0])
-    cfg = pretrain_config(profile, steps)
-    res = pretrain(cfg, load_clip_dataset(paths["dataset"], resolution=cfg.resolution), paths["run"],
-                   resume=resume)
+        masks = None if variant == "agent_aware" else str(paths["demos"] / "masks")
+        what = "copying the frames with the agent visible" if masks is None else "removing the agent"
+        log(f"[pretrain] {what} -> {paths['dataset']}")
+        summary = preprocess(str(paths["demos"] / "videos"), masks, str(paths["dataset"]),
+                             resolution=prof.resolution, max_frames=prof.frames)
+        log(summary.format().splitlines()[0])
+    return paths["dataset"]
+
+
+def run_chain(profile: str = "cpu", out: str | pathlib.Path | None = None, steps: int | None = None,
+              resume: bool = True, seed: int = 0, log=print, variant: str = "ours",
+              max_seconds: float | None = None, workers: int = 1) -> pathlib.Path:
+    """make-demos (if absent) -> preprocess (agent removal, if absent) -> pretrain; returns the
+    encoder path. ``out`` replaces ``<home>`` for all three stages (:func:`chain_paths`).
+    ``variant`` (:data:`VARIANTS`) picks the data and loss; ``max_seconds`` bounds the
+    pretraining updates (see ``pretrain``); ``workers`` renders the demos in that many
+    processes (see :func:`make_demos`).
+    """
+    from ag2jax.vision.dataset import load_clip_dataset
+    from ag2jax.vision.pretrain import pretrain
+
+    data = prepare_data(profile, out, seed, log, variant, workers)
+    cfg = pretrain_config(profile, steps, variant)
+    res = pretrain(cfg, load_clip_dataset(data, resolution=cfg.resolution),
+                   chain_paths(profile, out, variant)["run"], resume=resume, max_seconds=max_seconds)
     return res.encoder_path
 
 

@@ -25,6 +25,8 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=None, help="frames per clip (profile default)")
     p.add_argument("--resolution", type=int, default=None, help="square frame size in px")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--workers", type=int, default=1,
+                   help="render the object families in this many processes (default 1)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing demo dataset in --out (never other content)")
     p.set_defaults(func=_make_demos)
@@ -38,16 +40,35 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
                    help="continue an interrupted run in --out (default on)")
     q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
+    q.add_argument("--variant", choices=demos.VARIANTS, default="ours",
+                   help="ours: agent removed + TCN (default); agent_aware: agent visible + TCN; "
+                        "vip: agent removed + VIP loss (run in pretrain-<profile>-<variant>)")
+    q.add_argument("--workers", type=int, default=1,
+                   help="make-demos: render the object families in this many processes (default 1)")
+    q.add_argument("--data-only", action="store_true",
+                   help="stop after make-demos and preprocess (prepare the dataset, no training)")
+    q.add_argument("--max-minutes", type=float, default=None,
+                   help="wall-clock budget of the pretraining updates; stops (checkpointed, "
+                        "resumable) when spent")
     q.set_defaults(func=_pretrain)
 
 
 def _make_demos(args: argparse.Namespace) -> int:
     demos.make_demos(args.out, args.profile, args.clips, args.frames, args.resolution, args.seed,
-                     args.overwrite)
+                     args.overwrite, workers=args.workers)
     return 0
 
 
 def _pretrain(args: argparse.Namespace) -> int:
-    enc = demos.run_chain(args.profile, args.out, args.steps, args.resume, args.seed)
+    if args.max_minutes is not None and not args.max_minutes > 0:
+        raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
+    if args.data_only:
+        data = demos.prepare_data(args.profile, args.out, args.seed, variant=args.variant,
+                                  workers=args.workers)
+        print(f"dataset: {data}")
+        return 0
+    budget = None if args.max_minutes is None else 60.0 * args.max_minutes
+    enc = demos.run_chain(args.profile, args.out, args.steps, args.resume, args.seed,
+                          variant=args.variant, max_seconds=budget, workers=args.workers)
     print(f"encoder: {enc}")
     return 0

@@ -301,6 +301,14 @@ def global_batch(local: np.ndarray, rows: tuple[int, int], batch_size: int, shar
     return jax.make_array_from_callback((batch_size, *local.shape[1:]), sharding, shard)
 
 
+def _broadcast_flag(flag: bool) -> bool:
+    """``flag`` of process 0 on every process (identity in a single-process run)."""
+    if jax.process_count() == 1:
+        return flag
+    from jax.experimental import multihost_utils
+    return bool(multihost_utils.broadcast_one_to_all(np.asarray(flag, np.int32)))
+
+
 def _check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
     lengths = np.asarray(dataset.lengths)
     if int(dataset.num_clips) != len(lengths):
@@ -346,8 +354,13 @@ def _fmt_time(seconds: float) -> str:
 
 
 def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.Path, resume: bool = True,
-             progress: bool = True) -> PretrainResult:
+             progress: bool = True, max_seconds: float | None = None) -> PretrainResult:
     """Train the encoder for ``cfg.num_steps`` updates; the final encoder goes to ``out_dir/encoder``.
+
+    ``max_seconds`` is a wall-clock budget for the updates of this call (compilation included):
+    once it is spent the run checkpoints, writes ``encoder/`` at the step reached and returns
+    (``final_step < cfg.num_steps``; it says so); calling again with ``resume=True`` continues.
+    The budget only decides where a run stops, never what an update computes.
 
     Checkpoints every ``ckpt_every`` updates and at the end.  With ``resume=True`` a run continues
     from the latest checkpoint of ``out_dir`` (same config required, ``num_steps``/``log_every``/
@@ -391,6 +404,8 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
             state = init_state(cfg, mesh)
         start = int(state.step)
         rows = _read_csv(csv_path, start)
+        if max_seconds is not None and not max_seconds > 0:
+            raise ValueError(f"max_seconds={max_seconds!r} must be > 0 (or None for no budget)")
         if start >= cfg.num_steps and enc_path.exists():
             variables, _ = load_encoder(enc_path)
             log(f"[pretrain] {out} already finished ({start} >= {cfg.num_steps} steps); loaded {enc_path}")
@@ -407,6 +422,7 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
         try:
             pending = pool.submit(make_batch, cfg, dataset, start, rows_here) if start < cfg.num_steps else None
             t_ref, ref_step = time.perf_counter(), start
+            t_start, budget_hit = t_ref, False
             with (csv_path.open("a", newline="") if primary else open(os.devnull, "w")) as fcsv:
                 wcsv = csv.DictWriter(fcsv, fieldnames=CSV_FIELDS)
                 for s in range(start, cfg.num_steps):
@@ -420,7 +436,10 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
                         jax.block_until_ready(metrics)
                         log(f"[pretrain] first step (incl. compile) took {time.perf_counter() - t_ref:.1f}s")
                         t_ref, ref_step = time.perf_counter(), done
-                    if done % cfg.log_every == 0 or done == cfg.num_steps:
+                    if max_seconds is not None and done < cfg.num_steps and (n_proc == 1 or done % cfg.log_every == 0):
+                        # every process must stop at the same step: decide on process 0's clock
+                        budget_hit = _broadcast_flag(time.perf_counter() - t_start >= max_seconds)
+                    if done % cfg.log_every == 0 or done == cfg.num_steps or budget_hit:
                         m = {k: float(v) for k, v in jax.device_get(metrics).items()}
                         now = time.perf_counter()
                         rate = (done - ref_step) * cfg.batch_clips / (now - t_ref) if done > ref_step else float("nan")
@@ -436,8 +455,12 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
                         eta = (cfg.num_steps - done) * cfg.batch_clips / rate if rate > 0 else float("nan")
                         log(f"[pretrain] step {done}/{cfg.num_steps} loss {m['loss']:.4f} "
                             f"{rate:.1f} clips/s ETA {_fmt_time(eta)}")
-                    if done % cfg.ckpt_every == 0 or done == cfg.num_steps:
+                    if done % cfg.ckpt_every == 0 or done == cfg.num_steps or budget_hit:
                         mngr.save(done, args=ocp.args.StandardSave(state))
+                    if budget_hit:
+                        log(f"[pretrain] time budget of {max_seconds:.0f}s spent: stopping at step "
+                            f"{done}/{cfg.num_steps} (checkpointed; resume continues)")
+                        break
             mngr.wait_until_finished()
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
