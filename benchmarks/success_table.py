@@ -2,13 +2,15 @@
 
     python benchmarks/success_table.py --tasks pull_drawer,open_door --seeds 3 --cameras front,left,right
     python benchmarks/success_table.py --tasks pull_drawer --seeds 1 --cameras front --quick
+    python benchmarks/success_table.py --collect runs          # table of finished run directories
 
 Each (task, seed, camera) is trained with ``ag2jax.train`` and counted a success when its
 deterministic evaluation episode succeeds (``summary.json['success']``); a task's entry is
 ``successes / (seeds x cameras)`` (out of 9 for 3 seeds x 3 cameras, as in the paper).
 Suite averages are over the tasks of the suite that were run; "overall" is over all runs.
 The paper's rows are printed beside ours. Writes ``success_table.csv`` (one row per run) and
-``success_table.md``.
+``success_table.md``. ``--collect DIR`` trains nothing: it reads every ``DIR/*/summary.json``
+(runs of ``ag2jax train``, e.g. made on another machine) and tabulates those.
 """
 
 from __future__ import annotations
@@ -67,6 +69,22 @@ def table(rows: list[dict], label: str) -> str:
     return "\n".join(lines)
 
 
+def collect(root: pathlib.Path, tasks: list[str] | None = None, cameras: list[str] | None = None) -> list[dict]:
+    """One table row per finished run directory ``root/*/summary.json`` (sorted by name)."""
+    import json
+    rows = []
+    for f in sorted(root.glob("*/summary.json")):
+        s = json.loads(f.read_text())
+        if (tasks and s["task"] not in tasks) or (cameras and s["camera"] not in cameras):
+            continue
+        rows.append({"task": s["task"], "suite": s["suite"], "seed": s["seed"], "camera": s["camera"],
+                     "reward": s["reward"], "success": int(s["success"] > 0.5),
+                     "success_rate": s["success_rate"], "steps": s["steps"], "run_dir": str(f.parent)})
+    if not rows:
+        raise SystemExit(f"no finished runs (*/summary.json) under {root}")
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
@@ -76,11 +94,22 @@ def main(argv=None) -> int:
     ap.add_argument("--profile", default="cpu", choices=("cpu", "gpu"))
     ap.add_argument("--encoder", default=None)
     ap.add_argument("--out", default="benchmarks/results")
+    ap.add_argument("--steps", type=int, default=None, help="env steps per run (profile default)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a TrainConfig / PPO field for every run (as `ag2jax train --set`)")
+    ap.add_argument("--collect", default=None, metavar="DIR",
+                    help="train nothing: tabulate the finished runs DIR/*/summary.json")
     ap.add_argument("--quick", action="store_true", help="tiny CPU smoke runs (not meaningful numbers)")
     a = ap.parse_args(argv)
+    if a.collect:
+        rows = collect(pathlib.Path(a.collect), a.tasks.split(",") if a.tasks else None,
+                       a.cameras.split(",") if a.cameras != "front,left,right" else None)
+        return write(rows, pathlib.Path(a.out), "success_table_collected",
+                     f"Ours (ag2jax, {', '.join(sorted({r['reward'] for r in rows}))})")
     from ag2jax import tasks as tasks_lib
     from ag2jax.api import train
     from ag2jax.rl.config import load_config
+    from ag2jax.rl.train_cli import parse_sets
     from ag2jax.tasks.config import CAMERA_NAMES
 
     names = a.tasks.split(",") if a.tasks else list(tasks_lib.names())
@@ -106,6 +135,9 @@ def main(argv=None) -> int:
                     over["encoder"] = a.encoder
                 if a.quick:
                     over.update(QUICK)
+                if a.steps:
+                    over["num_timesteps"] = a.steps
+                over.update(parse_sets(a.set))
                 res = train(load_config(t, a.profile, over))
                 s = res.summary
                 rows.append({"task": t, "suite": s["suite"], "seed": seed, "camera": cam,
@@ -113,12 +145,18 @@ def main(argv=None) -> int:
                              "success_rate": s["success_rate"], "steps": s["steps"], "run_dir": s["run_dir"]})
                 print(f"== {t} seed {seed} camera {cam}: {'success' if rows[-1]['success'] else 'failure'} "
                       f"(stochastic success rate {s['success_rate']:.2f})")
-    stem = out / f"success_table{'_quick' if a.quick else ''}"
+    return write(rows, out, f"success_table{'_quick' if a.quick else ''}",
+                 f"Ours (ag2jax, {a.reward}{', quick' if a.quick else ''})")
+
+
+def write(rows: list[dict], out: pathlib.Path, name: str, label: str) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / name
     with open(f"{stem}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    md = table(rows, f"Ours (ag2jax, {a.reward}{', quick' if a.quick else ''})")
+    md = table(rows, label)
     pathlib.Path(f"{stem}.md").write_text(md + "\n")
     print(md)
     print(f"wrote {stem}.csv and {stem}.md")

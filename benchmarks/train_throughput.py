@@ -45,7 +45,7 @@ def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
     from ag2jax.vision.resnet import embed
     variables, enc_cfg = encoder
     env, _ = build_env(cfg.replace(reward="oracle"))
-    r = env.renderer(RenderConfig(cfg.image_size, cfg.image_size))
+    r = env.renderer(RenderConfig(cfg.image_size, cfg.image_size, caster=cfg.render_caster))
     cam = env.task.camera(cfg.camera)
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
     frames = jax.jit(jax.vmap(lambda d: r.render(d, cam).rgb))(states.pipeline_state)
@@ -67,6 +67,8 @@ def main(argv=None) -> int:
     ap.add_argument("--depth", type=int, default=50, help="random-init ResNet depth (weights do not matter here)")
     ap.add_argument("--encoder", default=None, help="use this encoder instead of a random-init one")
     ap.add_argument("--unroll", type=int, default=10)
+    ap.add_argument("--caster", choices=("mjx", "fused"), default=None,
+                    help="reward renderer's ray caster (default: experiments/ppo_default.json's)")
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--quick", action="store_true", help="tiny CPU smoke run (8 envs, 32 px, ResNet18)")
     a = ap.parse_args(argv)
@@ -89,16 +91,19 @@ def main(argv=None) -> int:
         ppo = PPOConfig(num_envs=n, unroll_length=a.unroll, batch_size=batch, num_minibatches=mb,
                         num_updates_per_batch=2, num_checkpoints=2, num_eval_envs=8,
                         num_timesteps=2 * batch * mb * a.unroll)
-        cfg = load_config(a.task, "gpu" if not a.quick else "cpu",
-                          {"camera": a.camera, "image_size": a.image_size}).replace(ppo=ppo)
+        over = {"camera": a.camera, "image_size": a.image_size}
+        if a.caster:
+            over["render_caster"] = a.caster
+        cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis = ppo_sps(cfg.replace(reward="shaped"), encoder)
         ora = ppo_sps(cfg.replace(reward="oracle"), None)
         enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
         row = {"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
+               "caster": cfg.render_caster,
                "visual_sps": vis, "oracle_sps": ora, "encoder_only_sps": enc,
                "visual_over_encoder": vis / enc, "visual_over_oracle": vis / ora}
         rows.append(row)
-        print(f"envs {n:5d}: visual PPO {vis:10.0f} steps/s | oracle PPO {ora:10.0f} | encoder only "
+        print(f"envs {n:5d} ({cfg.render_caster} caster): visual PPO {vis:10.0f} steps/s | oracle PPO {ora:10.0f} | encoder only "
               f"{enc:10.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100) | "
               f"visual/oracle {vis / ora:.3f}")
     out = pathlib.Path(a.out)

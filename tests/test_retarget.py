@@ -186,3 +186,25 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
     traj = ProxyTrajectory.load(tmp_path)
     assert traj.switch_step is None and not traj.proxy_success
     assert res["robot_success"] is False and "never attaches" in res["error"]
+
+
+def test_fast_trained_policy_needs_the_slowdown():
+    """A GPU-trained pull_drawer policy (seed 1; it reaches the handle in 10 control steps):
+    replayed in the proxy's real time the servos lag and miss the grasp; the default slowdown
+    retargets it to a robot success. Data: tests/data (written by `ag2jax train`, H100)."""
+    import dataclasses
+    import pathlib
+    import shutil
+    import tempfile
+
+    src = pathlib.Path(__file__).parent / "data" / "pull_drawer_gpu_policy_s1.npz"
+    with tempfile.TemporaryDirectory() as d:
+        shutil.copy(src, pathlib.Path(d) / "proxy_trajectory.npz")
+        traj = ProxyTrajectory.load(d)
+    assert traj.proxy_success and traj.switch_step <= 12
+    assert RT.RetargetConfig().slowdown == 4
+    fast = replay(RT.retarget(traj, RT.RetargetConfig(slowdown=1)))
+    slow = replay(RT.retarget(traj))
+    assert not fast.success and slow.success and slow.grasped
+    with pytest.raises(ValueError, match="slowdown"):
+        RT.RetargetConfig(slowdown=0)

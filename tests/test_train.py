@@ -155,7 +155,7 @@ def test_env_and_renderer_options_and_cli_set(tmp_path):
     from ag2jax.rl.train_cli import parse_sets
 
     cfg = load_config("pull_drawer", "cpu")
-    assert cfg.interact_radius == 0.2 and cfg.render_caster == "mjx"    # experiments/ defaults
+    assert cfg.interact_radius == 0.2 and cfg.render_caster == "fused"  # experiments/ defaults
     assert _agent_env(cfg).config.interact_radius == 0.2
     assert TrainConfig(task=cfg.task).interact_radius == 0.10           # the paper's, in code
     with pytest.raises(ValueError, match="render_caster 'gl'; valid: \\['mjx', 'fused'\\]"):

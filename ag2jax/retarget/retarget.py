@@ -1,7 +1,8 @@
 """Proxy trajectory -> 6D grasp-site targets -> joint trajectory (paper: "Robot-Specific
 Action Retargeting").
 
-Robot control steps are ``control_dt / time_scale`` long. Segments, in order:
+Robot control steps are ``slowdown * control_dt / time_scale`` long: the robot follows the
+proxy's path ``slowdown`` times slower than the proxy moved. Segments, in order:
 
 1. lead-in: slerp/lerp from the ready-pose hand to the first exploration target;
 2. exploration: p_t^hand = p_t^proxy + d_pre n with the fixed approach rotation R_G of the
@@ -41,6 +42,10 @@ LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
 @dataclasses.dataclass(frozen=True)
 class RetargetConfig:
     time_scale: int = 3          # robot steps per proxy step
+    # Real-time replay of the proxy (PD target up to 1.5 m/s) makes the Panda's position servos
+    # lag by 0.1-0.5 m and miss the grasp; on three GPU-trained pull_drawer policies the robot
+    # succeeded 2/3 at slowdown 1 and 3/3 at 4 (weld grasp). The path is the same; only time stretches.
+    slowdown: int = 4
     lead_steps: int = 40
     pre_steps: int = 20
     approach_steps: int = 20
@@ -50,6 +55,12 @@ class RetargetConfig:
     pregrasp: float = 0.08       # m back along the outward normal
     squeeze: float = 0.004       # m narrower than the handle when closed
     ik: IKConfig = IKConfig()
+
+    def __post_init__(self):
+        for k in ("time_scale", "slowdown"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"RetargetConfig.{k} must be a positive int, got {v!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -196,7 +207,7 @@ def plan(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
     add(_upsample(inter, cfg.time_scale)[1:], INTERACT, closed)
     add([targets[-1]] * cfg.hold_steps, HOLD, closed)
     return RobotPlan(traj.task, placement, np.stack(targets), np.asarray(width), np.asarray(seg),
-                     g, weld_step, traj.control_dt / cfg.time_scale)
+                     g, weld_step, traj.control_dt * cfg.slowdown / cfg.time_scale)
 
 
 def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> RobotPlan:

@@ -61,7 +61,9 @@ class DemoProfile:
     dtype: str
 
 
-# 'gpu': ~20 min of ResNet50 pretraining on one H100 (steps estimated, not measured here);
+# 'gpu': measured on one H100 (benchmarks/results/README.md): make-demos 86 s (6 workers),
+#        6000 ResNet50 updates in 106 s (3,625 clips/s); that encoder's reward trains
+#        pull_drawer to success in 2 min and gives the Table II numbers there.
 # 'cpu': a smoke-test encoder only (minutes on 2 cores), not useful for real rewards.
 PROFILES: dict[str, DemoProfile] = {
     "gpu": DemoProfile(clips=360, frames=48, resolution=128, encoder_depth=50,

@@ -10,8 +10,12 @@ encoder pretraining (:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (
 from __future__ import annotations
 
 import argparse
+import os
 
 from ag2jax.vision import demos
+
+# make-demos is CPU-bound (scene compiles, PNG writes): half the cores, at most one per family
+DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
 
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
@@ -25,8 +29,8 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=None, help="frames per clip (profile default)")
     p.add_argument("--resolution", type=int, default=None, help="square frame size in px")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1,
-                   help="render the object families in this many processes (default 1)")
+    p.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                   help=f"render the object families in this many processes (default {DEFAULT_WORKERS})")
     p.add_argument("--overwrite", action="store_true",
                    help="replace an existing demo dataset in --out (never other content)")
     p.set_defaults(func=_make_demos)
@@ -43,8 +47,9 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("--variant", choices=demos.VARIANTS, default="ours",
                    help="ours: agent removed + TCN (default); agent_aware: agent visible + TCN; "
                         "vip: agent removed + VIP loss (run in pretrain-<profile>-<variant>)")
-    q.add_argument("--workers", type=int, default=1,
-                   help="make-demos: render the object families in this many processes (default 1)")
+    q.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
+                   help=f"make-demos: render the object families in this many processes "
+                        f"(default {DEFAULT_WORKERS})")
     q.add_argument("--data-only", action="store_true",
                    help="stop after make-demos and preprocess (prepare the dataset, no training)")
     q.add_argument("--max-minutes", type=float, default=None,
