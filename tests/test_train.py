@@ -167,3 +167,22 @@ def test_env_and_renderer_options_and_cli_set(tmp_path):
     with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_sets(["image_size"])
     assert main(["train", "--task", "pull_drawer", "--set", "bogus_key=1", "--out", str(tmp_path)]) == 2
+
+
+def test_native_franka_agent_trains(tmp_path):
+    """The "w/o Act.Repr." ablation: the training config's ``agent='franka'`` builds the Panda
+    env (joint-delta actions) and brax PPO trains on it (tiny, oracle reward, no evaluator:
+    the rest of ``train()`` is agent-independent and tested on the proxy above)."""
+    from ag2jax.api import build_env
+    from ag2jax.retarget.robot_env import FrankaEnv
+    from ag2jax.rl.ppo import list_checkpoints, run_ppo
+    cfg = load_config("pull_drawer", "cpu", {**TINY, "reward": "oracle", "agent": "franka"})
+    env, goal = build_env(cfg)
+    assert isinstance(env, FrankaEnv) and goal.shape == (32, 32, 3)
+    seen = []
+    _, params = run_ppo(env, cfg.ppo, cfg.seed, tmp_path, run_evals=False,
+                        on_eval=lambda step, m: seen.append((step, m)))
+    assert [step for step, _ in seen] == [800, 1600]      # no evaluator: no step-0 entry
+    assert np.isfinite(seen[-1][1]["episode/sum_reward"])
+    assert [step for step, _ in list_checkpoints(tmp_path)] == [800, 1600]
+    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(params))
