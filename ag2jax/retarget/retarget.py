@@ -28,6 +28,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from ag2jax import tasks as tasks_lib
+from ag2jax.checks import is_positive_int
 from ag2jax.retarget import robot as R
 from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
 from ag2jax.retarget.ik import FrankaIK, IKConfig, IKResult, pose
@@ -59,7 +60,7 @@ class RetargetConfig:
     def __post_init__(self):
         for k in ("time_scale", "slowdown"):
             v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not is_positive_int(v):
                 raise ValueError(f"RetargetConfig.{k} must be a positive int, got {v!r}")
 
 

@@ -13,6 +13,7 @@ import pathlib
 from typing import Any, Mapping
 
 from ag2jax import tasks as tasks_lib
+from ag2jax.checks import is_positive_int
 from ag2jax.rl.reward import REWARD_MODES
 from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
 
@@ -64,14 +65,12 @@ class PPOConfig:
         for k in ("num_envs", "num_timesteps", "num_checkpoints", "unroll_length", "batch_size",
                   "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
             v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not is_positive_int(v):
                 raise ValueError(f"ppo.{k} must be a positive int, got {v!r}")
         if (self.batch_size * self.num_minibatches) % self.num_envs:
             raise ValueError(f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
                              f"must be a multiple of ppo.num_envs ({self.num_envs})")
-        if self.max_devices_per_host is not None and (
-                isinstance(self.max_devices_per_host, bool) or not isinstance(self.max_devices_per_host, int)
-                or self.max_devices_per_host < 1):
+        if self.max_devices_per_host is not None and not is_positive_int(self.max_devices_per_host):
             raise ValueError(f"ppo.max_devices_per_host must be a positive int or null, got "
                              f"{self.max_devices_per_host!r}")
         if self.activation not in ACTIVATIONS:

@@ -39,6 +39,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from ag2jax.checks import is_positive_int
 from ag2jax.render.raycast import RayRenderer, RenderConfig
 from ag2jax.tasks import registry
 from ag2jax.tasks.model import build_spec, compile_task
@@ -284,11 +285,6 @@ def _render_clips(out: pathlib.Path, prof: DemoProfile, items: list[tuple[int, S
     return records
 
 
-def _render_group(out: str, prof: DemoProfile, items: list[tuple[int, S.DemoSample]]) -> list[dict]:
-    """Worker-process entry of :func:`make_demos` (spawned: a fresh JAX per worker)."""
-    return _render_clips(pathlib.Path(out), prof, items)
-
-
 def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None = None,
                frames: int | None = None, resolution: int | None = None, seed: int = 0,
                overwrite: bool = False, families=S.FAMILIES, log=print, workers: int = 1) -> dict:
@@ -300,7 +296,7 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
     prof = get_profile(profile, clips=clips, frames=frames, resolution=resolution)
     if prof.clips < 1 or prof.frames < 3 or prof.resolution < 8:
         raise ValueError(f"need clips >= 1, frames >= 3, resolution >= 8; got {prof}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if not is_positive_int(workers):
         raise ValueError(f"workers must be a positive int, got {workers!r}")
     out = pathlib.Path(out)
     _prepare_out(out, overwrite)
@@ -326,7 +322,7 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
         os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
         try:
             pool = concurrent.futures.ProcessPoolExecutor(len(jobs), mp_context=ctx)
-            futs = [pool.submit(_render_group, str(out), prof, job) for job in jobs]
+            futs = [pool.submit(_render_clips, out, prof, job) for job in jobs]   # spawned: fresh JAX each
         finally:
             if old_env is None:
                 os.environ.pop("XLA_PYTHON_CLIENT_PREALLOCATE", None)

@@ -44,6 +44,7 @@ import optax
 import orbax.checkpoint as ocp
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ag2jax.checks import is_positive_int
 from ag2jax.distributed import barrier
 from ag2jax.vision.clips import ClipDataset, gather_frames
 from ag2jax.vision.losses import (
@@ -85,7 +86,7 @@ class PretrainConfig:
             raise ValueError(f"PretrainConfig.loss={self.loss!r}; valid choices: {', '.join(VALID_LOSSES)}")
         for name in ("batch_clips", "resolution", "num_steps", "log_every", "ckpt_every", "num_negatives"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            if not is_positive_int(v, (int, np.integer)):
                 raise ValueError(f"PretrainConfig.{name}={v!r} must be a positive integer")
         if self.batch_clips < self.num_negatives + 1:
             raise ValueError(
