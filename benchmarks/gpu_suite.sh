@@ -25,13 +25,10 @@ cd "$ROOT"
 mkdir -p "$OUT_DIR/results"
 OUT_DIR=$(cd "$OUT_DIR" && pwd)
 RES=$OUT_DIR/results
-export PYTHONUNBUFFERED=1
-export AG2JAX_HOME=${AG2JAX_HOME:-$ROOT/.cache/ag2home}
-export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$ROOT/.cache/jax}
-export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=${JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS:-0.5}
 PY=${PYTHON:-python3}
 T0=$(date +%s)
 DEADLINE=$(( T0 + ${SUITE_MINUTES:-22} * 60 ))
+. "$ROOT/benchmarks/suite_lib.sh"
 
 if [ "$QUICK" = "--quick" ]; then
   PROFILE=cpu; WORKERS=2
@@ -46,32 +43,9 @@ else
   TRAIN_ARGS="--profile gpu --steps ${TRAIN_STEPS:-6000000}"; TRAIN_TIMEOUT=${TRAIN_TIMEOUT:-390}
 fi
 
-log() { echo "[suite +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT_DIR/stages.txt"; }
-
-# stage NAME EST_SECONDS CMD...: run CMD (log in OUT_DIR/NAME.log) unless it would pass the deadline
-stage() {
-  local name=$1 est=$2; shift 2
-  if [ $(( $(date +%s) + est )) -gt "$DEADLINE" ]; then
-    log "skip $name (estimated ${est}s would pass the deadline)"; return 99
-  fi
-  log "start $name: $*"
-  local t=$(date +%s)
-  "$@" > "$OUT_DIR/$name.log" 2>&1
-  local rc=$?
-  log "end $name rc=$rc $(( $(date +%s) - t ))s"
-  return $rc
-}
-
-{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader 2>/dev/null || echo "no nvidia-smi"; \
-  $PY -c "import jax; print(jax.__version__, jax.devices())"; } > "$OUT_DIR/device.txt" 2>&1
-log "device: $(tr '\n' ' ' < "$OUT_DIR/device.txt")"
-
+device_info
 # --- data, in the background on the CPU backend (keeps the GPU to the benchmarks)
-log "start data (background): demos + agent removal + agent-visible copy"
-( JAX_PLATFORMS=cpu $PY -m ag2jax pretrain --profile $PROFILE --data-only --workers $WORKERS \
-  && JAX_PLATFORMS=cpu $PY -m ag2jax pretrain --profile $PROFILE --data-only --variant agent_aware \
-  ) > "$OUT_DIR/data.log" 2>&1 &
-DATA_PID=$!
+start_data $PROFILE $WORKERS agent_aware
 
 stage throughput 120 $PY -u benchmarks/throughput.py $TP_ARGS --out "$RES"
 # the encoder benchmark only fills the wait for the data (its numbers exist from earlier runs)

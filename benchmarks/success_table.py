@@ -95,6 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--encoder", default=None)
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--steps", type=int, default=None, help="env steps per run (profile default)")
+    ap.add_argument("--runs", default=None, metavar="DIR", help="parent of the run directories (default: OUT/runs)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a TrainConfig / PPO field for every run (as `ag2jax train --set`)")
     ap.add_argument("--collect", default=None, metavar="DIR",
@@ -130,7 +131,7 @@ def main(argv=None) -> int:
     for t in names:
         for seed in range(a.seeds):
             for cam in cams:
-                over = {"camera": cam, "seed": seed, "reward": a.reward, "out_dir": str(out / "runs")}
+                over = {"camera": cam, "seed": seed, "reward": a.reward, "out_dir": a.runs or str(out / "runs")}
                 if a.encoder:
                     over["encoder"] = a.encoder
                 if a.quick:

@@ -5,7 +5,8 @@ Prints a markdown table and writes CSV + JSON to ``--out``:
 - physics: env control steps/s (each = ``substeps`` MJX physics steps) of ``pull_drawer``
   with random actions, ``--steps`` steps inside one jitted ``lax.scan``, for each env count;
 - render: frames/s of shaded RGB (+ depth + geom id) at each resolution and env count, agent
-  hidden, with the fused primitive caster (also with shadows) and with vmapped ``mjx.ray``,
+  hidden, with the fused primitive caster (static geoms cast once per camera, as in training;
+  also casting every geom every frame, and with shadows) and with vmapped ``mjx.ray``,
   and of a bare ``mjx.ray`` depth + geom-id probe for comparison;
 - compile: wall time to jit-compile one batched env step.
 
@@ -63,12 +64,12 @@ def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
 
 
 def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, bare: bool,
-                 caster: str = "fused", shadows: bool = False) -> dict:
+                 caster: str = "fused", shadows: bool = False, static_cache: bool = True) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     d = jax.jit(jax.vmap(env.reset))(keys).pipeline_state
     cam = env.task.camera("front")
     renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk, caster=caster,
-                                         shadows=shadows))
+                                         shadows=shadows, static_cache=static_cache))
     if bare:
         origin, dirs, _ = camera_rays(cam, res, res)
         groups = renderer._groups
@@ -84,7 +85,8 @@ def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, 
     jax.block_until_ready(fn(d))
     compile_s = time.perf_counter() - t0
     dt = _time(fn, d, repeats=repeats)
-    kind = "render_bare" if bare else f"render_rgb_{caster}" + ("_shadows" if shadows else "")
+    kind = "render_bare" if bare else (f"render_rgb_{caster}" + ("_shadows" if shadows else "")
+                                       + ("_nocache" if caster == "fused" and not static_cache else ""))
     return {"kind": kind, "envs": num_envs, "res": res,
             "rate": num_envs / dt, "physics_rate": "", "compile_s": compile_s}
 
@@ -127,12 +129,13 @@ def main(argv=None) -> int:
         print(rows[-1], flush=True)
     for res in map(int, args.resolutions.split(",")):
         for n in map(int, args.render_envs.split(",")):
-            variants = [(False, "fused", False), (False, "fused", True), (False, "mjx", False),
-                        (True, "mjx", False)]
-            for bare, caster, shadows in variants:
+            variants = [(False, "fused", False, True), (False, "fused", False, False),
+                        (False, "fused", True, True), (False, "mjx", False, True),
+                        (True, "mjx", False, True)]
+            for bare, caster, shadows, static in variants:
                 try:
                     rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), bare,
-                                             caster, shadows))
+                                             caster, shadows, static))
                 except Exception as e:  # noqa: BLE001 - report OOMs etc. in the table
                     rows.append({"kind": "render_bare" if bare else f"render_rgb_{caster}", "envs": n,
                                  "res": res, "rate": float("nan"), "physics_rate": "",
@@ -152,7 +155,8 @@ def main(argv=None) -> int:
     pathlib.Path(f"{stem}.json").write_text(json.dumps(rows, indent=1))
     print("\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
     for r in rows:
-        name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster",
+        name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster (static geoms cast once)",
+                "render_rgb_fused_nocache": "RGB frames, fused caster, all geoms every frame",
                 "render_rgb_fused_shadows": "RGB frames + shadows, fused caster",
                 "render_rgb_mjx": "RGB frames, vmapped mjx.ray",
                 "render_bare": "bare mjx.ray depth + geom id"}[r["kind"]]

@@ -144,3 +144,54 @@ def test_shadows_darken_the_floor_behind_objects(scene):
     a = np.asarray(render(d).rgb, np.int32)
     b = np.asarray(jax.jit(lambda dd: shadowed.render(dd, env.task.camera("front")))(d).rgb, np.int32)
     assert np.all(b <= a) and (a - b).max() > 30
+
+
+@pytest.mark.parametrize("name", ["pull_drawer", "pick_up_cube"])
+def test_static_geoms_cast_once_give_the_same_frames(name):
+    """CameraView (world-welded geoms cast once per camera) == casting every geom per frame."""
+    env = envs.make(name)
+    q = np.array(env.tm.qpos0)
+    a = env.tm.object_qadr
+    q_moved = q.copy()
+    q_moved[a] += 0.12 if env.task.kind == "joint" else 0.05
+    cached = env.renderer(RenderConfig(40, 40, caster="fused"))
+    full = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=False))
+    for camera in ("front", "right"):
+        cam = env.task.camera(camera)
+        view = cached.view(cam)
+        assert 0 < len(view._moving.ids) < len(cached._fused.ids)   # something is skipped
+        assert view.num_static + len(view._moving.ids) == len(cached._fused.ids)
+        frames = []
+        for qpos in (q, q_moved):
+            d = env.state_at(qpos)
+            fa = jax.jit(lambda dd: cached.render(dd, cam))(d)
+            fb = jax.jit(lambda dd: full.render(dd, cam))(d)
+            np.testing.assert_array_equal(np.asarray(fa.geom_id), np.asarray(fb.geom_id))
+            np.testing.assert_array_equal(np.asarray(fa.rgb), np.asarray(fb.rgb))
+            np.testing.assert_allclose(np.asarray(fa.depth), np.asarray(fb.depth), atol=1e-5)
+            frames.append(np.asarray(fa.rgb))
+        assert np.any(frames[0] != frames[1])   # the moving object shows up in the cached view
+    # a renderer made inside jit (as render_goal does) builds its view from the model too
+    inside = jax.jit(lambda dd: env.renderer(RenderConfig(40, 40, caster="fused")).render(dd, cam).rgb)
+    np.testing.assert_array_equal(np.asarray(inside(d)), frames[1])
+
+
+def test_static_geoms_exclude_moving_and_mocap_bodies():
+    from ag2jax.render.primitives import static_geoms
+    m = mujoco.MjModel.from_xml_string("""<mujoco><worldbody>
+      <geom name="floor" type="plane" size="1 1 .1"/>
+      <body name="fixed"><geom name="a" type="box" size=".1 .1 .1"/>
+        <body name="fixed_child"><geom name="b" type="sphere" size=".1"/></body></body>
+      <body name="hinged"><joint type="hinge"/><geom name="c" type="box" size=".1 .1 .1"/></body>
+      <body name="mocap" mocap="true"><geom name="d" type="box" size=".1 .1 .1"/>
+        <body name="mocap_child"><geom name="e" type="box" size=".1 .1 .1"/></body></body>
+    </worldbody></mujoco>""")
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in static_geoms(m, range(m.ngeom))]
+    assert names == ["floor", "a", "b"]
+
+
+def test_a_scene_swapped_in_by_with_arrays_is_not_cached(scene):
+    env, _, _ = scene
+    r = env.renderer(RenderConfig(32, 32, caster="fused"))
+    assert r.cfg.static_cache and not r.with_arrays(geom_size=np.asarray(env.mj_model.geom_size)).cfg.static_cache
+    assert r.with_arrays(light=np.array([0.0, 0.0, 1.0])).cfg.static_cache   # light only: still cached

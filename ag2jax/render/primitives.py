@@ -37,6 +37,23 @@ def visible_geoms(m: mujoco.MjModel, groups: tuple[int, ...]) -> np.ndarray:
     return np.nonzero(enabled & (alpha != 0))[0]
 
 
+def static_geoms(m: mujoco.MjModel, ids: np.ndarray) -> np.ndarray:
+    """The subset of geom ``ids`` that can never move: their body is welded to the world
+    (``body_weldid == 0``) and no body on the way is a mocap body."""
+    ids = np.asarray(ids, int)
+
+    def fixed(b: int) -> bool:
+        if m.body_weldid[b] != 0:
+            return False
+        while b != 0:
+            if m.body_mocapid[b] >= 0:
+                return False
+            b = m.body_parentid[b]
+        return True
+
+    return np.array([g for g in ids if fixed(int(m.geom_bodyid[g]))], int)
+
+
 def _smallest_root(b, c):
     """Smallest t >= 0 of t^2 + 2 b t + c = 0 (inf if none)."""
     disc = b * b - c
@@ -94,8 +111,11 @@ _INTERSECT = {int(_G.mjGEOM_PLANE): _plane, int(_G.mjGEOM_SPHERE): _sphere,
 class FusedCaster:
     """Casts a bundle of rays from one origin against a model's visible primitive geoms."""
 
-    def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...]):
-        ids = visible_geoms(m, groups)
+    def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...], ids: np.ndarray | None = None):
+        """``ids``: cast only against these of the visible geoms (default: all visible)."""
+        vis = visible_geoms(m, groups)
+        ids = vis if ids is None else np.intersect1d(vis, np.asarray(ids, int))
+        self.ids = ids
         bad = sorted({mujoco.mjtGeom(int(t)).name for t in m.geom_type[ids] if int(t) not in SUPPORTED})
         if bad:
             raise ValueError(f"the fused ray caster handles plane/sphere/capsule/box geoms, the scene has "
@@ -133,4 +153,4 @@ class FusedCaster:
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
 
 
-__all__ = ["FusedCaster", "SUPPORTED", "visible_geoms"]
+__all__ = ["FusedCaster", "SUPPORTED", "static_geoms", "visible_geoms"]

@@ -9,10 +9,11 @@ Per pixel (one ray from the camera centre through the pixel):
     depth  = t (dir . forward)   (z-depth in metres; +inf on a miss)
 
 Lighting is one directional light ``l``; albedo is the geom's material colour.
-``RenderConfig.caster`` picks how rays are cast: ``'mjx'`` (default, the measured path) vmaps
-`mjx.ray` over pixels; ``'fused'`` intersects all rays with all primitives in one fused
-expression (`ag2jax.render.primitives`; same results, tested against `mjx.ray`; its GPU speed
-is not measured yet).
+``RenderConfig.caster`` picks how rays are cast: ``'mjx'`` (the class default) vmaps
+`mjx.ray` over pixels; ``'fused'`` (the training default) intersects all rays with all
+primitives in one fused expression (`ag2jax.render.primitives`; same results, tested against
+`mjx.ray`; 3x faster on an H100 at 128 px). With the fused caster and a fixed camera, the
+geoms welded to the world are cast once per camera (:class:`CameraView`).
 Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
 (primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
 state at all (bit-identical when only the agent moves).
@@ -31,7 +32,7 @@ import numpy as np
 from mujoco import mjx
 
 from ag2jax.render.camera import camera_basis, camera_rays, ray_directions
-from ag2jax.render.primitives import FusedCaster
+from ag2jax.render.primitives import FusedCaster, static_geoms, visible_geoms
 from ag2jax.scenes.builder import AGENT_GROUP
 from ag2jax.tasks.config import Camera
 
@@ -47,6 +48,7 @@ class RenderConfig:
     background: tuple[float, float, float] = (0.80, 0.86, 0.92)
     backend: str = "ray"
     caster: str = "mjx"           # 'mjx' (vmapped mjx.ray) or 'fused' (primitives.FusedCaster)
+    static_cache: bool = True     # fused caster, fixed camera: cast world-welded geoms once (CameraView)
     chunk: int | None = None      # envs rendered at once by render_batch (None: all)
 
     def __post_init__(self):
@@ -58,6 +60,8 @@ class RenderConfig:
             raise ValueError(f"RenderConfig.ambient must be in [0, 1], got {self.ambient}")
         if self.caster not in ("fused", "mjx"):
             raise ValueError(f"RenderConfig.caster must be 'fused' or 'mjx', got {self.caster!r}")
+        if not isinstance(self.static_cache, bool):
+            raise ValueError(f"RenderConfig.static_cache must be a bool, got {self.static_cache!r}")
         if self.chunk is not None and self.chunk < 1:
             raise ValueError(f"RenderConfig.chunk must be >= 1 or None, got {self.chunk}")
 
@@ -76,8 +80,11 @@ def geom_albedo(m: mujoco.MjModel) -> np.ndarray:
     return rgb.astype(np.float32)
 
 
-def _local_normal(gtype, size, p):
-    """Outward normal in the geom frame at local surface point ``p`` for each primitive."""
+def _local_normal(gtype, size, p, types=None):
+    """Outward normal in the geom frame at local surface point ``p`` for each primitive.
+
+    ``types``: the geom types that can occur (static; default all five). Normals of other
+    types are not computed (the result is the same: ``gtype`` selects one of them)."""
     eps = 1e-9
     unit = lambda v: v / (jnp.linalg.norm(v) + eps)   # noqa: E731
     n_plane = jnp.array([0.0, 0.0, 1.0])
@@ -88,10 +95,11 @@ def _local_normal(gtype, size, p):
     axis = jnp.argmax(ratio)
     n_box = jnp.sign(p[axis]) * jax.nn.one_hot(axis, 3)
     G = mujoco.mjtGeom
-    return jnp.select(
-        [gtype == G.mjGEOM_PLANE, gtype == G.mjGEOM_SPHERE, gtype == G.mjGEOM_CAPSULE,
-         gtype == G.mjGEOM_ELLIPSOID, gtype == G.mjGEOM_BOX],
-        [n_plane, n_sphere, n_capsule, n_ellipsoid, n_box], n_plane)
+    cases = [(int(G.mjGEOM_PLANE), n_plane), (int(G.mjGEOM_SPHERE), n_sphere),
+             (int(G.mjGEOM_CAPSULE), n_capsule), (int(G.mjGEOM_ELLIPSOID), n_ellipsoid),
+             (int(G.mjGEOM_BOX), n_box)]
+    cases = [(t, n) for t, n in cases if types is None or t in types]
+    return jnp.select([gtype == t for t, _ in cases], [n for _, n in cases], n_plane)
 
 
 class RayRenderer:
@@ -112,6 +120,8 @@ class RayRenderer:
         self._light = jnp.asarray(light / np.linalg.norm(light))
         self._bg = jnp.asarray(cfg.background, jnp.float32)
         self._fused = FusedCaster(m, self._groups) if cfg.caster == "fused" else None
+        self._types = tuple(sorted({int(t) for t in m.geom_type[visible_geoms(m, self._groups)]}))
+        self._views: dict = {}
 
     def with_config(self, **changes) -> "RayRenderer":
         return RayRenderer(self.m, self.mx, dataclasses.replace(self.cfg, **changes))
@@ -125,6 +135,9 @@ class RayRenderer:
         intensity (the default light is unit length), used as given.
         """
         r = copy.copy(self)
+        r._views = {}
+        if mx is not None or geom_size is not None:   # the scene may move: no static cache
+            r.cfg = dataclasses.replace(self.cfg, static_cache=False)
         if mx is not None:
             r.mx = mx
         if albedo is not None:
@@ -145,14 +158,19 @@ class RayRenderer:
 
     def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
         """Renders rays ``dirs`` [H*W, 3] from ``origin`` for one env's data."""
-        cfg = self.cfg
         dist, gid = self._cast(d, origin, dirs)
+        return self._shade(d, origin, dirs, forward, dist, gid)
+
+    def _shade(self, d: mjx.Data, origin, dirs, forward, dist, gid) -> Frame:
+        """The frame of primary hits (``dist``, ``gid``; gid -1: miss) of rays ``dirs``."""
+        cfg = self.cfg
         hit = gid >= 0
         g = jnp.maximum(gid, 0)
         p = origin[None] + dist[:, None] * dirs
         rot = d.geom_xmat[g]                                            # [N, 3, 3]
         p_local = jnp.einsum("nji,nj->ni", rot, p - d.geom_xpos[g])
-        n_local = jax.vmap(_local_normal)(self._gtype[g], self._gsize[g], p_local)
+        n_local = jax.vmap(lambda t, sz, q: _local_normal(t, sz, q, self._types))(
+            self._gtype[g], self._gsize[g], p_local)
         n = jnp.einsum("nij,nj->ni", rot, n_local)
         n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)   # face the camera
         lambert = jnp.maximum(jnp.sum(n * self._light[None], -1), 0.0)
@@ -168,9 +186,15 @@ class RayRenderer:
                      gid.reshape(H, W).astype(jnp.int32))
 
     def render(self, d: mjx.Data, cam: Camera) -> Frame:
-        """One env, one fixed camera."""
-        origin, dirs, fwd = camera_rays(cam, self.cfg.height, self.cfg.width)
-        return self.render_rays(d, origin, dirs, fwd)
+        """One env, one fixed camera (through the camera's cached :class:`CameraView`)."""
+        return self.view(cam).render(d)
+
+    def view(self, cam: Camera) -> "CameraView":
+        """This renderer bound to the fixed camera ``cam`` (see :class:`CameraView`); cached."""
+        key = (cam.pos, cam.lookat, cam.fovy)
+        if key not in self._views:
+            self._views[key] = CameraView(self, cam)
+        return self._views[key]
 
     def render_pose(self, d: mjx.Data, pos, lookat, fovy) -> Frame:
         """One env, a camera pose given as (traced) arrays: for camera jitter."""
@@ -180,11 +204,61 @@ class RayRenderer:
 
     def render_batch(self, d: mjx.Data, cam: Camera) -> Frame:
         """A batch of envs (leading axis of ``d``) from one camera; chunked if cfg.chunk."""
-        origin, dirs, fwd = camera_rays(cam, self.cfg.height, self.cfg.width)
-        one = lambda dd: self.render_rays(dd, origin, dirs, fwd)   # noqa: E731
+        one = self.view(cam).render
         if self.cfg.chunk is None:
             return jax.vmap(one)(d)
         return jax.lax.map(one, d, batch_size=self.cfg.chunk)
+
+
+class CameraView:
+    """A renderer bound to one fixed camera; with the fused caster, the static scene is cast once.
+
+    Geoms welded to the world (``primitives.static_geoms``) are at the same pose in every
+    state, so for a fixed camera their nearest hit per pixel, (t_s, g_s), is a constant. Each
+    frame then only casts the remaining (moving) geoms, (t_m, g_m), and takes per pixel
+
+        (t, g) = (t_m, g_m)  if g_m >= 0 and (g_s < 0 or t_m < t_s),  else (t_s, g_s)
+
+    before shading, which is what casting all geoms gives (up to float rounding of the static
+    poses: computed once by MuJoCo's forward kinematics instead of per state by MJX). In the
+    PartManip drawer scene 11 of the 16 visible geoms are static. With the ``mjx`` caster or
+    ``RenderConfig.static_cache=False`` every frame casts all geoms (``render_rays``).
+
+    The static layer comes from the MuJoCo model (``with_arrays`` turns ``static_cache`` off
+    when it swaps the model or the geom sizes), so a view can be built inside ``jit`` too.
+    """
+
+    def __init__(self, renderer: RayRenderer, cam: Camera):
+        self.renderer, self.camera = renderer, cam
+        cfg = renderer.cfg
+        with jax.ensure_compile_time_eval():
+            self._origin, self._dirs, self._fwd = camera_rays(cam, cfg.height, cfg.width)
+            self._moving, self.num_static = None, 0
+            if renderer._fused is not None and cfg.static_cache:
+                m = renderer.m
+                static = static_geoms(m, renderer._fused.ids)
+                moving = np.setdiff1d(renderer._fused.ids, static)
+                d0 = mujoco.MjData(m)
+                mujoco.mj_kinematics(m, d0)
+                xpos = jnp.asarray(d0.geom_xpos, jnp.float32)
+                xmat = jnp.asarray(d0.geom_xmat.reshape(-1, 3, 3), jnp.float32)
+                gsize = jnp.asarray(m.geom_size, jnp.float32)   # static_cache: sizes not swapped
+                t, g = FusedCaster(m, renderer._groups, static)(xpos, xmat, gsize, self._origin, self._dirs)
+                self._static_t = jnp.where(g >= 0, t, jnp.inf)
+                self._static_id = g
+                self._moving = FusedCaster(m, renderer._groups, moving)
+                self.num_static = len(static)
+
+    def render(self, d: mjx.Data) -> Frame:
+        """One env's frame from this view's camera."""
+        r = self.renderer
+        if self._moving is None:
+            return r.render_rays(d, self._origin, self._dirs, self._fwd)
+        t, g = self._moving(d.geom_xpos, d.geom_xmat, r._gsize, self._origin, self._dirs)
+        mine = (g >= 0) & (t < self._static_t)
+        dist = jnp.where(mine, t, jnp.where(self._static_id >= 0, self._static_t, -1.0))
+        gid = jnp.where(mine, g, self._static_id)
+        return r._shade(d, self._origin, self._dirs, self._fwd, dist, gid)
 
 
 _BACKENDS = {"ray": RayRenderer}
