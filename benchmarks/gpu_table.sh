@@ -2,9 +2,9 @@
 # A Table I + throughput GPU session in one unattended job (one H100, ~24 min):
 #
 #   data       make-demos on the CPU backend (6 workers), in the background
-#   throughput benchmarks/throughput.py at 2048 envs, 128 px (renderer variants)
 #   train_tp   benchmarks/train_throughput.py --envs 2048,4096 (random-init ResNet50: the
 #              weights do not change the cost)
+#   throughput benchmarks/throughput.py at 2048 envs, 128 px (renderer variants)
 #   pretrain   `python -m ag2jax pretrain --profile gpu` (ours), once the data is there
 #   table      benchmarks/success_table.py over TABLE_TASKS x 3 seeds x TABLE_CAMERAS
 #              (default pull_drawer x left,right: front came from the previous session)
@@ -50,8 +50,8 @@ fi
 
 device_info
 start_data $PROFILE $WORKERS
-stage throughput 120 $PY -u benchmarks/throughput.py $TP_ARGS --out "$RES"
 stage train_tp 400 $PY -u benchmarks/train_throughput.py $TTP_ARGS --out "$RES"
+stage throughput 120 $PY -u benchmarks/throughput.py $TP_ARGS --out "$RES"
 wait $DATA_PID; log "data done rc=$? (waited until +$(( $(date +%s) - T0 ))s)"
 stage pretrain $PRE_EST $PY -u -m ag2jax pretrain --profile $PROFILE $PRE_ARGS
 ENC=$AG2JAX_HOME/pretrain-$PROFILE/encoder
