@@ -22,12 +22,7 @@ OUT_DIR=${1:?usage: benchmarks/gpu_suite.sh OUT_DIR [--quick]}
 QUICK=${2:-}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 cd "$ROOT"
-mkdir -p "$OUT_DIR/results"
-OUT_DIR=$(cd "$OUT_DIR" && pwd)
-RES=$OUT_DIR/results
-PY=${PYTHON:-python3}
-T0=$(date +%s)
-DEADLINE=$(( T0 + ${SUITE_MINUTES:-22} * 60 ))
+SUITE_DEFAULT_MINUTES=22
 . "$ROOT/benchmarks/suite_lib.sh"
 
 if [ "$QUICK" = "--quick" ]; then

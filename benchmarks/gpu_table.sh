@@ -22,13 +22,9 @@ OUT_DIR=${1:?usage: benchmarks/gpu_table.sh OUT_DIR [--quick]}
 QUICK=${2:-}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 cd "$ROOT"
-mkdir -p "$OUT_DIR/results" "$OUT_DIR/runs"
-OUT_DIR=$(cd "$OUT_DIR" && pwd)
-RES=$OUT_DIR/results
-PY=${PYTHON:-python3}
-T0=$(date +%s)
-DEADLINE=$(( T0 + ${SUITE_MINUTES:-24} * 60 ))
+SUITE_DEFAULT_MINUTES=24
 . "$ROOT/benchmarks/suite_lib.sh"
+mkdir -p "$OUT_DIR/runs"
 
 TABLE_TASKS=${TABLE_TASKS:-pull_drawer}
 TABLE_CAMERAS=${TABLE_CAMERAS:-left,right}

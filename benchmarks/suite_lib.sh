@@ -1,5 +1,7 @@
 # Shared by the unattended GPU session scripts (gpu_suite.sh, gpu_table.sh); source it after
-# setting OUT_DIR (absolute), PY and DEADLINE (epoch seconds). Defines:
+# setting ROOT (the repository), OUT_DIR and SUITE_DEFAULT_MINUTES. It creates OUT_DIR/results and
+# sets OUT_DIR (absolute), RES (its results/), PY ($PYTHON or python3), T0 (now) and DEADLINE
+# (T0 + SUITE_MINUTES, default SUITE_DEFAULT_MINUTES, in epoch seconds). Defines:
 #   log MSG...                 timestamped line on stdout and in OUT_DIR/stages.txt
 #   stage NAME EST_S CMD...    runs CMD with its output in OUT_DIR/NAME.log, unless starting it
 #                              now would end past DEADLINE by the estimate (then logs a skip, rc 99)
@@ -7,11 +9,16 @@
 #   start_data PROFILE WORKERS [VARIANT...]
 #                              makes the demo data on the CPU backend in the background
 #                              (OUT_DIR/data.log); sets DATA_PID
+mkdir -p "$OUT_DIR/results"
+OUT_DIR=$(cd "$OUT_DIR" && pwd)
+RES=$OUT_DIR/results
+PY=${PYTHON:-python3}
+T0=$(date +%s)
+DEADLINE=$(( T0 + ${SUITE_MINUTES:-$SUITE_DEFAULT_MINUTES} * 60 ))
 export PYTHONUNBUFFERED=1
 export AG2JAX_HOME=${AG2JAX_HOME:-$ROOT/.cache/ag2home}
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-$ROOT/.cache/jax}
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=${JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS:-0.5}
-T0=${T0:-$(date +%s)}
 
 log() { echo "[suite +$(( $(date +%s) - T0 ))s] $*" | tee -a "$OUT_DIR/stages.txt"; }
 

@@ -244,8 +244,8 @@ class CameraView:
                 xmat = jnp.asarray(d0.geom_xmat.reshape(-1, 3, 3), jnp.float32)
                 gsize = jnp.asarray(m.geom_size, jnp.float32)   # static_cache: sizes not swapped
                 t, g = FusedCaster(m, renderer._groups, static)(xpos, xmat, gsize, self._origin, self._dirs)
-                self._static_t = jnp.where(g >= 0, t, jnp.inf)
-                self._static_id = g
+                self._static_dist, self._static_id = t, g           # the caster's (-1, -1) on a miss
+                self._static_t = jnp.where(g >= 0, t, jnp.inf)      # for the nearer-hit test
                 self._moving = FusedCaster(m, renderer._groups, moving)
                 self.num_static = len(static)
 
@@ -256,7 +256,7 @@ class CameraView:
             return r.render_rays(d, self._origin, self._dirs, self._fwd)
         t, g = self._moving(d.geom_xpos, d.geom_xmat, r._gsize, self._origin, self._dirs)
         mine = (g >= 0) & (t < self._static_t)
-        dist = jnp.where(mine, t, jnp.where(self._static_id >= 0, self._static_t, -1.0))
+        dist = jnp.where(mine, t, self._static_dist)
         gid = jnp.where(mine, g, self._static_id)
         return r._shade(d, self._origin, self._dirs, self._fwd, dist, gid)
 
