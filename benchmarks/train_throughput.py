@@ -70,6 +70,8 @@ def main(argv=None) -> int:
     ap.add_argument("--caster", choices=("mjx", "fused"), default=None,
                     help="reward renderer's ray caster (default: experiments/ppo_default.json's)")
     ap.add_argument("--out", default="benchmarks/results")
+    ap.add_argument("--no-oracle", action="store_true",
+                    help="skip the oracle-reward PPO run (saves its compile; visual/oracle is then NaN)")
     ap.add_argument("--quick", action="store_true", help="tiny CPU smoke run (8 envs, 32 px, ResNet18)")
     a = ap.parse_args(argv)
     from ag2jax.vision.resnet import EncoderConfig, init_encoder, load_encoder
@@ -96,7 +98,8 @@ def main(argv=None) -> int:
             over["render_caster"] = a.caster
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis = ppo_sps(cfg.replace(reward="shaped"), encoder)
-        ora = ppo_sps(cfg.replace(reward="oracle"), None)
+        print(f"envs {n:5d}: visual PPO {vis:.0f} env steps/s (timed epoch)", flush=True)
+        ora = float("nan") if a.no_oracle else ppo_sps(cfg.replace(reward="oracle"), None)
         enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
         row = {"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
                "caster": cfg.render_caster,
@@ -113,7 +116,8 @@ def main(argv=None) -> int:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": rows}, indent=2) + "\n")
+    json_rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows]
+    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": json_rows}, indent=2) + "\n")
     print(f"wrote {stem}.csv and {stem}.json")
     return 0
 
