@@ -58,6 +58,16 @@ def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
     return num_envs * iters / (time.perf_counter() - t)
 
 
+def write_rows(stem: pathlib.Path, device: str, rows: list[dict]) -> None:
+    """CSV + JSON of the rows so far; a skipped (NaN) value is null in the JSON."""
+    with open(f"{stem}.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    json_rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows]
+    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": json_rows}, indent=2) + "\n")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="pull_drawer")
@@ -86,6 +96,9 @@ def main(argv=None) -> int:
     device = jax.devices()[0].device_kind
     print(f"device: {device} ({jax.default_backend()}), encoder ResNet{encoder[1].depth} "
           f"{encoder[1].dtype}, {a.image_size} px, task {a.task}/{a.camera}")
+    out = pathlib.Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = out / f"train_throughput{'_quick' if a.quick else ''}"
     rows = []
     for n in envs:
         batch = max(1, min(512, n // 4)) if not a.quick else n
@@ -98,9 +111,10 @@ def main(argv=None) -> int:
             over["render_caster"] = a.caster
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis = ppo_sps(cfg.replace(reward="shaped"), encoder)
-        print(f"envs {n:5d}: visual PPO {vis:.0f} env steps/s (timed epoch)", flush=True)
-        ora = float("nan") if a.no_oracle else ppo_sps(cfg.replace(reward="oracle"), None)
         enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
+        print(f"envs {n:5d}: visual PPO {vis:.0f} env steps/s (timed epoch) | encoder only {enc:.0f} img/s | "
+              f"visual/encoder {vis / enc:.2f}", flush=True)
+        ora = float("nan") if a.no_oracle else ppo_sps(cfg.replace(reward="oracle"), None)
         row = {"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
                "caster": cfg.render_caster,
                "visual_sps": vis, "oracle_sps": ora, "encoder_only_sps": enc,
@@ -108,16 +122,8 @@ def main(argv=None) -> int:
         rows.append(row)
         print(f"envs {n:5d} ({cfg.render_caster} caster): visual PPO {vis:10.0f} steps/s | oracle PPO {ora:10.0f} | encoder only "
               f"{enc:10.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100) | "
-              f"visual/oracle {vis / ora:.3f}")
-    out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"train_throughput{'_quick' if a.quick else ''}"
-    with open(f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    json_rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows]
-    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": json_rows}, indent=2) + "\n")
+              f"visual/oracle {vis / ora:.3f}", flush=True)
+        write_rows(stem, device, rows)   # after every env count: a call cut short keeps what it measured
     print(f"wrote {stem}.csv and {stem}.json")
     return 0
 
