@@ -26,8 +26,6 @@ and prints a markdown table.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import pathlib
 import re
 import statistics
@@ -39,6 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ag2jax.eval.results import write_csv, write_json
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig, embed, init_encoder
 
@@ -174,14 +173,10 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slug = re.sub(r"[^a-z0-9]+", "-", device.lower()).strip("-") + ("-quick" if args.quick else "")
-    with (out / f"encoder_throughput_{slug}.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in FIELDS})
+    write_csv(out / f"encoder_throughput_{slug}.csv", rows, FIELDS)
     meta = {"device": device, "num_devices": jax.local_device_count(), "jax": jax.__version__,
             "args": vars(args), "goal_img_per_s_128px_bf16": GOAL_IMG_PER_S, "rows": rows, "markdown": table}
-    (out / f"encoder_throughput_{slug}.json").write_text(json.dumps(meta, indent=2) + "\n")
+    write_json(out / f"encoder_throughput_{slug}.json", meta)
     print(f"\nwrote {out / f'encoder_throughput_{slug}.csv'} and .json", file=sys.stderr)
     return rows
 

@@ -23,14 +23,14 @@ as a markdown table beside the paper's overall numbers. Encoders: ``--encoders n
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import pathlib
 import sys
 import time
 from typing import Callable, Sequence
 
 import numpy as np
+
+from ag2jax.eval.results import write_csv, write_json
 
 # Paper Table II, overall Spearman correlation (their encoders; not reproduced here).
 PAPER_OVERALL = {"Ag2Manip (Ours)": 0.740, "ResNet50 (ImageNet)": 0.418, "CLIP": 0.490,
@@ -250,13 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     suites = sorted({r["suite"] for r in rows})
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "progress_consistency.csv").open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(out / "progress_consistency.csv", rows)
     table = markdown(rows, suites)
-    (out / "progress_consistency.json").write_text(json.dumps(
-        {"args": vars(a), "rows": rows, "paper_overall": PAPER_OVERALL}, indent=1) + "\n")
+    write_json(out / "progress_consistency.json",
+               {"args": vars(a), "rows": rows, "paper_overall": PAPER_OVERALL}, indent=1)
     (out / "progress_consistency.md").write_text(table + "\n")
     print(table)
     return 0

@@ -14,13 +14,13 @@ targets and IK wall time per trajectory. Writes ``retarget_table.{md,csv,json}``
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import pathlib
 import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 
 FIELDS = ("task", "run", "proxy_success", "robot_success", "robot_success_friction",
           "unreachable", "ik_seconds", "ik_steps", "max_pos_residual_mm", "max_rot_residual_rad")
@@ -79,11 +79,8 @@ def main(argv=None) -> int:
     md = table(rows) + (f"\n\nSource: {'scripted expert (--quick)' if a.quick else a.runs}; "
                         f"total {time.time() - t0:.1f} s on CPU.")
     (out / "retarget_table.md").write_text(md + "\n")
-    with (out / "retarget_table.csv").open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=FIELDS)
-        w.writeheader()
-        w.writerows(rows)
-    (out / "retarget_table.json").write_text(json.dumps(rows, indent=2) + "\n")
+    write_csv(out / "retarget_table.csv", rows, FIELDS)
+    write_json(out / "retarget_table.json", rows)
     print(md)
     return 0
 

@@ -23,10 +23,8 @@ This is a single-process benchmark of the local devices of one host.
 from __future__ import annotations
 
 import argparse
-import csv
 import dataclasses
 import functools
-import json
 import pathlib
 import statistics
 import sys
@@ -39,6 +37,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
+from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax import envs  # noqa: E402
 from ag2jax.rl.reward import make_reward  # noqa: E402
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_train_step  # noqa: E402
@@ -201,11 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"scaling_{dev.platform}"
-    with open(f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    pathlib.Path(f"{stem}.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1) + "\n")
+    write_csv(f"{stem}.csv", rows, FIELDS)
+    write_json(f"{stem}.json", {"meta": meta, "rows": rows}, indent=1)
     print("\n" + markdown(rows, card))
     for bench in ("pretrain", "rollout"):
         at8 = [r["efficiency"] for r in rows if r["bench"] == bench and r["devices"] == 8]

@@ -16,11 +16,12 @@ The paper's rows are printed beside ours. Writes ``success_table.csv`` (one row 
 from __future__ import annotations
 
 import argparse
-import csv
 import pathlib
 import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from ag2jax.eval.results import write_csv  # noqa: E402
 
 SUITES = ("frankakitchen", "maniskill", "partmanip")
 SUITE_TITLES = {"frankakitchen": "FrankaKitchen", "maniskill": "ManiSkill", "partmanip": "PartManip"}
@@ -153,10 +154,7 @@ def main(argv=None) -> int:
 def write(rows: list[dict], out: pathlib.Path, name: str, label: str) -> int:
     out.mkdir(parents=True, exist_ok=True)
     stem = out / name
-    with open(f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(f"{stem}.csv", rows)
     md = table(rows, label)
     pathlib.Path(f"{stem}.md").write_text(md + "\n")
     print(md)

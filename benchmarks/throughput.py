@@ -17,8 +17,6 @@ step compile <= 60 s. ``--quick`` runs tiny sizes (CPU smoke test).
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import pathlib
 import statistics
 import sys
@@ -30,6 +28,7 @@ from mujoco import mjx
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
+from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax import envs  # noqa: E402
 from ag2jax.render.camera import camera_rays  # noqa: E402
 from ag2jax.render.raycast import RenderConfig  # noqa: E402
@@ -148,11 +147,8 @@ def main(argv=None) -> int:
     stem = out / f"throughput_{device.platform}"
     keys = ["card", "task", "kind", "envs", "res", "rate", "physics_rate", "compile_s",
             "step_compile_s", "error"]
-    with open(f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=keys, restval="")
-        w.writeheader()
-        w.writerows(rows)
-    pathlib.Path(f"{stem}.json").write_text(json.dumps(rows, indent=1))
+    write_csv(f"{stem}.csv", rows, keys)
+    write_json(f"{stem}.json", rows, indent=1)
     print("\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
     for r in rows:
         name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster (static geoms cast once)",

@@ -14,8 +14,6 @@ H100: visual >= 0.7 x encoder-only) and writes CSV + JSON.
 from __future__ import annotations
 
 import argparse
-import csv
-import json
 import pathlib
 import sys
 import tempfile
@@ -25,6 +23,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
 
+from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax.rl.config import PPOConfig, load_config  # noqa: E402
 
 
@@ -60,12 +59,8 @@ def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
 
 def write_rows(stem: pathlib.Path, device: str, rows: list[dict]) -> None:
     """CSV + JSON of the rows so far; a skipped (NaN) value is null in the JSON."""
-    with open(f"{stem}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    json_rows = [{k: (None if isinstance(v, float) and v != v else v) for k, v in r.items()} for r in rows]
-    pathlib.Path(f"{stem}.json").write_text(json.dumps({"device": device, "rows": json_rows}, indent=2) + "\n")
+    write_csv(f"{stem}.csv", rows)
+    write_json(f"{stem}.json", {"device": device, "rows": rows})
 
 
 def main(argv=None) -> int:
