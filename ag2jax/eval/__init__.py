@@ -1,0 +1,1 @@
+"""Evaluation helpers: the result writer every benchmark script uses (``results``)."""
