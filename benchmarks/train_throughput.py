@@ -5,10 +5,11 @@
     python benchmarks/train_throughput.py --quick         # tiny CPU smoke run
 
 For each env count: brax PPO (``ag2jax.rl.ppo.run_ppo``, two epochs; the second one is timed
-so compilation is excluded) with the shaped visual reward and with the oracle reward, and the
-jitted encoder on a [num_envs, H, W, 3] batch of rendered frames (images/s = env-steps/s if the
-encoder were the only cost). Prints visual/encoder-only and visual/oracle ratios (goal on an
-H100: visual >= 0.7 x encoder-only) and writes CSV + JSON.
+so compilation is excluded) with the shaped visual reward, and the jitted encoder on a
+[num_envs, H, W, 3] batch of rendered frames (images/s = env-steps/s if the encoder were the
+only cost); then, for every env count, the same PPO loop with the oracle reward. Prints
+visual/encoder-only and visual/oracle ratios (goal on an H100: visual >= 0.7 x encoder-only)
+and writes CSV + JSON after every measurement.
 """
 
 from __future__ import annotations
@@ -94,7 +95,9 @@ def main(argv=None) -> int:
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     stem = out / f"train_throughput{'_quick' if a.quick else ''}"
-    rows = []
+    rows, cfgs = [], []
+    # Pass 1: visual PPO and encoder alone for every env count (the goal ratio); pass 2: the
+    # oracle PPO runs. A call cut short thus has every visual/encoder ratio before any oracle run.
     for n in envs:
         batch = max(1, min(512, n // 4)) if not a.quick else n
         mb = max(1, (4 * n) // batch) if not a.quick else 2
@@ -107,18 +110,23 @@ def main(argv=None) -> int:
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis = ppo_sps(cfg.replace(reward="shaped"), encoder)
         enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
-        print(f"envs {n:5d}: visual PPO {vis:.0f} env steps/s (timed epoch) | encoder only {enc:.0f} img/s | "
-              f"visual/encoder {vis / enc:.2f}", flush=True)
-        ora = float("nan") if a.no_oracle else ppo_sps(cfg.replace(reward="oracle"), None)
-        row = {"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
-               "caster": cfg.render_caster,
-               "visual_sps": vis, "oracle_sps": ora, "encoder_only_sps": enc,
-               "visual_over_encoder": vis / enc, "visual_over_oracle": vis / ora}
-        rows.append(row)
-        print(f"envs {n:5d} ({cfg.render_caster} caster): visual PPO {vis:10.0f} steps/s | oracle PPO {ora:10.0f} | encoder only "
-              f"{enc:10.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100) | "
-              f"visual/oracle {vis / ora:.3f}", flush=True)
-        write_rows(stem, device, rows)   # after every env count: a call cut short keeps what it measured
+        print(f"envs {n:5d} ({cfg.render_caster} caster): visual PPO {vis:.0f} env steps/s (timed epoch) | "
+              f"encoder only {enc:.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100)", flush=True)
+        rows.append({"device": device, "num_envs": n, "image_size": a.image_size, "depth": encoder[1].depth,
+                     "caster": cfg.render_caster, "visual_sps": vis, "oracle_sps": float("nan"),
+                     "encoder_only_sps": enc, "visual_over_encoder": vis / enc,
+                     "visual_over_oracle": float("nan")})
+        cfgs.append(cfg)
+        write_rows(stem, device, rows)   # after every measurement: a call cut short keeps what it measured
+    for row, cfg in zip(rows, cfgs) if not a.no_oracle else ():
+        ora = ppo_sps(cfg.replace(reward="oracle"), None)
+        row.update(oracle_sps=ora, visual_over_oracle=row["visual_sps"] / ora)
+        write_rows(stem, device, rows)
+    for row in rows:
+        print(f"envs {row['num_envs']:5d} ({row['caster']} caster): visual PPO {row['visual_sps']:10.0f} steps/s | "
+              f"oracle PPO {row['oracle_sps']:10.0f} | encoder only {row['encoder_only_sps']:10.0f} img/s | "
+              f"visual/encoder {row['visual_over_encoder']:.2f} (goal >= 0.7 on H100) | "
+              f"visual/oracle {row['visual_over_oracle']:.3f}", flush=True)
     print(f"wrote {stem}.csv and {stem}.json")
     return 0
 
