@@ -6,7 +6,8 @@ Prints a markdown table and writes CSV + JSON to ``--out``:
   with random actions, ``--steps`` steps inside one jitted ``lax.scan``, for each env count;
 - render: frames/s of shaded RGB (+ depth + geom id) at each resolution and env count, agent
   hidden, with the fused primitive caster (static geoms cast once per camera, as in training;
-  also casting every geom every frame, and with shadows) and with vmapped ``mjx.ray``,
+  also casting every geom every frame, one geom at a time instead of one [rays, geoms]
+  expression per type, and with shadows) and with vmapped ``mjx.ray``,
   and of a bare ``mjx.ray`` depth + geom-id probe for comparison;
 - compile: wall time to jit-compile one batched env step.
 
@@ -32,6 +33,15 @@ from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax import envs  # noqa: E402
 from ag2jax.render.camera import camera_rays  # noqa: E402
 from ag2jax.render.raycast import RenderConfig  # noqa: E402
+
+
+# name -> (bare mjx.ray probe, caster, shadows, static cache, fused_unroll)
+VARIANTS = {"fused": (False, "fused", False, True, 0),
+            "fused_unrolled": (False, "fused", False, True, 64),
+            "fused_nocache": (False, "fused", False, False, 0),
+            "fused_shadows": (False, "fused", True, True, 0),
+            "mjx": (False, "mjx", False, True, 0),
+            "bare": (True, "mjx", False, True, 0)}
 
 
 def _time(fn, *args, repeats: int) -> float:
@@ -63,12 +73,14 @@ def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
 
 
 def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, bare: bool,
-                 caster: str = "fused", shadows: bool = False, static_cache: bool = True) -> dict:
+                 caster: str = "fused", shadows: bool = False, static_cache: bool = True,
+                 unroll: int = 0) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     d = jax.jit(jax.vmap(env.reset))(keys).pipeline_state
     cam = env.task.camera("front")
     renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk, caster=caster,
-                                         shadows=shadows, static_cache=static_cache))
+                                         shadows=shadows, static_cache=static_cache,
+                                         fused_unroll=unroll))
     if bare:
         origin, dirs, _ = camera_rays(cam, res, res)
         groups = renderer._groups
@@ -85,7 +97,8 @@ def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, 
     compile_s = time.perf_counter() - t0
     dt = _time(fn, d, repeats=repeats)
     kind = "render_bare" if bare else (f"render_rgb_{caster}" + ("_shadows" if shadows else "")
-                                       + ("_nocache" if caster == "fused" and not static_cache else ""))
+                                       + ("_nocache" if caster == "fused" and not static_cache else "")
+                                       + ("_unrolled" if caster == "fused" and unroll else ""))
     return {"kind": kind, "envs": num_envs, "res": res,
             "rate": num_envs / dt, "physics_rate": "", "compile_s": compile_s}
 
@@ -108,9 +121,15 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--chunk", type=int, default=512, help="envs per render chunk (0: no chunking)")
+    p.add_argument("--variants", default=",".join(VARIANTS),
+                   help=f"render variants to time, comma-separated from {','.join(VARIANTS)}")
     p.add_argument("--quick", action="store_true", help="tiny sizes for a CPU smoke run")
     p.add_argument("--out", default="benchmarks/results")
     args = p.parse_args(argv)
+    chosen = [v for v in args.variants.split(",") if v]
+    bad = sorted(set(chosen) - set(VARIANTS))
+    if bad or not chosen:
+        p.error(f"unknown render variant(s) {bad or chosen}; valid: {', '.join(VARIANTS)}")
     if args.quick:
         args.physics_envs, args.render_envs, args.resolutions = "8", "4", "32"
         args.steps, args.repeats = 10, 2
@@ -128,15 +147,13 @@ def main(argv=None) -> int:
         print(rows[-1], flush=True)
     for res in map(int, args.resolutions.split(",")):
         for n in map(int, args.render_envs.split(",")):
-            variants = [(False, "fused", False, True), (False, "fused", False, False),
-                        (False, "fused", True, True), (False, "mjx", False, True),
-                        (True, "mjx", False, True)]
-            for bare, caster, shadows, static in variants:
+            for name in chosen:
+                bare, caster, shadows, static, unroll = VARIANTS[name]
                 try:
                     rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), bare,
-                                             caster, shadows, static))
+                                             caster, shadows, static, unroll))
                 except Exception as e:  # noqa: BLE001 - report OOMs etc. in the table
-                    rows.append({"kind": "render_bare" if bare else f"render_rgb_{caster}", "envs": n,
+                    rows.append({"kind": "render_bare" if bare else f"render_rgb_{name}", "envs": n,
                                  "res": res, "rate": float("nan"), "physics_rate": "",
                                  "compile_s": float("nan"), "error": type(e).__name__})
                 print(rows[-1], flush=True)
@@ -153,6 +170,7 @@ def main(argv=None) -> int:
     for r in rows:
         name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster (static geoms cast once)",
                 "render_rgb_fused_nocache": "RGB frames, fused caster, all geoms every frame",
+                "render_rgb_fused_unrolled": "RGB frames, fused caster, one geom at a time",
                 "render_rgb_fused_shadows": "RGB frames + shadows, fused caster",
                 "render_rgb_mjx": "RGB frames, vmapped mjx.ray",
                 "render_bare": "bare mjx.ray depth + geom id"}[r["kind"]]

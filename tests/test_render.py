@@ -111,6 +111,8 @@ def test_bad_goal_images_and_config_raise_clear_errors(tmp_path, scene):
         make_renderer(env.mj_model, env.mjx_model, RenderConfig(backend="opengl"))
     with pytest.raises(ValueError, match="height"):
         RenderConfig(height=3)
+    with pytest.raises(ValueError, match="fused_unroll must be an int >= 0"):
+        RenderConfig(fused_unroll=-1)
     save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
     with pytest.raises(FileExistsError):
         save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
@@ -174,6 +176,25 @@ def test_static_geoms_cast_once_give_the_same_frames(name):
     # a renderer made inside jit (as render_goal does) builds its view from the model too
     inside = jax.jit(lambda dd: env.renderer(RenderConfig(40, 40, caster="fused")).render(dd, cam).rgb)
     np.testing.assert_array_equal(np.asarray(inside(d)), frames[1])
+
+
+@pytest.mark.parametrize("static_cache", [True, False])
+def test_fused_caster_one_geom_at_a_time_gives_the_same_frames(static_cache):
+    """fused_unroll: each geom cast on its own == one [rays, geoms] expression per type."""
+    env = envs.make("pick_up_cube")   # planes, boxes, capsules, sphere
+    cam = env.task.camera("front")
+    q = np.array(env.tm.qpos0)
+    q[env.tm.object_qadr] += 0.05
+    d = env.state_at(q)
+    vec = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=static_cache))
+    one = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=static_cache, fused_unroll=64))
+    assert not vec._fused.unrolled and one._fused.unrolled
+    fa = jax.jit(lambda dd: vec.render(dd, cam))(d)
+    fb = jax.jit(lambda dd: one.render(dd, cam))(d)
+    assert len(np.unique(np.asarray(fa.geom_id))) >= 3   # several geoms in view
+    np.testing.assert_array_equal(np.asarray(fa.geom_id), np.asarray(fb.geom_id))
+    np.testing.assert_array_equal(np.asarray(fa.rgb), np.asarray(fb.rgb))
+    np.testing.assert_allclose(np.asarray(fa.depth), np.asarray(fb.depth), atol=1e-5)
 
 
 def test_static_geoms_exclude_moving_and_mocap_bodies():

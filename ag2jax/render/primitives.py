@@ -111,8 +111,18 @@ _INTERSECT = {int(_G.mjGEOM_PLANE): _plane, int(_G.mjGEOM_SPHERE): _sphere,
 class FusedCaster:
     """Casts a bundle of rays from one origin against a model's visible primitive geoms."""
 
-    def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...], ids: np.ndarray | None = None):
-        """``ids``: cast only against these of the visible geoms (default: all visible)."""
+    def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...], ids: np.ndarray | None = None,
+                 unroll: int = 0):
+        """``ids``: cast only against these of the visible geoms (default: all visible).
+
+        ``unroll``: with at most this many geoms, each geom is intersected on its own and
+        folded into a running nearest hit (one elementwise expression per ray, no [rays, geoms]
+        intermediate and no reduction, so XLA fuses the whole cast into one loop); with more,
+        each geom type is one [rays, geoms] expression followed by an argmin. Both give the same
+        hits; ties go to the lower position in the type-grouped order in both. Which is faster
+        depends on the device (on CPU the vectorised form; ``RenderConfig.fused_unroll``)."""
+        if not isinstance(unroll, int) or isinstance(unroll, bool) or unroll < 0:
+            raise ValueError(f"FusedCaster unroll must be an int >= 0, got {unroll!r}")
         vis = visible_geoms(m, groups)
         ids = vis if ids is None else np.intersect1d(vis, np.asarray(ids, int))
         self.ids = ids
@@ -122,6 +132,7 @@ class FusedCaster:
                              f"{bad}; use RenderConfig(caster='mjx')")
         self._groups = [(t, ids[m.geom_type[ids] == t]) for t in SUPPORTED
                         if np.any(m.geom_type[ids] == t)]
+        self.unrolled = len(ids) <= unroll
 
     def __call__(self, geom_xpos, geom_xmat, geom_size, origin, dirs):
         """(t [N], geom id [N]) for rays from ``origin`` ([3] shared, or [N, 3]) along ``dirs``
@@ -136,6 +147,19 @@ class FusedCaster:
             return (x[:, None, 0:1] * rot[None, :, 0, :] + x[:, None, 1:2] * rot[None, :, 1, :]
                     + x[:, None, 2:3] * rot[None, :, 2, :])
 
+        if self.unrolled:
+            for gtype, ids in self._groups:
+                for i in ids:
+                    rot = geom_xmat[i]                                  # [3, 3]
+                    p = (origin - geom_xpos[i]) @ rot                   # [1|N, 3] = R^T (o - c)
+                    v = dirs @ rot                                      # [N|1, 3]
+                    t = _INTERSECT[gtype](geom_size[i][None], jnp.broadcast_to(p, (n, 3))[:, None],
+                                          jnp.broadcast_to(v, (n, 3))[:, None])[:, 0]    # [N]
+                    closer = t < best_t
+                    best_t = jnp.where(closer, t, best_t)
+                    best_id = jnp.where(closer, jnp.int32(i), best_id)
+            miss = jnp.isinf(best_t)
+            return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
         for gtype, ids in self._groups:
             rot = geom_xmat[ids]                                        # [G, 3, 3]
             c = geom_xpos[ids]

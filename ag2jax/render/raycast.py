@@ -50,6 +50,7 @@ class RenderConfig:
     caster: str = "mjx"           # 'mjx' (vmapped mjx.ray) or 'fused' (primitives.FusedCaster)
     static_cache: bool = True     # fused caster, fixed camera: cast world-welded geoms once (CameraView)
     chunk: int | None = None      # envs rendered at once by render_batch (None: all)
+    fused_unroll: int = 0         # fused caster: cast each geom on its own when <= this many (FusedCaster)
 
     def __post_init__(self):
         for k in ("height", "width"):
@@ -62,6 +63,8 @@ class RenderConfig:
             raise ValueError(f"RenderConfig.caster must be 'fused' or 'mjx', got {self.caster!r}")
         if not isinstance(self.static_cache, bool):
             raise ValueError(f"RenderConfig.static_cache must be a bool, got {self.static_cache!r}")
+        if not isinstance(self.fused_unroll, int) or isinstance(self.fused_unroll, bool) or self.fused_unroll < 0:
+            raise ValueError(f"RenderConfig.fused_unroll must be an int >= 0, got {self.fused_unroll!r}")
         if self.chunk is not None and self.chunk < 1:
             raise ValueError(f"RenderConfig.chunk must be >= 1 or None, got {self.chunk}")
 
@@ -119,7 +122,8 @@ class RayRenderer:
         light = np.asarray(cfg.light_dir, np.float32)
         self._light = jnp.asarray(light / np.linalg.norm(light))
         self._bg = jnp.asarray(cfg.background, jnp.float32)
-        self._fused = FusedCaster(m, self._groups) if cfg.caster == "fused" else None
+        self._fused = (FusedCaster(m, self._groups, unroll=cfg.fused_unroll)
+                       if cfg.caster == "fused" else None)
         self._types = tuple(sorted({int(t) for t in m.geom_type[visible_geoms(m, self._groups)]}))
         self._views: dict = {}
 
@@ -246,7 +250,7 @@ class CameraView:
                 t, g = FusedCaster(m, renderer._groups, static)(xpos, xmat, gsize, self._origin, self._dirs)
                 self._static_dist, self._static_id = t, g           # the caster's (-1, -1) on a miss
                 self._static_t = jnp.where(g >= 0, t, jnp.inf)      # for the nearer-hit test
-                self._moving = FusedCaster(m, renderer._groups, moving)
+                self._moving = FusedCaster(m, renderer._groups, moving, unroll=cfg.fused_unroll)
                 self.num_static = len(static)
 
     def render(self, d: mjx.Data) -> Frame:
