@@ -72,9 +72,13 @@ def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
             "physics_rate": sps * env.task.substeps, "compile_s": compile_s}
 
 
-def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, bare: bool,
-                 caster: str = "fused", shadows: bool = False, static_cache: bool = True,
-                 unroll: int = 0) -> dict:
+def render_kind(variant: str) -> str:
+    """The row ``kind`` of a render variant (``VARIANTS`` key)."""
+    return "render_bare" if VARIANTS[variant][0] else f"render_rgb_{variant}"
+
+
+def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, variant: str) -> dict:
+    bare, caster, shadows, static_cache, unroll = VARIANTS[variant]
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     d = jax.jit(jax.vmap(env.reset))(keys).pipeline_state
     cam = env.task.camera("front")
@@ -96,10 +100,7 @@ def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, 
     jax.block_until_ready(fn(d))
     compile_s = time.perf_counter() - t0
     dt = _time(fn, d, repeats=repeats)
-    kind = "render_bare" if bare else (f"render_rgb_{caster}" + ("_shadows" if shadows else "")
-                                       + ("_nocache" if caster == "fused" and not static_cache else "")
-                                       + ("_unrolled" if caster == "fused" and unroll else ""))
-    return {"kind": kind, "envs": num_envs, "res": res,
+    return {"kind": render_kind(variant), "envs": num_envs, "res": res,
             "rate": num_envs / dt, "physics_rate": "", "compile_s": compile_s}
 
 
@@ -148,12 +149,10 @@ def main(argv=None) -> int:
     for res in map(int, args.resolutions.split(",")):
         for n in map(int, args.render_envs.split(",")):
             for name in chosen:
-                bare, caster, shadows, static, unroll = VARIANTS[name]
                 try:
-                    rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), bare,
-                                             caster, shadows, static, unroll))
+                    rows.append(bench_render(env, n, res, args.repeats, min(chunk or n, n), name))
                 except Exception as e:  # noqa: BLE001 - report OOMs etc. in the table
-                    rows.append({"kind": "render_bare" if bare else f"render_rgb_{name}", "envs": n,
+                    rows.append({"kind": render_kind(name), "envs": n,
                                  "res": res, "rate": float("nan"), "physics_rate": "",
                                  "compile_s": float("nan"), "error": type(e).__name__})
                 print(rows[-1], flush=True)

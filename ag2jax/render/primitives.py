@@ -147,20 +147,9 @@ class FusedCaster:
             return (x[:, None, 0:1] * rot[None, :, 0, :] + x[:, None, 1:2] * rot[None, :, 1, :]
                     + x[:, None, 2:3] * rot[None, :, 2, :])
 
-        if self.unrolled:
-            for gtype, ids in self._groups:
-                for i in ids:
-                    rot = geom_xmat[i]                                  # [3, 3]
-                    p = (origin - geom_xpos[i]) @ rot                   # [1|N, 3] = R^T (o - c)
-                    v = dirs @ rot                                      # [N|1, 3]
-                    t = _INTERSECT[gtype](geom_size[i][None], jnp.broadcast_to(p, (n, 3))[:, None],
-                                          jnp.broadcast_to(v, (n, 3))[:, None])[:, 0]    # [N]
-                    closer = t < best_t
-                    best_t = jnp.where(closer, t, best_t)
-                    best_id = jnp.where(closer, jnp.int32(i), best_id)
-            miss = jnp.isinf(best_t)
-            return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
-        for gtype, ids in self._groups:
+        groups = ([(t, ids[j:j + 1]) for t, ids in self._groups for j in range(len(ids))]
+                  if self.unrolled else self._groups)
+        for gtype, ids in groups:
             rot = geom_xmat[ids]                                        # [G, 3, 3]
             c = geom_xpos[ids]
             p = to_local(origin, rot) - jnp.einsum("gji,gj->gi", rot, c)[None]   # [1|N, G, 3]
@@ -168,11 +157,15 @@ class FusedCaster:
             shape = (n, len(ids), 3)
             t = _INTERSECT[gtype](geom_size[ids], jnp.broadcast_to(p, shape),
                                   jnp.broadcast_to(v, shape))          # [N, G]
-            k = jnp.argmin(t, axis=1)
-            tk = jnp.take_along_axis(t, k[:, None], 1)[:, 0]
+            if len(ids) == 1:   # unrolled: no reduction, the cast stays one elementwise expression
+                tk, gk = t[:, 0], jnp.int32(ids[0])
+            else:
+                k = jnp.argmin(t, axis=1)
+                tk = jnp.take_along_axis(t, k[:, None], 1)[:, 0]
+                gk = jnp.asarray(ids, jnp.int32)[k]
             closer = tk < best_t
             best_t = jnp.where(closer, tk, best_t)
-            best_id = jnp.where(closer, jnp.asarray(ids, jnp.int32)[k], best_id)
+            best_id = jnp.where(closer, gk, best_id)
         miss = jnp.isinf(best_t)
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
 
