@@ -5,10 +5,10 @@ Prints a markdown table and writes CSV + JSON to ``--out``:
 - physics: env control steps/s (each = ``substeps`` MJX physics steps) of ``pull_drawer``
   with random actions, ``--steps`` steps inside one jitted ``lax.scan``, for each env count;
 - render: frames/s of shaded RGB (+ depth + geom id) at each resolution and env count, agent
-  hidden, with the fused primitive caster (static geoms cast once per camera, as in training;
-  also casting every geom every frame, one geom at a time instead of one [rays, geoms]
-  expression per type, and with shadows) and with vmapped ``mjx.ray``,
-  and of a bare ``mjx.ray`` depth + geom-id probe for comparison;
+  hidden, for each of ``--variants`` (``VARIANTS``): the fused primitive caster as in training
+  (static geoms cast once per camera, cast and lit in one pass), and variants of it (cast then
+  shade; one geom at a time; every geom every frame; with shadows), vmapped ``mjx.ray``, and a
+  bare ``mjx.ray`` depth + geom-id probe for comparison;
 - compile: wall time to jit-compile one batched env step.
 
 Goals on one H100: >= 1M proxy-env physics steps/s; shaded RGB >= 200k frames/s at 128 px;
@@ -35,13 +35,20 @@ from ag2jax.render.camera import camera_rays  # noqa: E402
 from ag2jax.render.raycast import RenderConfig  # noqa: E402
 
 
-# name -> (bare mjx.ray probe, caster, shadows, static cache, fused_unroll)
-VARIANTS = {"fused": (False, "fused", False, True, 0),
-            "fused_unrolled": (False, "fused", False, True, 64),
-            "fused_nocache": (False, "fused", False, False, 0),
-            "fused_shadows": (False, "fused", True, True, 0),
-            "mjx": (False, "mjx", False, True, 0),
-            "bare": (True, "mjx", False, True, 0)}
+# name -> (table label, RenderConfig fields; None: the bare mjx.ray depth + geom-id probe)
+VARIANTS = {
+    "fused": ("RGB frames, fused caster (static geoms cast once, cast + light in one pass)",
+              dict(caster="fused")),
+    "fused_twopass": ("RGB frames, fused caster, cast then shade", dict(caster="fused", one_pass_geoms=0)),
+    "fused_unrolled": ("RGB frames, fused caster, cast one geom at a time, then shade",
+                       dict(caster="fused", one_pass_geoms=0, fused_unroll=64)),
+    "fused_nocache": ("RGB frames, fused caster, all geoms every frame", dict(caster="fused", static_cache=False)),
+    "fused_nocache_onepass": ("RGB frames, fused caster, all geoms every frame, in one pass",
+                              dict(caster="fused", static_cache=False, one_pass_geoms=64)),
+    "fused_shadows": ("RGB frames + shadows, fused caster", dict(caster="fused", shadows=True)),
+    "mjx": ("RGB frames, vmapped mjx.ray", dict(caster="mjx")),
+    "bare": ("bare mjx.ray depth + geom id", None),
+}
 
 
 def _time(fn, *args, repeats: int) -> float:
@@ -74,18 +81,16 @@ def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
 
 def render_kind(variant: str) -> str:
     """The row ``kind`` of a render variant (``VARIANTS`` key)."""
-    return "render_bare" if VARIANTS[variant][0] else f"render_rgb_{variant}"
+    return "render_bare" if VARIANTS[variant][1] is None else f"render_rgb_{variant}"
 
 
 def bench_render(env, num_envs: int, res: int, repeats: int, chunk: int | None, variant: str) -> dict:
-    bare, caster, shadows, static_cache, unroll = VARIANTS[variant]
+    fields = VARIANTS[variant][1]
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     d = jax.jit(jax.vmap(env.reset))(keys).pipeline_state
     cam = env.task.camera("front")
-    renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk, caster=caster,
-                                         shadows=shadows, static_cache=static_cache,
-                                         fused_unroll=unroll))
-    if bare:
+    renderer = env.renderer(RenderConfig(height=res, width=res, chunk=chunk, **(fields or {})))
+    if fields is None:
         origin, dirs, _ = camera_rays(cam, res, res)
         groups = renderer._groups
 
@@ -166,13 +171,9 @@ def main(argv=None) -> int:
     write_csv(f"{stem}.csv", rows, keys)
     write_json(f"{stem}.json", rows, indent=1)
     print("\n| what | envs | px | rate (/s) | physics steps/s | compile (s) |\n|---|---|---|---|---|---|")
+    labels = {"physics": "env steps", **{render_kind(v): label for v, (label, _) in VARIANTS.items()}}
     for r in rows:
-        name = {"physics": "env steps", "render_rgb_fused": "RGB frames, fused caster (static geoms cast once)",
-                "render_rgb_fused_nocache": "RGB frames, fused caster, all geoms every frame",
-                "render_rgb_fused_unrolled": "RGB frames, fused caster, one geom at a time",
-                "render_rgb_fused_shadows": "RGB frames + shadows, fused caster",
-                "render_rgb_mjx": "RGB frames, vmapped mjx.ray",
-                "render_bare": "bare mjx.ray depth + geom id"}[r["kind"]]
+        name = labels[r["kind"]]
         phys = f"{r['physics_rate']:,.0f}" if r["physics_rate"] != "" else ""
         print(f"| {name} | {r['envs']} | {r['res']} | {r['rate']:,.0f} | {phys} | {r['compile_s']:.1f} |"
               + (f" {r['error']}" if r.get("error") else ""))

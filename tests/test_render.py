@@ -113,6 +113,8 @@ def test_bad_goal_images_and_config_raise_clear_errors(tmp_path, scene):
         RenderConfig(height=3)
     with pytest.raises(ValueError, match="fused_unroll must be an int >= 0"):
         RenderConfig(fused_unroll=-1)
+    with pytest.raises(ValueError, match="one_pass_geoms must be an int >= 0"):
+        RenderConfig(one_pass_geoms=True)
     save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
     with pytest.raises(FileExistsError):
         save_png(tmp_path / "x.png", np.zeros((4, 4, 3), np.uint8))
@@ -179,22 +181,49 @@ def test_static_geoms_cast_once_give_the_same_frames(name):
 
 
 @pytest.mark.parametrize("static_cache", [True, False])
-def test_fused_caster_one_geom_at_a_time_gives_the_same_frames(static_cache):
-    """fused_unroll: each geom cast on its own == one [rays, geoms] expression per type."""
+def test_fused_caster_variants_give_the_same_frames(static_cache):
+    """Cast + light in one pass == cast, then shade == cast one geom at a time, then shade."""
     env = envs.make("pick_up_cube")   # planes, boxes, capsules, sphere
     cam = env.task.camera("front")
     q = np.array(env.tm.qpos0)
     q[env.tm.object_qadr] += 0.05
     d = env.state_at(q)
-    vec = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=static_cache))
-    one = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=static_cache, fused_unroll=64))
-    assert not vec._fused.unrolled and one._fused.unrolled
-    fa = jax.jit(lambda dd: vec.render(dd, cam))(d)
-    fb = jax.jit(lambda dd: one.render(dd, cam))(d)
+    variants = {"one_pass": dict(one_pass_geoms=64), "two_pass": dict(one_pass_geoms=0),
+                "unrolled": dict(one_pass_geoms=0, fused_unroll=64)}
+    frames = {}
+    for name, kw in variants.items():
+        r = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=static_cache, **kw))
+        caster = r.view(cam)._moving if static_cache else r._fused
+        assert r.one_pass(caster) == (name == "one_pass") and caster.unrolled == (name == "unrolled")
+        frames[name] = jax.jit(lambda dd: r.render(dd, cam))(d)
+    fa = frames["two_pass"]
     assert len(np.unique(np.asarray(fa.geom_id))) >= 3   # several geoms in view
-    np.testing.assert_array_equal(np.asarray(fa.geom_id), np.asarray(fb.geom_id))
-    np.testing.assert_array_equal(np.asarray(fa.rgb), np.asarray(fb.rgb))
-    np.testing.assert_allclose(np.asarray(fa.depth), np.asarray(fb.depth), atol=1e-5)
+    assert len(np.unique(np.asarray(fa.rgb).reshape(-1, 3), axis=0)) >= 4   # and several shades
+    for name in ("one_pass", "unrolled"):
+        fb = frames[name]
+        np.testing.assert_array_equal(np.asarray(fa.geom_id), np.asarray(fb.geom_id))
+        np.testing.assert_array_equal(np.asarray(fa.rgb), np.asarray(fb.rgb))
+        np.testing.assert_allclose(np.asarray(fa.depth), np.asarray(fb.depth), atol=1e-5)
+
+
+def test_one_pass_uses_a_swapped_in_light_and_geom_count_limit():
+    """with_arrays(light=...) (procedural demos) lights the one-pass frame like the two-pass one;
+    one_pass_geoms bounds the geoms a one-pass frame casts; shadows always take two passes."""
+    env = envs.make("pull_drawer")
+    cam = env.task.camera("right")
+    d = env.state_at(np.array(env.tm.qpos0))
+    light = np.array([0.3, -0.2, 0.7], np.float32)
+    out = {}
+    for k in (64, 0):
+        base = env.renderer(RenderConfig(40, 40, caster="fused", one_pass_geoms=k))
+        out[k] = jax.jit(lambda dd, lt: base.with_arrays(light=lt).render(dd, cam).rgb)(d, light)
+    np.testing.assert_array_equal(np.asarray(out[64]), np.asarray(out[0]))
+    default = env.renderer(RenderConfig(40, 40, caster="fused"))
+    assert np.any(np.asarray(out[0]) != np.asarray(default.render(d, cam).rgb))   # the light did change
+    r = env.renderer(RenderConfig(40, 40, caster="fused", static_cache=False, one_pass_geoms=8))
+    assert len(r._fused.ids) > 8 and not r.one_pass(r._fused)
+    assert r.one_pass(r.view(cam)._moving) is False   # static_cache off: no view caster
+    assert not env.renderer(RenderConfig(40, 40, caster="fused", shadows=True)).one_pass(r._fused)
 
 
 def test_static_geoms_exclude_moving_and_mocap_bodies():

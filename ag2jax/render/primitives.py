@@ -3,6 +3,10 @@
 `mjx.ray` casts one ray; vmapped over every pixel, XLA materialises per-geom intermediates
 in memory. Here all rays of a camera and all geoms of one type are intersected as a single
 elementwise expression over [rays, geoms] followed by a min-reduction, which XLA fuses.
+`FusedCaster.cast_lit` goes one step further for few geoms: each geom is intersected and
+lit (Lambert term of its normal at the hit) on its own and folded into the nearest hit, so a
+whole frame is one elementwise expression per ray with no [rays, geoms] intermediate and no
+second shading pass.
 
 In each geom's frame (rotation R, centre c), a ray o + t d becomes p + t v with
 p = R^T (o - c), v = R^T d (|v| = 1). Nearest t >= 0 per primitive:
@@ -63,49 +67,93 @@ def _smallest_root(b, c):
     return jnp.where((disc >= 0) & (t >= 0), t, jnp.inf)
 
 
-def _plane(size, p, v):
-    vz = v[..., 2]
-    t = -p[..., 2] / jnp.where(vz < 0, vz, -1.0)
-    x = p[..., 0] + t * v[..., 0]
-    y = p[..., 1] + t * v[..., 1]
-    inside = ((size[:, 0] <= 0) | (jnp.abs(x) <= size[:, 0])) & ((size[:, 1] <= 0) | (jnp.abs(y) <= size[:, 1]))
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm(a):
+    return jnp.sqrt(_dot(a, a))
+
+
+# Vectors are 3-tuples of broadcastable arrays (x, y, z), not [..., 3] arrays: every expression
+# below is then elementwise (no reduction over a size-3 axis), so XLA fuses a whole cast into
+# one loop instead of materialising per-component intermediates.
+def _plane(s, p, v):
+    vz = v[2]
+    t = -p[2] / jnp.where(vz < 0, vz, -1.0)
+    x = p[0] + t * v[0]
+    y = p[1] + t * v[1]
+    inside = ((s[0] <= 0) | (jnp.abs(x) <= s[0])) & ((s[1] <= 0) | (jnp.abs(y) <= s[1]))
     return jnp.where((vz < -_TINY) & (t >= 0) & inside, t, jnp.inf)
 
 
-def _sphere(size, p, v):
-    r = size[:, 0]
-    return _smallest_root(jnp.sum(p * v, -1), jnp.sum(p * p, -1) - r * r)
+def _sphere(s, p, v):
+    return _smallest_root(_dot(p, v), _dot(p, p) - s[0] * s[0])
 
 
-def _capsule(size, p, v):
-    r, h = size[:, 0], size[:, 1]
-    a = v[..., 0] ** 2 + v[..., 1] ** 2
-    b = p[..., 0] * v[..., 0] + p[..., 1] * v[..., 1]
-    c = p[..., 0] ** 2 + p[..., 1] ** 2 - r * r
+def _capsule(s, p, v):
+    r, h = s[0], s[1]
+    a = v[0] * v[0] + v[1] * v[1]
+    b = p[0] * v[0] + p[1] * v[1]
+    c = p[0] * p[0] + p[1] * p[1] - r * r
     a_safe = jnp.where(a > _TINY, a, 1.0)
     t_side = _smallest_root(b / a_safe, c / a_safe)
-    t_side = jnp.where((a > _TINY) & (jnp.abs(p[..., 2] + t_side * v[..., 2]) <= h), t_side, jnp.inf)
-    best = t_side
-    for s in (1.0, -1.0):
-        q = p - jnp.stack([jnp.zeros_like(h), jnp.zeros_like(h), s * h], -1)
-        t = _smallest_root(jnp.sum(q * v, -1), jnp.sum(q * q, -1) - r * r)
-        on_cap = s * (p[..., 2] + t * v[..., 2]) >= h
+    best = jnp.where((a > _TINY) & (jnp.abs(p[2] + t_side * v[2]) <= h), t_side, jnp.inf)
+    for sgn in (1.0, -1.0):
+        q = (p[0], p[1], p[2] - sgn * h)
+        t = _smallest_root(_dot(q, v), _dot(q, q) - r * r)
+        on_cap = sgn * (p[2] + t * v[2]) >= h
         best = jnp.where(on_cap & (t < best), t, best)
     return best
 
 
-def _box(size, p, v):
-    v_safe = jnp.where(jnp.abs(v) < _TINY, jnp.where(v < 0, -_TINY, _TINY), v)
-    t1 = (-size - p) / v_safe
-    t2 = (size - p) / v_safe
-    t_near = jnp.max(jnp.minimum(t1, t2), -1)
-    t_far = jnp.min(jnp.maximum(t1, t2), -1)
+def _box(s, p, v):
+    t_near, t_far = -jnp.inf, jnp.inf
+    for i in range(3):
+        vi = jnp.where(jnp.abs(v[i]) < _TINY, jnp.where(v[i] < 0, -_TINY, _TINY), v[i])
+        t1 = (-s[i] - p[i]) / vi
+        t2 = (s[i] - p[i]) / vi
+        t_near = jnp.maximum(t_near, jnp.minimum(t1, t2))
+        t_far = jnp.minimum(t_far, jnp.maximum(t1, t2))
     hit = t_far >= jnp.maximum(t_near, 0.0)
     return jnp.where(hit, jnp.where(t_near >= 0, t_near, t_far), jnp.inf)
 
 
 _INTERSECT = {int(_G.mjGEOM_PLANE): _plane, int(_G.mjGEOM_SPHERE): _sphere,
               int(_G.mjGEOM_CAPSULE): _capsule, int(_G.mjGEOM_BOX): _box}
+
+
+def _unit(a):
+    n = _norm(a) + 1e-9
+    return (a[0] / n, a[1] / n, a[2] / n)
+
+
+def _n_plane(s, q):
+    zero = jnp.zeros_like(q[0])
+    return (zero, zero, zero + 1.0)
+
+
+def _n_sphere(s, q):
+    return _unit(q)
+
+
+def _n_capsule(s, q):
+    return _unit((q[0], q[1], q[2] - jnp.clip(q[2], -s[1], s[1])))
+
+
+def _n_box(s, q):
+    """The face normal of the axis where |q_i| / s_i is largest (the first of equal ones)."""
+    r = [jnp.abs(q[i]) / (s[i] + 1e-9) for i in range(3)]
+    ax = (r[0] >= r[1]) & (r[0] >= r[2])
+    ay = ~ax & (r[1] >= r[2])
+    az = ~ax & ~ay
+    return tuple(jnp.where(a, jnp.sign(q[i]), 0.0) for i, a in enumerate((ax, ay, az)))
+
+
+# Outward unit normal in the geom frame at a local surface point q (the same normals as
+# ``raycast._local_normal``).
+_NORMAL = {int(_G.mjGEOM_PLANE): _n_plane, int(_G.mjGEOM_SPHERE): _n_sphere,
+           int(_G.mjGEOM_CAPSULE): _n_capsule, int(_G.mjGEOM_BOX): _n_box}
 
 
 class FusedCaster:
@@ -134,29 +182,38 @@ class FusedCaster:
                         if np.any(m.geom_type[ids] == t)]
         self.unrolled = len(ids) <= unroll
 
-    def __call__(self, geom_xpos, geom_xmat, geom_size, origin, dirs):
-        """(t [N], geom id [N]) for rays from ``origin`` ([3] shared, or [N, 3]) along ``dirs``
-        ([N, 3], or [3] shared); t = -1 and id = -1 on a miss."""
-        n = max(origin.shape[0] if origin.ndim == 2 else 1, dirs.shape[0] if dirs.ndim == 2 else 1)
+    def _local(self, groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
+        """Per group (type, ids): the rays in each geom's frame, p = R^T (o - c) and
+        v = R^T d, as 3-tuples of [M|N, G] arrays, and the half-sizes as a 3-tuple of [G]."""
         origin = origin.reshape(-1, 3)
         dirs = dirs.reshape(-1, 3)
-        best_t = jnp.full((n,), jnp.inf, dirs.dtype)
-        best_id = jnp.full((n,), -1, jnp.int32)
-
-        def to_local(x, rot):   # R^T x for x [M, 3] -> [M, G, 3], elementwise so XLA fuses it
-            return (x[:, None, 0:1] * rot[None, :, 0, :] + x[:, None, 1:2] * rot[None, :, 1, :]
-                    + x[:, None, 2:3] * rot[None, :, 2, :])
-
-        groups = ([(t, ids[j:j + 1]) for t, ids in self._groups for j in range(len(ids))]
-                  if self.unrolled else self._groups)
         for gtype, ids in groups:
             rot = geom_xmat[ids]                                        # [G, 3, 3]
             c = geom_xpos[ids]
-            p = to_local(origin, rot) - jnp.einsum("gji,gj->gi", rot, c)[None]   # [1|N, G, 3]
-            v = to_local(dirs, rot)                                     # [N|1, G, 3]
-            shape = (n, len(ids), 3)
-            t = _INTERSECT[gtype](geom_size[ids], jnp.broadcast_to(p, shape),
-                                  jnp.broadcast_to(v, shape))          # [N, G]
+            rc = [c[:, 0] * rot[:, 0, i] + c[:, 1] * rot[:, 1, i] + c[:, 2] * rot[:, 2, i] for i in range(3)]
+            p = tuple(origin[:, 0:1] * rot[None, :, 0, i] + origin[:, 1:2] * rot[None, :, 1, i]
+                      + origin[:, 2:3] * rot[None, :, 2, i] - rc[i][None] for i in range(3))
+            v = tuple(dirs[:, 0:1] * rot[None, :, 0, i] + dirs[:, 1:2] * rot[None, :, 1, i]
+                      + dirs[:, 2:3] * rot[None, :, 2, i] for i in range(3))
+            size = geom_size[ids]
+            yield gtype, ids, rot, p, v, (size[:, 0], size[:, 1], size[:, 2])
+
+    @staticmethod
+    def _rays(origin, dirs) -> int:
+        return max(origin.shape[0] if origin.ndim == 2 else 1, dirs.shape[0] if dirs.ndim == 2 else 1)
+
+    def _single(self):
+        return [(t, ids[j:j + 1]) for t, ids in self._groups for j in range(len(ids))]
+
+    def __call__(self, geom_xpos, geom_xmat, geom_size, origin, dirs):
+        """(t [N], geom id [N]) for rays from ``origin`` ([3] shared, or [N, 3]) along ``dirs``
+        ([N, 3], or [3] shared); t = -1 and id = -1 on a miss."""
+        n = self._rays(origin, dirs)
+        best_t = jnp.full((n,), jnp.inf, dirs.dtype)
+        best_id = jnp.full((n,), -1, jnp.int32)
+        groups = self._single() if self.unrolled else self._groups
+        for gtype, ids, _, p, v, s in self._local(groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
+            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n, len(ids)))   # [N, G]
             if len(ids) == 1:   # unrolled: no reduction, the cast stays one elementwise expression
                 tk, gk = t[:, 0], jnp.int32(ids[0])
             else:
@@ -168,6 +225,41 @@ class FusedCaster:
             best_id = jnp.where(closer, gk, best_id)
         miss = jnp.isinf(best_t)
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
+
+    def cast_lit(self, geom_xpos, geom_xmat, geom_size, origin, dirs, light, base=None):
+        """Cast and light in one elementwise pass: (t, geom id, lambert) per ray.
+
+        For each geom on its own (in the same order as ``__call__``, so ties resolve alike):
+        t, the local hit q = p + t v, the outward normal n(q) in the geom frame, turned to face
+        the ray (-n if n.v > 0), and ``lambert = max(0, n . R^T l)`` for the direction ``l``
+        [3] towards the light, which equals the world-frame n_w . l; the nearest hit's values
+        are kept. ``base``: (t [N] with inf on a miss, id [N], lambert [N]) of hits to start
+        from (the static layer of a :class:`~ag2jax.render.raycast.CameraView`). A miss gives
+        t = -1, id = -1, lambert = 0."""
+        n = self._rays(origin, dirs)
+        if base is None:
+            best_t = jnp.full((n,), jnp.inf, dirs.dtype)
+            best_id = jnp.full((n,), -1, jnp.int32)
+            best_lam = jnp.zeros((n,), dirs.dtype)
+        else:
+            best_t, best_id, best_lam = base
+        for gtype, ids, rot, p, v, s in self._local(self._single(), geom_xpos, geom_xmat, geom_size,
+                                                    origin, dirs):
+            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n, 1))[:, 0]
+            p, v = tuple(x[..., 0] for x in p), tuple(x[..., 0] for x in v)
+            t_safe = jnp.where(jnp.isinf(t), 0.0, t)
+            q = tuple(p[i] + t_safe * v[i] for i in range(3))
+            nrm = _NORMAL[gtype](tuple(x[0] for x in s), q)
+            l_local = tuple(light[0] * rot[0, 0, i] + light[1] * rot[0, 1, i] + light[2] * rot[0, 2, i]
+                            for i in range(3))
+            nl = _dot(nrm, l_local)
+            lam = jnp.maximum(jnp.where(_dot(nrm, v) > 0, -nl, nl), 0.0)
+            closer = t < best_t
+            best_t = jnp.where(closer, t, best_t)
+            best_id = jnp.where(closer, jnp.int32(ids[0]), best_id)
+            best_lam = jnp.where(closer, lam, best_lam)
+        miss = jnp.isinf(best_t)
+        return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id), jnp.where(miss, 0.0, best_lam)
 
 
 __all__ = ["FusedCaster", "SUPPORTED", "static_geoms", "visible_geoms"]

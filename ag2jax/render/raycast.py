@@ -13,7 +13,9 @@ Lighting is one directional light ``l``; albedo is the geom's material colour.
 `mjx.ray` over pixels; ``'fused'`` (the training default) intersects all rays with all
 primitives in one fused expression (`ag2jax.render.primitives`; same results, tested against
 `mjx.ray`; 3x faster on an H100 at 128 px). With the fused caster and a fixed camera, the
-geoms welded to the world are cast once per camera (:class:`CameraView`).
+geoms welded to the world are cast once per camera (:class:`CameraView`), and without
+shadows a frame that casts at most ``RenderConfig.one_pass_geoms`` geoms is cast and lit in
+one pass (``FusedCaster.cast_lit``: n . l computed per geom in its own frame; the same frames).
 Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
 (primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
 state at all (bit-identical when only the agent moves).
@@ -51,6 +53,8 @@ class RenderConfig:
     static_cache: bool = True     # fused caster, fixed camera: cast world-welded geoms once (CameraView)
     chunk: int | None = None      # envs rendered at once by render_batch (None: all)
     fused_unroll: int = 0         # fused caster: cast each geom on its own when <= this many (FusedCaster)
+    one_pass_geoms: int = 8       # fused caster, no shadows: cast and light in one pass when a frame casts
+                                  # at most this many geoms (FusedCaster.cast_lit; 0: never)
 
     def __post_init__(self):
         for k in ("height", "width"):
@@ -63,8 +67,10 @@ class RenderConfig:
             raise ValueError(f"RenderConfig.caster must be 'fused' or 'mjx', got {self.caster!r}")
         if not isinstance(self.static_cache, bool):
             raise ValueError(f"RenderConfig.static_cache must be a bool, got {self.static_cache!r}")
-        if not isinstance(self.fused_unroll, int) or isinstance(self.fused_unroll, bool) or self.fused_unroll < 0:
-            raise ValueError(f"RenderConfig.fused_unroll must be an int >= 0, got {self.fused_unroll!r}")
+        for k in ("fused_unroll", "one_pass_geoms"):
+            v = getattr(self, k)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+                raise ValueError(f"RenderConfig.{k} must be an int >= 0, got {v!r}")
         if self.chunk is not None and self.chunk < 1:
             raise ValueError(f"RenderConfig.chunk must be >= 1 or None, got {self.chunk}")
 
@@ -160,15 +166,25 @@ class RayRenderer:
         dirs = jnp.broadcast_to(dirs, origins.shape)
         return jax.vmap(lambda o, v: mjx.ray(self.mx, d, o, v, self._groups))(origins, dirs)
 
+    def one_pass(self, caster: FusedCaster | None) -> bool:
+        """Whether a frame casting ``caster``'s geoms is cast and lit in one pass
+        (``FusedCaster.cast_lit``): the fused caster, no shadows, and at most
+        ``RenderConfig.one_pass_geoms`` geoms. The result is the same either way; which is
+        faster depends on the device and the geom count (``benchmarks/throughput.py``)."""
+        return caster is not None and not self.cfg.shadows and len(caster.ids) <= self.cfg.one_pass_geoms
+
     def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
-        """Renders rays ``dirs`` [H*W, 3] from ``origin`` for one env's data."""
+        """Renders rays ``dirs`` [H*W, 3] from ``origin`` [3] for one env's data."""
+        if self.one_pass(self._fused):
+            dist, gid, lam = self._fused.cast_lit(d.geom_xpos, d.geom_xmat, self._gsize, origin, dirs,
+                                                  self._light)
+            return self._frame(dirs, forward, dist, gid, lam)
         dist, gid = self._cast(d, origin, dirs)
         return self._shade(d, origin, dirs, forward, dist, gid)
 
     def _shade(self, d: mjx.Data, origin, dirs, forward, dist, gid) -> Frame:
         """The frame of primary hits (``dist``, ``gid``; gid -1: miss) of rays ``dirs``."""
         cfg = self.cfg
-        hit = gid >= 0
         g = jnp.maximum(gid, 0)
         p = origin[None] + dist[:, None] * dirs
         rot = d.geom_xmat[g]                                            # [N, 3, 3]
@@ -181,6 +197,13 @@ class RayRenderer:
         if cfg.shadows:
             sdist, _ = self._cast(d, p + 5e-3 * n, self._light)
             lambert = jnp.where(sdist > 1e-3, 0.0, lambert)
+        return self._frame(dirs, forward, dist, gid, lambert)
+
+    def _frame(self, dirs, forward, dist, gid, lambert) -> Frame:
+        """rgb = albedo (ambient + (1 - ambient) lambert), depth and id of the hits (gid -1: miss)."""
+        cfg = self.cfg
+        hit = gid >= 0
+        g = jnp.maximum(gid, 0)
         shade = cfg.ambient + (1.0 - cfg.ambient) * lambert
         rgb = jnp.where(hit[:, None], self._albedo[g] * shade[:, None], self._bg[None])
         depth = jnp.where(hit, dist * (dirs @ forward), jnp.inf)
@@ -247,10 +270,15 @@ class CameraView:
                 xpos = jnp.asarray(d0.geom_xpos, jnp.float32)
                 xmat = jnp.asarray(d0.geom_xmat.reshape(-1, 3, 3), jnp.float32)
                 gsize = jnp.asarray(m.geom_size, jnp.float32)   # static_cache: sizes not swapped
-                t, g = FusedCaster(m, renderer._groups, static)(xpos, xmat, gsize, self._origin, self._dirs)
+                caster = FusedCaster(m, renderer._groups, static)
+                self._moving = FusedCaster(m, renderer._groups, moving, unroll=cfg.fused_unroll)
+                if renderer.one_pass(self._moving):   # the static layer's lambert term too (no shadows)
+                    t, g, self._static_lam = caster.cast_lit(xpos, xmat, gsize, self._origin, self._dirs,
+                                                             renderer._light)
+                else:
+                    t, g = caster(xpos, xmat, gsize, self._origin, self._dirs)
                 self._static_dist, self._static_id = t, g           # the caster's (-1, -1) on a miss
                 self._static_t = jnp.where(g >= 0, t, jnp.inf)      # for the nearer-hit test
-                self._moving = FusedCaster(m, renderer._groups, moving, unroll=cfg.fused_unroll)
                 self.num_static = len(static)
 
     def render(self, d: mjx.Data) -> Frame:
@@ -258,6 +286,11 @@ class CameraView:
         r = self.renderer
         if self._moving is None:
             return r.render_rays(d, self._origin, self._dirs, self._fwd)
+        if r.one_pass(self._moving):
+            dist, gid, lam = self._moving.cast_lit(d.geom_xpos, d.geom_xmat, r._gsize, self._origin,
+                                                   self._dirs, r._light,
+                                                   base=(self._static_t, self._static_id, self._static_lam))
+            return r._frame(self._dirs, self._fwd, dist, gid, lam)
         t, g = self._moving(d.geom_xpos, d.geom_xmat, r._gsize, self._origin, self._dirs)
         mine = (g >= 0) & (t < self._static_t)
         dist = jnp.where(mine, t, self._static_dist)
