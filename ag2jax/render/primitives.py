@@ -184,19 +184,26 @@ class FusedCaster:
 
     def _local(self, groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
         """Per group (type, ids): the rays in each geom's frame, p = R^T (o - c) and
-        v = R^T d, as 3-tuples of [M|N, G] arrays, and the half-sizes as a 3-tuple of [G]."""
+        v = R^T d, as 3-tuples of [M|N, G] arrays, and the half-sizes as a 3-tuple of [G]
+        (a group of one geom given as an int id: [M|N] arrays and scalars, no geom axis)."""
         origin = origin.reshape(-1, 3)
         dirs = dirs.reshape(-1, 3)
         for gtype, ids in groups:
-            rot = geom_xmat[ids]                                        # [G, 3, 3]
+            rot = geom_xmat[ids]                                        # [G, 3, 3] (or [3, 3])
             c = geom_xpos[ids]
-            rc = [c[:, 0] * rot[:, 0, i] + c[:, 1] * rot[:, 1, i] + c[:, 2] * rot[:, 2, i] for i in range(3)]
-            p = tuple(origin[:, 0:1] * rot[None, :, 0, i] + origin[:, 1:2] * rot[None, :, 1, i]
-                      + origin[:, 2:3] * rot[None, :, 2, i] - rc[i][None] for i in range(3))
-            v = tuple(dirs[:, 0:1] * rot[None, :, 0, i] + dirs[:, 1:2] * rot[None, :, 1, i]
-                      + dirs[:, 2:3] * rot[None, :, 2, i] for i in range(3))
             size = geom_size[ids]
-            yield gtype, ids, rot, p, v, (size[:, 0], size[:, 1], size[:, 2])
+            if np.ndim(ids) == 0:
+                rot, c, size = rot[None], c[None], size[None]
+            o, dv = origin[:, None], dirs[:, None]
+            rc = [c[:, 0] * rot[:, 0, i] + c[:, 1] * rot[:, 1, i] + c[:, 2] * rot[:, 2, i] for i in range(3)]
+            p = [o[..., 0] * rot[None, :, 0, i] + o[..., 1] * rot[None, :, 1, i]
+                 + o[..., 2] * rot[None, :, 2, i] - rc[i][None] for i in range(3)]
+            v = [dv[..., 0] * rot[None, :, 0, i] + dv[..., 1] * rot[None, :, 1, i]
+                 + dv[..., 2] * rot[None, :, 2, i] for i in range(3)]
+            s = [size[:, i] for i in range(3)]
+            if np.ndim(ids) == 0:
+                p, v, s, rot = [x[:, 0] for x in p], [x[:, 0] for x in v], [x[0] for x in s], rot[0]
+            yield gtype, ids, rot, tuple(p), tuple(v), tuple(s)
 
     @staticmethod
     def _rays(origin, dirs) -> int:
@@ -243,20 +250,18 @@ class FusedCaster:
             best_lam = jnp.zeros((n,), dirs.dtype)
         else:
             best_t, best_id, best_lam = base
-        for gtype, ids, rot, p, v, s in self._local(self._single(), geom_xpos, geom_xmat, geom_size,
-                                                    origin, dirs):
-            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n, 1))[:, 0]
-            p, v = tuple(x[..., 0] for x in p), tuple(x[..., 0] for x in v)
+        singles = [(t, int(i)) for t, ids in self._groups for i in ids]
+        for gtype, gid, rot, p, v, s in self._local(singles, geom_xpos, geom_xmat, geom_size, origin, dirs):
+            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,))
             t_safe = jnp.where(jnp.isinf(t), 0.0, t)
             q = tuple(p[i] + t_safe * v[i] for i in range(3))
-            nrm = _NORMAL[gtype](tuple(x[0] for x in s), q)
-            l_local = tuple(light[0] * rot[0, 0, i] + light[1] * rot[0, 1, i] + light[2] * rot[0, 2, i]
-                            for i in range(3))
+            nrm = _NORMAL[gtype](s, q)
+            l_local = tuple(light[0] * rot[0, i] + light[1] * rot[1, i] + light[2] * rot[2, i] for i in range(3))
             nl = _dot(nrm, l_local)
             lam = jnp.maximum(jnp.where(_dot(nrm, v) > 0, -nl, nl), 0.0)
             closer = t < best_t
             best_t = jnp.where(closer, t, best_t)
-            best_id = jnp.where(closer, jnp.int32(ids[0]), best_id)
+            best_id = jnp.where(closer, jnp.int32(gid), best_id)
             best_lam = jnp.where(closer, lam, best_lam)
         miss = jnp.isinf(best_t)
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id), jnp.where(miss, 0.0, best_lam)
