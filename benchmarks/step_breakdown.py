@@ -32,6 +32,7 @@ import jax  # noqa: E402
 
 from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax.rl.config import load_config  # noqa: E402
+from train_throughput import add_workload_args, workload_encoder  # noqa: E402  (same folder)
 
 PARTS = ("physics", "render", "encoder", "visual", "residual")
 
@@ -88,11 +89,7 @@ def breakdown(cfg, encoder, num_envs: int, steps: int, repeats: int, trace_dir: 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", default="pull_drawer")
-    ap.add_argument("--camera", default="front")
-    ap.add_argument("--envs", default="2048,4096")
-    ap.add_argument("--image-size", type=int, default=128)
-    ap.add_argument("--depth", type=int, default=50, help="random-init ResNet depth (weights do not matter here)")
+    add_workload_args(ap)
     ap.add_argument("--steps", type=int, default=10, help="env steps per timed rollout")
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--out", default="benchmarks/results")
@@ -101,14 +98,12 @@ def main(argv=None) -> int:
                          "(repeats x steps control steps; see benchmarks/trace_summary.py)")
     ap.add_argument("--quick", action="store_true", help="tiny CPU smoke run (4 envs, 32 px, ResNet18)")
     a = ap.parse_args(argv)
-    from ag2jax.vision.resnet import EncoderConfig, init_encoder
     if a.quick:
         a.envs, a.image_size, a.depth, a.steps, a.repeats = "4", 32, 18, 2, 2
-    ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
-    encoder = (init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg)
+    encoder = workload_encoder(a)
     device = jax.devices()[0].device_kind
     cfg = load_config(a.task, "gpu" if not a.quick else "cpu", {"camera": a.camera, "image_size": a.image_size})
-    print(f"device: {device}; {a.task}/{a.camera}, {a.image_size} px, ResNet{a.depth} {ecfg.dtype}, "
+    print(f"device: {device}; {a.task}/{a.camera}, {a.image_size} px, ResNet{encoder[1].depth} {encoder[1].dtype}, "
           f"{cfg.render_caster} caster", flush=True)
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

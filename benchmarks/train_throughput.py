@@ -83,14 +83,28 @@ def write_rows(stem: pathlib.Path, device: str, rows: list[dict]) -> None:
     write_json(f"{stem}.json", {"device": device, "rows": rows})
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_workload_args(ap: argparse.ArgumentParser) -> None:
+    """The task / camera / env counts / image size / encoder options shared with step_breakdown.py."""
     ap.add_argument("--task", default="pull_drawer")
     ap.add_argument("--camera", default="front")
     ap.add_argument("--envs", default="2048,4096")
     ap.add_argument("--image-size", type=int, default=128)
     ap.add_argument("--depth", type=int, default=50, help="random-init ResNet depth (weights do not matter here)")
     ap.add_argument("--encoder", default=None, help="use this encoder instead of a random-init one")
+
+
+def workload_encoder(a):
+    """(variables, EncoderConfig): ``--encoder`` loaded, else a random-init ResNet of ``--depth``."""
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder, load_encoder
+    if a.encoder:
+        return load_encoder(a.encoder)
+    ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
+    return init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_workload_args(ap)
     ap.add_argument("--unroll", type=int, default=10)
     ap.add_argument("--updates-per-epoch", type=int, default=4,
                     help="PPO updates (batch x minibatches x unroll env steps each) per timed epoch")
@@ -104,17 +118,12 @@ def main(argv=None) -> int:
                          "(its rate is then measured with the profiler on)")
     ap.add_argument("--quick", action="store_true", help="tiny CPU smoke run (8 envs, 32 px, ResNet18)")
     a = ap.parse_args(argv)
-    from ag2jax.vision.resnet import EncoderConfig, init_encoder, load_encoder
     if a.updates_per_epoch < 1:
         ap.error(f"--updates-per-epoch must be >= 1, got {a.updates_per_epoch}")
     if a.quick:
         a.envs, a.image_size, a.depth, a.unroll, a.updates_per_epoch = "8", 32, 18, 5, 1
     envs = [int(n) for n in a.envs.split(",")]
-    if a.encoder:
-        encoder = load_encoder(a.encoder)
-    else:
-        ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
-        encoder = (init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg)
+    encoder = workload_encoder(a)
     device = jax.devices()[0].device_kind
     print(f"device: {device} ({jax.default_backend()}), encoder ResNet{encoder[1].depth} "
           f"{encoder[1].dtype}, {a.image_size} px, task {a.task}/{a.camera}")
