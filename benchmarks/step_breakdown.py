@@ -22,9 +22,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import statistics
 import sys
-import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
@@ -32,25 +30,22 @@ import jax  # noqa: E402
 
 from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax.rl.config import load_config  # noqa: E402
-from train_throughput import add_workload_args, workload_encoder  # noqa: E402  (same folder)
+from throughput import _time as median_time  # noqa: E402  (same folder)
+from train_throughput import add_workload_args, workload_encoder  # noqa: E402
 
 PARTS = ("physics", "render", "encoder", "visual", "residual")
 
 
 def _median_s(fn, *args, repeats: int, trace_dir: str | None = None) -> float:
+    """Compiles ``fn``, then throughput.py's median synchronised wall time (profiled if ``trace_dir``)."""
     jax.block_until_ready(fn(*args))   # compile
-    if trace_dir:
-        jax.profiler.start_trace(trace_dir, create_perfetto_trace=True)
-    times = []
+    if not trace_dir:
+        return median_time(fn, *args, repeats=repeats)
+    jax.profiler.start_trace(trace_dir, create_perfetto_trace=True)
     try:
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(fn(*args))
-            times.append(time.perf_counter() - t0)
+        return median_time(fn, *args, repeats=repeats)
     finally:
-        if trace_dir:
-            jax.profiler.stop_trace()
-    return statistics.median(times)
+        jax.profiler.stop_trace()
 
 
 def _rollout_ms(env, num_envs: int, steps: int, repeats: int, trace_dir: str | None = None) -> float:

@@ -141,6 +141,10 @@ def _n_capsule(s, q):
     return _unit((q[0], q[1], q[2] - jnp.clip(q[2], -s[1], s[1])))
 
 
+def _n_ellipsoid(s, q):
+    return _unit(tuple(q[i] / (s[i] * s[i] + 1e-9) for i in range(3)))
+
+
 def _n_box(s, q):
     """The face normal of the axis where |q_i| / s_i is largest (the first of equal ones)."""
     r = [jnp.abs(q[i]) / (s[i] + 1e-9) for i in range(3)]
@@ -150,10 +154,11 @@ def _n_box(s, q):
     return tuple(jnp.where(a, jnp.sign(q[i]), 0.0) for i, a in enumerate((ax, ay, az)))
 
 
-# Outward unit normal in the geom frame at a local surface point q (the same normals as
-# ``raycast._local_normal``).
-_NORMAL = {int(_G.mjGEOM_PLANE): _n_plane, int(_G.mjGEOM_SPHERE): _n_sphere,
-           int(_G.mjGEOM_CAPSULE): _n_capsule, int(_G.mjGEOM_BOX): _n_box}
+# Outward unit normal in the geom frame at a local surface point q, per geom type (the
+# ellipsoid is not cast here, but the two-pass shading of ``raycast`` shades mjx.ray's hits).
+NORMALS = {int(_G.mjGEOM_PLANE): _n_plane, int(_G.mjGEOM_SPHERE): _n_sphere,
+           int(_G.mjGEOM_CAPSULE): _n_capsule, int(_G.mjGEOM_ELLIPSOID): _n_ellipsoid,
+           int(_G.mjGEOM_BOX): _n_box}
 
 
 class FusedCaster:
@@ -209,8 +214,9 @@ class FusedCaster:
     def _rays(origin, dirs) -> int:
         return max(origin.shape[0] if origin.ndim == 2 else 1, dirs.shape[0] if dirs.ndim == 2 else 1)
 
-    def _single(self):
-        return [(t, ids[j:j + 1]) for t, ids in self._groups for j in range(len(ids))]
+    def _singles(self):
+        """The geoms one at a time, as (type, int id), in the type-grouped order."""
+        return [(t, int(i)) for t, ids in self._groups for i in ids]
 
     def __call__(self, geom_xpos, geom_xmat, geom_size, origin, dirs):
         """(t [N], geom id [N]) for rays from ``origin`` ([3] shared, or [N, 3]) along ``dirs``
@@ -218,11 +224,11 @@ class FusedCaster:
         n = self._rays(origin, dirs)
         best_t = jnp.full((n,), jnp.inf, dirs.dtype)
         best_id = jnp.full((n,), -1, jnp.int32)
-        groups = self._single() if self.unrolled else self._groups
+        groups = self._singles() if self.unrolled else self._groups
         for gtype, ids, _, p, v, s in self._local(groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
-            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n, len(ids)))   # [N, G]
-            if len(ids) == 1:   # unrolled: no reduction, the cast stays one elementwise expression
-                tk, gk = t[:, 0], jnp.int32(ids[0])
+            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,) + np.shape(ids))   # [N] or [N, G]
+            if np.ndim(ids) == 0:   # unrolled: no reduction, the cast stays one elementwise expression
+                tk, gk = t, jnp.int32(ids)
             else:
                 k = jnp.argmin(t, axis=1)
                 tk = jnp.take_along_axis(t, k[:, None], 1)[:, 0]
@@ -250,12 +256,12 @@ class FusedCaster:
             best_lam = jnp.zeros((n,), dirs.dtype)
         else:
             best_t, best_id, best_lam = base
-        singles = [(t, int(i)) for t, ids in self._groups for i in ids]
-        for gtype, gid, rot, p, v, s in self._local(singles, geom_xpos, geom_xmat, geom_size, origin, dirs):
+        for gtype, gid, rot, p, v, s in self._local(self._singles(), geom_xpos, geom_xmat, geom_size,
+                                                    origin, dirs):
             t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,))
             t_safe = jnp.where(jnp.isinf(t), 0.0, t)
             q = tuple(p[i] + t_safe * v[i] for i in range(3))
-            nrm = _NORMAL[gtype](s, q)
+            nrm = NORMALS[gtype](s, q)
             l_local = tuple(light[0] * rot[0, i] + light[1] * rot[1, i] + light[2] * rot[2, i] for i in range(3))
             nl = _dot(nrm, l_local)
             lam = jnp.maximum(jnp.where(_dot(nrm, v) > 0, -nl, nl), 0.0)
@@ -267,4 +273,4 @@ class FusedCaster:
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id), jnp.where(miss, 0.0, best_lam)
 
 
-__all__ = ["FusedCaster", "SUPPORTED", "static_geoms", "visible_geoms"]
+__all__ = ["FusedCaster", "NORMALS", "SUPPORTED", "static_geoms", "visible_geoms"]

@@ -34,7 +34,7 @@ import numpy as np
 from mujoco import mjx
 
 from ag2jax.render.camera import camera_basis, camera_rays, ray_directions
-from ag2jax.render.primitives import FusedCaster, static_geoms, visible_geoms
+from ag2jax.render.primitives import NORMALS, FusedCaster, static_geoms, visible_geoms
 from ag2jax.scenes.builder import AGENT_GROUP
 from ag2jax.tasks.config import Camera
 
@@ -90,24 +90,14 @@ def geom_albedo(m: mujoco.MjModel) -> np.ndarray:
 
 
 def _local_normal(gtype, size, p, types=None):
-    """Outward normal in the geom frame at local surface point ``p`` for each primitive.
+    """Outward normal [3] in the geom frame at local surface point ``p`` [3] of a geom of
+    (traced) type ``gtype`` (``primitives.NORMALS``).
 
     ``types``: the geom types that can occur (static; default all five). Normals of other
     types are not computed (the result is the same: ``gtype`` selects one of them)."""
-    eps = 1e-9
-    unit = lambda v: v / (jnp.linalg.norm(v) + eps)   # noqa: E731
+    s, q = (size[0], size[1], size[2]), (p[0], p[1], p[2])
+    cases = [(t, jnp.stack(fn(s, q))) for t, fn in NORMALS.items() if types is None or t in types]
     n_plane = jnp.array([0.0, 0.0, 1.0])
-    n_sphere = unit(p)
-    n_capsule = unit(p - jnp.array([0.0, 0.0, 1.0]) * jnp.clip(p[2], -size[1], size[1]))
-    n_ellipsoid = unit(p / (size ** 2 + eps))
-    ratio = jnp.abs(p) / (size + eps)
-    axis = jnp.argmax(ratio)
-    n_box = jnp.sign(p[axis]) * jax.nn.one_hot(axis, 3)
-    G = mujoco.mjtGeom
-    cases = [(int(G.mjGEOM_PLANE), n_plane), (int(G.mjGEOM_SPHERE), n_sphere),
-             (int(G.mjGEOM_CAPSULE), n_capsule), (int(G.mjGEOM_ELLIPSOID), n_ellipsoid),
-             (int(G.mjGEOM_BOX), n_box)]
-    cases = [(t, n) for t, n in cases if types is None or t in types]
     return jnp.select([gtype == t for t, _ in cases], [n for _, n in cases], n_plane)
 
 
