@@ -13,6 +13,7 @@ __version__ = "0.1.0"
 def train(task_cfg=None, **kwargs):
     """``ag2jax.train(TrainConfig | task name, resume=None) -> TrainResult`` (see ag2jax.api)."""
     from ag2jax.api import train as _train
+
     return _train(task_cfg, **kwargs)
 
 
@@ -27,4 +28,3 @@ def _import_mjx_quietly() -> None:
 
 
 _import_mjx_quietly()
-

@@ -14,7 +14,8 @@ import dataclasses
 import json
 import pathlib
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import numpy as np
@@ -46,7 +47,11 @@ class TrainResult:
 
 def _fmt(seconds: float) -> str:
     seconds = max(0, int(seconds))
-    return f"{seconds // 3600}h{seconds // 60 % 60:02d}m" if seconds >= 3600 else f"{seconds // 60}m{seconds % 60:02d}s"
+    return (
+        f"{seconds // 3600}h{seconds // 60 % 60:02d}m"
+        if seconds >= 3600
+        else f"{seconds // 60}m{seconds % 60:02d}s"
+    )
 
 
 def new_run_dir(cfg: TrainConfig) -> pathlib.Path:
@@ -69,17 +74,23 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
     if cfg.reward == "oracle":
         return None, None, None
     from ag2jax.vision.resnet import load_encoder
+
     if cfg.encoder is not None:
         path = pathlib.Path(cfg.encoder)
         if not path.exists():
-            raise FileNotFoundError(f"encoder path {path} does not exist (expected a directory written by "
-                                    "ag2jax.vision.resnet.save_encoder; omit --encoder to use the default)")
+            raise FileNotFoundError(
+                f"encoder path {path} does not exist (expected a directory written by "
+                "ag2jax.vision.resnet.save_encoder; omit --encoder to use the default)"
+            )
     else:
         from ag2jax.vision import demos
+
         default = demos.default_paths(cfg.profile)["encoder"]
         if not (default / "encoder_config.json").is_file():
-            log(f"No encoder at the default path {default}: running the default '{cfg.profile}' encoder "
-                "pretraining first (demo videos -> agent removal -> TCN pretraining); pass --encoder to skip.")
+            log(
+                f"No encoder at the default path {default}: running the default '{cfg.profile}' encoder "
+                "pretraining first (demo videos -> agent removal -> TCN pretraining); pass --encoder to skip."
+            )
         quiet = lambda msg: None if str(msg).startswith("[ag2jax] no encoder at") else log(msg)  # noqa: E731
         path = pathlib.Path(demos.ensure_default_encoder(None, profile=cfg.profile, log=quiet))
     variables, enc_cfg = load_encoder(path)
@@ -93,6 +104,7 @@ def _agent_env(cfg: TrainConfig):
     if cfg.agent == "proxy":
         return ProxyEnv(cfg.task, ProxyEnvConfig(interact_radius=float(cfg.interact_radius)))
     from ag2jax.retarget.robot_env import make_agent_env
+
     return make_agent_env(cfg.task, cfg.agent)
 
 
@@ -107,8 +119,9 @@ def build_eval_env(cfg: TrainConfig) -> ProxyEnv:
 def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
     """The training env with ``cfg.reward`` installed, and the goal image at ``cfg.image_size``."""
     env = _agent_env(cfg)
-    rf, goal = make_reward(env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha,
-                           caster=cfg.render_caster)
+    rf, goal = make_reward(
+        env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha, caster=cfg.render_caster
+    )
     env.reward_fn = rf
     if goal is None:
         goal = render_goal(env, cfg.camera, RenderConfig(cfg.image_size, cfg.image_size))
@@ -117,11 +130,15 @@ def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
 
 def _row(step: int, m: dict[str, float], elapsed: float, T: int) -> dict[str, float]:
     nan = float("nan")
-    return {"step": step, "reward": m.get("episode/sum_reward", nan),
-            "train_success": m.get("episode/final_success", nan),
-            "success": m.get("eval/episode_final_success", nan),
-            "progress": m.get("eval/episode_progress", float("nan")) / T,
-            "sps": m.get("training/sps", float("nan")), "elapsed_s": elapsed}
+    return {
+        "step": step,
+        "reward": m.get("episode/sum_reward", nan),
+        "train_success": m.get("episode/final_success", nan),
+        "success": m.get("eval/episode_final_success", nan),
+        "progress": m.get("eval/episode_progress", float("nan")) / T,
+        "sps": m.get("training/sps", float("nan")),
+        "elapsed_s": elapsed,
+    }
 
 
 def _write_csv(path: pathlib.Path, rows: list[dict]) -> None:
@@ -135,19 +152,27 @@ def _read_csv(path: pathlib.Path, upto: int) -> list[dict]:
     if not path.is_file():
         return []
     with path.open() as f:
-        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f) if float(r["step"]) <= upto]
+        return [
+            {k: float(v) for k, v in r.items()}
+            for r in csv.DictReader(f)
+            if float(r["step"]) <= upto
+        ]
 
 
 def plot_curve(rows: list[dict], path: pathlib.Path, title: str) -> None:
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     steps = [r["step"] for r in rows]
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
     a.plot(steps, [r["reward"] for r in rows], marker="o")
     a.set(xlabel="env steps", ylabel="training episode reward", title=title)
     b.plot(steps, [r["success"] for r in rows], marker="o", color="tab:green", label="eval")
-    b.plot(steps, [r["train_success"] for r in rows], marker=".", color="tab:gray", label="training")
+    b.plot(
+        steps, [r["train_success"] for r in rows], marker=".", color="tab:gray", label="training"
+    )
     b.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
     b.legend()
     fig.tight_layout()
@@ -157,6 +182,7 @@ def plot_curve(rows: list[dict], path: pathlib.Path, title: str) -> None:
 
 def write_video(path: pathlib.Path, frames: np.ndarray, fps: int = 30) -> pathlib.Path:
     import cv2
+
     h, w = frames.shape[1:3]
     vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
     if not vw.isOpened():
@@ -167,9 +193,13 @@ def write_video(path: pathlib.Path, frames: np.ndarray, fps: int = 30) -> pathli
     return path
 
 
-def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pathlib.Path | None = None,
-          log: Callable[[str], None] = print,
-          on_checkpoint: Callable[[int, pathlib.Path], None] | None = None) -> TrainResult:
+def train(
+    cfg: TrainConfig | TaskConfig | str | None = None,
+    *,
+    resume: str | pathlib.Path | None = None,
+    log: Callable[[str], None] = print,
+    on_checkpoint: Callable[[int, pathlib.Path], None] | None = None,
+) -> TrainResult:
     """Trains PPO on ``cfg`` (a TrainConfig, or a task for its CPU defaults) and evaluates it.
 
     ``resume=RUN_DIR`` continues a run from its newest checkpoint with its stored config
@@ -184,10 +214,14 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
         stored = json.loads((run_dir / "config.json").read_text())
         cfg = TrainConfig.from_dict(stored)
         ckpts = ppo_lib.list_checkpoints(run_dir)
-        start_step, restore = (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
+        start_step, restore = (
+            (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
+        )
         if start_step >= cfg.ppo.total_steps and (run_dir / "summary.json").is_file():
-            raise FileExistsError(f"--resume {run_dir}: the run is already complete (summary.json, "
-                                  f"{start_step} steps); start a new run instead")
+            raise FileExistsError(
+                f"--resume {run_dir}: the run is already complete (summary.json, "
+                f"{start_step} steps); start a new run instead"
+            )
         log(f"resuming {run_dir} from step {start_step} ({len(ckpts)} checkpoint(s))")
     else:
         if cfg is None:
@@ -199,10 +233,16 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
     variables, enc_cfg, enc_path = resolve_encoder(cfg, log)
     if run_dir is None:
         run_dir = new_run_dir(cfg)
-        stored = {**cfg.to_dict(), "encoder": str(enc_path) if enc_path else cfg.encoder,
-                  "_resolved": {"total_steps": cfg.ppo.total_steps, "steps_per_epoch": cfg.ppo.steps_per_epoch,
-                                "device": jax.devices()[0].device_kind, "encoder_config":
-                                    dataclasses.asdict(enc_cfg) if enc_cfg else None}}
+        stored = {
+            **cfg.to_dict(),
+            "encoder": str(enc_path) if enc_path else cfg.encoder,
+            "_resolved": {
+                "total_steps": cfg.ppo.total_steps,
+                "steps_per_epoch": cfg.ppo.steps_per_epoch,
+                "device": jax.devices()[0].device_kind,
+                "encoder_config": dataclasses.asdict(enc_cfg) if enc_cfg else None,
+            },
+        }
         (run_dir / "config.json").write_text(json.dumps(stored, indent=2) + "\n")
     env, goal = build_env(cfg, (variables, enc_cfg) if variables is not None else None)
     eval_env = build_eval_env(cfg)
@@ -210,19 +250,22 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
         save_png(run_dir / "goal.png", goal)
 
     from tensorboardX import SummaryWriter
+
     tb = SummaryWriter(str(run_dir / "tb"))
     rows = _read_csv(run_dir / "metrics.csv", start_step)
     history: list[dict[str, float]] = []
     total = cfg.ppo.total_steps
     t0 = time.time()
     elapsed0 = rows[-1]["elapsed_s"] if rows else 0.0
-    log(f"training {cfg.task.name} camera={cfg.camera} seed={cfg.seed} reward={cfg.reward} "
+    log(
+        f"training {cfg.task.name} camera={cfg.camera} seed={cfg.seed} reward={cfg.reward} "
         f"({'ORACLE state-based reward: sanity check only' if cfg.reward == 'oracle' else 'visual reward'}) "
-        f"envs={cfg.ppo.num_envs} steps={total} on {jax.devices()[0].device_kind} -> {run_dir}")
+        f"envs={cfg.ppo.num_envs} steps={total} on {jax.devices()[0].device_kind} -> {run_dir}"
+    )
 
     def on_eval(step: int, m: dict[str, float]) -> None:
         if rows and step <= rows[-1]["step"]:
-            return   # the restored checkpoint's step is already logged
+            return  # the restored checkpoint's step is already logged
         el = time.time() - t0
         row = _row(step, m, elapsed0 + el, env.episode_length)
         rows.append(row)
@@ -233,14 +276,24 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
         _write_csv(run_dir / "metrics.csv", rows)
         done = step - start_step
         eta = el / done * (total - step) if done > 0 else float("nan")
-        log(f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f} "
+        log(
+            f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f} "
             f"(train {row['train_success']:.2f})  "
             f"{row['sps']:8.0f} steps/s  elapsed {_fmt(elapsed0 + el)}  "
-            f"ETA {_fmt(eta) if done > 0 else '(compiling)'}")
+            f"ETA {_fmt(eta) if done > 0 else '(compiling)'}"
+        )
 
     make_policy, params = ppo_lib.run_ppo(
-        env, cfg.ppo, cfg.seed, run_dir, start_step=start_step, restore_params=restore,
-        on_eval=on_eval, on_checkpoint=on_checkpoint or (lambda s, p: None), eval_env=eval_env)
+        env,
+        cfg.ppo,
+        cfg.seed,
+        run_dir,
+        start_step=start_step,
+        restore_params=restore,
+        on_eval=on_eval,
+        on_checkpoint=on_checkpoint or (lambda s, p: None),
+        eval_env=eval_env,
+    )
     tb.close()
     plot_curve(rows, run_dir / "curve.png", f"{cfg.task.name} / {cfg.camera} / {cfg.reward}")
 
@@ -252,19 +305,39 @@ def train(cfg: TrainConfig | TaskConfig | str | None = None, *, resume: str | pa
     if video.exists():
         video = run_dir / f"eval-{int(time.time())}.mp4"
     write_video(video, frames)
-    summary = {"task": cfg.task.name, "suite": cfg.task.suite, "camera": cfg.camera, "seed": cfg.seed,
-               "reward": cfg.reward, "steps": total, **ev, "returns_are": "oracle reward (evaluation env)",
-               "success": ev["deterministic_success"], "wall_s": elapsed0 + time.time() - t0,
-               "device": jax.devices()[0].device_kind, "run_dir": str(run_dir), "video": video.name,
-               "agent": cfg.agent}
-    if cfg.agent == "proxy":   # the proxy episode is kept so `ag2jax retarget RUN_DIR` works later
+    summary = {
+        "task": cfg.task.name,
+        "suite": cfg.task.suite,
+        "camera": cfg.camera,
+        "seed": cfg.seed,
+        "reward": cfg.reward,
+        "steps": total,
+        **ev,
+        "returns_are": "oracle reward (evaluation env)",
+        "success": ev["deterministic_success"],
+        "wall_s": elapsed0 + time.time() - t0,
+        "device": jax.devices()[0].device_kind,
+        "run_dir": str(run_dir),
+        "video": video.name,
+        "agent": cfg.agent,
+    }
+    if cfg.agent == "proxy":  # the proxy episode is kept so `ag2jax retarget RUN_DIR` works later
         from ag2jax.retarget.hooks import after_train
+
         rt = after_train(run_dir, eval_env, make_policy, params, retarget=cfg.retarget, log=log)
         summary["proxy_trajectory"] = "proxy_trajectory.npz"
         if cfg.retarget:
             summary["retarget"] = rt
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    log(f"done: success rate {ev['success_rate']:.2f} over {ev['episodes']} episodes "
-        f"(deterministic policy: {'success' if ev['deterministic_success'] else 'failure'}); {run_dir}")
-    return TrainResult(params=params, metrics=history, success_rate=ev["success_rate"], run_dir=run_dir,
-                       summary=summary, make_policy=make_policy)
+    log(
+        f"done: success rate {ev['success_rate']:.2f} over {ev['episodes']} episodes "
+        f"(deterministic policy: {'success' if ev['deterministic_success'] else 'failure'}); {run_dir}"
+    )
+    return TrainResult(
+        params=params,
+        metrics=history,
+        success_rate=ev["success_rate"],
+        run_dir=run_dir,
+        summary=summary,
+        make_policy=make_policy,
+    )

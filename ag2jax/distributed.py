@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from typing import Mapping
+from collections.abc import Mapping
 
 import jax
 
@@ -82,14 +82,18 @@ def parse_env(environ: Mapping[str, str] | None = None) -> DistSpec | None:
     present = {k: env[k] for k in REQUIRED_VARS if env.get(k, "").strip()}
     if not present:
         if env.get(ENV_LOCAL_DEVICE_IDS, "").strip():
-            raise ValueError(f"{ENV_LOCAL_DEVICE_IDS} is set but {', '.join(REQUIRED_VARS)} are not; set all "
-                             "three to run multi-process, or unset it")
+            raise ValueError(
+                f"{ENV_LOCAL_DEVICE_IDS} is set but {', '.join(REQUIRED_VARS)} are not; set all "
+                "three to run multi-process, or unset it"
+            )
         return None
     missing = [k for k in REQUIRED_VARS if k not in present]
     if missing:
-        raise ValueError(f"multi-process run requested ({', '.join(sorted(present))} set) but "
-                         f"{', '.join(missing)} {'is' if len(missing) == 1 else 'are'} missing; "
-                         f"set all of {', '.join(REQUIRED_VARS)} or none")
+        raise ValueError(
+            f"multi-process run requested ({', '.join(sorted(present))} set) but "
+            f"{', '.join(missing)} {'is' if len(missing) == 1 else 'are'} missing; "
+            f"set all of {', '.join(REQUIRED_VARS)} or none"
+        )
     coord = present[ENV_COORDINATOR].strip()
     host, sep, port = coord.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
@@ -101,9 +105,15 @@ def parse_env(environ: Mapping[str, str] | None = None) -> DistSpec | None:
     if not 0 <= pid < n:
         raise ValueError(f"{ENV_PROCESS_ID}={pid} must lie in [0, {ENV_NUM_PROCESSES}={n})")
     ids_raw = env.get(ENV_LOCAL_DEVICE_IDS, "").strip()
-    ids = tuple(_parse_int(ENV_LOCAL_DEVICE_IDS, s) for s in ids_raw.split(",") if s.strip()) if ids_raw else None
+    ids = (
+        tuple(_parse_int(ENV_LOCAL_DEVICE_IDS, s) for s in ids_raw.split(",") if s.strip())
+        if ids_raw
+        else None
+    )
     if ids is not None and (len(set(ids)) != len(ids) or min(ids) < 0):
-        raise ValueError(f"{ENV_LOCAL_DEVICE_IDS}={ids_raw!r} must be distinct non-negative integers")
+        raise ValueError(
+            f"{ENV_LOCAL_DEVICE_IDS}={ids_raw!r} must be distinct non-negative integers"
+        )
     return DistSpec(coord, n, pid, ids)
 
 
@@ -121,9 +131,13 @@ def _enable_cpu_collectives() -> None:
 
 def current_info(coordinator: str | None = None) -> DistInfo:
     """:class:`DistInfo` of the running JAX job (initialises the backend)."""
-    return DistInfo(process_index=jax.process_index(), process_count=jax.process_count(),
-                    local_device_count=jax.local_device_count(), device_count=jax.device_count(),
-                    coordinator=coordinator)
+    return DistInfo(
+        process_index=jax.process_index(),
+        process_count=jax.process_count(),
+        local_device_count=jax.local_device_count(),
+        device_count=jax.device_count(),
+        coordinator=coordinator,
+    )
 
 
 def initialize_from_env(environ: Mapping[str, str] | None = None) -> DistInfo:
@@ -140,24 +154,33 @@ def initialize_from_env(environ: Mapping[str, str] | None = None) -> DistInfo:
     if _INITIALIZED_BY_US or _jax_distributed_initialized():
         info = current_info(spec.coordinator_address)
         if (info.process_count, info.process_index) != (spec.num_processes, spec.process_id):
-            raise RuntimeError(f"jax.distributed is already initialised as process {info.process_index} of "
-                               f"{info.process_count}, but the environment asks for process {spec.process_id} "
-                               f"of {spec.num_processes}")
+            raise RuntimeError(
+                f"jax.distributed is already initialised as process {info.process_index} of "
+                f"{info.process_count}, but the environment asks for process {spec.process_id} "
+                f"of {spec.num_processes}"
+            )
         return info
     _enable_cpu_collectives()
     try:
-        jax.distributed.initialize(coordinator_address=spec.coordinator_address, num_processes=spec.num_processes,
-                                   process_id=spec.process_id,
-                                   local_device_ids=list(spec.local_device_ids) if spec.local_device_ids else None)
+        jax.distributed.initialize(
+            coordinator_address=spec.coordinator_address,
+            num_processes=spec.num_processes,
+            process_id=spec.process_id,
+            local_device_ids=list(spec.local_device_ids) if spec.local_device_ids else None,
+        )
     except RuntimeError as e:
-        raise RuntimeError(f"jax.distributed.initialize failed for process {spec.process_id}/{spec.num_processes} "
-                           f"(coordinator {spec.coordinator_address}): {e}. It must run before any JAX "
-                           "computation or jax.devices() call in this process.") from e
+        raise RuntimeError(
+            f"jax.distributed.initialize failed for process {spec.process_id}/{spec.num_processes} "
+            f"(coordinator {spec.coordinator_address}): {e}. It must run before any JAX "
+            "computation or jax.devices() call in this process."
+        ) from e
     _INITIALIZED_BY_US = True
     info = current_info(spec.coordinator_address)
     if info.process_count != spec.num_processes:
-        raise RuntimeError(f"JAX reports {info.process_count} processes after initialisation, expected "
-                           f"{spec.num_processes}")
+        raise RuntimeError(
+            f"JAX reports {info.process_count} processes after initialisation, expected "
+            f"{spec.num_processes}"
+        )
     return info
 
 
@@ -190,9 +213,14 @@ def check_num_envs(num_envs: int, max_devices_per_host: int | None = None) -> in
     """
     n = data_parallel_device_count(max_devices_per_host)
     if num_envs % n:
-        where = (f"{n // jax.process_count()} local device(s) x {jax.process_count()} process(es)"
-                 if jax.process_count() > 1 else f"{n} local device(s)")
+        where = (
+            f"{n // jax.process_count()} local device(s) x {jax.process_count()} process(es)"
+            if jax.process_count() > 1
+            else f"{n} local device(s)"
+        )
         lo, hi = (num_envs // n) * n, (num_envs // n + 1) * n
-        raise ValueError(f"num_envs={num_envs} must be divisible by the {n} devices used for data parallelism "
-                         f"({where}); use e.g. {lo or hi} or {hi}")
+        raise ValueError(
+            f"num_envs={num_envs} must be divisible by the {n} devices used for data parallelism "
+            f"({where}); use e.g. {lo or hi} or {hi}"
+        )
     return num_envs // n

@@ -31,7 +31,8 @@ import re
 import statistics
 import sys
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -42,8 +43,19 @@ from ag2jax.vision.pretrain import PretrainConfig, init_state, make_mesh, make_t
 from ag2jax.vision.resnet import EncoderConfig, embed, init_encoder
 
 GOAL_IMG_PER_S = 60_000
-FIELDS = ("bench", "depth", "dtype", "resolution", "batch", "devices", "compile_s", "median_s", "throughput", "unit",
-          "error")
+FIELDS = (
+    "bench",
+    "depth",
+    "dtype",
+    "resolution",
+    "batch",
+    "devices",
+    "compile_s",
+    "median_s",
+    "throughput",
+    "unit",
+    "error",
+)
 
 
 def _parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -59,12 +71,22 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--pretrain-resolution", type=int, default=PretrainConfig.resolution)
     p.add_argument("--pretrain-steps", type=int, default=10, help="updates per timed chunk")
     p.add_argument("--skip-pretrain", action="store_true")
-    p.add_argument("--quick", action="store_true", help="tiny sizes (ResNet18, 32/96 px, batch 8) for CPU smoke runs")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="tiny sizes (ResNet18, 32/96 px, batch 8) for CPU smoke runs",
+    )
     p.add_argument("--out", default=str(pathlib.Path(__file__).resolve().parent / "results"))
     args = p.parse_args(argv)
     if args.quick:
         args.depth, args.embed_dim, args.batch, args.resolutions = 18, 64, 8, "32,96"
-        args.warmup, args.repeats, args.pretrain_batch, args.pretrain_resolution, args.pretrain_steps = 1, 3, 4, 32, 2
+        (
+            args.warmup,
+            args.repeats,
+            args.pretrain_batch,
+            args.pretrain_resolution,
+            args.pretrain_steps,
+        ) = 1, 3, 4, 32, 2
     return args
 
 
@@ -80,29 +102,64 @@ def _time_calls(fn: Callable[[], Any], warmup: int, repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_inference(variables: dict[str, Any], depth: int, embed_dim: int, dtype: str, resolution: int, batch: int,
-                    warmup: int, repeats: int) -> dict[str, Any]:
+def bench_inference(
+    variables: dict[str, Any],
+    depth: int,
+    embed_dim: int,
+    dtype: str,
+    resolution: int,
+    batch: int,
+    warmup: int,
+    repeats: int,
+) -> dict[str, Any]:
     """``variables``: float32 weights of a ``depth`` encoder (shared by every dtype and resolution)."""
     cfg = EncoderConfig(depth=depth, embed_dim=embed_dim, dtype=dtype)
     shape = (batch, resolution, resolution, 3)
-    images = jax.jit(lambda k: jax.random.randint(k, shape, 0, 256, jnp.int32).astype(jnp.uint8))(jax.random.PRNGKey(1))
+    images = jax.jit(lambda k: jax.random.randint(k, shape, 0, 256, jnp.int32).astype(jnp.uint8))(
+        jax.random.PRNGKey(1)
+    )
     t = time.perf_counter()
     compiled = jax.jit(lambda v, x: embed(v, x, cfg)).lower(variables, images).compile()
     compile_s = time.perf_counter() - t
     median = _time_calls(lambda: compiled(variables, images), warmup, repeats)
-    return {"bench": "inference", "depth": depth, "dtype": dtype, "resolution": resolution, "batch": batch,
-            "devices": 1, "compile_s": compile_s, "median_s": median, "throughput": batch / median, "unit": "img/s"}
+    return {
+        "bench": "inference",
+        "depth": depth,
+        "dtype": dtype,
+        "resolution": resolution,
+        "batch": batch,
+        "devices": 1,
+        "compile_s": compile_s,
+        "median_s": median,
+        "throughput": batch / median,
+        "unit": "img/s",
+    }
 
 
-def bench_pretrain(depth: int, embed_dim: int, batch_clips: int, resolution: int, steps: int, warmup: int,
-                   repeats: int) -> dict[str, Any]:
-    cfg = PretrainConfig(encoder=EncoderConfig(depth=depth, embed_dim=embed_dim), batch_clips=batch_clips,
-                         resolution=resolution)
+def bench_pretrain(
+    depth: int,
+    embed_dim: int,
+    batch_clips: int,
+    resolution: int,
+    steps: int,
+    warmup: int,
+    repeats: int,
+) -> dict[str, Any]:
+    cfg = PretrainConfig(
+        encoder=EncoderConfig(depth=depth, embed_dim=embed_dim),
+        batch_clips=batch_clips,
+        resolution=resolution,
+    )
     mesh = make_mesh()
     state = init_state(cfg, mesh)
-    frames = np.random.default_rng(0).integers(0, 256, (batch_clips, cfg.frames_per_clip, resolution, resolution, 3),
-                                               dtype=np.uint8)
-    batch = {"frames": jax.device_put(frames, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("data")))}
+    frames = np.random.default_rng(0).integers(
+        0, 256, (batch_clips, cfg.frames_per_clip, resolution, resolution, 3), dtype=np.uint8
+    )
+    batch = {
+        "frames": jax.device_put(
+            frames, jax.sharding.NamedSharding(mesh, jax.sharding.PartitionSpec("data"))
+        )
+    }
     step = make_train_step(cfg, mesh)
     t = time.perf_counter()
     compiled = step.lower(state, batch).compile()
@@ -117,23 +174,39 @@ def bench_pretrain(depth: int, embed_dim: int, batch_clips: int, resolution: int
         return m
 
     median = _time_calls(chunk, warmup, repeats)
-    return {"bench": "pretrain", "depth": depth, "dtype": cfg.encoder.dtype, "resolution": resolution,
-            "batch": batch_clips, "devices": mesh.devices.size, "compile_s": compile_s, "median_s": median / steps,
-            "throughput": steps * batch_clips / median, "unit": "clips/s"}
+    return {
+        "bench": "pretrain",
+        "depth": depth,
+        "dtype": cfg.encoder.dtype,
+        "resolution": resolution,
+        "batch": batch_clips,
+        "devices": mesh.devices.size,
+        "compile_s": compile_s,
+        "median_s": median / steps,
+        "throughput": steps * batch_clips / median,
+        "unit": "clips/s",
+    }
 
 
 def _markdown(rows: list[dict[str, Any]], device: str) -> str:
-    lines = [f"Device: {device} (x{jax.local_device_count()}), jax {jax.__version__}", "",
-             "| bench | depth | dtype | px | batch | devices | compile s | ms / call | throughput |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Device: {device} (x{jax.local_device_count()}), jax {jax.__version__}",
+        "",
+        "| bench | depth | dtype | px | batch | devices | compile s | ms / call | throughput |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
         if r.get("error"):
-            lines.append(f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
-                         f"{r.get('devices', '')} | - | - | error: {r['error'][:60]} |")
+            lines.append(
+                f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
+                f"{r.get('devices', '')} | - | - | error: {r['error'][:60]} |"
+            )
         else:
-            lines.append(f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
-                         f"{r['devices']} | {r['compile_s']:.1f} | {1e3 * r['median_s']:.2f} | "
-                         f"{r['throughput']:,.0f} {r['unit']} |")
+            lines.append(
+                f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
+                f"{r['devices']} | {r['compile_s']:.1f} | {1e3 * r['median_s']:.2f} | "
+                f"{r['throughput']:,.0f} {r['unit']} |"
+            )
     return "\n".join(lines)
 
 
@@ -141,41 +214,92 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     args = _parse_args(argv)
     device = jax.devices()[0].device_kind
     rows: list[dict[str, Any]] = []
-    variables = init_encoder(EncoderConfig(depth=args.depth, embed_dim=args.embed_dim), jax.random.PRNGKey(0), 32)
+    variables = init_encoder(
+        EncoderConfig(depth=args.depth, embed_dim=args.embed_dim), jax.random.PRNGKey(0), 32
+    )
     for res in (int(r) for r in args.resolutions.split(",")):
         for dtype in args.dtypes.split(","):
             try:
-                rows.append(bench_inference(variables, args.depth, args.embed_dim, dtype, res, args.batch,
-                                            args.warmup, args.repeats))
+                rows.append(
+                    bench_inference(
+                        variables,
+                        args.depth,
+                        args.embed_dim,
+                        dtype,
+                        res,
+                        args.batch,
+                        args.warmup,
+                        args.repeats,
+                    )
+                )
             except Exception as e:  # e.g. out of memory at a large size: report and go on
-                rows.append({"bench": "inference", "depth": args.depth, "dtype": dtype, "resolution": res,
-                             "batch": args.batch, "error": f"{type(e).__name__}: {e}"})
+                rows.append(
+                    {
+                        "bench": "inference",
+                        "depth": args.depth,
+                        "dtype": dtype,
+                        "resolution": res,
+                        "batch": args.batch,
+                        "error": f"{type(e).__name__}: {e}",
+                    }
+                )
             print(f"[bench] {rows[-1]}", file=sys.stderr, flush=True)
     if not args.skip_pretrain:
         try:
-            rows.append(bench_pretrain(args.depth, args.embed_dim, args.pretrain_batch, args.pretrain_resolution,
-                                       args.pretrain_steps, args.warmup, args.repeats))
+            rows.append(
+                bench_pretrain(
+                    args.depth,
+                    args.embed_dim,
+                    args.pretrain_batch,
+                    args.pretrain_resolution,
+                    args.pretrain_steps,
+                    args.warmup,
+                    args.repeats,
+                )
+            )
         except Exception as e:
-            rows.append({"bench": "pretrain", "depth": args.depth, "dtype": "bfloat16",
-                         "resolution": args.pretrain_resolution, "batch": args.pretrain_batch,
-                         "error": f"{type(e).__name__}: {e}"})
+            rows.append(
+                {
+                    "bench": "pretrain",
+                    "depth": args.depth,
+                    "dtype": "bfloat16",
+                    "resolution": args.pretrain_resolution,
+                    "batch": args.pretrain_batch,
+                    "error": f"{type(e).__name__}: {e}",
+                }
+            )
         print(f"[bench] {rows[-1]}", file=sys.stderr, flush=True)
 
     table = _markdown(rows, device)
     print(table)
-    goal = [r for r in rows if r["bench"] == "inference" and r.get("resolution") == 128
-            and r.get("dtype") == "bfloat16" and not r.get("error")]
+    goal = [
+        r
+        for r in rows
+        if r["bench"] == "inference"
+        and r.get("resolution") == 128
+        and r.get("dtype") == "bfloat16"
+        and not r.get("error")
+    ]
     if goal and args.depth == 50:
         ok = goal[0]["throughput"] >= GOAL_IMG_PER_S
-        print(f"\ngoal >= {GOAL_IMG_PER_S:,} img/s (ResNet50, 128 px, bf16): "
-              f"{goal[0]['throughput']:,.0f} img/s -> {'met' if ok else 'NOT met'}")
+        print(
+            f"\ngoal >= {GOAL_IMG_PER_S:,} img/s (ResNet50, 128 px, bf16): "
+            f"{goal[0]['throughput']:,.0f} img/s -> {'met' if ok else 'NOT met'}"
+        )
 
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     slug = re.sub(r"[^a-z0-9]+", "-", device.lower()).strip("-") + ("-quick" if args.quick else "")
     write_csv(out / f"encoder_throughput_{slug}.csv", rows, FIELDS)
-    meta = {"device": device, "num_devices": jax.local_device_count(), "jax": jax.__version__,
-            "args": vars(args), "goal_img_per_s_128px_bf16": GOAL_IMG_PER_S, "rows": rows, "markdown": table}
+    meta = {
+        "device": device,
+        "num_devices": jax.local_device_count(),
+        "jax": jax.__version__,
+        "args": vars(args),
+        "goal_img_per_s_128px_bf16": GOAL_IMG_PER_S,
+        "rows": rows,
+        "markdown": table,
+    }
     write_json(out / f"encoder_throughput_{slug}.json", meta)
     print(f"\nwrote {out / f'encoder_throughput_{slug}.csv'} and .json", file=sys.stderr)
     return rows

@@ -26,19 +26,26 @@ import argparse
 import pathlib
 import sys
 import time
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from ag2jax.eval.results import write_csv, write_json
 
 # Paper Table II, overall Spearman correlation (their encoders; not reproduced here).
-PAPER_OVERALL = {"Ag2Manip (Ours)": 0.740, "ResNet50 (ImageNet)": 0.418, "CLIP": 0.490,
-                 "R3M": 0.474, "VIP": 0.401}
+PAPER_OVERALL = {
+    "Ag2Manip (Ours)": 0.740,
+    "ResNet50 (ImageNet)": 0.418,
+    "CLIP": 0.490,
+    "R3M": 0.474,
+    "VIP": 0.401,
+}
 # Expert variants: (k_p, k_e, k_d) gains and proxy start offsets (m).
-EXPERT_VARIANTS = (((12.0, 4.0, 0.6), (0.0, 0.0, 0.0)),
-                   ((8.0, 3.0, 0.45), (0.06, -0.04, 0.03)),
-                   ((16.0, 5.5, 0.8), (-0.06, 0.03, -0.03)))
+EXPERT_VARIANTS = (
+    ((12.0, 4.0, 0.6), (0.0, 0.0, 0.0)),
+    ((8.0, 3.0, 0.45), (0.06, -0.04, 0.03)),
+    ((16.0, 5.5, 0.8), (-0.06, 0.03, -0.03)),
+)
 
 
 def rankdata(x: Sequence[float]) -> np.ndarray:
@@ -54,7 +61,7 @@ def rankdata(x: Sequence[float]) -> np.ndarray:
         j = i
         while j + 1 < len(x) and xs[j + 1] == xs[i]:
             j += 1
-        ranks[order[i:j + 1]] = 0.5 * (i + j) + 1.0
+        ranks[order[i : j + 1]] = 0.5 * (i + j) + 1.0
         i = j + 1
     return ranks
 
@@ -63,14 +70,17 @@ def spearman(x: Sequence[float], y: Sequence[float]) -> float:
     """Spearman's rho (module docstring); nan if x or y is constant."""
     rx, ry = rankdata(x), rankdata(y)
     if len(rx) != len(ry) or len(rx) < 2:
-        raise ValueError(f"spearman needs two sequences of equal length >= 2, got {len(rx)} and {len(ry)}")
+        raise ValueError(
+            f"spearman needs two sequences of equal length >= 2, got {len(rx)} and {len(ry)}"
+        )
     rx, ry = rx - rx.mean(), ry - ry.mean()
-    den = np.sqrt(np.sum(rx ** 2) * np.sum(ry ** 2))
+    den = np.sqrt(np.sum(rx**2) * np.sum(ry**2))
     return float(np.sum(rx * ry) / den) if den > 0 else float("nan")
 
 
-def expert_frames(task: str, resolution: int, variants=EXPERT_VARIANTS, stride: int = 1
-                  ) -> tuple[list[np.ndarray], np.ndarray, str, list[float]]:
+def expert_frames(
+    task: str, resolution: int, variants=EXPERT_VARIANTS, stride: int = 1
+) -> tuple[list[np.ndarray], np.ndarray, str, list[float]]:
     """Rendered expert trajectories [T, R, R, 3] (one per variant), the goal image, the suite
     and each trajectory's final task progress."""
     import jax
@@ -94,7 +104,7 @@ def expert_frames(task: str, resolution: int, variants=EXPERT_VARIANTS, stride: 
         s = env.reset(jax.random.PRNGKey(0))
         a = env.tm.proxy_qadr
         d = s.pipeline_state
-        d = mjx.forward(env.mjx_model, d.replace(qpos=d.qpos.at[a:a + 3].set(start)))
+        d = mjx.forward(env.mjx_model, d.replace(qpos=d.qpos.at[a : a + 3].set(start)))
         s = s.replace(pipeline_state=d, info={**s.info, "target": start})
         pol = lambda st: expert_action(env, st, gains[0], gains[1], gains[2])  # noqa: E731
         final, ds = rollout(env, pol, s, keep=lambda st: st.pipeline_state)
@@ -110,8 +120,9 @@ def expert_frames(task: str, resolution: int, variants=EXPERT_VARIANTS, stride: 
     return trajs, render_goal(env, "front", cfg), env.task.suite, progress
 
 
-def cached_expert_frames(task: str, resolution: int, n_traj: int, stride: int,
-                         cache: str | pathlib.Path | None = None):
+def cached_expert_frames(
+    task: str, resolution: int, n_traj: int, stride: int, cache: str | pathlib.Path | None = None
+):
     """:func:`expert_frames` of the first ``n_traj`` variants, stored in / read from ``cache``
     (``<task>-r<res>-n<n>-s<stride>.npz``) when a cache folder is given."""
     path = None
@@ -119,20 +130,30 @@ def cached_expert_frames(task: str, resolution: int, n_traj: int, stride: int,
         path = pathlib.Path(cache) / f"{task}-r{resolution}-n{n_traj}-s{stride}.npz"
         if path.is_file():
             z = np.load(path)
-            return ([z[f"traj{i}"] for i in range(n_traj)], z["goal"], str(z["suite"]),
-                    z["progress"].tolist())
+            return (
+                [z[f"traj{i}"] for i in range(n_traj)],
+                z["goal"],
+                str(z["suite"]),
+                z["progress"].tolist(),
+            )
     trajs, goal, suite, progress = expert_frames(task, resolution, EXPERT_VARIANTS[:n_traj], stride)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(path.stem + ".tmp.npz")
-        np.savez_compressed(tmp, goal=goal, suite=suite, progress=np.asarray(progress),
-                            **{f"traj{i}": t for i, t in enumerate(trajs)})
+        np.savez_compressed(
+            tmp,
+            goal=goal,
+            suite=suite,
+            progress=np.asarray(progress),
+            **{f"traj{i}": t for i, t in enumerate(trajs)},
+        )
         tmp.replace(path)
     return trajs, goal, suite, progress
 
 
-def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: int = 0
-                  ) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
+def load_encoders(
+    spec: str | None, random_depth: int, resolution: int, seed: int = 0
+) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     """name -> embed(uint8 [N, R, R, 3]) -> [N, D]; ``spec`` is 'name=path,...' (may be None).
 
     Weights are arguments of one jitted function per encoder config, so encoders of the same
@@ -143,7 +164,7 @@ def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: in
 
     from ag2jax.vision.resnet import EncoderConfig, embed, embed_train, init_encoder, load_encoder
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def jitted(cfg):
         return jax.jit(lambda v, im: embed(v, im, cfg))
 
@@ -169,8 +190,9 @@ def load_encoders(spec: str | None, random_depth: int, resolution: int, seed: in
     return out
 
 
-def consistency(embed_fn: Callable[[np.ndarray], np.ndarray], frames: np.ndarray,
-                goal: np.ndarray) -> float:
+def consistency(
+    embed_fn: Callable[[np.ndarray], np.ndarray], frames: np.ndarray, goal: np.ndarray
+) -> float:
     """rho = Spearman(t, -||f(o_t) - f(o_g)||) for one trajectory."""
     z = embed_fn(np.concatenate([frames, goal[None]], 0))
     score = -np.linalg.norm(z[:-1] - z[-1][None], axis=-1)
@@ -187,15 +209,28 @@ def markdown(rows: list[dict], suites: list[str]) -> str:
     head = "| Encoder | " + " | ".join(suites) + " | overall |"
     lines = [head, "|" + "---|" * (len(suites) + 2)]
     for n in names:
-        cells = [_fmt([r["rho"] for r in rows if r["encoder"] == n and r["suite"] == s]) for s in suites]
-        lines.append(f"| {n} (ours) | " + " | ".join(cells) + f" | {_fmt([r['rho'] for r in rows if r['encoder'] == n])} |")
+        cells = [
+            _fmt([r["rho"] for r in rows if r["encoder"] == n and r["suite"] == s]) for s in suites
+        ]
+        lines.append(
+            f"| {n} (ours) | "
+            + " | ".join(cells)
+            + f" | {_fmt([r['rho'] for r in rows if r['encoder'] == n])} |"
+        )
     for n, v in PAPER_OVERALL.items():
         lines.append(f"| {n} (paper) | " + " | ".join("—" for _ in suites) + f" | {v:.3f} |")
     return "\n".join(lines)
 
 
-def evaluate(tasks: Sequence[str], encoders: dict, resolution: int, n_traj: int = 3,
-             stride: int = 1, log=print, cache: str | pathlib.Path | None = None) -> list[dict]:
+def evaluate(
+    tasks: Sequence[str],
+    encoders: dict,
+    resolution: int,
+    n_traj: int = 3,
+    stride: int = 1,
+    log=print,
+    cache: str | pathlib.Path | None = None,
+) -> list[dict]:
     """One row per (encoder, task, trajectory): rho, suite, final expert progress."""
     rows = []
     for task in tasks:
@@ -203,9 +238,17 @@ def evaluate(tasks: Sequence[str], encoders: dict, resolution: int, n_traj: int 
         trajs, goal, suite, progress = cached_expert_frames(task, resolution, n_traj, stride, cache)
         for name, fn in encoders.items():
             for i, fr in enumerate(trajs):
-                rows.append({"encoder": name, "task": task, "suite": suite, "trajectory": i,
-                             "frames": len(fr), "expert_progress": progress[i],
-                             "rho": consistency(fn, fr, goal)})
+                rows.append(
+                    {
+                        "encoder": name,
+                        "task": task,
+                        "suite": suite,
+                        "trajectory": i,
+                        "frames": len(fr),
+                        "expert_progress": progress[i],
+                        "rho": consistency(fn, fr, goal),
+                    }
+                )
         if log:
             log(f"[progress-consistency] {task}: {time.perf_counter() - t0:.0f}s")
     return rows
@@ -214,7 +257,9 @@ def evaluate(tasks: Sequence[str], encoders: dict, resolution: int, n_traj: int 
 def main(argv: list[str] | None = None) -> int:
     from ag2jax.tasks import registry
 
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--encoders", default=None, help="name=path,... encoder artifacts")
     p.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
     p.add_argument("--resolution", type=int, default=128)
@@ -222,12 +267,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stride", type=int, default=1, help="keep every k-th frame")
     p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
     p.add_argument("--quick", action="store_true", help="CPU smoke run: ResNet18, 32 px, 2 tasks")
-    p.add_argument("--frames-cache", default=None, metavar="DIR",
-                   help="store / reuse the rendered expert frames here (one npz per task)")
-    p.add_argument("--frames-only", action="store_true",
-                   help="only render the expert frames into --frames-cache (no encoders)")
-    p.add_argument("--out", default=None, help="output folder (CSV, JSON, markdown); required "
-                   "unless --frames-only")
+    p.add_argument(
+        "--frames-cache",
+        default=None,
+        metavar="DIR",
+        help="store / reuse the rendered expert frames here (one npz per task)",
+    )
+    p.add_argument(
+        "--frames-only",
+        action="store_true",
+        help="only render the expert frames into --frames-cache (no encoders)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output folder (CSV, JSON, markdown); required unless --frames-only",
+    )
     a = p.parse_args(argv)
     if a.frames_only and not a.frames_cache:
         p.error("--frames-only needs --frames-cache DIR")
@@ -238,22 +293,33 @@ def main(argv: list[str] | None = None) -> int:
         a.tasks = a.tasks or "pull_drawer,open_door"
     tasks = a.tasks.split(",") if a.tasks else registry.names()
     for t in tasks:
-        registry.get(t)   # raises naming the valid tasks
+        registry.get(t)  # raises naming the valid tasks
     if a.frames_only:
         for t in tasks:
             t0 = time.perf_counter()
             cached_expert_frames(t, a.resolution, a.trajectories, a.stride, a.frames_cache)
-            print(f"[progress-consistency] frames of {t}: {time.perf_counter() - t0:.0f}s", flush=True)
+            print(
+                f"[progress-consistency] frames of {t}: {time.perf_counter() - t0:.0f}s", flush=True
+            )
         return 0
-    rows = evaluate(tasks, load_encoders(a.encoders, a.random_depth, a.resolution), a.resolution,
-                    a.trajectories, a.stride, cache=a.frames_cache)
+    rows = evaluate(
+        tasks,
+        load_encoders(a.encoders, a.random_depth, a.resolution),
+        a.resolution,
+        a.trajectories,
+        a.stride,
+        cache=a.frames_cache,
+    )
     suites = sorted({r["suite"] for r in rows})
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "progress_consistency.csv", rows)
     table = markdown(rows, suites)
-    write_json(out / "progress_consistency.json",
-               {"args": vars(a), "rows": rows, "paper_overall": PAPER_OVERALL}, indent=1)
+    write_json(
+        out / "progress_consistency.json",
+        {"args": vars(a), "rows": rows, "paper_overall": PAPER_OVERALL},
+        indent=1,
+    )
     (out / "progress_consistency.md").write_text(table + "\n")
     print(table)
     return 0

@@ -29,7 +29,7 @@ import pathlib
 import statistics
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import numpy as np
@@ -37,23 +37,36 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax import envs  # noqa: E402
+from ag2jax.eval.results import write_csv, write_json  # noqa: E402
 from ag2jax.rl.reward import make_reward  # noqa: E402
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_train_step  # noqa: E402
 from ag2jax.vision.resnet import EncoderConfig, init_encoder  # noqa: E402
 
 ENV_AXIS = "env"
-FIELDS = ("card", "bench", "devices", "per_device", "global_batch", "rate", "efficiency", "compile_s", "step_s")
+FIELDS = (
+    "card",
+    "bench",
+    "devices",
+    "per_device",
+    "global_batch",
+    "rate",
+    "efficiency",
+    "compile_s",
+    "step_s",
+)
 
 if hasattr(jax, "shard_map"):  # JAX >= 0.7
+
     def _shard_map(f: Callable, mesh: Mesh, in_specs, out_specs) -> Callable:
         return jax.shard_map(f, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_vma=False)
 else:  # pragma: no cover - older JAX
     from jax.experimental.shard_map import shard_map as _legacy_shard_map
 
     def _shard_map(f: Callable, mesh: Mesh, in_specs, out_specs) -> Callable:
-        return _legacy_shard_map(f, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_rep=False)
+        return _legacy_shard_map(
+            f, mesh=mesh, in_specs=in_specs, out_specs=out_specs, check_rep=False
+        )
 
 
 def _median_time(fn: Callable[[], object], repeats: int) -> float:
@@ -66,7 +79,9 @@ def _median_time(fn: Callable[[], object], repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_pretrain(cfg: PretrainConfig, devices: list[jax.Device], steps: int, repeats: int) -> dict:
+def bench_pretrain(
+    cfg: PretrainConfig, devices: list[jax.Device], steps: int, repeats: int
+) -> dict:
     """clips/s of ``steps`` consecutive train steps on a mesh over ``devices``."""
     mesh = Mesh(np.asarray(devices), ("data",))
     step = make_train_step(cfg, mesh)
@@ -88,40 +103,66 @@ def bench_pretrain(cfg: PretrainConfig, devices: list[jax.Device], steps: int, r
         return metrics
 
     dt = _median_time(run, repeats)
-    return {"bench": "pretrain", "rate": cfg.batch_clips * steps / dt, "compile_s": compile_s, "step_s": dt / steps}
+    return {
+        "bench": "pretrain",
+        "rate": cfg.batch_clips * steps / dt,
+        "compile_s": compile_s,
+        "step_s": dt / steps,
+    }
 
 
 def make_visual_env(task: str, enc_cfg: EncoderConfig, image_size: int, camera: str):
     """ProxyEnv of ``task`` whose reward renders + embeds every step (random encoder weights)."""
     env = envs.make(task)
     variables = init_encoder(enc_cfg, jax.random.PRNGKey(0), image_size)
-    env.reward_fn, _ = make_reward(env, "shaped", camera, encoder=(variables, enc_cfg), image_size=image_size)
+    env.reward_fn, _ = make_reward(
+        env, "shaped", camera, encoder=(variables, enc_cfg), image_size=image_size
+    )
     return env
 
 
-def bench_rollout(env, devices: list[jax.Device], envs_per_device: int, steps: int, repeats: int) -> dict:
+def bench_rollout(
+    env, devices: list[jax.Device], envs_per_device: int, steps: int, repeats: int
+) -> dict:
     """env-steps/s of a ``steps``-long random-action rollout, env batch sharded over ``devices``."""
     mesh = Mesh(np.asarray(devices), (ENV_AXIS,))
     num_envs = envs_per_device * len(devices)
     env_sh = NamedSharding(mesh, PartitionSpec(ENV_AXIS))
     keys = jax.device_put(jax.random.split(jax.random.PRNGKey(0), num_envs), env_sh)
-    reset = jax.jit(_shard_map(jax.vmap(env.reset), mesh, PartitionSpec(ENV_AXIS), PartitionSpec(ENV_AXIS)))
+    reset = jax.jit(
+        _shard_map(jax.vmap(env.reset), mesh, PartitionSpec(ENV_AXIS), PartitionSpec(ENV_AXIS))
+    )
     state = reset(keys)
-    acts = np.random.default_rng(1).uniform(-1, 1, (steps, num_envs, env.action_size)).astype(np.float32)
+    acts = (
+        np.random.default_rng(1)
+        .uniform(-1, 1, (steps, num_envs, env.action_size))
+        .astype(np.float32)
+    )
     acts = jax.device_put(acts, NamedSharding(mesh, PartitionSpec(None, ENV_AXIS)))
 
     def local_rollout(s, a):
         s = jax.lax.scan(lambda st, at: (jax.vmap(env.step)(st, at), None), s, a)[0]
         return s.reward
 
-    run = jax.jit(_shard_map(local_rollout, mesh, (PartitionSpec(ENV_AXIS), PartitionSpec(None, ENV_AXIS)),
-                             PartitionSpec(ENV_AXIS)))
+    run = jax.jit(
+        _shard_map(
+            local_rollout,
+            mesh,
+            (PartitionSpec(ENV_AXIS), PartitionSpec(None, ENV_AXIS)),
+            PartitionSpec(ENV_AXIS),
+        )
+    )
     t0 = time.perf_counter()
     jax.block_until_ready(run(state, acts))
     compile_s = time.perf_counter() - t0
     dt = _median_time(functools.partial(run, state, acts), repeats)
-    return {"bench": "rollout", "rate": num_envs * steps / dt, "compile_s": compile_s, "step_s": dt / steps,
-            "global_batch": num_envs}
+    return {
+        "bench": "rollout",
+        "rate": num_envs * steps / dt,
+        "compile_s": compile_s,
+        "step_s": dt / steps,
+        "global_batch": num_envs,
+    }
 
 
 def add_efficiency(rows: list[dict]) -> None:
@@ -135,19 +176,28 @@ def add_efficiency(rows: list[dict]) -> None:
 
 def markdown(rows: list[dict], card: str) -> str:
     units = {"pretrain": "clips/s", "rollout": "env-steps/s"}
-    lines = [f"scaling on {card} (weak scaling: fixed work per device)", "",
-             "| benchmark | devices | per device | global batch | rate | efficiency | step (ms) | compile (s) |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"scaling on {card} (weak scaling: fixed work per device)",
+        "",
+        "| benchmark | devices | per device | global batch | rate | efficiency | step (ms) | compile (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['bench']} ({units[r['bench']]}) | {r['devices']} | {r['per_device']} | "
-                     f"{r['global_batch']} | {r['rate']:,.1f} | {r['efficiency']:.3f} | {1e3 * r['step_s']:.2f} | "
-                     f"{r['compile_s']:.1f} |")
+        lines.append(
+            f"| {r['bench']} ({units[r['bench']]}) | {r['devices']} | {r['per_device']} | "
+            f"{r['global_batch']} | {r['rate']:,.1f} | {r['efficiency']:.3f} | {1e3 * r['step_s']:.2f} | "
+            f"{r['compile_s']:.1f} |"
+        )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--devices", default="1,2,4,8", help="device counts to try (those available are used)")
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument(
+        "--devices", default="1,2,4,8", help="device counts to try (those available are used)"
+    )
     p.add_argument("--task", default="pull_drawer")
     p.add_argument("--camera", default="front")
     p.add_argument("--depth", type=int, default=50, help="ResNet depth of the encoder (18/34/50)")
@@ -171,19 +221,32 @@ def main(argv: list[str] | None = None) -> int:
     avail = jax.devices()
     counts = sorted({int(c) for c in args.devices.split(",") if 0 < int(c) <= len(avail)})
     if not counts:
-        raise SystemExit(f"none of --devices {args.devices} fits the {len(avail)} available devices")
+        raise SystemExit(
+            f"none of --devices {args.devices} fits the {len(avail)} available devices"
+        )
     dev = avail[0]
     card = f"{dev.platform}:{getattr(dev, 'device_kind', '?')}"
     print(f"# {len(avail)} devices ({card}); measuring n = {counts}", flush=True)
     enc_cfg = EncoderConfig(depth=args.depth, embed_dim=args.embed_dim, dtype=args.dtype)
     rows: list[dict] = []
     if "pretrain" not in args.skip:
-        base = PretrainConfig(encoder=enc_cfg, resolution=args.resolution, batch_clips=args.clips_per_device,
-                              num_negatives=min(3, args.clips_per_device - 1))
+        base = PretrainConfig(
+            encoder=enc_cfg,
+            resolution=args.resolution,
+            batch_clips=args.clips_per_device,
+            num_negatives=min(3, args.clips_per_device - 1),
+        )
         for n in counts:
             cfg = dataclasses.replace(base, batch_clips=args.clips_per_device * n)
             r = bench_pretrain(cfg, avail[:n], args.pretrain_steps, args.repeats)
-            rows.append({**r, "devices": n, "per_device": args.clips_per_device, "global_batch": cfg.batch_clips})
+            rows.append(
+                {
+                    **r,
+                    "devices": n,
+                    "per_device": args.clips_per_device,
+                    "global_batch": cfg.batch_clips,
+                }
+            )
             print(rows[-1], flush=True)
     if "rollout" not in args.skip:
         env = make_visual_env(args.task, enc_cfg, args.image_size, args.camera)
@@ -192,9 +255,15 @@ def main(argv: list[str] | None = None) -> int:
             rows.append({**r, "devices": n, "per_device": args.envs_per_device})
             print(rows[-1], flush=True)
     add_efficiency(rows)
-    meta = {"task": args.task, "camera": args.camera, "encoder": dataclasses.asdict(enc_cfg),
-            "pretrain_resolution": args.resolution, "image_size": args.image_size, "rollout_steps": args.steps,
-            "jax": jax.__version__}
+    meta = {
+        "task": args.task,
+        "camera": args.camera,
+        "encoder": dataclasses.asdict(enc_cfg),
+        "pretrain_resolution": args.resolution,
+        "image_size": args.image_size,
+        "rollout_steps": args.steps,
+        "jax": jax.__version__,
+    }
     for r in rows:
         r["card"] = card
     out = pathlib.Path(args.out)
@@ -206,8 +275,10 @@ def main(argv: list[str] | None = None) -> int:
     for bench in ("pretrain", "rollout"):
         at8 = [r["efficiency"] for r in rows if r["bench"] == bench and r["devices"] == 8]
         if at8:
-            print(f"{bench}: efficiency at 8 devices {at8[0]:.3f} (goal >= 0.85): "
-                  f"{'met' if at8[0] >= 0.85 else 'NOT met'}")
+            print(
+                f"{bench}: efficiency at 8 devices {at8[0]:.3f} (goal >= 0.85): "
+                f"{'met' if at8[0] >= 0.85 else 'NOT met'}"
+            )
     print(f"wrote {stem}.csv and {stem}.json")
     return 0
 

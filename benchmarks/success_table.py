@@ -24,21 +24,42 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from ag2jax.eval.results import write_csv  # noqa: E402
 
 SUITES = ("frankakitchen", "maniskill", "partmanip")
-SUITE_TITLES = {"frankakitchen": "FrankaKitchen", "maniskill": "ManiSkill", "partmanip": "PartManip"}
+SUITE_TITLES = {
+    "frankakitchen": "FrankaKitchen",
+    "maniskill": "ManiSkill",
+    "partmanip": "PartManip",
+}
 # Ag2Manip paper, Table I (success rate %, overall and, for "Ours", per suite).
-PAPER = [("Ours (paper)", {"frankakitchen": 88.9, "maniskill": 65.3, "partmanip": 79.6}, 78.7),
-         ("Ours (Proxy) (paper)", {}, 85.7), ("w/o Rew.Shp. (paper)", {}, 67.6),
-         ("w/o Act.Repr. (paper)", {}, 43.5), ("R3M (paper)", {}, 11.1), ("VIP (paper)", {}, 12.0),
-         ("Eureka (paper)", {}, 18.5)]
-QUICK = dict(num_envs=8, unroll_length=10, batch_size=8, num_minibatches=2, num_updates_per_batch=2,
-             num_timesteps=1600, num_checkpoints=2, num_eval_envs=4, eval_episodes=4, video_size=32,
-             image_size=32)
+PAPER = [
+    ("Ours (paper)", {"frankakitchen": 88.9, "maniskill": 65.3, "partmanip": 79.6}, 78.7),
+    ("Ours (Proxy) (paper)", {}, 85.7),
+    ("w/o Rew.Shp. (paper)", {}, 67.6),
+    ("w/o Act.Repr. (paper)", {}, 43.5),
+    ("R3M (paper)", {}, 11.1),
+    ("VIP (paper)", {}, 12.0),
+    ("Eureka (paper)", {}, 18.5),
+]
+QUICK = dict(
+    num_envs=8,
+    unroll_length=10,
+    batch_size=8,
+    num_minibatches=2,
+    num_updates_per_batch=2,
+    num_timesteps=1600,
+    num_checkpoints=2,
+    num_eval_envs=4,
+    eval_episodes=4,
+    video_size=32,
+    image_size=32,
+)
 
 
 def quick_encoder(out: pathlib.Path) -> pathlib.Path:
     """A random-init ResNet18 (32 px) for --quick smoke runs, so no pretraining is needed."""
     import jax
+
     from ag2jax.vision.resnet import EncoderConfig, init_encoder, save_encoder
+
     path = out / "quick_encoder"
     if not (path / "encoder_config.json").is_file():
         cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32")
@@ -55,39 +76,61 @@ def table(rows: list[dict], label: str) -> str:
         rs = [r for r in rows if r["task"] == t]
         k = sum(int(r["success"]) for r in rs)
         per_task[t] = (rs[0]["suite"], k / len(rs))
-        lines.append(f"| {t} | {SUITE_TITLES.get(rs[0]['suite'], rs[0]['suite'])} | {k}/{len(rs)} | {100 * k / len(rs):.1f}% |")
+        lines.append(
+            f"| {t} | {SUITE_TITLES.get(rs[0]['suite'], rs[0]['suite'])} | {k}/{len(rs)} | {100 * k / len(rs):.1f}% |"
+        )
     suite = {s: [v for (ss, v) in per_task.values() if ss == s] for s in SUITES}
     ours = {s: 100 * sum(v) / len(v) for s, v in suite.items() if v}
     overall = 100 * sum(int(r["success"]) for r in rows) / len(rows)
-    lines += ["", "| Method | " + " | ".join(SUITE_TITLES[s] for s in SUITES) + " | Overall |",
-              "|---" * (len(SUITES) + 2) + "|"]
-    fmt = lambda d, s: f"{d[s]:.1f}" if s in d else "-"   # noqa: E731
+    lines += [
+        "",
+        "| Method | " + " | ".join(SUITE_TITLES[s] for s in SUITES) + " | Overall |",
+        "|---" * (len(SUITES) + 2) + "|",
+    ]
+    fmt = lambda d, s: f"{d[s]:.1f}" if s in d else "-"  # noqa: E731
     lines.append(f"| {label} | " + " | ".join(fmt(ours, s) for s in SUITES) + f" | {overall:.1f} |")
     for name, suites, ov in PAPER:
         lines.append(f"| {name} | " + " | ".join(fmt(suites, s) for s in SUITES) + f" | {ov:.1f} |")
-    lines.append(f"\nOurs: {len(rows)} runs over {len(tasks)} task(s); the paper used 3 seeds x 3 cameras "
-                 "on all tasks, so partial subsets are not directly comparable.")
+    lines.append(
+        f"\nOurs: {len(rows)} runs over {len(tasks)} task(s); the paper used 3 seeds x 3 cameras "
+        "on all tasks, so partial subsets are not directly comparable."
+    )
     return "\n".join(lines)
 
 
-def collect(root: pathlib.Path, tasks: list[str] | None = None, cameras: list[str] | None = None) -> list[dict]:
+def collect(
+    root: pathlib.Path, tasks: list[str] | None = None, cameras: list[str] | None = None
+) -> list[dict]:
     """One table row per finished run directory ``root/*/summary.json`` (sorted by name)."""
     import json
+
     rows = []
     for f in sorted(root.glob("*/summary.json")):
         s = json.loads(f.read_text())
         if (tasks and s["task"] not in tasks) or (cameras and s["camera"] not in cameras):
             continue
-        rows.append({"task": s["task"], "suite": s["suite"], "seed": s["seed"], "camera": s["camera"],
-                     "reward": s["reward"], "success": int(s["success"] > 0.5),
-                     "success_rate": s["success_rate"], "steps": s["steps"], "run_dir": str(f.parent)})
+        rows.append(
+            {
+                "task": s["task"],
+                "suite": s["suite"],
+                "seed": s["seed"],
+                "camera": s["camera"],
+                "reward": s["reward"],
+                "success": int(s["success"] > 0.5),
+                "success_rate": s["success_rate"],
+                "steps": s["steps"],
+                "run_dir": str(f.parent),
+            }
+        )
     if not rows:
         raise SystemExit(f"no finished runs (*/summary.json) under {root}")
     return rows
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--cameras", default="front,left,right")
@@ -96,18 +139,41 @@ def main(argv=None) -> int:
     ap.add_argument("--encoder", default=None)
     ap.add_argument("--out", default="benchmarks/results")
     ap.add_argument("--steps", type=int, default=None, help="env steps per run (profile default)")
-    ap.add_argument("--runs", default=None, metavar="DIR", help="parent of the run directories (default: OUT/runs)")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="override a TrainConfig / PPO field for every run (as `ag2jax train --set`)")
-    ap.add_argument("--collect", default=None, metavar="DIR",
-                    help="train nothing: tabulate the finished runs DIR/*/summary.json")
-    ap.add_argument("--quick", action="store_true", help="tiny CPU smoke runs (not meaningful numbers)")
+    ap.add_argument(
+        "--runs",
+        default=None,
+        metavar="DIR",
+        help="parent of the run directories (default: OUT/runs)",
+    )
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a TrainConfig / PPO field for every run (as `ag2jax train --set`)",
+    )
+    ap.add_argument(
+        "--collect",
+        default=None,
+        metavar="DIR",
+        help="train nothing: tabulate the finished runs DIR/*/summary.json",
+    )
+    ap.add_argument(
+        "--quick", action="store_true", help="tiny CPU smoke runs (not meaningful numbers)"
+    )
     a = ap.parse_args(argv)
     if a.collect:
-        rows = collect(pathlib.Path(a.collect), a.tasks.split(",") if a.tasks else None,
-                       a.cameras.split(",") if a.cameras != "front,left,right" else None)
-        return write(rows, pathlib.Path(a.out), "success_table_collected",
-                     f"Ours (ag2jax, {', '.join(sorted({r['reward'] for r in rows}))})")
+        rows = collect(
+            pathlib.Path(a.collect),
+            a.tasks.split(",") if a.tasks else None,
+            a.cameras.split(",") if a.cameras != "front,left,right" else None,
+        )
+        return write(
+            rows,
+            pathlib.Path(a.out),
+            "success_table_collected",
+            f"Ours (ag2jax, {', '.join(sorted({r['reward'] for r in rows}))})",
+        )
     from ag2jax import tasks as tasks_lib
     from ag2jax.api import train
     from ag2jax.rl.config import load_config
@@ -120,7 +186,7 @@ def main(argv=None) -> int:
         if c not in CAMERA_NAMES:
             raise SystemExit(f"unknown camera {c!r}; valid: {list(CAMERA_NAMES)}")
     for t in names:
-        tasks_lib.get(t)   # fail fast on unknown task names
+        tasks_lib.get(t)  # fail fast on unknown task names
     if a.seeds < 1:
         raise SystemExit("--seeds must be >= 1")
     out = pathlib.Path(a.out)
@@ -132,7 +198,12 @@ def main(argv=None) -> int:
     for t in names:
         for seed in range(a.seeds):
             for cam in cams:
-                over = {"camera": cam, "seed": seed, "reward": a.reward, "out_dir": a.runs or str(out / "runs")}
+                over = {
+                    "camera": cam,
+                    "seed": seed,
+                    "reward": a.reward,
+                    "out_dir": a.runs or str(out / "runs"),
+                }
                 if a.encoder:
                     over["encoder"] = a.encoder
                 if a.quick:
@@ -142,13 +213,29 @@ def main(argv=None) -> int:
                 over.update(parse_sets(a.set))
                 res = train(load_config(t, a.profile, over))
                 s = res.summary
-                rows.append({"task": t, "suite": s["suite"], "seed": seed, "camera": cam,
-                             "reward": a.reward, "success": int(s["success"] > 0.5),
-                             "success_rate": s["success_rate"], "steps": s["steps"], "run_dir": s["run_dir"]})
-                print(f"== {t} seed {seed} camera {cam}: {'success' if rows[-1]['success'] else 'failure'} "
-                      f"(stochastic success rate {s['success_rate']:.2f})")
-    return write(rows, out, f"success_table{'_quick' if a.quick else ''}",
-                 f"Ours (ag2jax, {a.reward}{', quick' if a.quick else ''})")
+                rows.append(
+                    {
+                        "task": t,
+                        "suite": s["suite"],
+                        "seed": seed,
+                        "camera": cam,
+                        "reward": a.reward,
+                        "success": int(s["success"] > 0.5),
+                        "success_rate": s["success_rate"],
+                        "steps": s["steps"],
+                        "run_dir": s["run_dir"],
+                    }
+                )
+                print(
+                    f"== {t} seed {seed} camera {cam}: {'success' if rows[-1]['success'] else 'failure'} "
+                    f"(stochastic success rate {s['success_rate']:.2f})"
+                )
+    return write(
+        rows,
+        out,
+        f"success_table{'_quick' if a.quick else ''}",
+        f"Ours (ag2jax, {a.reward}{', quick' if a.quick else ''})",
+    )
 
 
 def write(rows: list[dict], out: pathlib.Path, name: str, label: str) -> int:

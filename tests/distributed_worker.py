@@ -23,8 +23,17 @@ from ag2jax.vision.pretrain import PretrainConfig, pretrain  # noqa: E402
 from ag2jax.vision.resnet import EncoderConfig  # noqa: E402
 
 # Shared with the single-process reference in tests/test_distributed.py.
-CFG = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=16, dtype="float32"), batch_clips=4, lr=1e-3,
-                     resolution=32, num_steps=2, log_every=1, ckpt_every=2, num_negatives=3, seed=3)
+CFG = PretrainConfig(
+    encoder=EncoderConfig(depth=18, embed_dim=16, dtype="float32"),
+    batch_clips=4,
+    lr=1e-3,
+    resolution=32,
+    num_steps=2,
+    log_every=1,
+    ckpt_every=2,
+    num_negatives=3,
+    seed=3,
+)
 
 
 def make_dataset() -> InMemoryClips:
@@ -32,7 +41,9 @@ def make_dataset() -> InMemoryClips:
 
 
 def checksum(variables) -> float:
-    return float(sum(np.abs(np.asarray(x, np.float64)).sum() for x in jax.tree.leaves(variables["params"])))
+    return float(
+        sum(np.abs(np.asarray(x, np.float64)).sum() for x in jax.tree.leaves(variables["params"]))
+    )
 
 
 def main(out_dir: str) -> None:
@@ -42,11 +53,22 @@ def main(out_dir: str) -> None:
         num_envs_error = None
     except ValueError as e:
         num_envs_error = str(e)
-    print(json.dumps({"process_index": jax.process_index(), "process_count": jax.process_count(),
-                      "device_count": jax.device_count(), "info_process_count": INFO.process_count,
-                      "losses": [m["loss"] for m in result.metrics], "final_step": result.final_step,
-                      "checksum": checksum(result.variables),
-                      "envs_per_device_4": check_num_envs(4), "num_envs_error": num_envs_error}), flush=True)
+    print(
+        json.dumps(
+            {
+                "process_index": jax.process_index(),
+                "process_count": jax.process_count(),
+                "device_count": jax.device_count(),
+                "info_process_count": INFO.process_count,
+                "losses": [m["loss"] for m in result.metrics],
+                "final_step": result.final_step,
+                "checksum": checksum(result.variables),
+                "envs_per_device_4": check_num_envs(4),
+                "num_envs_error": num_envs_error,
+            }
+        ),
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -34,22 +34,29 @@ AGENT = (255, 0, 255)
 
 def textured_background(size: int = S, seed: int = 0, noise: float = 8.0) -> np.ndarray:
     yy, xx = np.mgrid[0:size, 0:size] * (64 / size)
-    bg = np.stack([128 + 60 * np.sin(xx / 5) * np.cos(yy / 7), 100 + 80 * np.sin((xx + yy) / 9),
-                   90 + 50 * np.cos(xx / 4)], -1)
+    bg = np.stack(
+        [
+            128 + 60 * np.sin(xx / 5) * np.cos(yy / 7),
+            100 + 80 * np.sin((xx + yy) / 9),
+            90 + 50 * np.cos(xx / 4),
+        ],
+        -1,
+    )
     bg += np.random.default_rng(seed).normal(0, noise, bg.shape)
     return np.clip(bg, 0, 255).astype(np.uint8)
 
 
-def moving_square(bg: np.ndarray, n: int = T, side: int = 14, seed: int = 0
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def moving_square(
+    bg: np.ndarray, n: int = T, side: int = 14, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Static background + a square sweeping left to right (2 px/frame, bobbing vertically)."""
     size = bg.shape[0]
     frames = np.repeat(bg[None], n, 0)
     masks = np.zeros((n, size, size), bool)
     for t in range(n):
         x, y = 2 + 2 * t * size // 64, size // 3 + (t + seed) % 5
-        frames[t, y:y + side, x:x + side] = AGENT
-        masks[t, y:y + side, x:x + side] = True
+        frames[t, y : y + side, x : x + side] = AGENT
+        masks[t, y : y + side, x : x + side] = True
     return frames, masks
 
 
@@ -68,8 +75,9 @@ def test_moving_agent_is_removed_by_temporal_median():
     assert masked_mae(clean, bg[None], masks) < 3.0
     np.testing.assert_array_equal(clean[~masks], frames[~masks])  # dilation halo is background
     # integer masks (nonzero = agent) and a tiny per-chunk memory budget give the same result
-    chunked = remove_agent(frames, masks.astype(np.uint8) * 255,
-                           AgentRemovalConfig(max_window_bytes=4096))
+    chunked = remove_agent(
+        frames, masks.astype(np.uint8) * 255, AgentRemovalConfig(max_window_bytes=4096)
+    )
     np.testing.assert_array_equal(chunked, clean)
 
 
@@ -113,8 +121,14 @@ def test_wrong_mask_shape_is_a_clear_error():
 
 def _clips(n: int = 2, size: int = 32) -> list[Clip]:
     rng = np.random.default_rng(1)
-    return [Clip(f"clip{i}", rng.integers(0, 256, (5 + i, size, size, 3), dtype=np.uint8),
-                 f"synthetic{i}") for i in range(n)]
+    return [
+        Clip(
+            f"clip{i}",
+            rng.integers(0, 256, (5 + i, size, size, 3), dtype=np.uint8),
+            f"synthetic{i}",
+        )
+        for i in range(n)
+    ]
 
 
 def test_write_load_round_trip_in_memory_and_lazy(tmp_path):
@@ -166,8 +180,12 @@ def test_writer_refuses_to_overwrite_and_leaves_no_partial_output(tmp_path):
 def test_mapping_masks_remove_agent_and_report_missing(tmp_path):
     bg = textured_background()
     frames, masks = moving_square(bg)
-    clips = [Clip("sim0", frames, "sim"), Clip("sim1", frames, "sim"),
-             Clip("short", frames[:2], "sim"), Clip("../evil", frames, "sim")]
+    clips = [
+        Clip("sim0", frames, "sim"),
+        Clip("sim1", frames, "sim"),
+        Clip("short", frames[:2], "sim"),
+        Clip("../evil", frames, "sim"),
+    ]
     manifest = write_dataset(clips, {"sim0": masks, "short": masks[:2]}, tmp_path / "da", S)
     assert manifest["agent_removed"] is True
     assert [c["id"] for c in manifest["clips"]] == ["sim0"]
@@ -216,11 +234,14 @@ def test_preprocess_end_to_end_with_mask_folder_and_video(tmp_path, capsys):
     (masks_dir / "demo_a").mkdir()  # demo_a: PNG mask frames; demo_b: a mask video
     for t, mt in enumerate(truth["demo_a"]):
         cv2.imwrite(str(masks_dir / "demo_a" / f"m{t}.png"), mt.astype(np.uint8) * 255)
-    _write_avi(masks_dir / "demo_b.avi", np.repeat(truth["demo_b"][..., None] * 255, 3, -1)
-               .astype(np.uint8))
+    _write_avi(
+        masks_dir / "demo_b.avi",
+        np.repeat(truth["demo_b"][..., None] * 255, 3, -1).astype(np.uint8),
+    )
 
-    summary = preprocess(str(videos), str(masks_dir), str(tmp_path / "da"), resolution=S,
-                         max_frames=12)
+    summary = preprocess(
+        str(videos), str(masks_dir), str(tmp_path / "da"), resolution=S, max_frames=12
+    )
     assert summary.agent_removed and [c["id"] for c in summary.clips] == ["demo_a", "demo_b"]
     assert [s["id"] for s in summary.skipped] == ["broken"]
     ds = load_clip_dataset(tmp_path / "da")
@@ -239,8 +260,20 @@ def test_preprocess_end_to_end_with_mask_folder_and_video(tmp_path, capsys):
 
     parser = argparse.ArgumentParser()
     add_subcommand(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["preprocess", "--videos", str(videos), "--masks", str(masks_dir),
-                              "--out", str(tmp_path / "da"), "--resolution", "32", "--overwrite"])
+    args = parser.parse_args(
+        [
+            "preprocess",
+            "--videos",
+            str(videos),
+            "--masks",
+            str(masks_dir),
+            "--out",
+            str(tmp_path / "da"),
+            "--resolution",
+            "32",
+            "--overwrite",
+        ]
+    )
     assert args.func(args) == 0
     printed = capsys.readouterr().out
     assert "wrote 2 clip(s)" in printed and "broken" in printed and "skipped 1" in printed
@@ -300,8 +333,9 @@ def test_hand_mask_hull_and_forearm_extension():
 
 def test_human_mask_source_glue_with_a_fake_mediapipe(monkeypatch):
     pts = _upright_hand()
-    hand = types.SimpleNamespace(landmark=[types.SimpleNamespace(x=x / 64, y=y / 64)
-                                           for x, y in pts])
+    hand = types.SimpleNamespace(
+        landmark=[types.SimpleNamespace(x=x / 64, y=y / 64) for x, y in pts]
+    )
     seg = np.zeros((64, 64), np.float32)
     seg[:10, :10] = 0.9
 
@@ -315,9 +349,10 @@ def test_human_mask_source_glue_with_a_fake_mediapipe(monkeypatch):
         def close(self):
             pass
 
-    solutions = types.SimpleNamespace(hands=types.SimpleNamespace(Hands=Model),
-                                      selfie_segmentation=types.SimpleNamespace(
-                                          SelfieSegmentation=Model))
+    solutions = types.SimpleNamespace(
+        hands=types.SimpleNamespace(Hands=Model),
+        selfie_segmentation=types.SimpleNamespace(SelfieSegmentation=Model),
+    )
     monkeypatch.setitem(sys.modules, "mediapipe", types.SimpleNamespace(solutions=solutions))
     src = HumanMaskSource(dilate_px=0)
     masks = src(Clip("h", np.zeros((2, 64, 64, 3), np.uint8), "x"))

@@ -16,8 +16,9 @@ from ag2jax.vision.video_io import read_image
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("demos")
-    man = demos.make_demos(out, "cpu", clips=2, frames=6, resolution=32, seed=3,
-                           families=("drawer",), log=None)
+    man = demos.make_demos(
+        out, "cpu", clips=2, frames=6, resolution=32, seed=3, families=("drawer",), log=None
+    )
     return out, man
 
 
@@ -78,7 +79,9 @@ def test_manifest_and_overwrite_policy(tiny, tmp_path):
         demos.make_demos(out, "cpu", clips=1, frames=3, resolution=16, log=None)
     (tmp_path / "user.txt").write_text("keep me")
     with pytest.raises(FileExistsError, match="non-demo"):
-        demos.make_demos(tmp_path, "cpu", clips=1, frames=3, resolution=16, overwrite=True, log=None)
+        demos.make_demos(
+            tmp_path, "cpu", clips=1, frames=3, resolution=16, overwrite=True, log=None
+        )
     assert (tmp_path / "user.txt").read_text() == "keep me"
     with pytest.raises(ValueError, match="valid"):
         demos.get_profile("tpu")
@@ -89,7 +92,9 @@ def test_preprocess_removes_the_agent_into_a_loadable_dataset(tiny, tmp_path):
     from ag2jax.vision.preprocess import preprocess
 
     out, man = tiny
-    summary = preprocess(str(out / "videos"), str(out / "masks"), str(tmp_path / "ar"), resolution=32)
+    summary = preprocess(
+        str(out / "videos"), str(out / "masks"), str(tmp_path / "ar"), resolution=32
+    )
     assert summary.agent_removed and len(summary.clips) == 2 and not summary.skipped
     ds = load_clip_dataset(tmp_path / "ar")
     assert ds.num_clips == 2 and list(ds.lengths) == [6, 6]
@@ -102,7 +107,9 @@ def test_preprocess_removes_the_agent_into_a_loadable_dataset(tiny, tmp_path):
     assert (cleaned[mask] != orig[mask]).any()
     aware = preprocess(str(out / "videos"), "none", str(tmp_path / "aware"), resolution=32)
     assert not aware.agent_removed
-    np.testing.assert_array_equal(load_clip_dataset(tmp_path / "aware").frames(0, np.arange(6)), orig)
+    np.testing.assert_array_equal(
+        load_clip_dataset(tmp_path / "aware").frames(0, np.arange(6)), orig
+    )
 
 
 def test_cli_registers_commands():
@@ -123,22 +130,34 @@ def test_twin_tasks_share_one_model_structure():
     for s in samples:
         v = demos.build_variant(s)
         tmpl = templates.setdefault(s.family, v.mx)
-        structures.setdefault(s.family, set()).add(jax.tree.structure(demos._same_structure(v.mx, tmpl)))
+        structures.setdefault(s.family, set()).add(
+            jax.tree.structure(demos._same_structure(v.mx, tmpl))
+        )
         tasks.setdefault(s.family, set()).add(s.task)
-    assert all(len(t) == 2 for t in tasks.values()), tasks   # both twins were sampled
+    assert all(len(t) == 2 for t in tasks.values()), tasks  # both twins were sampled
     assert all(len(r) == 1 for r in structures.values())
 
 
 def test_workers_give_the_same_dataset(tmp_path):
-    kw = dict(profile="cpu", clips=4, frames=3, resolution=16, seed=5, families=("drawer", "button"), log=None)
+    kw = dict(
+        profile="cpu",
+        clips=4,
+        frames=3,
+        resolution=16,
+        seed=5,
+        families=("drawer", "button"),
+        log=None,
+    )
     one = demos.make_demos(tmp_path / "one", **kw)
     two = demos.make_demos(tmp_path / "two", workers=2, **kw)
     assert [c["id"] for c in one["clips"]] == [c["id"] for c in two["clips"]]
     for c in one["clips"]:
         for sub in ("videos", "masks"):
             for t in range(3):
-                np.testing.assert_array_equal(_load(tmp_path / "one", sub, c["id"], t),
-                                              _load(tmp_path / "two", sub, c["id"], t))
+                np.testing.assert_array_equal(
+                    _load(tmp_path / "one", sub, c["id"], t),
+                    _load(tmp_path / "two", sub, c["id"], t),
+                )
     with pytest.raises(ValueError, match="workers"):
         demos.make_demos(tmp_path / "bad", workers=0, **kw)
 
@@ -149,10 +168,16 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
     ours, aa, vip = (demos.default_paths("gpu", v) for v in demos.VARIANTS)
     home = tmp_path / "home"
-    assert ours["run"] == home / "pretrain-gpu" and ours["dataset"] == home / "pretrain-gpu" / "agent_removed"
+    assert (
+        ours["run"] == home / "pretrain-gpu"
+        and ours["dataset"] == home / "pretrain-gpu" / "agent_removed"
+    )
     assert aa["run"] == home / "pretrain-gpu-agent_aware" and aa["dataset"] == aa["run"] / "frames"
-    assert vip["dataset"] == ours["dataset"] and vip["encoder"] == home / "pretrain-gpu-vip" / "encoder"
-    assert len({p["demos"] for p in (ours, aa, vip)}) == 1          # one demo set for all three
+    assert (
+        vip["dataset"] == ours["dataset"]
+        and vip["encoder"] == home / "pretrain-gpu-vip" / "encoder"
+    )
+    assert len({p["demos"] for p in (ours, aa, vip)}) == 1  # one demo set for all three
     assert demos.pretrain_config("cpu", 5, "vip").loss == "vip"
     assert demos.pretrain_config("cpu", 5, "agent_aware").loss == "tcn"
     with pytest.raises(ValueError, match="valid: ours, agent_aware, vip"):
@@ -162,6 +187,7 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     root = tmp_path / "chain"
     shutil.copytree(out, root / "demos")
     from ag2jax.vision.dataset import read_manifest
+
     data = demos.prepare_data("cpu", root, variant="agent_aware", log=None)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
     removed = demos.prepare_data("cpu", root, variant="ours", log=None)

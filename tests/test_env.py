@@ -13,11 +13,13 @@ from ag2jax.envs.rollout import rollout
 
 def _expert_vs_idle(env):
     """One compile: a batch of two episodes, [expert, do-nothing]."""
+
     def run(use_expert):
         s = env.reset(jax.random.PRNGKey(0))
         pol = lambda st: jnp.where(use_expert, expert_action(env, st), 0.0)  # noqa: E731
         s, tr = rollout(env, pol, s)
         return s.info["success"], tr["metrics"]["phase"], tr["done"], s.info["truncation"]
+
     return jax.jit(jax.vmap(run))(jnp.array([True, False]))
 
 
@@ -27,7 +29,7 @@ def test_expert_succeeds_idle_does_not(name):
     success, phase, done, trunc = map(np.asarray, _expert_vs_idle(env))
     assert success[0] == 1.0, f"{name}: scripted expert failed"
     assert success[1] == 0.0, f"{name}: do-nothing policy succeeded"
-    assert phase[0].max() == 1.0 and phase[1].max() == 0.0   # only the expert attaches
+    assert phase[0].max() == 1.0 and phase[1].max() == 0.0  # only the expert attaches
     # done only at the horizon, and it is a truncation (bootstrap), not a failure
     assert done[0, :-1].sum() == 0 and done[0, -1] == 1.0 and trunc[0] == 1.0
 
@@ -46,7 +48,7 @@ def test_observation_layout_and_time_feature(drawer):
     assert float(s.obs[-1]) == 0.0
     for _ in range(env.episode_length):
         s = step(s, jnp.zeros(3))
-    assert float(s.obs[-1]) == pytest.approx(1.0)       # t/T keeps growing to the end
+    assert float(s.obs[-1]) == pytest.approx(1.0)  # t/T keeps growing to the end
     assert bool(jnp.all(jnp.isfinite(s.obs)))
 
 
@@ -73,10 +75,12 @@ def test_exploration_moves_target_and_force_is_limited(drawer):
 def test_interactable_radius_is_configurable():
     near = envs.make("pull_drawer", interact_radius=0.2)
     far = envs.make("pull_drawer")
+
     def attach_step(env):
         s = env.reset(jax.random.PRNGKey(0))
         _, tr = rollout(env, lambda st: expert_action(env, st), s, steps=30)
         return int(np.argmax(np.asarray(tr["metrics"]["phase"]) > 0.5))
+
     assert attach_step(near) < attach_step(far)
     with pytest.raises(ValueError, match="unknown ProxyEnvConfig field"):
         envs.make("pull_drawer", radius=0.2)
@@ -90,5 +94,7 @@ def test_nan_resets_only_that_env(drawer):
     s2 = jax.jit(jax.vmap(env.step))(s, jnp.ones((3, 3)))
     np.testing.assert_array_equal(np.asarray(s2.metrics["nan_reset"]), [0.0, 1.0, 0.0])
     np.testing.assert_array_equal(np.asarray(s2.done), [0.0, 1.0, 0.0])
-    assert bool(jnp.all(jnp.isfinite(s2.obs))) and bool(jnp.all(jnp.isfinite(s2.pipeline_state.qpos)))
+    assert bool(jnp.all(jnp.isfinite(s2.obs))) and bool(
+        jnp.all(jnp.isfinite(s2.pipeline_state.qpos))
+    )
     assert int(s2.info["step"][1]) == 0 and int(s2.info["step"][0]) == 1

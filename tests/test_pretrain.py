@@ -18,12 +18,27 @@ import pytest
 from ag2jax.vision.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
 from ag2jax.vision.losses import sample_negative_indices
 from ag2jax.vision.pretrain import (
-    PretrainConfig, batch_loss, init_state, make_batch, make_train_step, pretrain, sample_batch_indices,
+    PretrainConfig,
+    batch_loss,
+    init_state,
+    make_batch,
+    make_train_step,
+    pretrain,
+    sample_batch_indices,
 )
 from ag2jax.vision.resnet import EncoderConfig, load_encoder
 
-CFG = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32), batch_clips=4, lr=3e-4, resolution=32,
-                     num_steps=6, log_every=1, ckpt_every=3, num_negatives=3, seed=0)
+CFG = PretrainConfig(
+    encoder=EncoderConfig(depth=18, embed_dim=32),
+    batch_clips=4,
+    lr=3e-4,
+    resolution=32,
+    num_steps=6,
+    log_every=1,
+    ckpt_every=3,
+    num_negatives=3,
+    seed=0,
+)
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +85,9 @@ def test_batches_are_pure_in_seed_and_step(dataset):
     np.testing.assert_array_equal(a[1], b[1])
     assert not (np.array_equal(a[0], c[0]) and np.array_equal(a[1], c[1]))
     clip_ids, frame_idx = a
-    assert len(set(clip_ids.tolist())) == CFG.batch_clips  # distinct clips: negatives never the same clip
+    assert (
+        len(set(clip_ids.tolist())) == CFG.batch_clips
+    )  # distinct clips: negatives never the same clip
     assert np.all(np.diff(frame_idx, axis=1) > 0)
     assert make_batch(CFG, dataset, 5).shape == (4, 3, 32, 32, 3)
 
@@ -93,9 +110,14 @@ def test_run_artifacts(full_run):
     assert result.final_step == 6 and result.encoder_path == out / "encoder"
     variables, enc_cfg = load_encoder(out / "encoder")
     assert enc_cfg == CFG.encoder
-    np.testing.assert_array_equal(np.asarray(variables["params"]["head"]["kernel"]),
-                                  np.asarray(result.variables["params"]["head"]["kernel"]))
-    assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [3, 6]
+    np.testing.assert_array_equal(
+        np.asarray(variables["params"]["head"]["kernel"]),
+        np.asarray(result.variables["params"]["head"]["kernel"]),
+    )
+    assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [
+        3,
+        6,
+    ]
     with (out / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == ["step", "loss", "l_tcn", "l_vip", "l_reg", "clips_per_s"]
@@ -125,7 +147,9 @@ def test_finished_run_is_not_overwritten(full_run, dataset):
     with pytest.raises(FileExistsError, match="resume=True"):
         pretrain(CFG, dataset, out, resume=False, progress=False)
     again = pretrain(CFG, dataset, out, resume=True, progress=False)  # already finished: just loads
-    assert again.final_step == 6 and [m["loss"] for m in again.metrics] == [m["loss"] for m in result.metrics]
+    assert again.final_step == 6 and [m["loss"] for m in again.metrics] == [
+        m["loss"] for m in result.metrics
+    ]
     assert (out / "encoder" / "variables.msgpack").stat().st_mtime_ns == stamp
     with pytest.raises(ValueError, match="lr"):
         pretrain(dataclasses.replace(CFG, lr=1e-3), dataset, out, progress=False)
@@ -137,7 +161,12 @@ def test_config_validation():
     with pytest.raises(ValueError, match="num_negatives \\+ 1 = 4"):
         PretrainConfig(batch_clips=3, num_negatives=3)
     with pytest.raises(ValueError, match="batch_clips=4 distinct clips"):
-        pretrain(CFG, InMemoryClips(moving_bar_clips(3, 5, 32)), "/nonexistent/never-created", progress=False)
+        pretrain(
+            CFG,
+            InMemoryClips(moving_bar_clips(3, 5, 32)),
+            "/nonexistent/never-created",
+            progress=False,
+        )
     assert PretrainConfig.from_dict(CFG.to_dict()) == CFG
 
 
@@ -166,10 +195,18 @@ print("OK", losses)
 def test_data_parallel_matches_single_device():
     """Two forced host devices: sharded batch + replicated state give the single-device losses."""
     flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
-    env = dict(os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu")  # inherits the compilation-cache settings
+    env = dict(
+        os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
+    )  # inherits the compilation-cache settings
     root = pathlib.Path(__file__).resolve().parents[1]
-    proc = subprocess.run([sys.executable, "-c", _TWO_DEVICE_SCRIPT], cwd=root, env=env, capture_output=True,
-                          text=True, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-c", _TWO_DEVICE_SCRIPT],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0 and "OK" in proc.stdout, proc.stdout + proc.stderr
 
 
@@ -180,19 +217,23 @@ def test_vip_objective_step(dataset):
     assert batch.shape == (4, 4, 32, 32, 3)  # (o_0, o_t, o_t+1, goal) per clip
     head0 = np.asarray(state.params["head"]["kernel"]).copy()
     state, m = step(state, {"frames": batch})
-    assert int(state.step) == 1 and np.isfinite(float(m["l_vip"])) and np.isfinite(float(m["grad_norm"]))
+    assert (
+        int(state.step) == 1
+        and np.isfinite(float(m["l_vip"]))
+        and np.isfinite(float(m["grad_norm"]))
+    )
     assert not np.array_equal(np.asarray(state.params["head"]["kernel"]), head0)
 
 
 def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, tmp_path):
     result, _ = full_run
     out = tmp_path / "budget"
-    short = pretrain(CFG, dataset, out, progress=False, max_seconds=1e-9)   # spent after one update
+    short = pretrain(CFG, dataset, out, progress=False, max_seconds=1e-9)  # spent after one update
     assert short.final_step == 1 < CFG.num_steps
-    assert (out / "encoder" / "encoder_config.json").is_file()            # usable encoder at step 1
+    assert (out / "encoder" / "encoder_config.json").is_file()  # usable encoder at step 1
     assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [1]
     assert [m["step"] for m in short.metrics] == [1.0]
-    rest = pretrain(CFG, dataset, out, progress=False)                     # resume: same trajectory
+    rest = pretrain(CFG, dataset, out, progress=False)  # resume: same trajectory
     assert rest.final_step == 6
     assert [m["loss"] for m in rest.metrics] == [m["loss"] for m in result.metrics]
     for a, b in zip(jax.tree.leaves(rest.variables), jax.tree.leaves(result.variables)):

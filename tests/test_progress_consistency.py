@@ -29,7 +29,7 @@ def test_spearman_hand_computed():
     # monotone transforms do not change rho
     x = np.random.default_rng(0).normal(size=20)
     y = x + np.random.default_rng(1).normal(size=20)
-    assert pc.spearman(x, y) == pytest.approx(pc.spearman(np.exp(x), y ** 3 + 0 * y))
+    assert pc.spearman(x, y) == pytest.approx(pc.spearman(np.exp(x), y**3 + 0 * y))
     assert np.isnan(pc.spearman([1, 2, 3], [5, 5, 5]))
     with pytest.raises(ValueError, match="equal length"):
         pc.spearman([1, 2], [1, 2, 3])
@@ -40,11 +40,25 @@ def test_pipeline_on_one_task(tmp_path):
     # the expert opens the drawer, so rho must be clearly positive
     pixels = lambda im: im.reshape(len(im), -1).astype(np.float64)  # noqa: E731
     cache = tmp_path / "frames"
-    rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None,
-                       cache=cache)
+    rows = pc.evaluate(
+        ["pull_drawer"],
+        {"pixels": pixels},
+        resolution=32,
+        n_traj=2,
+        stride=5,
+        log=None,
+        cache=cache,
+    )
     assert [p.name for p in cache.iterdir()] == ["pull_drawer-r32-n2-s5.npz"]
-    again = pc.evaluate(["pull_drawer"], {"pixels": pixels}, resolution=32, n_traj=2, stride=5, log=None,
-                        cache=cache)    # from the cache: the same frames, so the same rows
+    again = pc.evaluate(
+        ["pull_drawer"],
+        {"pixels": pixels},
+        resolution=32,
+        n_traj=2,
+        stride=5,
+        log=None,
+        cache=cache,
+    )  # from the cache: the same frames, so the same rows
     assert again == rows
     assert len(rows) == 2 and {r["encoder"] for r in rows} == {"pixels"}
     for r in rows:

@@ -16,7 +16,11 @@ from ag2jax.retarget import robot as R
 from ag2jax.retarget.replay import replay
 from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
 
-_PRIMS = {int(mujoco.mjtGeom.mjGEOM_CAPSULE), int(mujoco.mjtGeom.mjGEOM_BOX), int(mujoco.mjtGeom.mjGEOM_SPHERE)}
+_PRIMS = {
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+    int(mujoco.mjtGeom.mjGEOM_BOX),
+    int(mujoco.mjtGeom.mjGEOM_SPHERE),
+}
 
 
 @pytest.fixture(scope="module")
@@ -41,14 +45,20 @@ def test_colliders_are_primitives_and_meshes_visual_only():
     assert all(m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 for g in meshes)
     assert colliders and all(m.geom_type[g] in _PRIMS for g in colliders)
     # every link with a collision mesh got fitted primitives (link0..link7)
-    bodies = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
-              for g in geoms if m.geom_type[g] in _PRIMS}
+    bodies = {
+        mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
+        for g in geoms
+        if m.geom_type[g] in _PRIMS
+    }
     assert {f"{R.PREFIX}panda0_link{i}" for i in range(8)} <= bodies
     # robot colliders only touch the handle
     handle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
     others = [g for g in range(m.ngeom) if g not in geoms and g != handle]
-    assert not any(m.geom_contype[g] & m.geom_conaffinity[o] or m.geom_contype[o] & m.geom_conaffinity[g]
-                   for g in colliders for o in others)
+    assert not any(
+        m.geom_contype[g] & m.geom_conaffinity[o] or m.geom_contype[o] & m.geom_conaffinity[g]
+        for g in colliders
+        for o in others
+    )
 
 
 def test_fit_primitive_capsule_and_errors():
@@ -66,9 +76,9 @@ def test_grasp_from_handle_geometry(drawer_model):
     mujoco.mj_kinematics(m, d)
     c, rot, half = G.handle_box(m, d)
     g = G.parallel_grasp(c, rot, half, np.eye(3))
-    np.testing.assert_allclose(g.normal, [0, -1, 0], atol=1e-9)      # drawer front faces -y
-    np.testing.assert_allclose(g.rot[:, 2], [0, 1, 0], atol=1e-9)    # approach into the handle
-    assert abs(g.rot[2, 1]) == pytest.approx(1.0)                   # close across the bar (z)
+    np.testing.assert_allclose(g.normal, [0, -1, 0], atol=1e-9)  # drawer front faces -y
+    np.testing.assert_allclose(g.rot[:, 2], [0, 1, 0], atol=1e-9)  # approach into the handle
+    assert abs(g.rot[2, 1]) == pytest.approx(1.0)  # close across the bar (z)
     assert g.width == pytest.approx(0.024)
     np.testing.assert_allclose(g.rot.T @ g.rot, np.eye(3), atol=1e-9)
     assert np.linalg.det(g.rot) == pytest.approx(1.0)
@@ -83,11 +93,13 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
     q0 = R.ready_qpos(m, t)
     rng = np.random.default_rng(1)
     targets = []
-    for _ in range(6):   # poses reachable by construction: FK of perturbed ready poses
+    for _ in range(6):  # poses reachable by construction: FK of perturbed ready poses
         d.qpos[:] = q0
         d.qpos[ix.arm_qadr] += rng.uniform(-0.5, 0.5, 7)
         mujoco.mj_kinematics(m, d)
-        targets.append(IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site]))
+        targets.append(
+            IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
+        )
     solver = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS)
     res = solver.solve_trajectory(q0, np.stack(targets))
     assert res.ok, [str(f) for f in res.failures]
@@ -98,7 +110,7 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
         mujoco.mj_kinematics(m, d)
         assert np.linalg.norm(d.site_xpos[ix.grasp_site] - T[:3, 3]) <= 0.005
     far = targets[0].copy()
-    far[:3, 3] += [0.0, 0.0, 2.0]   # 2 m above: out of the Panda's reach
+    far[:3, 3] += [0.0, 0.0, 2.0]  # 2 m above: out of the Panda's reach
     res = solver.solve_trajectory(q0, np.stack([targets[0], far]))
     assert [f.step for f in res.failures] == [1]
     assert res.failures[0].pos_residual > 0.5
@@ -131,9 +143,14 @@ def test_replay_without_interaction_fails(expert_trajs):
     """A proxy trajectory whose object never moves gives a robot that does not succeed."""
     traj = expert_trajs["pull_drawer"]
     k = traj.switch_step
-    frozen = ProxyTrajectory(**{**traj.__dict__, "object_qpos": np.repeat(traj.object_qpos[:1], len(traj.phase), 0),
-                                "object_pos": np.repeat(traj.object_pos[:1], len(traj.phase), 0),
-                                "object_quat": np.repeat(traj.object_quat[:1], len(traj.phase), 0)})
+    frozen = ProxyTrajectory(
+        **{
+            **traj.__dict__,
+            "object_qpos": np.repeat(traj.object_qpos[:1], len(traj.phase), 0),
+            "object_pos": np.repeat(traj.object_pos[:1], len(traj.phase), 0),
+            "object_quat": np.repeat(traj.object_quat[:1], len(traj.phase), 0),
+        }
+    )
     assert frozen.switch_step == k
     r = replay(RT.retarget(frozen))
     assert r.grasped and not r.success
@@ -148,6 +165,7 @@ def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
     with pytest.raises(ValueError, match="never attaches"):
         RT.plan(never)
     from ag2jax.cli import main
+
     assert main(["retarget", str(tmp_path), "--no-video"]) == 0
     res = json.loads((tmp_path / "retarget" / "result.json").read_text())
     assert res["robot_success"] and res["proxy_success"] and res["unreachable"] == []
@@ -158,6 +176,7 @@ def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
 
 def test_franka_env_jits_on_cpu_with_two_envs():
     from ag2jax.retarget.robot_env import FrankaEnv
+
     env = FrankaEnv("pull_drawer")
     m = env.mj_model
     colliding = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
@@ -169,7 +188,7 @@ def test_franka_env_jits_on_cpu_with_two_envs():
     for _ in range(3):
         s = step(s, a)
     q = np.asarray(s.pipeline_state.qpos[:, env.ix.arm_qadr[0]])
-    assert abs(q[0]) < 1e-3 and q[1] > 0.05        # joint 1 follows its delta target
+    assert abs(q[0]) < 1e-3 and q[1] > 0.05  # joint 1 follows its delta target
     assert np.isfinite(np.asarray(s.obs)).all()
     assert set(s.info) >= {"step", "phase", "attach_idx", "success", "truncation"}
     assert set(s.metrics) == {"success", "progress", "phase", "nan_reset"}
@@ -180,8 +199,9 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
     """A policy that never attaches: the trajectory is saved, retargeting reports why not."""
     from ag2jax import envs
     from ag2jax.retarget.hooks import after_train
+
     env = envs.make("pull_drawer")
-    idle = lambda params, deterministic: (lambda obs, key: (jnp.zeros((obs.shape[0], 3)), {}))  # noqa: E731
+    idle = lambda params, deterministic: lambda obs, key: (jnp.zeros((obs.shape[0], 3)), {})  # noqa: E731
     res = after_train(tmp_path, env, idle, None, retarget=True, video=False, log=lambda m: None)
     traj = ProxyTrajectory.load(tmp_path)
     assert traj.switch_step is None and not traj.proxy_success
@@ -192,7 +212,6 @@ def test_fast_trained_policy_needs_the_slowdown():
     """A GPU-trained pull_drawer policy (seed 1; it reaches the handle in 10 control steps):
     replayed in the proxy's real time the servos lag and miss the grasp; the default slowdown
     retargets it to a robot success. Data: tests/data (written by `ag2jax train`, H100)."""
-    import dataclasses
     import pathlib
     import shutil
     import tempfile

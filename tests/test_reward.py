@@ -13,7 +13,9 @@ def test_shaped_reward_values():
     beta = -10.0
     # no change -> 0; closer to the goal (S > beta) amplified by 1 + alpha
     assert float(shaped_reward(-10.0, beta)) == pytest.approx(0.0, abs=1e-7)
-    assert float(shaped_reward(-8.0, beta, alpha=3.0)) == pytest.approx(np.exp(4 * 0.2) - 1, rel=1e-5)
+    assert float(shaped_reward(-8.0, beta, alpha=3.0)) == pytest.approx(
+        np.exp(4 * 0.2) - 1, rel=1e-5
+    )
     assert float(shaped_reward(-12.0, beta, alpha=3.0)) == pytest.approx(np.exp(-0.2) - 1, rel=1e-5)
     assert float(shaped_reward(0.0, beta, alpha=0.0)) == pytest.approx(np.e - 1, rel=1e-5)
     # |beta| (not beta): dividing by the negative beta would flip the sign
@@ -25,7 +27,7 @@ def test_shaped_reward_values():
 def test_shaped_reward_monotone_and_bounded():
     s = jnp.linspace(-20.0, 0.0, 101)
     r = shaped_reward(s, jnp.full_like(s, -10.0))
-    assert bool(jnp.all(jnp.diff(r) > 0))          # closer to the goal -> larger reward
+    assert bool(jnp.all(jnp.diff(r) > 0))  # closer to the goal -> larger reward
     assert bool(jnp.all(r > -1.0))
     r2 = jax.jit(jax.vmap(shaped_reward, (0, 0, None)))(s, jnp.full_like(s, -5.0), 3.0)
     assert r2.shape == s.shape and bool(jnp.all(jnp.isfinite(r2)))
@@ -39,10 +41,11 @@ def test_reward_modes_and_errors():
 
 def test_oracle_reward_is_dense():
     from ag2jax.envs import ProxyEnv
+
     env = ProxyEnv("pull_drawer", reward_fn=OracleReward())
     s = env.reset(jax.random.PRNGKey(0))
     r, _ = env.reward_fn(env, s.pipeline_state, s.info)
-    assert 0.0 < float(r) < 0.5       # reach term only: the drawer has not moved
+    assert 0.0 < float(r) < 0.5  # reach term only: the drawer has not moved
 
 
 def test_device_put_replicated_compat():
@@ -61,6 +64,7 @@ def test_device_put_replicated_compat():
 def test_wrapper_truncates_and_resets_whole_state():
     from ag2jax.envs import ProxyEnv
     from ag2jax.rl.wrappers import wrap_for_training
+
     env = ProxyEnv("pull_drawer")
     w = wrap_for_training(env, episode_length=env.episode_length)
     st = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
@@ -71,10 +75,12 @@ def test_wrapper_truncates_and_resets_whole_state():
         st = step(st, act)
         dones.append(np.asarray(st.done))
         truncs.append(np.asarray(st.info["truncation"]))
-    assert np.all(dones[-1] == 1) and np.all(truncs[-1] == 1)     # horizon: truncation, bootstrap
+    assert np.all(dones[-1] == 1) and np.all(truncs[-1] == 1)  # horizon: truncation, bootstrap
     assert np.all(np.stack(dones[:-1]) == 0)
-    assert np.all(np.asarray(st.info["step"]) == 0)              # env info reset, not just obs
-    np.testing.assert_allclose(np.asarray(st.info["target"]), np.broadcast_to(env.task.proxy_start, (2, 3)))
+    assert np.all(np.asarray(st.info["step"]) == 0)  # env info reset, not just obs
+    np.testing.assert_allclose(
+        np.asarray(st.info["target"]), np.broadcast_to(env.task.proxy_start, (2, 3))
+    )
     assert np.all(np.asarray(st.info["steps"]) == env.episode_length)
     with pytest.raises(ValueError, match="action_repeat"):
         wrap_for_training(env, action_repeat=2)

@@ -17,9 +17,20 @@ _spec.loader.exec_module(st)
 def _run(root: pathlib.Path, task: str, suite: str, seed: int, cam: str, success: float) -> None:
     d = root / f"{task}-{cam}-s{seed}-shaped"
     d.mkdir(parents=True)
-    (d / "summary.json").write_text(json.dumps({
-        "task": task, "suite": suite, "seed": seed, "camera": cam, "reward": "shaped",
-        "success": success, "success_rate": success, "steps": 100}))
+    (d / "summary.json").write_text(
+        json.dumps(
+            {
+                "task": task,
+                "suite": suite,
+                "seed": seed,
+                "camera": cam,
+                "reward": "shaped",
+                "success": success,
+                "success_rate": success,
+                "steps": 100,
+            }
+        )
+    )
 
 
 def test_collect_and_table(tmp_path):
@@ -27,7 +38,7 @@ def test_collect_and_table(tmp_path):
         _run(tmp_path, "pull_drawer", "partmanip", seed, "front", ok)
     _run(tmp_path, "open_door", "partmanip", 0, "left", 0.0)
     _run(tmp_path, "pick_up_cube", "maniskill", 0, "front", 1.0)
-    (tmp_path / "unfinished").mkdir()                      # no summary.json: not a finished run
+    (tmp_path / "unfinished").mkdir()  # no summary.json: not a finished run
     rows = st.collect(tmp_path)
     assert len(rows) == 5 and sum(r["success"] for r in rows) == 3
     assert len(st.collect(tmp_path, tasks=["pull_drawer"])) == 3

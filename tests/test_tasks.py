@@ -8,11 +8,27 @@ import pytest
 from ag2jax import tasks
 from ag2jax.tasks.model import compile_task, goal_qpos
 
-FIRST_SET = {"pull_drawer", "push_drawer", "open_door", "close_door", "open_slide_cabinet",
-             "close_slide_cabinet", "pick_up_cube", "turn_on_switch", "turn_off_switch",
-             "press_button"}
-ALLOWED_GEOMS = {int(g) for g in (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_BOX,
-                 mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_SPHERE)}
+FIRST_SET = {
+    "pull_drawer",
+    "push_drawer",
+    "open_door",
+    "close_door",
+    "open_slide_cabinet",
+    "close_slide_cabinet",
+    "pick_up_cube",
+    "turn_on_switch",
+    "turn_off_switch",
+    "press_button",
+}
+ALLOWED_GEOMS = {
+    int(g)
+    for g in (
+        mujoco.mjtGeom.mjGEOM_PLANE,
+        mujoco.mjtGeom.mjGEOM_BOX,
+        mujoco.mjtGeom.mjGEOM_CAPSULE,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+    )
+}
 
 
 def test_registry_lists_first_set_and_twins():
@@ -35,15 +51,17 @@ def test_unknown_task_and_camera_and_override_errors():
 
 
 def test_success_bands_and_progress_match_ag2manip():
-    pull = tasks.get("pull_drawer")          # success |q - 0.4| < 0.05, score clip(q/0.4)
+    pull = tasks.get("pull_drawer")  # success |q - 0.4| < 0.05, score clip(q/0.4)
     assert bool(pull.success(jnp.array([0.36]))) and not bool(pull.success(jnp.array([0.34])))
     assert float(pull.progress(jnp.array([0.2]))) == pytest.approx(0.5)
-    button = tasks.get("press_button")       # success 0 < q < 0.02, score clip(50 (0.01 + q))
-    assert bool(button.success(jnp.array([0.005]))) and not bool(button.success(jnp.array([-0.001])))
+    button = tasks.get("press_button")  # success 0 < q < 0.02, score clip(50 (0.01 + q))
+    assert bool(button.success(jnp.array([0.005]))) and not bool(
+        button.success(jnp.array([-0.001]))
+    )
     assert float(button.progress(jnp.array([0.0]))) == pytest.approx(0.5)
-    switch = tasks.get("turn_on_switch")     # success |q + 0.7| < 0.2, score clip(-q/0.7)
+    switch = tasks.get("turn_on_switch")  # success |q + 0.7| < 0.2, score clip(-q/0.7)
     assert bool(switch.success(jnp.array([-0.55]))) and not bool(switch.success(jnp.array([-0.45])))
-    cube = tasks.get("pick_up_cube")         # success |p - g| < 0.1, score clip((0.166 - |p-g|)/0.166)
+    cube = tasks.get("pick_up_cube")  # success |p - g| < 0.1, score clip((0.166 - |p-g|)/0.166)
     p = jnp.array([0.0, 0.0, 1.234 + 0.083])
     assert float(cube.progress(p)) == pytest.approx(0.5, abs=1e-6)
     assert bool(cube.success(jnp.array([0.0, 0.05, 1.38])))
@@ -73,8 +91,8 @@ def test_scene_is_mjx_friendly_and_attach_points_come_from_the_handle(name):
     assert np.linalg.norm(world - task.proxy_start, axis=1).min() > 0.2
     # Start and goal states are inside the success band of exactly one of them.
     n = 1 if task.kind == "joint" else 3
-    x0 = jnp.asarray(tm.qpos0[tm.object_qadr:tm.object_qadr + n])
-    xg = jnp.asarray(goal_qpos(task, tm)[tm.object_qadr:tm.object_qadr + n])
+    x0 = jnp.asarray(tm.qpos0[tm.object_qadr : tm.object_qadr + n])
+    xg = jnp.asarray(goal_qpos(task, tm)[tm.object_qadr : tm.object_qadr + n])
     assert not bool(task.success(x0)) and bool(task.success(xg))
 
 

@@ -8,7 +8,8 @@ import pathlib
 import pytest
 
 _SPEC = importlib.util.spec_from_file_location(
-    "trace_summary", pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "trace_summary.py")
+    "trace_summary", pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "trace_summary.py"
+)
 ts = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(ts)
 
@@ -22,24 +23,37 @@ def _write(path, events):
 def test_kernel_time_kinds_and_idle_gaps(tmp_path):
     gpu = {"ph": "M", "pid": 7, "name": "process_name", "args": {"name": "/device:GPU:0"}}
     host = {"ph": "M", "pid": 1, "name": "process_name", "args": {"name": "/host:CPU"}}
-    k = lambda ts, dur, name, tid=1: {"ph": "X", "pid": 7, "tid": tid, "ts": ts, "dur": dur, "name": name}  # noqa: E731
-    _write(tmp_path / "plugins" / "profile" / "run", [
-        gpu, host,
-        {"ph": "X", "pid": 1, "tid": 1, "ts": 0, "dur": 1e6, "name": "python"},   # host: ignored
-        k(0, 100, "sm90_xmma_fprop_implicit_gemm_bf16"),
-        k(100, 30, "loop_maximum_fusion_1"),
-        k(130, 20, "loop_convert_fusion"),      # a fusion, although its name has "conv"
-        k(120, 60, "Memset 3", tid=2),          # overlaps on another stream: no gap
-        k(2180, 20, "nvjet_sm90_tst_256x128"),  # 2 ms idle before it
-        k(2205, 5, "cutlass_gemm_bf16"),        # 5 us idle before it
-    ])
+    k = lambda ts, dur, name, tid=1: {
+        "ph": "X",
+        "pid": 7,
+        "tid": tid,
+        "ts": ts,
+        "dur": dur,
+        "name": name,
+    }  # noqa: E731
+    _write(
+        tmp_path / "plugins" / "profile" / "run",
+        [
+            gpu,
+            host,
+            {"ph": "X", "pid": 1, "tid": 1, "ts": 0, "dur": 1e6, "name": "python"},  # host: ignored
+            k(0, 100, "sm90_xmma_fprop_implicit_gemm_bf16"),
+            k(100, 30, "loop_maximum_fusion_1"),
+            k(130, 20, "loop_convert_fusion"),  # a fusion, although its name has "conv"
+            k(120, 60, "Memset 3", tid=2),  # overlaps on another stream: no gap
+            k(2180, 20, "nvjet_sm90_tst_256x128"),  # 2 ms idle before it
+            k(2205, 5, "cutlass_gemm_bf16"),  # 5 us idle before it
+        ],
+    )
     s = ts.summarize(ts.find_trace(tmp_path))
     assert s["total_us"] == pytest.approx(235)
     assert s["span_us"] == pytest.approx(2210)
     assert s["by_kind"] == {"conv": 100, "gemm": 5, "fusion": 50, "copy": 60, "other": 20}
     assert s["gaps"] == 2 and s["gaps_over_1ms"] == 1
     assert s["idle_us"] == pytest.approx(2005) and s["idle_over_1ms_us"] == pytest.approx(2000)
-    assert s["largest_gaps"][0]["after"] == "Memset 3" and s["largest_gaps"][0]["at_us"] == pytest.approx(180)
+    assert s["largest_gaps"][0]["after"] == "Memset 3" and s["largest_gaps"][0][
+        "at_us"
+    ] == pytest.approx(180)
     assert ts.kernel_kind("loop_convert_fusion") == "fusion"
     assert [r[0] for r in s["by_kernel"]][:2] == ["sm90_xmma_fprop_implicit_gemm_bf16", "Memset 3"]
 
@@ -47,7 +61,12 @@ def test_kernel_time_kinds_and_idle_gaps(tmp_path):
 def test_a_trace_without_device_kernels_or_files_is_an_error(tmp_path):
     with pytest.raises(FileNotFoundError, match="no perfetto_trace.json.gz"):
         ts.find_trace(tmp_path)
-    _write(tmp_path, [{"ph": "M", "pid": 1, "name": "process_name", "args": {"name": "/host:CPU"}},
-                      {"ph": "X", "pid": 1, "tid": 1, "ts": 0, "dur": 5, "name": "python"}])
+    _write(
+        tmp_path,
+        [
+            {"ph": "M", "pid": 1, "name": "process_name", "args": {"name": "/host:CPU"}},
+            {"ph": "X", "pid": 1, "tid": 1, "ts": 0, "dur": 5, "name": "python"},
+        ],
+    )
     with pytest.raises(ValueError, match="no device kernel events"):
         ts.summarize(ts.find_trace(tmp_path))

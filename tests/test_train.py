@@ -9,14 +9,25 @@ import pytest
 
 from ag2jax.rl.config import TrainConfig, load_config
 
-TINY = dict(num_envs=8, unroll_length=10, batch_size=8, num_minibatches=2, num_updates_per_batch=2,
-            num_timesteps=1600, num_checkpoints=2, num_eval_envs=16, eval_episodes=16, video_size=32,
-            image_size=32)   # evaluation sizes as ORACLE's: same eval graphs, compiled once
+TINY = dict(
+    num_envs=8,
+    unroll_length=10,
+    batch_size=8,
+    num_minibatches=2,
+    num_updates_per_batch=2,
+    num_timesteps=1600,
+    num_checkpoints=2,
+    num_eval_envs=16,
+    eval_episodes=16,
+    video_size=32,
+    image_size=32,
+)  # evaluation sizes as ORACLE's: same eval graphs, compiled once
 
 
 @pytest.fixture(scope="module")
 def encoder_dir(tmp_path_factory):
     from ag2jax.vision.resnet import EncoderConfig, init_encoder, save_encoder
+
     cfg = EncoderConfig(depth=18, embed_dim=32, dtype="bfloat16")
     path = tmp_path_factory.mktemp("enc") / "encoder"
     save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
@@ -32,7 +43,10 @@ def _artefacts(run: pathlib.Path):
 
 def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     from ag2jax.api import train
-    cfg = load_config("pull_drawer", "cpu", {**TINY, "encoder": str(encoder_dir), "out_dir": str(tmp_path)})
+
+    cfg = load_config(
+        "pull_drawer", "cpu", {**TINY, "encoder": str(encoder_dir), "out_dir": str(tmp_path)}
+    )
     res = train(cfg, log=lambda m: None)
     _artefacts(res.run_dir)
     s = json.loads((res.run_dir / "summary.json").read_text())
@@ -40,7 +54,7 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     # the proxy episode is always kept (for `ag2jax retarget RUN_DIR`); no retargeting was asked for
     assert (res.run_dir / "proxy_trajectory.npz").is_file() and "retarget" not in s
     assert [m["step"] for m in res.metrics] == [0, 800, 1600]
-    assert np.isfinite(res.metrics[-1]["episode/sum_reward"])       # training episodes, visual reward
+    assert np.isfinite(res.metrics[-1]["episode/sum_reward"])  # training episodes, visual reward
     assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0
     stored = json.loads((res.run_dir / "config.json").read_text())
     assert TrainConfig.from_dict(stored).ppo == cfg.ppo
@@ -50,32 +64,56 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
 
 # Shared by the oracle-learning and resume tests: identical graphs, so the second test hits the
 # compilation cache. 5 PPO updates of 1600 env steps per epoch.
-ORACLE = dict(reward="oracle", num_envs=16, unroll_length=25, batch_size=16, num_minibatches=4,
-              num_updates_per_batch=4, num_eval_envs=16, eval_episodes=16, video_size=32, learning_rate=1e-3)
+ORACLE = dict(
+    reward="oracle",
+    num_envs=16,
+    unroll_length=25,
+    batch_size=16,
+    num_minibatches=4,
+    num_updates_per_batch=4,
+    num_eval_envs=16,
+    eval_episodes=16,
+    video_size=32,
+    learning_rate=1e-3,
+)
 
 
 def test_oracle_ppo_improves_success(tmp_path):
     from ag2jax.api import train
-    cfg = load_config("pull_drawer", "cpu", {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 32000,
-                                             "num_checkpoints": 4, "retarget": True})
+
+    cfg = load_config(
+        "pull_drawer",
+        "cpu",
+        {
+            **ORACLE,
+            "out_dir": str(tmp_path),
+            "num_timesteps": 32000,
+            "num_checkpoints": 4,
+            "retarget": True,
+        },
+    )
     res = train(cfg, log=lambda m: None)
     first, last = res.metrics[0], res.metrics[-1]
-    assert first["step"] == 0          # brax's evaluation of the untrained policy
+    assert first["step"] == 0  # brax's evaluation of the untrained policy
     assert last["eval/episode_final_success"] > first["eval/episode_final_success"]
     assert res.success_rate > 0.0
     # retarget=True: the trained policy's proxy episode is saved and retargeted to the Panda.
     assert (res.run_dir / "proxy_trajectory.npz").is_file()
     rt = json.loads((res.run_dir / "summary.json").read_text())["retarget"]
     assert isinstance(rt["robot_success"], bool)
-    if "error" not in rt:              # the policy attached: joints and the robot video exist
+    if "error" not in rt:  # the policy attached: joints and the robot video exist
         assert (res.run_dir / "retarget" / "joints.npz").is_file()
 
 
 def test_resume_after_kill_reaches_same_steps(tmp_path):
     from ag2jax import api
     from ag2jax.rl.ppo import list_checkpoints
-    cfg = load_config("pull_drawer", "cpu", {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 24000,
-                                             "num_checkpoints": 3})
+
+    cfg = load_config(
+        "pull_drawer",
+        "cpu",
+        {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 24000, "num_checkpoints": 3},
+    )
 
     class Killed(RuntimeError):
         pass
@@ -93,12 +131,14 @@ def test_resume_after_kill_reaches_same_steps(tmp_path):
     assert [s for s, _ in list_checkpoints(run)] == [8000, 16000, 24000]
     assert res.summary["steps"] == 24000 and (run / "summary.json").is_file()
     import csv
+
     steps = [int(float(r["step"])) for r in csv.DictReader((run / "metrics.csv").open())]
     assert steps == [0, 8000, 16000, 24000]
 
 
 def test_bad_inputs(tmp_path):
     from ag2jax.api import train
+
     with pytest.raises(ValueError, match="unknown task 'nope'"):
         load_config("nope")
     with pytest.raises(ValueError, match="unknown camera 'top'.*front"):
@@ -111,7 +151,9 @@ def test_bad_inputs(tmp_path):
         load_config("pull_drawer", "tpu")
     with pytest.raises(ValueError, match="reward mode"):
         load_config("pull_drawer", overrides={"reward": "sparse"})
-    cfg = load_config("pull_drawer", overrides={"encoder": str(tmp_path / "missing"), "out_dir": str(tmp_path)})
+    cfg = load_config(
+        "pull_drawer", overrides={"encoder": str(tmp_path / "missing"), "out_dir": str(tmp_path)}
+    )
     with pytest.raises(FileNotFoundError, match="encoder path .*missing"):
         train(cfg, log=lambda m: None)
     with pytest.raises(FileNotFoundError, match="not a run directory"):
@@ -120,9 +162,23 @@ def test_bad_inputs(tmp_path):
 
 def test_cli_errors(capsys, tmp_path):
     from ag2jax.cli import main
+
     assert main(["train", "--task", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown task 'nope'" in capsys.readouterr().err
-    assert main(["train", "--task", "pull_drawer", "--encoder", str(tmp_path / "x"), "--out", str(tmp_path)]) == 2
+    assert (
+        main(
+            [
+                "train",
+                "--task",
+                "pull_drawer",
+                "--encoder",
+                str(tmp_path / "x"),
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 2
+    )
     assert "encoder path" in capsys.readouterr().err
 
 
@@ -142,7 +198,9 @@ def test_agent_and_retarget_options_are_validated():
     from ag2jax.rl.config import load_config
 
     assert load_config("pull_drawer", "cpu", {"agent": "franka"}).agent == "franka"
-    with pytest.raises(ValueError, match="unknown agent 'ur5'; valid: \\['proxy', 'franka', 'franka_ee'\\]"):
+    with pytest.raises(
+        ValueError, match="unknown agent 'ur5'; valid: \\['proxy', 'franka', 'franka_ee'\\]"
+    ):
         load_config("pull_drawer", "cpu", {"agent": "ur5"})
     with pytest.raises(ValueError, match="retarget=True needs agent='proxy'"):
         load_config("pull_drawer", "cpu", {"agent": "franka", "retarget": True})
@@ -157,16 +215,22 @@ def test_env_and_renderer_options_and_cli_set(tmp_path):
     cfg = load_config("pull_drawer", "cpu")
     assert cfg.interact_radius == 0.2 and cfg.render_caster == "fused"  # experiments/ defaults
     assert _agent_env(cfg).config.interact_radius == 0.2
-    assert TrainConfig(task=cfg.task).interact_radius == 0.10           # the paper's, in code
+    assert TrainConfig(task=cfg.task).interact_radius == 0.10  # the paper's, in code
     with pytest.raises(ValueError, match="render_caster 'gl'; valid: \\['mjx', 'fused'\\]"):
         load_config("pull_drawer", "cpu", {"render_caster": "gl"})
     with pytest.raises(ValueError, match="interact_radius"):
         load_config("pull_drawer", "cpu", {"interact_radius": -1.0})
     assert parse_sets(["image_size=64", "render_caster=fused", "hidden_layers=[64, 64]"]) == {
-        "image_size": 64, "render_caster": "fused", "hidden_layers": [64, 64]}
+        "image_size": 64,
+        "render_caster": "fused",
+        "hidden_layers": [64, 64],
+    }
     with pytest.raises(ValueError, match="KEY=VALUE"):
         parse_sets(["image_size"])
-    assert main(["train", "--task", "pull_drawer", "--set", "bogus_key=1", "--out", str(tmp_path)]) == 2
+    assert (
+        main(["train", "--task", "pull_drawer", "--set", "bogus_key=1", "--out", str(tmp_path)])
+        == 2
+    )
 
 
 def test_native_franka_agent_trains(tmp_path):
@@ -176,13 +240,20 @@ def test_native_franka_agent_trains(tmp_path):
     from ag2jax.api import build_env
     from ag2jax.retarget.robot_env import FrankaEnv
     from ag2jax.rl.ppo import list_checkpoints, run_ppo
+
     cfg = load_config("pull_drawer", "cpu", {**TINY, "reward": "oracle", "agent": "franka"})
     env, goal = build_env(cfg)
     assert isinstance(env, FrankaEnv) and goal.shape == (32, 32, 3)
     seen = []
-    _, params = run_ppo(env, cfg.ppo, cfg.seed, tmp_path, run_evals=False,
-                        on_eval=lambda step, m: seen.append((step, m)))
-    assert [step for step, _ in seen] == [800, 1600]      # no evaluator: no step-0 entry
+    _, params = run_ppo(
+        env,
+        cfg.ppo,
+        cfg.seed,
+        tmp_path,
+        run_evals=False,
+        on_eval=lambda step, m: seen.append((step, m)),
+    )
+    assert [step for step, _ in seen] == [800, 1600]  # no evaluator: no step-0 entry
     assert np.isfinite(seen[-1][1]["episode/sum_reward"])
     assert [step for step, _ in list_checkpoints(tmp_path)] == [800, 1600]
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(params))

@@ -52,8 +52,11 @@ def write_frames(folder: pathlib.Path, names: list[str], indices: list[int]) -> 
 
 
 def test_helpers():
-    assert sorted(["f10.png", "f2.png", "f1.png"], key=natural_key) == ["f1.png", "f2.png",
-                                                                       "f10.png"]
+    assert sorted(["f10.png", "f2.png", "f1.png"], key=natural_key) == [
+        "f1.png",
+        "f2.png",
+        "f10.png",
+    ]
     np.testing.assert_array_equal(uniform_indices(10, 4), [0, 3, 6, 9])
     np.testing.assert_array_equal(uniform_indices(3, 8), [0, 1, 2])
 
@@ -79,8 +82,9 @@ def test_video_folder_formats_rgb_and_corrupt_skip(tmp_path, caplog):
     skipped = {s.clip_id: s for s in reader.skipped}
     assert set(skipped) == {"corrupt", "short"}
     assert skipped["corrupt"].path.endswith("corrupt.mp4")
-    assert "could not open" in skipped["corrupt"].reason or "no decodable" in skipped[
-        "corrupt"].reason
+    assert (
+        "could not open" in skipped["corrupt"].reason or "no decodable" in skipped["corrupt"].reason
+    )
     assert "only 2 frame(s)" in skipped["short"].reason
     assert sum("skipping clip" in r.message for r in caplog.records) == 2
     assert len(list(reader)) == 3 and len(reader.skipped) == 2  # a second pass starts afresh
@@ -129,8 +133,11 @@ def _epic_root(tmp_path: pathlib.Path) -> pathlib.Path:
     (root / "P01" / "videos").mkdir(parents=True)
     write_video(root / "P01" / "videos" / "P01_01.avi", 20)
     (root / "P01" / "videos" / "P01_01.avi").rename(root / "P01" / "videos" / "P01_01.MP4")
-    write_frames(root / "P02" / "rgb_frames" / "P02_03",
-                 [f"frame_{k:010d}.jpg" for k in range(1, 11)], list(range(10)))
+    write_frames(
+        root / "P02" / "rgb_frames" / "P02_03",
+        [f"frame_{k:010d}.jpg" for k in range(1, 11)],
+        list(range(10)),
+    )
     return root
 
 
@@ -142,7 +149,8 @@ def test_epic_reader_videos_and_frame_folders(tmp_path):
         "P01_01_0,P01,P01_01,open drawer,3,10\n"
         "P02_03_7,P02,P02_03,take cup,2,6\n"
         "P03_01_0,P03,P03_01,missing,1,5\n"
-        "P01_01_9,P01,P01_01,past the end,15,40\n")
+        "P01_01_9,P01,P01_01,past the end,15,40\n"
+    )
     reader = EpicReader(root, csv)
     clips = {c.clip_id: c for c in reader}
     assert set(clips) == {"P01_01_0", "P02_03_7"}

@@ -8,8 +8,16 @@ import numpy as np
 import pytest
 
 from ag2jax.vision.resnet import (
-    IMAGENET_MEAN, IMAGENET_STD, EncoderConfig, ImageNetNormalize, build_encoder, embed, embed_train,
-    init_encoder, load_encoder, save_encoder,
+    IMAGENET_MEAN,
+    IMAGENET_STD,
+    EncoderConfig,
+    ImageNetNormalize,
+    build_encoder,
+    embed,
+    embed_train,
+    init_encoder,
+    load_encoder,
+    save_encoder,
 )
 
 CFG = EncoderConfig(depth=18, embed_dim=16)
@@ -52,7 +60,9 @@ def test_shapes_and_dtypes(variables, embed_jit, size):
 
 def test_compute_dtype_is_bf16(variables):
     _, inter = jax.eval_shape(  # dtypes only: no compilation needed
-        lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=True), variables, _images(1, 32)
+        lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=True),
+        variables,
+        _images(1, 32),
     )
     assert inter["intermediates"]["stem_conv"]["__call__"][0].dtype == jnp.bfloat16
     assert inter["intermediates"]["head"]["__call__"][0].dtype == jnp.float32
@@ -61,7 +71,9 @@ def test_compute_dtype_is_bf16(variables):
 def test_imagenet_normalisation_inside_module(variables):
     gray = np.full((1, 32, 32, 3), 128, np.uint8)
     capture = lambda mdl, name: isinstance(mdl, ImageNetNormalize)  # noqa: E731
-    _, inter = jax.jit(lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=capture))(variables, gray)
+    _, inter = jax.jit(lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=capture))(
+        variables, gray
+    )
     normed = np.asarray(inter["intermediates"]["normalize"]["__call__"][0])
     want = (128 / 255 - np.array(IMAGENET_MEAN)) / np.array(IMAGENET_STD)
     np.testing.assert_allclose(normed[0, 5, 7], want, rtol=1e-6)
@@ -77,8 +89,12 @@ def test_train_and_inference_batchnorm_differ(variables, embed_jit):
     new_mean = np.asarray(new_stats["stem_bn"]["mean"])
     assert not np.allclose(old_mean, new_mean)
     # Inference is per-sample: an image's embedding does not depend on the rest of the batch.
-    np.testing.assert_allclose(np.asarray(embed_jit(variables, np.concatenate([x[:1], x[:1], x[2:]]))[0]), z_inf[0],
-                               rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(embed_jit(variables, np.concatenate([x[:1], x[:1], x[2:]]))[0]),
+        z_inf[0],
+        rtol=1e-5,
+        atol=1e-5,
+    )
 
 
 @pytest.mark.parametrize("depth", [0, 101, 51, "50"])
@@ -117,7 +133,9 @@ def test_embed_inside_jit_and_scan(variables, embed_jit):
         return jax.lax.scan(lambda c, xb: (c, embed(v, xb, CFG)), 0, xs)[1]
 
     parts = np.asarray(chunked(variables, x.reshape(2, 2, 32, 32, 3))).reshape(4, -1)
-    np.testing.assert_allclose(parts, whole, rtol=2e-2, atol=2e-2)  # bf16 compute, different batch shapes
+    np.testing.assert_allclose(
+        parts, whole, rtol=2e-2, atol=2e-2
+    )  # bf16 compute, different batch shapes
     assert np.abs(whole).max() > 1e-3
 
 
@@ -130,15 +148,19 @@ def test_save_load_round_trip_and_refuse_overwrite(variables, embed_jit, tmp_pat
     for a, b in zip(jax.tree.leaves(loaded), jax.tree.leaves(variables)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     x = _images(2, 32, seed=3)
-    np.testing.assert_array_equal(np.asarray(embed_jit(loaded, x)), np.asarray(embed_jit(variables, x)))
+    np.testing.assert_array_equal(
+        np.asarray(embed_jit(loaded, x)), np.asarray(embed_jit(variables, x))
+    )
 
     with pytest.raises(FileExistsError, match="overwrite=True"):
         save_encoder(path, variables, CFG)
     bumped = jax.tree.map(lambda a: a + 1.0, variables)
     save_encoder(path, bumped, CFG, overwrite=True)
     again, _ = load_encoder(path)
-    np.testing.assert_array_equal(np.asarray(again["params"]["head"]["bias"]),
-                                  np.asarray(variables["params"]["head"]["bias"]) + 1.0)
+    np.testing.assert_array_equal(
+        np.asarray(again["params"]["head"]["bias"]),
+        np.asarray(variables["params"]["head"]["bias"]) + 1.0,
+    )
 
     other = tmp_path / "not_an_encoder"
     other.mkdir()

@@ -8,7 +8,12 @@ import numpy as np
 import pytest
 
 from ag2jax.vision.losses import (
-    sample_frame_indices, sample_negative_indices, sample_vip_indices, similarity, tcn_loss, vip_loss,
+    sample_frame_indices,
+    sample_negative_indices,
+    sample_vip_indices,
+    similarity,
+    tcn_loss,
+    vip_loss,
 )
 
 # 3 clips x (frames i, j, k) x 2 dims, chosen by hand.
@@ -34,7 +39,11 @@ def _expected_tcn(z, neg, lambda_l1=1e-5, lambda_l2=1e-5):
         zi, zj, zk = z[b]
         for anchor, hard, role in ((zi, zk, 0), (zk, zi, 2)):
             pos = math.exp(-_dist(anchor, zj))
-            den = pos + math.exp(-_dist(anchor, hard)) + sum(math.exp(-_dist(anchor, z[n][role])) for n in neg[b])
+            den = (
+                pos
+                + math.exp(-_dist(anchor, hard))
+                + sum(math.exp(-_dist(anchor, z[n][role])) for n in neg[b])
+            )
             total += -math.log(pos / den) / 2.0
     l_tcn = total / len(z)
     flat = z.reshape(-1, z.shape[-1])
@@ -51,13 +60,19 @@ def test_tcn_matches_hand_computation():
     np.testing.assert_allclose(float(m["l2"]), want_l2, rtol=1e-6)
     np.testing.assert_allclose(float(total), want_total, rtol=1e-5)
     # Heavier regulariser weights enter linearly.
-    weighted = jax.jit(lambda z, n: tcn_loss(z, n, lambda_tcn=2.0, lambda_l1=0.5, lambda_l2=0.25)[0])
+    weighted = jax.jit(
+        lambda z, n: tcn_loss(z, n, lambda_tcn=2.0, lambda_l1=0.5, lambda_l2=0.25)[0]
+    )
     total2 = weighted(jnp.asarray(Z_TOY), jnp.asarray(NEG_TOY))
-    np.testing.assert_allclose(float(total2), 2 * want_tcn + 0.5 * want_l1 + 0.25 * want_l2, rtol=1e-5)
+    np.testing.assert_allclose(
+        float(total2), 2 * want_tcn + 0.5 * want_l1 + 0.25 * want_l2, rtol=1e-5
+    )
 
 
 def test_similarity_is_negative_unsquared_distance():
-    np.testing.assert_allclose(float(similarity(jnp.array([0.0, 0.0]), jnp.array([3.0, 4.0]))), -5.0, rtol=1e-6)
+    np.testing.assert_allclose(
+        float(similarity(jnp.array([0.0, 0.0]), jnp.array([3.0, 4.0]))), -5.0, rtol=1e-6
+    )
 
 
 def test_gradient_step_lowers_tcn_loss():
@@ -100,12 +115,16 @@ def test_negatives_never_from_same_clip():
     assert draws.min() >= 0 and draws.max() < batch
     own = np.arange(batch)[None, :, None]
     assert not np.any(draws == own), "a negative came from the anchor's own clip"
-    assert all(len(set(row)) == n for row in draws.reshape(-1, n)), "negatives within a row must be distinct"
+    assert all(len(set(row)) == n for row in draws.reshape(-1, n)), (
+        "negatives within a row must be distinct"
+    )
     assert len({tuple(map(tuple, d)) for d in draws}) > 100  # actually random
     assert set(np.unique(draws[:, 0])) == set(range(1, batch))  # every other clip gets used
     # Deterministic in the key.
     k = jax.random.PRNGKey(7)
-    np.testing.assert_array_equal(sample_negative_indices(k, batch, n), sample_negative_indices(k, batch, n))
+    np.testing.assert_array_equal(
+        sample_negative_indices(k, batch, n), sample_negative_indices(k, batch, n)
+    )
 
 
 def test_negative_sampler_needs_enough_clips():
@@ -116,7 +135,9 @@ def test_negative_sampler_needs_enough_clips():
 
 def test_frame_sampler_sorted_distinct_in_range():
     lengths = np.array([3, 4, 5, 17, 1000], np.int32)
-    idx = jax.jit(jax.vmap(lambda k: sample_frame_indices(k, lengths)))(jax.random.split(jax.random.PRNGKey(2), 2000))
+    idx = jax.jit(jax.vmap(lambda k: sample_frame_indices(k, lengths)))(
+        jax.random.split(jax.random.PRNGKey(2), 2000)
+    )
     idx = np.asarray(idx)
     assert idx.shape == (2000, 5, 3) and idx.dtype == np.int32
     assert np.all(idx[..., 0] >= 0)
@@ -139,7 +160,13 @@ def test_vip_sampler_order():
     keys = jax.random.split(jax.random.PRNGKey(3), 1000)
     idx = np.asarray(jax.jit(jax.vmap(lambda k: sample_vip_indices(k, lengths)))(keys))
     s, t, t1, g = np.moveaxis(idx, -1, 0)
-    assert np.all(s >= 0) and np.all(s <= t) and np.all(t1 == t + 1) and np.all(t1 <= g) and np.all(g < lengths)
+    assert (
+        np.all(s >= 0)
+        and np.all(s <= t)
+        and np.all(t1 == t + 1)
+        and np.all(t1 <= g)
+        and np.all(g < lengths)
+    )
     assert np.all(s < g)
 
 
@@ -149,7 +176,11 @@ def _expected_vip(z, neg, gamma):
     first = (1 - gamma) * np.mean([d(c[0], c[3]) for c in z])
     terms = [1 + gamma * d(c[2], c[3]) - d(c[1], c[3]) for c in z]
     if neg is not None:
-        terms += [1 + gamma * d(z[n][2], z[b][3]) - d(z[n][1], z[b][3]) for b in range(len(z)) for n in neg[b]]
+        terms += [
+            1 + gamma * d(z[n][2], z[b][3]) - d(z[n][1], z[b][3])
+            for b in range(len(z))
+            for n in neg[b]
+        ]
     return first + math.log(np.mean([math.exp(x) for x in terms]))
 
 
@@ -163,7 +194,9 @@ def test_vip_matches_hand_computation():
     )
     # Clip 0, by hand, gamma=0.5: ||z0-g||=4, exponent 1 + 0.5*2 - 3 = -1; clip 1: 3 and 1 + 0.75 - 2 = -0.25.
     hand = 0.5 * (4 + 3) / 2 + math.log((math.exp(-1.0) + math.exp(-0.25)) / 2)
-    total, m = jax.jit(lambda z: vip_loss(z, gamma=0.5, lambda_l1=0.0, lambda_l2=0.0))(jnp.asarray(z))
+    total, m = jax.jit(lambda z: vip_loss(z, gamma=0.5, lambda_l1=0.0, lambda_l2=0.0))(
+        jnp.asarray(z)
+    )
     np.testing.assert_allclose(float(m["l_vip"]), hand, rtol=1e-5)
     np.testing.assert_allclose(float(total), hand, rtol=1e-5)
     neg = np.array([[1], [0]], np.int32)

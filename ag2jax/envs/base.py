@@ -23,10 +23,11 @@ from ag2jax.render.raycast import RenderConfig, make_renderer
 class RewardFn(Protocol):
     """Pluggable reward. ``reset`` returns extra info entries; ``__call__`` the step reward."""
 
-    def reset(self, env: "TaskEnv", data: mjx.Data) -> dict[str, jax.Array]: ...
+    def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]: ...
 
-    def __call__(self, env: "TaskEnv", data: mjx.Data,
-                 info: dict[str, jax.Array]) -> tuple[jax.Array, dict[str, jax.Array]]: ...
+    def __call__(
+        self, env: TaskEnv, data: mjx.Data, info: dict[str, jax.Array]
+    ) -> tuple[jax.Array, dict[str, jax.Array]]: ...
 
 
 class ProgressReward:
@@ -80,14 +81,14 @@ class TaskEnv(Env):
         """(q,) for joint tasks, the body position (3,) for free ones."""
         n = 1 if self.task.kind == "joint" else 3
         a = self.tm.object_qadr
-        return d.qpos[a:a + n]
+        return d.qpos[a : a + n]
 
     def object_obs(self, d: mjx.Data) -> jax.Array:
         """Joint (q, q_dot), or free body (position, quaternion, linear + angular velocity)."""
         qa, da = self.tm.object_qadr, self.tm.object_dadr
         if self.task.kind == "joint":
             return jnp.stack([d.qpos[qa], d.qvel[da]])
-        return jnp.concatenate([d.qpos[qa:qa + 7], d.qvel[da:da + 6]])
+        return jnp.concatenate([d.qpos[qa : qa + 7], d.qvel[da : da + 6]])
 
     def nearest_attach(self, d: mjx.Data) -> jax.Array:
         p = self.proxy_pos(d)
@@ -99,13 +100,19 @@ class TaskEnv(Env):
         return (info["step"].astype(jnp.float32) / self.episode_length)[None]
 
     def _metrics(self, d, info, nan_reset) -> dict[str, jax.Array]:
-        return {"success": info["success"], "progress": self.task.progress(self.object_state(d)),
-                "phase": info["phase"], "nan_reset": nan_reset}
+        return {
+            "success": info["success"],
+            "progress": self.task.progress(self.object_state(d)),
+            "phase": info["phase"],
+            "nan_reset": nan_reset,
+        }
 
     def _physics(self, d: mjx.Data, n: int) -> mjx.Data:
         """``n`` MJX physics steps."""
+
         def body(dd, _):
             return mjx.step(self.mjx_model, dd), None
+
         return jax.lax.scan(body, d, None, length=n)[0]
 
     # ----------------------------------------------------------------- reset / step tail
@@ -129,8 +136,14 @@ class TaskEnv(Env):
         d = self._data0
         info = self._start_info()
         zero = jnp.zeros((), jnp.float32)
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=zero, done=zero,
-                     metrics=self._metrics(d, info, zero), info=info)
+        return State(
+            pipeline_state=d,
+            obs=self._obs(d, info),
+            reward=zero,
+            done=zero,
+            metrics=self._metrics(d, info, zero),
+            info=info,
+        )
 
     def _finish(self, d: mjx.Data, info: dict[str, jax.Array], **updates) -> State:
         """Latches success, computes the reward, guards NaNs and marks the horizon.
@@ -141,8 +154,9 @@ class TaskEnv(Env):
         """
         ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
         step = info["step"] + 1
-        success = jnp.maximum(info["success"],
-                              self.task.success(self.object_state(d)).astype(jnp.float32))
+        success = jnp.maximum(
+            info["success"], self.task.success(self.object_state(d)).astype(jnp.float32)
+        )
         info.update(step=step, success=success, **updates)
         reward, extra = self.reward_fn(self, d, info)
         info.update(extra)
@@ -153,8 +167,14 @@ class TaskEnv(Env):
         nan_reset = (~ok).astype(jnp.float32)
         done = ((step >= self.episode_length) | ~ok).astype(jnp.float32)
         info["truncation"] = done
-        return State(pipeline_state=d, obs=self._obs(d, info), reward=reward, done=done,
-                     metrics=self._metrics(d, info, nan_reset), info=info)
+        return State(
+            pipeline_state=d,
+            obs=self._obs(d, info),
+            reward=reward,
+            done=done,
+            metrics=self._metrics(d, info, nan_reset),
+            info=info,
+        )
 
     # ----------------------------------------------------------------- rendering
     def renderer(self, cfg: RenderConfig = RenderConfig()):

@@ -21,8 +21,9 @@ from brax.envs.base import State
 from ag2jax.envs.proxy_env import ProxyEnv
 
 
-def expert_action(env: ProxyEnv, state: State, k_p: float = 12.0, k_e: float = 4.0,
-                  k_d: float = 0.6) -> jax.Array:
+def expert_action(
+    env: ProxyEnv, state: State, k_p: float = 12.0, k_e: float = 4.0, k_d: float = 0.6
+) -> jax.Array:
     d, info = state.pipeline_state, state.info
     task, tm = env.task, env.tm
     p = env.proxy_pos(d)
@@ -40,10 +41,10 @@ def expert_action(env: ProxyEnv, state: State, k_p: float = 12.0, k_e: float = 4
         vel = d.qvel[tm.object_dadr] / travel
         u = jnp.clip(k_e * err - k_d * vel, -1.0, 1.0)
     else:
-        pos = d.qpos[tm.object_qadr:tm.object_qadr + 3]
+        pos = d.qpos[tm.object_qadr : tm.object_qadr + 3]
         delta = jnp.asarray(task.goal) - pos
         w = delta
-        vel = d.qvel[tm.object_dadr:tm.object_dadr + 3]
+        vel = d.qvel[tm.object_dadr : tm.object_dadr + 3]
         dist = jnp.linalg.norm(delta)
         u = jnp.clip(k_e * dist / travel - k_d * (vel @ delta) / (dist + 1e-6) / travel, -1.0, 1.0)
     push = u * w / (jnp.linalg.norm(w) + 1e-9)

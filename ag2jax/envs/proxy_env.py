@@ -42,8 +42,8 @@ from ag2jax.tasks.model import ProxyGains, compile_task
 class ProxyEnvConfig:
     """Settings of the proxy agent. ``max_force=None`` takes the task's own limit."""
 
-    interact_radius: float = 0.10   # the paper's value; Ag2Manip's code used 0.2 m
-    max_speed: float = 1.5          # m/s of the PD target at |a| = 1
+    interact_radius: float = 0.10  # the paper's value; Ag2Manip's code used 0.2 m
+    max_speed: float = 1.5  # m/s of the PD target at |a| = 1
     max_force: float | None = None  # N
     gains: ProxyGains = ProxyGains()
 
@@ -57,8 +57,12 @@ class ProxyEnvConfig:
 class ProxyEnv(TaskEnv):
     """A functional MJX env: ``reset(rng) -> State``, ``step(state, action) -> State``."""
 
-    def __init__(self, task: TaskConfig | str, config: ProxyEnvConfig = ProxyEnvConfig(),
-                 reward_fn: RewardFn | None = None):
+    def __init__(
+        self,
+        task: TaskConfig | str,
+        config: ProxyEnvConfig = ProxyEnvConfig(),
+        reward_fn: RewardFn | None = None,
+    ):
         self.task = tasks_lib.get(task) if isinstance(task, str) else task
         self.config = config
         self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
@@ -83,26 +87,40 @@ class ProxyEnv(TaskEnv):
     # ----------------------------------------------------------------- state helpers
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
         a = self.tm.proxy_qadr
-        return d.qpos[a:a + 3]
+        return d.qpos[a : a + 3]
 
     def proxy_vel(self, d: mjx.Data) -> jax.Array:
         a = self.tm.proxy_dadr
-        return d.qvel[a:a + 3]
+        return d.qvel[a : a + 3]
 
     def _obs(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         p = self.proxy_pos(d)
-        return jnp.concatenate([p, self.proxy_vel(d), self.nearest_attach(d) - p, info["phase"][None],
-                                self.object_obs(d), self.time_feature(info)]).astype(jnp.float32)
+        return jnp.concatenate(
+            [
+                p,
+                self.proxy_vel(d),
+                self.nearest_attach(d) - p,
+                info["phase"][None],
+                self.object_obs(d),
+                self.time_feature(info),
+            ]
+        ).astype(jnp.float32)
 
     def _initial_info(self) -> dict[str, jax.Array]:
         zero = jnp.zeros((), jnp.float32)
-        return {"step": jnp.zeros((), jnp.int32), "target": self._start, "phase": zero,
-                "attach_idx": jnp.zeros((), jnp.int32), "success": zero, "truncation": zero}
+        return {
+            "step": jnp.zeros((), jnp.int32),
+            "target": self._start,
+            "phase": zero,
+            "attach_idx": jnp.zeros((), jnp.int32),
+            "success": zero,
+            "truncation": zero,
+        }
 
     def _with_proxy_at(self, d: mjx.Data, pos: jax.Array, where: jax.Array) -> mjx.Data:
         a, v = self.tm.proxy_qadr, self.tm.proxy_dadr
-        qpos = d.qpos.at[a:a + 3].set(jnp.where(where, pos, d.qpos[a:a + 3]))
-        qvel = d.qvel.at[v:v + 3].set(jnp.where(where, 0.0, d.qvel[v:v + 3]))
+        qpos = d.qpos.at[a : a + 3].set(jnp.where(where, pos, d.qpos[a : a + 3]))
+        qvel = d.qvel.at[v : v + 3].set(jnp.where(where, 0.0, d.qvel[v : v + 3]))
         return d.replace(qpos=qpos, qvel=qvel)
 
     def step(self, state: State, action: jax.Array) -> State:
@@ -113,8 +131,9 @@ class ProxyEnv(TaskEnv):
         idx = info["attach_idx"]
 
         # Exploration moves the PD target; interaction pushes on the object.
-        explore_target = jnp.clip(info["target"] + self.config.max_speed * self.dt * a,
-                                  self._lo, self._hi)
+        explore_target = jnp.clip(
+            info["target"] + self.config.max_speed * self.dt * a, self._lo, self._hi
+        )
         c = self.attach_world(d)[idx]
         force = self.max_force * a / jnp.maximum(1.0, jnp.linalg.norm(a))
         force = jnp.where(interacting, force, 0.0)
@@ -133,8 +152,9 @@ class ProxyEnv(TaskEnv):
         phase = jnp.where(interacting | attach_now, 1.0, 0.0)
         d = self._with_proxy_at(d, att[idx], phase > 0.5)
 
-        return self._finish(d, info, target=jnp.where(phase > 0.5, att[idx], target), phase=phase,
-                            attach_idx=idx)
+        return self._finish(
+            d, info, target=jnp.where(phase > 0.5, att[idx], target), phase=phase, attach_idx=idx
+        )
 
 
 def make(task: TaskConfig | str, **config_overrides: Any) -> ProxyEnv:

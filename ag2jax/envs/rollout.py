@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 from brax.envs.base import State
@@ -12,16 +12,22 @@ from ag2jax.envs.proxy_env import ProxyEnv
 Policy = Callable[[State], jax.Array]
 
 
-def rollout(env: ProxyEnv, policy: Policy, state: State, steps: int | None = None,
-            keep: Callable[[State], object] | None = None):
+def rollout(
+    env: ProxyEnv,
+    policy: Policy,
+    state: State,
+    steps: int | None = None,
+    keep: Callable[[State], object] | None = None,
+):
     """Runs ``steps`` (default: the episode length) control steps from ``state``.
 
     Returns (final state, stacked ``keep(state)`` after every step; default: obs, reward,
     done and metrics).
     """
     n = env.episode_length if steps is None else steps
-    keep = keep or (lambda s: {"obs": s.obs, "reward": s.reward, "done": s.done,
-                               "metrics": s.metrics})
+    keep = keep or (
+        lambda s: {"obs": s.obs, "reward": s.reward, "done": s.done, "metrics": s.metrics}
+    )
 
     def body(s, _):
         s = env.step(s, policy(s))

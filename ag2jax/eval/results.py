@@ -21,7 +21,8 @@ import json
 import math
 import os
 import pathlib
-from typing import Any, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 
 def json_safe(obj: Any) -> Any:
@@ -41,9 +42,9 @@ def json_safe(obj: Any) -> Any:
 
 def _atomic_write(path: pathlib.Path, text: str) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")   # same folder: os.replace is atomic
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # same folder: os.replace is atomic
     try:
-        with open(tmp, "w", newline="") as f:                # normal permissions (umask)
+        with open(tmp, "w", newline="") as f:  # normal permissions (umask)
             f.write(text)
         os.replace(tmp, path)
     except BaseException:
@@ -58,8 +59,9 @@ def write_json(path: str | os.PathLike, obj: Any, indent: int = 2) -> pathlib.Pa
     return path
 
 
-def write_csv(path: str | os.PathLike, rows: Sequence[Mapping[str, Any]],
-              fields: Iterable[str] | None = None) -> pathlib.Path:
+def write_csv(
+    path: str | os.PathLike, rows: Sequence[Mapping[str, Any]], fields: Iterable[str] | None = None
+) -> pathlib.Path:
     """Write ``rows`` as CSV with header ``fields`` (default: the first row's keys).
 
     A row missing a field gets an empty cell; a key not in ``fields`` is an error unless
@@ -72,8 +74,9 @@ def write_csv(path: str | os.PathLike, rows: Sequence[Mapping[str, Any]],
     explicit = fields is not None
     fields = list(fields) if explicit else list(rows[0])
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields, restval="",
-                       extrasaction="ignore" if explicit else "raise")
+    w = csv.DictWriter(
+        buf, fieldnames=fields, restval="", extrasaction="ignore" if explicit else "raise"
+    )
     w.writeheader()
     w.writerows(rows)
     _atomic_write(path, buf.getvalue())

@@ -38,7 +38,7 @@ def ray_directions(pos, lookat, fovy_deg, height: int, width: int) -> jnp.ndarra
     t = jnp.tan(jnp.deg2rad(jnp.asarray(fovy_deg, jnp.float32)) / 2)
     xs = (2.0 * (np.arange(width) + 0.5) / width - 1.0) * (width / height)
     ys = 1.0 - 2.0 * (np.arange(height) + 0.5) / height
-    x, y = np.meshgrid(xs, ys)                       # [H, W]
+    x, y = np.meshgrid(xs, ys)  # [H, W]
     x = jnp.asarray(x.reshape(-1, 1), jnp.float32) * t
     y = jnp.asarray(y.reshape(-1, 1), jnp.float32) * t
     d = f[None] + x * r[None] + y * u[None]
@@ -48,5 +48,8 @@ def ray_directions(pos, lookat, fovy_deg, height: int, width: int) -> jnp.ndarra
 def camera_rays(cam: Camera, height: int, width: int):
     """(origin [3], directions [H*W, 3], forward [3]) for a fixed `Camera`."""
     f, _, _ = camera_basis(cam.pos, cam.lookat)
-    return jnp.asarray(cam.pos, jnp.float32), ray_directions(cam.pos, cam.lookat, cam.fovy, height,
-                                                             width), f
+    return (
+        jnp.asarray(cam.pos, jnp.float32),
+        ray_directions(cam.pos, cam.lookat, cam.fovy, height, width),
+        f,
+    )

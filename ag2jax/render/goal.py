@@ -19,7 +19,9 @@ def render_goal(env, camera: str, cfg: RenderConfig = RenderConfig()) -> np.ndar
     """uint8 [H, W, 3] image of ``env``'s task at its goal state from ``camera`` (agent hidden)."""
     cam = env.task.camera(camera)
     if cfg.show_agent:
-        raise ValueError("goal images never show the agent; use a RenderConfig with show_agent=False")
+        raise ValueError(
+            "goal images never show the agent; use a RenderConfig with show_agent=False"
+        )
     d = env.state_at(goal_qpos(env.task, env.tm))
     return np.asarray(jax.jit(lambda dd: env.renderer(cfg).render(dd, cam).rgb)(d))
 
@@ -35,11 +37,20 @@ def save_png(path: str | os.PathLike, rgb: np.ndarray, overwrite: bool = False) 
     return path
 
 
-def save_goal_images(env, out_dir: str | os.PathLike, cameras=CAMERA_NAMES,
-                     cfg: RenderConfig = RenderConfig(), overwrite: bool = False) -> dict[str, pathlib.Path]:
+def save_goal_images(
+    env,
+    out_dir: str | os.PathLike,
+    cameras=CAMERA_NAMES,
+    cfg: RenderConfig = RenderConfig(),
+    overwrite: bool = False,
+) -> dict[str, pathlib.Path]:
     """Renders and saves ``goal_<camera>.png`` for each camera under ``out_dir``."""
-    return {cam: save_png(pathlib.Path(out_dir) / f"goal_{cam}.png", render_goal(env, cam, cfg),
-                          overwrite) for cam in cameras}
+    return {
+        cam: save_png(
+            pathlib.Path(out_dir) / f"goal_{cam}.png", render_goal(env, cam, cfg), overwrite
+        )
+        for cam in cameras
+    }
 
 
 def load_goal_image(path: str | os.PathLike, size: int | tuple[int, int]) -> np.ndarray:

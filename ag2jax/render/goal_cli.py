@@ -23,10 +23,11 @@ def run(args) -> int:
     env = envs.make(args.task)
     cams = [c for c in args.cameras.split(",") if c]
     for c in cams:
-        env.task.camera(c)   # validates the name before any rendering
+        env.task.camera(c)  # validates the name before any rendering
     out = pathlib.Path(args.out) / env.task.name
-    paths = save_goal_images(env, out, cams, RenderConfig(height=args.resolution,
-                                                          width=args.resolution), args.overwrite)
+    paths = save_goal_images(
+        env, out, cams, RenderConfig(height=args.resolution, width=args.resolution), args.overwrite
+    )
     for cam, path in paths.items():
         print(f"{cam}: {path}")
     return 0

@@ -30,14 +30,21 @@ import mujoco
 import numpy as np
 
 _G = mujoco.mjtGeom
-SUPPORTED = (int(_G.mjGEOM_PLANE), int(_G.mjGEOM_SPHERE), int(_G.mjGEOM_CAPSULE), int(_G.mjGEOM_BOX))
+SUPPORTED = (
+    int(_G.mjGEOM_PLANE),
+    int(_G.mjGEOM_SPHERE),
+    int(_G.mjGEOM_CAPSULE),
+    int(_G.mjGEOM_BOX),
+)
 _TINY = 1e-12
 
 
 def visible_geoms(m: mujoco.MjModel, groups: tuple[int, ...]) -> np.ndarray:
     """Ids of geoms a ray can hit: group enabled and not fully transparent."""
     enabled = np.asarray(groups, bool)[np.clip(m.geom_group, 0, mujoco.mjNGROUP - 1)]
-    alpha = np.where(m.geom_matid >= 0, m.mat_rgba[np.maximum(m.geom_matid, 0), 3], m.geom_rgba[:, 3])
+    alpha = np.where(
+        m.geom_matid >= 0, m.mat_rgba[np.maximum(m.geom_matid, 0), 3], m.geom_rgba[:, 3]
+    )
     return np.nonzero(enabled & (alpha != 0))[0]
 
 
@@ -119,8 +126,12 @@ def _box(s, p, v):
     return jnp.where(hit, jnp.where(t_near >= 0, t_near, t_far), jnp.inf)
 
 
-_INTERSECT = {int(_G.mjGEOM_PLANE): _plane, int(_G.mjGEOM_SPHERE): _sphere,
-              int(_G.mjGEOM_CAPSULE): _capsule, int(_G.mjGEOM_BOX): _box}
+_INTERSECT = {
+    int(_G.mjGEOM_PLANE): _plane,
+    int(_G.mjGEOM_SPHERE): _sphere,
+    int(_G.mjGEOM_CAPSULE): _capsule,
+    int(_G.mjGEOM_BOX): _box,
+}
 
 
 def _unit(a):
@@ -156,16 +167,25 @@ def _n_box(s, q):
 
 # Outward unit normal in the geom frame at a local surface point q, per geom type (the
 # ellipsoid is not cast here, but the two-pass shading of ``raycast`` shades mjx.ray's hits).
-NORMALS = {int(_G.mjGEOM_PLANE): _n_plane, int(_G.mjGEOM_SPHERE): _n_sphere,
-           int(_G.mjGEOM_CAPSULE): _n_capsule, int(_G.mjGEOM_ELLIPSOID): _n_ellipsoid,
-           int(_G.mjGEOM_BOX): _n_box}
+NORMALS = {
+    int(_G.mjGEOM_PLANE): _n_plane,
+    int(_G.mjGEOM_SPHERE): _n_sphere,
+    int(_G.mjGEOM_CAPSULE): _n_capsule,
+    int(_G.mjGEOM_ELLIPSOID): _n_ellipsoid,
+    int(_G.mjGEOM_BOX): _n_box,
+}
 
 
 class FusedCaster:
     """Casts a bundle of rays from one origin against a model's visible primitive geoms."""
 
-    def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...], ids: np.ndarray | None = None,
-                 unroll: int = 0):
+    def __init__(
+        self,
+        m: mujoco.MjModel,
+        groups: tuple[int, ...],
+        ids: np.ndarray | None = None,
+        unroll: int = 0,
+    ):
         """``ids``: cast only against these of the visible geoms (default: all visible).
 
         ``unroll``: with at most this many geoms, each geom is intersected on its own and
@@ -179,12 +199,17 @@ class FusedCaster:
         vis = visible_geoms(m, groups)
         ids = vis if ids is None else np.intersect1d(vis, np.asarray(ids, int))
         self.ids = ids
-        bad = sorted({mujoco.mjtGeom(int(t)).name for t in m.geom_type[ids] if int(t) not in SUPPORTED})
+        bad = sorted(
+            {mujoco.mjtGeom(int(t)).name for t in m.geom_type[ids] if int(t) not in SUPPORTED}
+        )
         if bad:
-            raise ValueError(f"the fused ray caster handles plane/sphere/capsule/box geoms, the scene has "
-                             f"{bad}; use RenderConfig(caster='mjx')")
-        self._groups = [(t, ids[m.geom_type[ids] == t]) for t in SUPPORTED
-                        if np.any(m.geom_type[ids] == t)]
+            raise ValueError(
+                f"the fused ray caster handles plane/sphere/capsule/box geoms, the scene has "
+                f"{bad}; use RenderConfig(caster='mjx')"
+            )
+        self._groups = [
+            (t, ids[m.geom_type[ids] == t]) for t in SUPPORTED if np.any(m.geom_type[ids] == t)
+        ]
         self.unrolled = len(ids) <= unroll
 
     def _local(self, groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
@@ -194,17 +219,29 @@ class FusedCaster:
         origin = origin.reshape(-1, 3)
         dirs = dirs.reshape(-1, 3)
         for gtype, ids in groups:
-            rot = geom_xmat[ids]                                        # [G, 3, 3] (or [3, 3])
+            rot = geom_xmat[ids]  # [G, 3, 3] (or [3, 3])
             c = geom_xpos[ids]
             size = geom_size[ids]
             if np.ndim(ids) == 0:
                 rot, c, size = rot[None], c[None], size[None]
             o, dv = origin[:, None], dirs[:, None]
-            rc = [c[:, 0] * rot[:, 0, i] + c[:, 1] * rot[:, 1, i] + c[:, 2] * rot[:, 2, i] for i in range(3)]
-            p = [o[..., 0] * rot[None, :, 0, i] + o[..., 1] * rot[None, :, 1, i]
-                 + o[..., 2] * rot[None, :, 2, i] - rc[i][None] for i in range(3)]
-            v = [dv[..., 0] * rot[None, :, 0, i] + dv[..., 1] * rot[None, :, 1, i]
-                 + dv[..., 2] * rot[None, :, 2, i] for i in range(3)]
+            rc = [
+                c[:, 0] * rot[:, 0, i] + c[:, 1] * rot[:, 1, i] + c[:, 2] * rot[:, 2, i]
+                for i in range(3)
+            ]
+            p = [
+                o[..., 0] * rot[None, :, 0, i]
+                + o[..., 1] * rot[None, :, 1, i]
+                + o[..., 2] * rot[None, :, 2, i]
+                - rc[i][None]
+                for i in range(3)
+            ]
+            v = [
+                dv[..., 0] * rot[None, :, 0, i]
+                + dv[..., 1] * rot[None, :, 1, i]
+                + dv[..., 2] * rot[None, :, 2, i]
+                for i in range(3)
+            ]
             s = [size[:, i] for i in range(3)]
             if np.ndim(ids) == 0:
                 p, v, s, rot = [x[:, 0] for x in p], [x[:, 0] for x in v], [x[0] for x in s], rot[0]
@@ -212,7 +249,9 @@ class FusedCaster:
 
     @staticmethod
     def _rays(origin, dirs) -> int:
-        return max(origin.shape[0] if origin.ndim == 2 else 1, dirs.shape[0] if dirs.ndim == 2 else 1)
+        return max(
+            origin.shape[0] if origin.ndim == 2 else 1, dirs.shape[0] if dirs.ndim == 2 else 1
+        )
 
     def _singles(self):
         """The geoms one at a time, as (type, int id), in the type-grouped order."""
@@ -225,9 +264,13 @@ class FusedCaster:
         best_t = jnp.full((n,), jnp.inf, dirs.dtype)
         best_id = jnp.full((n,), -1, jnp.int32)
         groups = self._singles() if self.unrolled else self._groups
-        for gtype, ids, _, p, v, s in self._local(groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
-            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,) + np.shape(ids))   # [N] or [N, G]
-            if np.ndim(ids) == 0:   # unrolled: no reduction, the cast stays one elementwise expression
+        for gtype, ids, _, p, v, s in self._local(
+            groups, geom_xpos, geom_xmat, geom_size, origin, dirs
+        ):
+            t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,) + np.shape(ids))  # [N] or [N, G]
+            if (
+                np.ndim(ids) == 0
+            ):  # unrolled: no reduction, the cast stays one elementwise expression
                 tk, gk = t, jnp.int32(ids)
             else:
                 k = jnp.argmin(t, axis=1)
@@ -256,13 +299,16 @@ class FusedCaster:
             best_lam = jnp.zeros((n,), dirs.dtype)
         else:
             best_t, best_id, best_lam = base
-        for gtype, gid, rot, p, v, s in self._local(self._singles(), geom_xpos, geom_xmat, geom_size,
-                                                    origin, dirs):
+        for gtype, gid, rot, p, v, s in self._local(
+            self._singles(), geom_xpos, geom_xmat, geom_size, origin, dirs
+        ):
             t = jnp.broadcast_to(_INTERSECT[gtype](s, p, v), (n,))
             t_safe = jnp.where(jnp.isinf(t), 0.0, t)
             q = tuple(p[i] + t_safe * v[i] for i in range(3))
             nrm = NORMALS[gtype](s, q)
-            l_local = tuple(light[0] * rot[0, i] + light[1] * rot[1, i] + light[2] * rot[2, i] for i in range(3))
+            l_local = tuple(
+                light[0] * rot[0, i] + light[1] * rot[1, i] + light[2] * rot[2, i] for i in range(3)
+            )
             nl = _dot(nrm, l_local)
             lam = jnp.maximum(jnp.where(_dot(nrm, v) > 0, -nl, nl), 0.0)
             closer = t < best_t
@@ -270,7 +316,11 @@ class FusedCaster:
             best_id = jnp.where(closer, jnp.int32(gid), best_id)
             best_lam = jnp.where(closer, lam, best_lam)
         miss = jnp.isinf(best_t)
-        return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id), jnp.where(miss, 0.0, best_lam)
+        return (
+            jnp.where(miss, -1.0, best_t),
+            jnp.where(miss, -1, best_id),
+            jnp.where(miss, 0.0, best_lam),
+        )
 
 
 __all__ = ["FusedCaster", "NORMALS", "SUPPORTED", "static_geoms", "visible_geoms"]

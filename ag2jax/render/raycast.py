@@ -45,16 +45,20 @@ class RenderConfig:
     width: int = 128
     shadows: bool = False
     show_agent: bool = False
-    light_dir: tuple[float, float, float] = (-0.35, -0.6, 1.0)   # towards the light
+    light_dir: tuple[float, float, float] = (-0.35, -0.6, 1.0)  # towards the light
     ambient: float = 0.35
     background: tuple[float, float, float] = (0.80, 0.86, 0.92)
     backend: str = "ray"
-    caster: str = "mjx"           # 'mjx' (vmapped mjx.ray) or 'fused' (primitives.FusedCaster)
-    static_cache: bool = True     # fused caster, fixed camera: cast world-welded geoms once (CameraView)
-    chunk: int | None = None      # envs rendered at once by render_batch (None: all)
-    fused_unroll: int = 0         # fused caster: cast each geom on its own when <= this many (FusedCaster)
-    one_pass_geoms: int = 8       # fused caster, no shadows: cast and light in one pass when a frame casts
-                                  # at most this many geoms (FusedCaster.cast_lit; 0: never)
+    caster: str = "mjx"  # 'mjx' (vmapped mjx.ray) or 'fused' (primitives.FusedCaster)
+    static_cache: bool = (
+        True  # fused caster, fixed camera: cast world-welded geoms once (CameraView)
+    )
+    chunk: int | None = None  # envs rendered at once by render_batch (None: all)
+    fused_unroll: int = 0  # fused caster: cast each geom on its own when <= this many (FusedCaster)
+    one_pass_geoms: int = (
+        8  # fused caster, no shadows: cast and light in one pass when a frame casts
+    )
+    # at most this many geoms (FusedCaster.cast_lit; 0: never)
 
     def __post_init__(self):
         for k in ("height", "width"):
@@ -76,9 +80,9 @@ class RenderConfig:
 
 
 class Frame(NamedTuple):
-    rgb: jnp.ndarray       # uint8 [..., H, W, 3]
-    depth: jnp.ndarray     # float32 [..., H, W], z-depth (m), +inf where nothing is hit
-    geom_id: jnp.ndarray   # int32 [..., H, W], -1 where nothing is hit
+    rgb: jnp.ndarray  # uint8 [..., H, W, 3]
+    depth: jnp.ndarray  # float32 [..., H, W], z-depth (m), +inf where nothing is hit
+    geom_id: jnp.ndarray  # int32 [..., H, W], -1 where nothing is hit
 
 
 def geom_albedo(m: mujoco.MjModel) -> np.ndarray:
@@ -118,16 +122,18 @@ class RayRenderer:
         light = np.asarray(cfg.light_dir, np.float32)
         self._light = jnp.asarray(light / np.linalg.norm(light))
         self._bg = jnp.asarray(cfg.background, jnp.float32)
-        self._fused = (FusedCaster(m, self._groups, unroll=cfg.fused_unroll)
-                       if cfg.caster == "fused" else None)
+        self._fused = (
+            FusedCaster(m, self._groups, unroll=cfg.fused_unroll) if cfg.caster == "fused" else None
+        )
         self._types = tuple(sorted({int(t) for t in m.geom_type[visible_geoms(m, self._groups)]}))
         self._views: dict = {}
 
-    def with_config(self, **changes) -> "RayRenderer":
+    def with_config(self, **changes) -> RayRenderer:
         return RayRenderer(self.m, self.mx, dataclasses.replace(self.cfg, **changes))
 
-    def with_arrays(self, mx: mjx.Model | None = None, albedo=None, geom_size=None,
-                    light=None) -> "RayRenderer":
+    def with_arrays(
+        self, mx: mjx.Model | None = None, albedo=None, geom_size=None, light=None
+    ) -> RayRenderer:
         """A copy rendering with (possibly traced) arrays swapped in, for procedural scenes.
 
         ``mx``: another MJX model of the same structure; ``albedo``: per-geom RGB [ngeom, 3];
@@ -136,7 +142,7 @@ class RayRenderer:
         """
         r = copy.copy(self)
         r._views = {}
-        if mx is not None or geom_size is not None:   # the scene may move: no static cache
+        if mx is not None or geom_size is not None:  # the scene may move: no static cache
             r.cfg = dataclasses.replace(self.cfg, static_cache=False)
         if mx is not None:
             r.mx = mx
@@ -161,13 +167,18 @@ class RayRenderer:
         (``FusedCaster.cast_lit``): the fused caster, no shadows, and at most
         ``RenderConfig.one_pass_geoms`` geoms. The result is the same either way; which is
         faster depends on the device and the geom count (``benchmarks/throughput.py``)."""
-        return caster is not None and not self.cfg.shadows and len(caster.ids) <= self.cfg.one_pass_geoms
+        return (
+            caster is not None
+            and not self.cfg.shadows
+            and len(caster.ids) <= self.cfg.one_pass_geoms
+        )
 
     def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
         """Renders rays ``dirs`` [H*W, 3] from ``origin`` [3] for one env's data."""
         if self.one_pass(self._fused):
-            dist, gid, lam = self._fused.cast_lit(d.geom_xpos, d.geom_xmat, self._gsize, origin, dirs,
-                                                  self._light)
+            dist, gid, lam = self._fused.cast_lit(
+                d.geom_xpos, d.geom_xmat, self._gsize, origin, dirs, self._light
+            )
             return self._frame(dirs, forward, dist, gid, lam)
         dist, gid = self._cast(d, origin, dirs)
         return self._shade(d, origin, dirs, forward, dist, gid)
@@ -177,12 +188,13 @@ class RayRenderer:
         cfg = self.cfg
         g = jnp.maximum(gid, 0)
         p = origin[None] + dist[:, None] * dirs
-        rot = d.geom_xmat[g]                                            # [N, 3, 3]
+        rot = d.geom_xmat[g]  # [N, 3, 3]
         p_local = jnp.einsum("nji,nj->ni", rot, p - d.geom_xpos[g])
         n_local = jax.vmap(lambda t, sz, q: _local_normal(t, sz, q, self._types))(
-            self._gtype[g], self._gsize[g], p_local)
+            self._gtype[g], self._gsize[g], p_local
+        )
         n = jnp.einsum("nij,nj->ni", rot, n_local)
-        n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)   # face the camera
+        n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)  # face the camera
         lambert = jnp.maximum(jnp.sum(n * self._light[None], -1), 0.0)
         if cfg.shadows:
             sdist, _ = self._cast(d, p + 5e-3 * n, self._light)
@@ -199,14 +211,17 @@ class RayRenderer:
         depth = jnp.where(hit, dist * (dirs @ forward), jnp.inf)
         H, W = cfg.height, cfg.width
         rgb8 = jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
-        return Frame(rgb8.reshape(H, W, 3), depth.reshape(H, W).astype(jnp.float32),
-                     gid.reshape(H, W).astype(jnp.int32))
+        return Frame(
+            rgb8.reshape(H, W, 3),
+            depth.reshape(H, W).astype(jnp.float32),
+            gid.reshape(H, W).astype(jnp.int32),
+        )
 
     def render(self, d: mjx.Data, cam: Camera) -> Frame:
         """One env, one fixed camera (through the camera's cached :class:`CameraView`)."""
         return self.view(cam).render(d)
 
-    def view(self, cam: Camera) -> "CameraView":
+    def view(self, cam: Camera) -> CameraView:
         """This renderer bound to the fixed camera ``cam`` (see :class:`CameraView`); cached."""
         key = (cam.pos, cam.lookat, cam.fovy)
         if key not in self._views:
@@ -259,16 +274,19 @@ class CameraView:
                 mujoco.mj_kinematics(m, d0)
                 xpos = jnp.asarray(d0.geom_xpos, jnp.float32)
                 xmat = jnp.asarray(d0.geom_xmat.reshape(-1, 3, 3), jnp.float32)
-                gsize = jnp.asarray(m.geom_size, jnp.float32)   # static_cache: sizes not swapped
+                gsize = jnp.asarray(m.geom_size, jnp.float32)  # static_cache: sizes not swapped
                 caster = FusedCaster(m, renderer._groups, static)
                 self._moving = FusedCaster(m, renderer._groups, moving, unroll=cfg.fused_unroll)
-                if renderer.one_pass(self._moving):   # the static layer's lambert term too (no shadows)
-                    t, g, self._static_lam = caster.cast_lit(xpos, xmat, gsize, self._origin, self._dirs,
-                                                             renderer._light)
+                if renderer.one_pass(
+                    self._moving
+                ):  # the static layer's lambert term too (no shadows)
+                    t, g, self._static_lam = caster.cast_lit(
+                        xpos, xmat, gsize, self._origin, self._dirs, renderer._light
+                    )
                 else:
                     t, g = caster(xpos, xmat, gsize, self._origin, self._dirs)
-                self._static_dist, self._static_id = t, g           # the caster's (-1, -1) on a miss
-                self._static_t = jnp.where(g >= 0, t, jnp.inf)      # for the nearer-hit test
+                self._static_dist, self._static_id = t, g  # the caster's (-1, -1) on a miss
+                self._static_t = jnp.where(g >= 0, t, jnp.inf)  # for the nearer-hit test
                 self.num_static = len(static)
 
     def render(self, d: mjx.Data) -> Frame:
@@ -277,9 +295,15 @@ class CameraView:
         if self._moving is None:
             return r.render_rays(d, self._origin, self._dirs, self._fwd)
         if r.one_pass(self._moving):
-            dist, gid, lam = self._moving.cast_lit(d.geom_xpos, d.geom_xmat, r._gsize, self._origin,
-                                                   self._dirs, r._light,
-                                                   base=(self._static_t, self._static_id, self._static_lam))
+            dist, gid, lam = self._moving.cast_lit(
+                d.geom_xpos,
+                d.geom_xmat,
+                r._gsize,
+                self._origin,
+                self._dirs,
+                r._light,
+                base=(self._static_t, self._static_id, self._static_lam),
+            )
             return r._frame(self._dirs, self._fwd, dist, gid, lam)
         t, g = self._moving(d.geom_xpos, d.geom_xmat, r._gsize, self._origin, self._dirs)
         mine = (g >= 0) & (t < self._static_t)

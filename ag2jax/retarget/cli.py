@@ -24,6 +24,7 @@ def robot_camera(p):
     mid = (base + grasp) / 2, pos = mid + 1.8 r - 0.6 f + 0.6 z, with f the base's forward
     and r = f x z its right."""
     from ag2jax.tasks.config import Camera
+
     yaw = p.placement.yaw
     f = np.array([np.cos(yaw), np.sin(yaw), 0.0])
     r = np.cross(f, [0.0, 0.0, 1.0])
@@ -32,8 +33,14 @@ def robot_camera(p):
     return Camera("robot", tuple(pos), tuple(mid), 50.0)
 
 
-def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str | None = None,
-                 size: int = 160, fps: int = 30) -> pathlib.Path:
+def render_video(
+    p,
+    qpos: np.ndarray,
+    path: pathlib.Path,
+    camera: str | None = None,
+    size: int = 160,
+    fps: int = 30,
+) -> pathlib.Path:
     """Renders qpos rows [F, nq] of the plan's robot scene with the ray renderer to ``path``
     (``camera``: a task camera name; None: `robot_camera`)."""
     import jax
@@ -44,6 +51,7 @@ def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str | None = N
     from ag2jax.api import write_video
     from ag2jax.render.raycast import RayRenderer, RenderConfig
     from ag2jax.retarget.retarget import scene_model
+
     m = scene_model(p.task, p.placement)
     mx = mjx.put_model(m, impl="jax")
     rr = RayRenderer(m, mx, RenderConfig(size, size, show_agent=True))
@@ -54,6 +62,7 @@ def render_video(p, qpos: np.ndarray, path: pathlib.Path, camera: str | None = N
     def frame(q):
         d = mjx.kinematics(mx, d0.replace(qpos=q))
         return rr.render(d, cam).rgb
+
     frames = np.stack([np.asarray(frame(jnp.asarray(q, d0.qpos.dtype))) for q in qpos])
     return write_video(path, frames, fps)
 
@@ -62,6 +71,7 @@ def run_retarget(run_dir: str | pathlib.Path, video: bool = True, log=print) -> 
     """Retargets, replays and (optionally) renders; returns the result dict (also saved)."""
     from ag2jax.retarget.replay import replay
     from ag2jax.retarget.retarget import retarget
+
     run_dir = pathlib.Path(run_dir)
     traj = ProxyTrajectory.load(run_dir / FILENAME)
     out = run_dir / "retarget"
@@ -71,23 +81,41 @@ def run_retarget(run_dir: str | pathlib.Path, video: bool = True, log=print) -> 
     t_plan = time.perf_counter() - t0
     frames: list[np.ndarray] = []
     r = replay(p, every=3 if video else 0, on_frame=lambda d: frames.append(d.qpos.copy()))
-    np.savez(out / "joints.npz", joints=p.joints, targets=p.targets, gripper=p.gripper,
-             segment=p.segment, pos_residual=p.ik.pos_residual, rot_residual=p.ik.rot_residual,
-             dt=p.dt, weld_step=p.weld_step)
-    res = {"task": p.task, "robot_success": r.success, "proxy_success": traj.proxy_success,
-           "grasped": r.grasped, "grasp_mode": "weld at closure (contacts fingers/hand-handle)",
-           "grasp_error_m": r.grasp_error, "final_object_state": np.asarray(r.object_state[-1]).tolist(),
-           "ik_seconds": p.ik.seconds, "plan_seconds": t_plan, "steps": len(p.targets),
-           "ik_max_pos_residual_m": float(p.ik.pos_residual.max()),
-           "ik_max_rot_residual_rad": float(p.ik.rot_residual.max()),
-           "unreachable": [dataclasses.asdict(f) for f in p.ik.failures],
-           "placement": dataclasses.asdict(p.placement)}
+    np.savez(
+        out / "joints.npz",
+        joints=p.joints,
+        targets=p.targets,
+        gripper=p.gripper,
+        segment=p.segment,
+        pos_residual=p.ik.pos_residual,
+        rot_residual=p.ik.rot_residual,
+        dt=p.dt,
+        weld_step=p.weld_step,
+    )
+    res = {
+        "task": p.task,
+        "robot_success": r.success,
+        "proxy_success": traj.proxy_success,
+        "grasped": r.grasped,
+        "grasp_mode": "weld at closure (contacts fingers/hand-handle)",
+        "grasp_error_m": r.grasp_error,
+        "final_object_state": np.asarray(r.object_state[-1]).tolist(),
+        "ik_seconds": p.ik.seconds,
+        "plan_seconds": t_plan,
+        "steps": len(p.targets),
+        "ik_max_pos_residual_m": float(p.ik.pos_residual.max()),
+        "ik_max_rot_residual_rad": float(p.ik.rot_residual.max()),
+        "unreachable": [dataclasses.asdict(f) for f in p.ik.failures],
+        "placement": dataclasses.asdict(p.placement),
+    }
     if video and frames:
         res["video"] = render_video(p, np.stack(frames), out / "robot.mp4").name
     (out / "result.json").write_text(json.dumps(res, indent=2) + "\n")
-    log(f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
+    log(
+        f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
         f"{'success' if traj.proxy_success else 'failure'}), {len(p.ik.failures)} unreachable "
-        f"target(s), IK {p.ik.seconds:.2f} s -> {out}")
+        f"target(s), IK {p.ik.seconds:.2f} s -> {out}"
+    )
     return res
 
 
@@ -97,8 +125,12 @@ def _main(args: argparse.Namespace) -> int:
 
 
 def add_subcommand(subparsers) -> None:
-    p = subparsers.add_parser("retarget", help="retarget a run's proxy trajectory to a Franka Panda",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = subparsers.add_parser(
+        "retarget",
+        help="retarget a run's proxy trajectory to a Franka Panda",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("run_dir", help=f"run directory holding {FILENAME}")
     p.add_argument("--no-video", action="store_true", help="skip robot.mp4")
     p.set_defaults(func=_main)

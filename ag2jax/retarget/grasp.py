@@ -67,9 +67,16 @@ def outward_normal(rot: np.ndarray, front: np.ndarray = FRONT) -> tuple[np.ndarr
     return rot[:, i] * np.sign(dots[i]), i
 
 
-def parallel_grasp(point: np.ndarray, rot: np.ndarray, half: np.ndarray,
-                   ref_rot: np.ndarray, max_width: float = 0.08, clearance: float = 0.01,
-                   pregrasp: float = 0.08, geom: str = "handle") -> ParallelGrasp:
+def parallel_grasp(
+    point: np.ndarray,
+    rot: np.ndarray,
+    half: np.ndarray,
+    ref_rot: np.ndarray,
+    max_width: float = 0.08,
+    clearance: float = 0.01,
+    pregrasp: float = 0.08,
+    geom: str = "handle",
+) -> ParallelGrasp:
     """The nearest feasible grasp at ``point`` of a box (rot, half); raises GraspInfeasible."""
     n, i = outward_normal(rot)
     z = -n
@@ -87,7 +94,8 @@ def parallel_grasp(point: np.ndarray, rot: np.ndarray, half: np.ndarray,
         raise GraspInfeasible(
             f"geom {geom!r}: no parallel grasp fits (cross-section widths "
             f"{[round(2 * float(half[j]), 3) for j in range(3) if j != i]} m, gripper "
-            f"{max_width} m minus {clearance} m clearance)")
+            f"{max_width} m minus {clearance} m clearance)"
+        )
     return ParallelGrasp(np.asarray(point, float), best[0], float(best[1]), n, pregrasp)
 
 
@@ -97,7 +105,7 @@ def handle_frames_at(task: TaskConfig, x) -> tuple[np.ndarray, np.ndarray]:
     d = mujoco.MjData(m)
     d.qpos[:] = tm.qpos0
     n = 1 if task.kind == "joint" else 3
-    d.qpos[tm.object_qadr:tm.object_qadr + n] = x
+    d.qpos[tm.object_qadr : tm.object_qadr + n] = x
     mujoco.mj_kinematics(m, d)
     b = tm.object_body
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[0]

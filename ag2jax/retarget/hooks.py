@@ -13,7 +13,8 @@ episode) and, if ``retarget``, runs `ag2jax.retarget.cli.run_retarget` on it.
 from __future__ import annotations
 
 import pathlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 
@@ -27,23 +28,32 @@ def brax_policy(make_policy: Callable, params: Any, seed: int = 0) -> Callable:
     return lambda s: det(s.obs[None], key)[0][0]
 
 
-def save_policy_trajectory(env, make_policy: Callable, params: Any, run_dir: str | pathlib.Path,
-                           seed: int = 0) -> pathlib.Path:
+def save_policy_trajectory(
+    env, make_policy: Callable, params: Any, run_dir: str | pathlib.Path, seed: int = 0
+) -> pathlib.Path:
     """Records the deterministic policy's episode to ``RUN_DIR/proxy_trajectory.npz``."""
     traj: ProxyTrajectory = record_proxy_trajectory(env, brax_policy(make_policy, params, seed))
     return traj.save(pathlib.Path(run_dir))
 
 
-def after_train(run_dir: str | pathlib.Path, env, make_policy: Callable, params: Any,
-                retarget: bool = False, video: bool = True, log: Callable[[str], None] = print) -> dict | None:
+def after_train(
+    run_dir: str | pathlib.Path,
+    env,
+    make_policy: Callable,
+    params: Any,
+    retarget: bool = False,
+    video: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict | None:
     """Saves the proxy trajectory; if ``retarget``, returns the retargeting result dict."""
     path = save_policy_trajectory(env, make_policy, params, run_dir)
     log(f"proxy trajectory -> {path}")
     if not retarget:
         return None
     from ag2jax.retarget.cli import run_retarget
+
     try:
         return run_retarget(run_dir, video=video, log=log)
-    except ValueError as e:   # e.g. the policy never attached: nothing to retarget
+    except ValueError as e:  # e.g. the policy never attached: nothing to retarget
         log(f"retargeting skipped: {e}")
         return {"robot_success": False, "error": str(e)}

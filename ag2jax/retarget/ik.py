@@ -29,12 +29,14 @@ from ag2jax.retarget.grasp import rotation_angle
 @dataclasses.dataclass(frozen=True)
 class UnreachableTarget:
     step: int
-    pos_residual: float   # m
-    rot_residual: float   # rad
+    pos_residual: float  # m
+    rot_residual: float  # rad
 
     def __str__(self):
-        return (f"target {self.step} unreachable: position residual {self.pos_residual * 1e3:.1f} mm, "
-                f"rotation residual {self.rot_residual:.3f} rad")
+        return (
+            f"target {self.step} unreachable: position residual {self.pos_residual * 1e3:.1f} mm, "
+            f"rotation residual {self.rot_residual:.3f} rad"
+        )
 
 
 class IKError(RuntimeError):
@@ -51,22 +53,22 @@ class IKConfig:
     rot_tol: float = 0.05
     max_iters: int = 200
     lm_damping: float = 1e-2
-    dt: float = 0.02                # integration step of one iteration (s)
+    dt: float = 0.02  # integration step of one iteration (s)
     position_cost: float = 1.0
     orientation_cost: float = 0.5
     posture_cost: float = 1e-2
     damping: float = 1e-4
-    max_joint_speed: float = 2.0     # rad/s (Panda: 2.175-2.61)
+    max_joint_speed: float = 2.0  # rad/s (Panda: 2.175-2.61)
     solver: str = "daqp"
-    converge_frac: float = 0.5       # iterate until residuals < converge_frac * tolerance
+    converge_frac: float = 0.5  # iterate until residuals < converge_frac * tolerance
 
 
 @dataclasses.dataclass
 class IKResult:
-    q: np.ndarray                      # [N, nq] configuration per target
-    pos_residual: np.ndarray           # [N] m
-    rot_residual: np.ndarray           # [N] rad
-    iterations: np.ndarray             # [N]
+    q: np.ndarray  # [N, nq] configuration per target
+    pos_residual: np.ndarray  # [N] m
+    rot_residual: np.ndarray  # [N] rad
+    iterations: np.ndarray  # [N]
     failures: list[UnreachableTarget]
     seconds: float
 
@@ -78,28 +80,40 @@ class IKResult:
 class FrankaIK:
     """mink IK on the grasp site of a compiled robot scene (only arm joints move)."""
 
-    def __init__(self, m: mujoco.MjModel, site: str, arm_joints: tuple[str, ...],
-                 cfg: IKConfig = IKConfig()):
+    def __init__(
+        self, m: mujoco.MjModel, site: str, arm_joints: tuple[str, ...], cfg: IKConfig = IKConfig()
+    ):
         if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site) < 0:
             raise ValueError(f"IK site {site!r} not in the model")
         self.m, self.cfg, self.site = m, cfg, site
         self.sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
         self.conf = mink.Configuration(m)
-        self.frame = mink.FrameTask(site, "site", position_cost=cfg.position_cost,
-                                    orientation_cost=cfg.orientation_cost, lm_damping=cfg.lm_damping)
+        self.frame = mink.FrameTask(
+            site,
+            "site",
+            position_cost=cfg.position_cost,
+            orientation_cost=cfg.orientation_cost,
+            lm_damping=cfg.lm_damping,
+        )
         cost = np.zeros(m.nv)
-        arm_dofs = [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in arm_joints]
+        arm_dofs = [
+            m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in arm_joints
+        ]
         cost[arm_dofs] = cfg.posture_cost
         self.posture = mink.PostureTask(m, cost=cost)
         vel = {j: cfg.max_joint_speed for j in arm_joints}
         # every other dof (object, fingers) gets a zero speed bound: frozen
         for j in range(m.njnt):
             name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
-            if name not in vel and m.jnt_type[j] in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+            if name not in vel and m.jnt_type[j] in (
+                mujoco.mjtJoint.mjJNT_HINGE,
+                mujoco.mjtJoint.mjJNT_SLIDE,
+            ):
                 vel[name] = 1e-9
         self.limits = [mink.ConfigurationLimit(m), mink.VelocityLimit(m, vel)]
-        self.arm_qadr = np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)]
-                                  for j in arm_joints])
+        self.arm_qadr = np.array(
+            [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in arm_joints]
+        )
 
     def residual(self, target: np.ndarray) -> tuple[float, float]:
         """(|p* - p|, angle(R^T R*)) of the grasp site at the current configuration."""
@@ -107,8 +121,13 @@ class FrankaIK:
         p, r = d.site_xpos[self.sid], d.site_xmat[self.sid].reshape(3, 3)
         return float(np.linalg.norm(target[:3, 3] - p)), rotation_angle(r, target[:3, :3])
 
-    def solve_trajectory(self, q0: np.ndarray, targets: np.ndarray, posture: np.ndarray | None = None,
-                         strict: bool = False) -> IKResult:
+    def solve_trajectory(
+        self,
+        q0: np.ndarray,
+        targets: np.ndarray,
+        posture: np.ndarray | None = None,
+        strict: bool = False,
+    ) -> IKResult:
         """Solves targets [N, 4, 4] (world homogeneous grasp-site poses) from q0 [nq]."""
         targets = np.asarray(targets, float)
         if targets.ndim != 3 or targets.shape[1:] != (4, 4):
@@ -134,8 +153,14 @@ class FrankaIK:
                     best = (score, self.conf.q.copy(), ep, er)
                 if ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol:
                     break
-                v = mink.solve_ik(self.conf, [self.frame, self.posture], cfg.dt, cfg.solver,
-                                  damping=cfg.damping, limits=self.limits)
+                v = mink.solve_ik(
+                    self.conf,
+                    [self.frame, self.posture],
+                    cfg.dt,
+                    cfg.solver,
+                    damping=cfg.damping,
+                    limits=self.limits,
+                )
                 self.conf.integrate_inplace(v, cfg.dt)
             else:
                 ep, er = self.residual(T)

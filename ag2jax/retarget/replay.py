@@ -27,11 +27,11 @@ from ag2jax.retarget.retarget import RobotPlan, scene_model
 @dataclasses.dataclass
 class ReplayResult:
     success: bool
-    grasped: bool                 # weld engaged at closure
-    grasp_error: float            # m, grasp site - grasp target at closure
-    object_state: np.ndarray      # [N] object joint position (or [N, 3] free body position)
-    tracking_error: np.ndarray    # [N] m, grasp site - target
-    qpos: np.ndarray              # [N, nq]
+    grasped: bool  # weld engaged at closure
+    grasp_error: float  # m, grasp site - grasp target at closure
+    object_state: np.ndarray  # [N] object joint position (or [N, 3] free body position)
+    tracking_error: np.ndarray  # [N] m, grasp site - target
+    qpos: np.ndarray  # [N, nq]
 
 
 def _activate_weld(m: mujoco.MjModel, d: mujoco.MjData, eq: int) -> None:
@@ -52,8 +52,13 @@ def _activate_weld(m: mujoco.MjModel, d: mujoco.MjData, eq: int) -> None:
 GRASP_MODES = ("weld", "friction")
 
 
-def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
-           on_frame=None, grasp_mode: str = "weld") -> ReplayResult:
+def replay(
+    p: RobotPlan,
+    weld_tolerance: float = 0.02,
+    every: int = 0,
+    on_frame=None,
+    grasp_mode: str = "weld",
+) -> ReplayResult:
     """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps.
 
     ``grasp_mode='friction'`` never engages the weld: the object moves only through the
@@ -65,7 +70,7 @@ def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
         raise ValueError("replay needs a solved plan (call retarget.solve first)")
     task = tasks_lib.get(p.task)
     m = scene_model(p.task, p.placement)
-    m = copy.copy(m)   # eq_data is edited at closure: never touch the cached model
+    m = copy.copy(m)  # eq_data is edited at closure: never touch the cached model
     ix = R.robot_index(m)
     d = mujoco.MjData(m)
     d.qpos[:] = R.ready_qpos(m, task)
@@ -93,7 +98,7 @@ def replay(p: RobotPlan, weld_tolerance: float = 0.02, every: int = 0,
                 if grasp_mode == "weld":
                     _activate_weld(m, d, ix.weld)
                 grasped = True
-        x = d.qpos[qa:qa + n_obj].copy()
+        x = d.qpos[qa : qa + n_obj].copy()
         obj[i], qs[i] = x, d.qpos
         success = success or bool(task.success(x))
         if on_frame is not None and every and i % every == 0:

@@ -42,7 +42,7 @@ LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
 
 @dataclasses.dataclass(frozen=True)
 class RetargetConfig:
-    time_scale: int = 3          # robot steps per proxy step
+    time_scale: int = 3  # robot steps per proxy step
     # Real-time replay of the proxy (PD target up to 1.5 m/s) makes the Panda's position servos
     # lag by 0.1-0.5 m and miss the grasp; on three GPU-trained pull_drawer policies the robot
     # succeeded 2/3 at slowdown 1 and 3/3 at 4 (weld grasp). The path is the same; only time stretches.
@@ -53,8 +53,8 @@ class RetargetConfig:
     settle_steps: int = 10
     close_steps: int = 20
     hold_steps: int = 40
-    pregrasp: float = 0.08       # m back along the outward normal
-    squeeze: float = 0.004       # m narrower than the handle when closed
+    pregrasp: float = 0.08  # m back along the outward normal
+    squeeze: float = 0.004  # m narrower than the handle when closed
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):
@@ -68,20 +68,25 @@ class RetargetConfig:
 class PlacementConfig:
     """Base placement candidates (`robot.placement_for` reach / drop), tried in order."""
 
-    candidates: tuple[tuple[float, float], ...] = ((0.65, 0.7), (0.55, 0.7), (0.65, 0.6),
-                                                   (0.55, 0.6), (0.75, 0.7))
+    candidates: tuple[tuple[float, float], ...] = (
+        (0.65, 0.7),
+        (0.55, 0.7),
+        (0.65, 0.6),
+        (0.55, 0.6),
+        (0.75, 0.7),
+    )
 
 
 @dataclasses.dataclass
 class RobotPlan:
     task: str
     placement: R.RobotPlacement
-    targets: np.ndarray      # [N, 4, 4] grasp-site poses
-    gripper: np.ndarray      # [N] commanded jaw width (m)
-    segment: np.ndarray      # [N] segment label
+    targets: np.ndarray  # [N, 4, 4] grasp-site poses
+    gripper: np.ndarray  # [N] commanded jaw width (m)
+    segment: np.ndarray  # [N] segment label
     grasp: ParallelGrasp
-    weld_step: int           # robot step at which the grasp closes
-    dt: float                # robot control step (s)
+    weld_step: int  # robot step at which the grasp closes
+    dt: float  # robot control step (s)
     ik: IKResult | None = None
 
     @property
@@ -103,8 +108,10 @@ def scene_model(task_name: str, placement: R.RobotPlacement) -> mujoco.MjModel:
 def _interp(T0: np.ndarray, T1: np.ndarray, n: int) -> list[np.ndarray]:
     """n poses from T0 (excluded) to T1 (included): lerp positions, slerp rotations."""
     sl = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))
-    return [pose(sl(a).as_matrix(), (1 - a) * T0[:3, 3] + a * T1[:3, 3])
-            for a in np.linspace(0, 1, n + 1)[1:]]
+    return [
+        pose(sl(a).as_matrix(), (1 - a) * T0[:3, 3] + a * T1[:3, 3])
+        for a in np.linspace(0, 1, n + 1)[1:]
+    ]
 
 
 def _upsample(Ts: list[np.ndarray], k: int) -> list[np.ndarray]:
@@ -122,12 +129,18 @@ def _object_pose(traj: ProxyTrajectory, t: int) -> np.ndarray:
 def _set_object(m, d, task: TaskConfig, x) -> None:
     jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
     a = m.jnt_qposadr[jnt]
-    d.qpos[a:a + len(x)] = x
+    d.qpos[a : a + len(x)] = x
     mujoco.mj_kinematics(m, d)
 
 
-def grasp_at(task: TaskConfig, m: mujoco.MjModel, object_qpos, attach_idx: int,
-             ref_rot: np.ndarray, pregrasp: float) -> ParallelGrasp:
+def grasp_at(
+    task: TaskConfig,
+    m: mujoco.MjModel,
+    object_qpos,
+    attach_idx: int,
+    ref_rot: np.ndarray,
+    pregrasp: float,
+) -> ParallelGrasp:
     """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``."""
     _, tm = compile_task(task)
     if not 0 <= attach_idx < len(tm.attach_local):
@@ -150,8 +163,9 @@ def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=16)
-def choose_placement(task_name: str, cfg: PlacementConfig = PlacementConfig(),
-                     pregrasp: float = 0.08) -> R.RobotPlacement:
+def choose_placement(
+    task_name: str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
+) -> R.RobotPlacement:
     """The first candidate placement whose key grasp poses are reachable by IK."""
     task = tasks_lib.get(task_name)
     tried = []
@@ -167,18 +181,24 @@ def choose_placement(task_name: str, cfg: PlacementConfig = PlacementConfig(),
         if res.ok:
             return pl
         tried.append((reach, drop, len(res.failures)))
-    raise ValueError(f"task {task_name!r}: no reachable base placement among (reach, drop, "
-                     f"#unreachable) = {tried}")
+    raise ValueError(
+        f"task {task_name!r}: no reachable base placement among (reach, drop, "
+        f"#unreachable) = {tried}"
+    )
 
 
-def plan(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
-         placement: R.RobotPlacement | None = None) -> RobotPlan:
+def plan(
+    traj: ProxyTrajectory,
+    cfg: RetargetConfig = RetargetConfig(),
+    placement: R.RobotPlacement | None = None,
+) -> RobotPlan:
     """Grasp-site targets, gripper widths and segment labels for a proxy trajectory."""
     task = tasks_lib.get(traj.task)
     k = traj.switch_step
     if k is None:
-        raise ValueError(f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): "
-                         "nothing to retarget")
+        raise ValueError(
+            f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): nothing to retarget"
+        )
     placement = placement or choose_placement(traj.task, pregrasp=cfg.pregrasp)
     m = scene_model(traj.task, placement)
     _, T_ready = _ready_hand(m, task)
@@ -207,8 +227,16 @@ def plan(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
     inter = [_object_pose(traj, t) @ Tk_inv @ T_g for t in range(k, len(traj.proxy_pos))]
     add(_upsample(inter, cfg.time_scale)[1:], INTERACT, closed)
     add([targets[-1]] * cfg.hold_steps, HOLD, closed)
-    return RobotPlan(traj.task, placement, np.stack(targets), np.asarray(width), np.asarray(seg),
-                     g, weld_step, traj.control_dt * cfg.slowdown / cfg.time_scale)
+    return RobotPlan(
+        traj.task,
+        placement,
+        np.stack(targets),
+        np.asarray(width),
+        np.asarray(seg),
+        g,
+        weld_step,
+        traj.control_dt * cfg.slowdown / cfg.time_scale,
+    )
 
 
 def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> RobotPlan:
@@ -217,11 +245,13 @@ def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> Rob
     m = scene_model(p.task, p.placement)
     q0, _ = _ready_hand(m, task)
     p.ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(
-        q0, p.targets, posture=q0, strict=strict)
+        q0, p.targets, posture=q0, strict=strict
+    )
     return p
 
 
-def retarget(traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(),
-             strict: bool = False) -> RobotPlan:
+def retarget(
+    traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(), strict: bool = False
+) -> RobotPlan:
     """``plan`` + ``solve``: the robot plan with its joint trajectory."""
     return solve(plan(traj, cfg), cfg.ik, strict)

@@ -44,7 +44,7 @@ FINGER_JOINTS = (f"{PREFIX}robot:panda0_finger_joint1", f"{PREFIX}robot:panda0_f
 HAND_BODY = f"{PREFIX}panda0_link7"
 GRASP_SITE = f"{PREFIX}grasp"
 READY_Q = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, 0.0, 0.0])
-GRIPPER_MAX_WIDTH = 0.08      # m, both fingers at 0.04
+GRIPPER_MAX_WIDTH = 0.08  # m, both fingers at 0.04
 GRASP_SITE_Z = 0.1654 + 0.058  # m in the link-7 frame: finger base + pad centre
 # The kitchen model's joint damping (100 / 10) caps joint speed at forcerange / damping
 # (0.87 / 1.2 rad/s) and makes the servos lag by ~0.5 rad; we use lighter values.
@@ -55,8 +55,14 @@ HAND_BODIES = ("panda0_link7", "panda0_leftfinger", "panda0_rightfinger")
 def franka_asset_dir() -> str:
     """``.../gymnasium_robotics/envs/assets/kitchen_franka/franka_assets`` (must exist)."""
     import gymnasium_robotics
-    path = os.path.join(os.path.dirname(gymnasium_robotics.__file__), "envs", "assets",
-                        "kitchen_franka", "franka_assets")
+
+    path = os.path.join(
+        os.path.dirname(gymnasium_robotics.__file__),
+        "envs",
+        "assets",
+        "kitchen_franka",
+        "franka_assets",
+    )
     if not os.path.isfile(os.path.join(path, "chain.xml")):
         raise FileNotFoundError(f"Franka MJCF not found at {path} (gymnasium-robotics 1.4.x)")
     return path
@@ -76,9 +82,11 @@ class RobotPlacement:
 
 def _load_franka(timestep: float) -> mujoco.MjSpec:
     p = franka_asset_dir()
-    xml = (f'<mujoco><include file="{p}/assets.xml"/><compiler meshdir="{p}/meshes"/>'
-           f'<worldbody><include file="{p}/chain.xml"/></worldbody>'
-           f'<include file="{p}/actuator.xml"/></mujoco>')
+    xml = (
+        f'<mujoco><include file="{p}/assets.xml"/><compiler meshdir="{p}/meshes"/>'
+        f'<worldbody><include file="{p}/chain.xml"/></worldbody>'
+        f'<include file="{p}/actuator.xml"/></mujoco>'
+    )
     spec = mujoco.MjSpec.from_string(xml)
     spec.option.timestep = timestep
     spec.nuser_actuator = -1
@@ -110,7 +118,7 @@ def _mesh_primitives(spec: mujoco.MjSpec) -> dict[str, list[tuple]]:
         if m.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH or m.geom_contype[g] == 0:
             continue
         mid = m.geom_dataid[g]
-        v = m.mesh_vert[m.mesh_vertadr[mid]:m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
+        v = m.mesh_vert[m.mesh_vertadr[mid] : m.mesh_vertadr[mid] + m.mesh_vertnum[mid]]
         rot = np.zeros(9)
         mujoco.mju_quat2Mat(rot, m.geom_quat[g])
         vb = v @ rot.reshape(3, 3).T + m.geom_pos[g]
@@ -132,7 +140,7 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
     for body in spec.bodies:
         if body.name == "world":
             continue
-        body.gravcomp = 1.0   # ideal gravity compensation, as Franka's controller does
+        body.gravcomp = 1.0  # ideal gravity compensation, as Franka's controller does
         hand = body.name in HAND_BODIES
         for g in list(body.geoms):
             if g.type == mujoco.mjtGeom.mjGEOM_MESH:
@@ -141,14 +149,15 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
                 else:
                     g.group = VISUAL_GROUP
                     g.contype = g.conaffinity = 0
-            else:   # the finger pads: primitives already
+            else:  # the finger pads: primitives already
                 g.group = B.AGENT_GROUP
                 g.contype, g.conaffinity = GRASP_BIT, 0
                 g.material = "dark"
         for i, (kind, a, b) in enumerate(prims.get(body.name, [])):
             if kind == "capsule":
-                g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=list(a),
-                                  size=[float(b[0]), 0, 0])
+                g = body.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=list(a), size=[float(b[0]), 0, 0]
+                )
             else:
                 g = body.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(a), size=list(b))
             g.name = f"{body.name}_col{i}"
@@ -159,11 +168,14 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
     used = {g.meshname for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH}
     for mesh in list(spec.meshes):
         if mesh.name not in used:
-            spec.delete(mesh)   # collision meshes (replaced) and, without visuals, all
+            spec.delete(mesh)  # collision meshes (replaced) and, without visuals, all
     hand = spec.body("panda0_link7")
-    hand.add_site(name="grasp", pos=[0, 0, GRASP_SITE_Z], quat=[np.cos(-np.pi / 8), 0, 0,
-                                                                  np.sin(-np.pi / 8)],
-                  size=[0.01, 0, 0])
+    hand.add_site(
+        name="grasp",
+        pos=[0, 0, GRASP_SITE_Z],
+        quat=[np.cos(-np.pi / 8), 0, 0, np.sin(-np.pi / 8)],
+        size=[0.01, 0, 0],
+    )
     return spec
 
 
@@ -175,6 +187,7 @@ def placement_for(task: TaskConfig, reach: float = 0.55, drop: float = 0.4) -> R
     base_xy = (c0 + c1)/2 + reach * normalise(n0 + n1), facing -normal; base_z = mean z - drop.
     """
     from ag2jax.retarget.grasp import handle_frames_at
+
     (c0, n0), (c1, n1) = handle_frames_at(task, task.init), handle_frames_at(task, task.goal)
     n = n0 + n1
     n[2] = 0.0
@@ -189,8 +202,12 @@ def placement_for(task: TaskConfig, reach: float = 0.55, drop: float = 0.4) -> R
     return RobotPlacement(tuple(float(x) for x in base), float(np.arctan2(-n[1], -n[0])))
 
 
-def robot_scene_spec(task: TaskConfig, placement: RobotPlacement | None = None,
-                     visual_meshes: bool = True, timestep: float = 0.002) -> mujoco.MjSpec:
+def robot_scene_spec(
+    task: TaskConfig,
+    placement: RobotPlacement | None = None,
+    visual_meshes: bool = True,
+    timestep: float = 0.002,
+) -> mujoco.MjSpec:
     """Floor + the task's object family + the Panda on a pedestal (no proxy).
 
     The ``handle`` geom gets conaffinity ``GRASP_BIT`` so fingers and hand can touch it;
@@ -209,12 +226,19 @@ def robot_scene_spec(task: TaskConfig, placement: RobotPlacement | None = None,
     handle.conaffinity = handle.conaffinity | GRASP_BIT
     bx, by, bz = placement.pos
     ped = spec.worldbody.add_body(name="pedestal", pos=[bx, by, bz / 2])
-    B.box(ped, "pedestal", (0, 0, 0), (0.12, 0.12, max(bz / 2, 0.01)), "dark",
-          group=B.AGENT_GROUP)   # part of the agent: hidden from agent-agnostic renders
+    B.box(
+        ped, "pedestal", (0, 0, 0), (0.12, 0.12, max(bz / 2, 0.01)), "dark", group=B.AGENT_GROUP
+    )  # part of the agent: hidden from agent-agnostic renders
     frame = spec.worldbody.add_frame(pos=list(placement.pos), quat=list(placement.quat))
     frame.attach_body(franka_spec(timestep, visual_meshes).body("panda0_link0"), PREFIX, "")
-    spec.add_equality(name="grasp_weld", type=mujoco.mjtEq.mjEQ_WELD, name1=HAND_BODY,
-                      name2=task.object_body, objtype=mujoco.mjtObj.mjOBJ_BODY, active=False)
+    spec.add_equality(
+        name="grasp_weld",
+        type=mujoco.mjtEq.mjEQ_WELD,
+        name1=HAND_BODY,
+        name2=task.object_body,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        active=False,
+    )
     return spec
 
 
@@ -222,11 +246,11 @@ def robot_scene_spec(task: TaskConfig, placement: RobotPlacement | None = None,
 class RobotIndex:
     """qpos / ctrl indices of the robot in a compiled robot scene."""
 
-    arm_qadr: np.ndarray     # [7]
-    arm_dadr: np.ndarray     # [7]
+    arm_qadr: np.ndarray  # [7]
+    arm_dadr: np.ndarray  # [7]
     finger_qadr: np.ndarray  # [2]
-    arm_act: np.ndarray      # [7]
-    finger_act: np.ndarray   # [2]
+    arm_act: np.ndarray  # [7]
+    finger_act: np.ndarray  # [2]
     grasp_site: int
     hand_body: int
     weld: int
@@ -238,16 +262,20 @@ def robot_index(m: mujoco.MjModel) -> RobotIndex:
         if i < 0:
             raise ValueError(f"joint {n!r} not in the model")
         return i
+
     arm = [jid(n) for n in ARM_JOINTS]
     fing = [jid(n) for n in FINGER_JOINTS]
     act_of = {int(m.actuator_trnid[a, 0]): a for a in range(m.nu)}
     return RobotIndex(
-        arm_qadr=m.jnt_qposadr[arm].copy(), arm_dadr=m.jnt_dofadr[arm].copy(),
-        finger_qadr=m.jnt_qposadr[fing].copy(), arm_act=np.array([act_of[j] for j in arm]),
+        arm_qadr=m.jnt_qposadr[arm].copy(),
+        arm_dadr=m.jnt_dofadr[arm].copy(),
+        finger_qadr=m.jnt_qposadr[fing].copy(),
+        arm_act=np.array([act_of[j] for j in arm]),
         finger_act=np.array([act_of[j] for j in fing]),
         grasp_site=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, GRASP_SITE),
         hand_body=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, HAND_BODY),
-        weld=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "grasp_weld"))
+        weld=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, "grasp_weld"),
+    )
 
 
 def ready_qpos(m: mujoco.MjModel, task: TaskConfig, width: float = GRIPPER_MAX_WIDTH) -> np.ndarray:
@@ -261,5 +289,5 @@ def ready_qpos(m: mujoco.MjModel, task: TaskConfig, width: float = GRIPPER_MAX_W
     if task.kind == "joint":
         q[a] = task.init[0]
     else:
-        q[a:a + 3] = task.init
+        q[a : a + 3] = task.init
     return q

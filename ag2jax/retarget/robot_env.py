@@ -40,15 +40,17 @@ ACTIONS = ("joint_delta", "ee_delta")
 @dataclasses.dataclass(frozen=True)
 class FrankaEnvConfig:
     action: str = "joint_delta"
-    max_joint_delta: float = 0.05   # rad per control step at |a| = 1
-    max_ee_delta: float = 0.02      # m per control step at |a| = 1
+    max_joint_delta: float = 0.05  # rad per control step at |a| = 1
+    max_ee_delta: float = 0.02  # m per control step at |a| = 1
     substeps: int = 4
     dls_damping: float = 1e-3
-    placement: R.RobotPlacement | None = None   # None: searched (retarget.choose_placement)
+    placement: R.RobotPlacement | None = None  # None: searched (retarget.choose_placement)
 
     def __post_init__(self):
         if self.action not in ACTIONS:
-            raise ValueError(f"FrankaEnvConfig.action {self.action!r} unknown; valid: {list(ACTIONS)}")
+            raise ValueError(
+                f"FrankaEnvConfig.action {self.action!r} unknown; valid: {list(ACTIONS)}"
+            )
         if self.max_joint_delta <= 0 or self.max_ee_delta <= 0 or self.substeps < 1:
             raise ValueError("FrankaEnvConfig: deltas must be > 0 and substeps >= 1")
 
@@ -56,9 +58,11 @@ class FrankaEnvConfig:
 def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
     """The primitive-only robot scene for MJX (no weld; finger capsules do not collide)."""
     from ag2jax.retarget.retarget import choose_placement
+
     pl = cfg.placement or choose_placement(task.name)
-    spec = R.robot_scene_spec(task, pl, visual_meshes=False,
-                              timestep=task.control_dt / cfg.substeps)
+    spec = R.robot_scene_spec(
+        task, pl, visual_meshes=False, timestep=task.control_dt / cfg.substeps
+    )
     spec.option.iterations, spec.option.ls_iterations = 4, 8
     for eq in list(spec.equalities):
         spec.delete(eq)
@@ -71,8 +75,12 @@ def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
 
 
 class FrankaEnv(TaskEnv):
-    def __init__(self, task: TaskConfig | str, config: FrankaEnvConfig = FrankaEnvConfig(),
-                 reward_fn: RewardFn | None = None):
+    def __init__(
+        self,
+        task: TaskConfig | str,
+        config: FrankaEnvConfig = FrankaEnvConfig(),
+        reward_fn: RewardFn | None = None,
+    ):
         self.task = tasks_lib.get(task) if isinstance(task, str) else task
         self.config = config
         self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
@@ -82,10 +90,17 @@ class FrankaEnv(TaskEnv):
         _, ptm = compile_task(self.task)
         jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, self.task.object_joint)
         body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, self.task.object_body)
-        self.tm = TaskModel(proxy_qadr=-1, proxy_dadr=-1, object_body=body,
-                            object_qadr=int(m.jnt_qposadr[jnt]), object_dadr=int(m.jnt_dofadr[jnt]),
-                            object_joint=jnt, kind=self.task.kind, attach_local=ptm.attach_local,
-                            qpos0=R.ready_qpos(m, self.task))
+        self.tm = TaskModel(
+            proxy_qadr=-1,
+            proxy_dadr=-1,
+            object_body=body,
+            object_qadr=int(m.jnt_qposadr[jnt]),
+            object_dadr=int(m.jnt_dofadr[jnt]),
+            object_joint=jnt,
+            kind=self.task.kind,
+            attach_local=ptm.attach_local,
+            qpos0=R.ready_qpos(m, self.task),
+        )
         self.mjx_model = mjx.put_model(m, impl="jax")
         ctrl0 = np.zeros(m.nu)
         ctrl0[self.ix.arm_act] = R.READY_Q
@@ -117,22 +132,35 @@ class FrankaEnv(TaskEnv):
     def _obs(self, d, info):
         ix = self.ix
         p = self.proxy_pos(d)
-        return jnp.concatenate([d.qpos[ix.arm_qadr], d.qvel[ix.arm_dadr], self._width(d)[None], p,
-                                self.nearest_attach(d) - p, self.object_obs(d),
-                                self.time_feature(info)]).astype(jnp.float32)
+        return jnp.concatenate(
+            [
+                d.qpos[ix.arm_qadr],
+                d.qvel[ix.arm_dadr],
+                self._width(d)[None],
+                p,
+                self.nearest_attach(d) - p,
+                self.object_obs(d),
+                self.time_feature(info),
+            ]
+        ).astype(jnp.float32)
 
     def _initial_info(self):
         zero = jnp.zeros((), jnp.float32)
-        return {"step": jnp.zeros((), jnp.int32), "target": jnp.asarray(R.READY_Q, jnp.float32),
-                "phase": zero, "attach_idx": jnp.zeros((), jnp.int32), "success": zero,
-                "truncation": zero}
+        return {
+            "step": jnp.zeros((), jnp.int32),
+            "target": jnp.asarray(R.READY_Q, jnp.float32),
+            "phase": zero,
+            "attach_idx": jnp.zeros((), jnp.int32),
+            "success": zero,
+            "truncation": zero,
+        }
 
     def _arm_target(self, d, info, a):
         if self.config.action == "joint_delta":
             return info["target"] + self.config.max_joint_delta * a[:7]
         dp = self.config.max_ee_delta * a[:3]
         jacp, _ = mjx.jac(self.mjx_model, d, self.proxy_pos(d), self.ix.hand_body)
-        J = jacp[self.ix.arm_dadr].T                                   # [3, 7]
+        J = jacp[self.ix.arm_dadr].T  # [3, 7]
         lam = self.config.dls_damping
         dq = J.T @ jnp.linalg.solve(J @ J.T + lam * jnp.eye(3), dp)
         return d.qpos[self.ix.arm_qadr] + dq
@@ -150,7 +178,9 @@ class FrankaEnv(TaskEnv):
         att = self.attach_world(d)
         dist = jnp.linalg.norm(att - self.proxy_pos(d)[None], axis=-1)
         idx = jnp.argmin(dist)
-        phase = ((dist[idx] < 0.03) & (self._width(d) < self._handle_width + 0.004)).astype(jnp.float32)
+        phase = ((dist[idx] < 0.03) & (self._width(d) < self._handle_width + 0.004)).astype(
+            jnp.float32
+        )
         return self._finish(d, info, target=target, phase=phase, attach_idx=idx.astype(jnp.int32))
 
 
@@ -158,6 +188,7 @@ def make_agent_env(task: TaskConfig | str, agent: str = "proxy", **kw):
     """``agent='proxy'``: ProxyEnv; ``'franka'`` / ``'franka_ee'``: FrankaEnv (joint / EE deltas)."""
     if agent == "proxy":
         from ag2jax.envs import make
+
         return make(task, **kw)
     if agent in ("franka", "franka_joint"):
         return FrankaEnv(task, FrankaEnvConfig(action="joint_delta", **kw))

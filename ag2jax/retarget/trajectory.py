@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-from typing import Callable
+from collections.abc import Callable
 
 import jax
 import numpy as np
@@ -22,13 +22,13 @@ FILENAME = "proxy_trajectory.npz"
 class ProxyTrajectory:
     task: str
     control_dt: float
-    proxy_pos: np.ndarray     # [T+1, 3]
-    phase: np.ndarray         # [T+1]
-    attach_idx: np.ndarray    # [T+1] int
-    object_qpos: np.ndarray   # [T+1, 1 | 7]
-    object_pos: np.ndarray    # [T+1, 3]
-    object_quat: np.ndarray   # [T+1, 4]
-    success: np.ndarray       # [T+1] latched
+    proxy_pos: np.ndarray  # [T+1, 3]
+    phase: np.ndarray  # [T+1]
+    attach_idx: np.ndarray  # [T+1] int
+    object_qpos: np.ndarray  # [T+1, 1 | 7]
+    object_pos: np.ndarray  # [T+1, 3]
+    object_quat: np.ndarray  # [T+1, 4]
+    success: np.ndarray  # [T+1] latched
 
     def __post_init__(self):
         n = len(self.proxy_pos)
@@ -55,7 +55,7 @@ class ProxyTrajectory:
         return path
 
     @classmethod
-    def load(cls, path: str | pathlib.Path) -> "ProxyTrajectory":
+    def load(cls, path: str | pathlib.Path) -> ProxyTrajectory:
         path = pathlib.Path(path)
         if path.is_dir():
             path = path / FILENAME
@@ -72,14 +72,21 @@ def _row(env, state) -> dict:
     b = env.tm.object_body
     n = 1 if env.task.kind == "joint" else 7
     a = env.tm.object_qadr
-    return {"proxy_pos": env.proxy_pos(d), "phase": state.info["phase"],
-            "attach_idx": state.info["attach_idx"], "object_qpos": d.qpos[a:a + n],
-            "object_pos": d.xpos[b], "object_quat": d.xquat[b], "success": state.info["success"]}
+    return {
+        "proxy_pos": env.proxy_pos(d),
+        "phase": state.info["phase"],
+        "attach_idx": state.info["attach_idx"],
+        "object_qpos": d.qpos[a : a + n],
+        "object_pos": d.xpos[b],
+        "object_quat": d.xquat[b],
+        "success": state.info["success"],
+    }
 
 
 def record_proxy_trajectory(env, policy: Callable, rng: jax.Array | None = None) -> ProxyTrajectory:
     """Rolls ``policy(state) -> action`` for one episode of ``env`` (a ProxyEnv) and records it."""
     from ag2jax.envs.rollout import rollout
+
     if not callable(policy):
         raise TypeError(f"policy must be callable state -> action, got {type(policy).__name__}")
     s0 = env.reset(rng if rng is not None else jax.random.PRNGKey(0))
@@ -88,6 +95,7 @@ def record_proxy_trajectory(env, policy: Callable, rng: jax.Array | None = None)
     def run(s):
         _, rows = rollout(env, policy, s, keep=lambda st: _row(env, st))
         return rows
+
     rows = run(s0)
     first = _row(env, s0)
     cat = {k: np.concatenate([np.asarray(first[k])[None], np.asarray(v)]) for k, v in rows.items()}
@@ -99,5 +107,6 @@ def expert_trajectory(task: str) -> ProxyTrajectory:
     """The scripted expert's proxy trajectory on ``task`` (succeeds on every task)."""
     from ag2jax.envs import make
     from ag2jax.envs.expert import expert_action
+
     env = make(task)
     return record_proxy_trajectory(env, lambda s: expert_action(env, s))

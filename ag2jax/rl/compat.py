@@ -8,13 +8,13 @@ JAX that still has the original keeps it.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
-
 
 # brax's pmap axis name (brax.training.agents.ppo.train._PMAP_AXIS_NAME). pmap outputs are laid
 # out on a mesh with this axis name; using the same name makes the replicated training state's

@@ -10,7 +10,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import pathlib
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
@@ -58,23 +59,37 @@ class PPOConfig:
     hidden_layers: tuple[int, ...] = (128, 128, 128)
     activation: str = "elu"
     num_eval_envs: int = 8
-    max_devices_per_host: int | None = None   # None: every local device (brax pmaps over them)
+    max_devices_per_host: int | None = None  # None: every local device (brax pmaps over them)
 
     def __post_init__(self):
         object.__setattr__(self, "hidden_layers", tuple(int(h) for h in self.hidden_layers))
-        for k in ("num_envs", "num_timesteps", "num_checkpoints", "unroll_length", "batch_size",
-                  "num_minibatches", "num_updates_per_batch", "num_eval_envs"):
+        for k in (
+            "num_envs",
+            "num_timesteps",
+            "num_checkpoints",
+            "unroll_length",
+            "batch_size",
+            "num_minibatches",
+            "num_updates_per_batch",
+            "num_eval_envs",
+        ):
             v = getattr(self, k)
             if not is_positive_int(v):
                 raise ValueError(f"ppo.{k} must be a positive int, got {v!r}")
         if (self.batch_size * self.num_minibatches) % self.num_envs:
-            raise ValueError(f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
-                             f"must be a multiple of ppo.num_envs ({self.num_envs})")
+            raise ValueError(
+                f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
+                f"must be a multiple of ppo.num_envs ({self.num_envs})"
+            )
         if self.max_devices_per_host is not None and not is_positive_int(self.max_devices_per_host):
-            raise ValueError(f"ppo.max_devices_per_host must be a positive int or null, got "
-                             f"{self.max_devices_per_host!r}")
+            raise ValueError(
+                f"ppo.max_devices_per_host must be a positive int or null, got "
+                f"{self.max_devices_per_host!r}"
+            )
         if self.activation not in ACTIVATIONS:
-            raise ValueError(f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}")
+            raise ValueError(
+                f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}"
+            )
         if not 0 < self.discounting <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("ppo.discounting must be in (0, 1] and ppo.gae_lambda in [0, 1]")
 
@@ -122,19 +137,23 @@ class TrainConfig:
     run_name: str | None = None
     eval_episodes: int = 16
     video_size: int = 128
-    agent: str = "proxy"          # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
-    retarget: bool = False        # retarget the trained proxy skill to the Panda at the end
+    agent: str = "proxy"  # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
+    retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
     interact_radius: float = 0.10  # proxy attach distance (m); experiments/ uses the code's 0.2
-    render_caster: str = "mjx"    # 'mjx' | 'fused' (see ag2jax.render.raycast)
+    render_caster: str = "mjx"  # 'mjx' | 'fused' (see ag2jax.render.raycast)
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
         if not isinstance(self.task, TaskConfig):
-            raise ValueError(f"TrainConfig.task must be a TaskConfig, got {type(self.task).__name__}")
+            raise ValueError(
+                f"TrainConfig.task must be a TaskConfig, got {type(self.task).__name__}"
+            )
         if self.agent not in AGENTS:
             raise ValueError(f"unknown agent {self.agent!r}; valid: {list(AGENTS)}")
         if self.retarget and self.agent != "proxy":
-            raise ValueError("retarget=True needs agent='proxy' (the robot agent needs no retargeting)")
+            raise ValueError(
+                "retarget=True needs agent='proxy' (the robot agent needs no retargeting)"
+            )
         if self.camera not in CAMERA_NAMES:
             raise ValueError(f"unknown camera {self.camera!r}; valid: {list(CAMERA_NAMES)}")
         if self.reward not in REWARD_MODES:
@@ -148,9 +167,13 @@ class TrainConfig:
         if self.alpha < 0:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
         if not (isinstance(self.interact_radius, (int, float)) and 0 < self.interact_radius <= 1):
-            raise ValueError(f"interact_radius must be a distance in (0, 1] m, got {self.interact_radius!r}")
+            raise ValueError(
+                f"interact_radius must be a distance in (0, 1] m, got {self.interact_radius!r}"
+            )
         if self.render_caster not in CASTERS:
-            raise ValueError(f"unknown render_caster {self.render_caster!r}; valid: {list(CASTERS)}")
+            raise ValueError(
+                f"unknown render_caster {self.render_caster!r}; valid: {list(CASTERS)}"
+            )
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
@@ -161,7 +184,7 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "TrainConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
         """From a dict like :meth:`to_dict`'s (``task`` a name or TaskConfig, ``ppo`` a dict)."""
         d = {k: v for k, v in d.items() if not k.startswith("_")}
         _reject_unknown(cls, d, "TrainConfig")
@@ -175,7 +198,7 @@ class TrainConfig:
         task = tasks_lib.get(task) if isinstance(task, str) else task
         return cls(**{**d, "task": task, "ppo": ppo})
 
-    def replace(self, **overrides: Any) -> "TrainConfig":
+    def replace(self, **overrides: Any) -> TrainConfig:
         """Overrides top-level fields and/or PPO fields (flat, e.g. ``num_envs=8``)."""
         top = {f.name for f in dataclasses.fields(self)}
         ppo_keys = {f.name for f in dataclasses.fields(PPOConfig)}
@@ -207,8 +230,12 @@ def _read_layer(path: pathlib.Path, profile: str) -> dict:
     return _merge(data.get("common", {}), data.get("profiles", {}).get(profile, {}))
 
 
-def load_config(task: str | TaskConfig, profile: str = "cpu", overrides: Mapping[str, Any] | None = None,
-                experiments_dir: str | pathlib.Path | None = None) -> TrainConfig:
+def load_config(
+    task: str | TaskConfig,
+    profile: str = "cpu",
+    overrides: Mapping[str, Any] | None = None,
+    experiments_dir: str | pathlib.Path | None = None,
+) -> TrainConfig:
     """The resolved :class:`TrainConfig` of ``task`` for ``profile`` ('cpu' or 'gpu')."""
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid: {list(PROFILES)}")

@@ -21,7 +21,8 @@ from __future__ import annotations
 
 import functools
 import pathlib
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -43,8 +44,12 @@ CKPT_DIR = "checkpoints"
 def network_factory(cfg: PPOConfig):
     """MLP policy and value nets (``cfg.hidden_layers``, ``cfg.activation``) for brax PPO."""
     hl = tuple(cfg.hidden_layers)
-    return functools.partial(ppo_networks.make_ppo_networks, policy_hidden_layer_sizes=hl,
-                             value_hidden_layer_sizes=hl, activation=_ACT[cfg.activation])
+    return functools.partial(
+        ppo_networks.make_ppo_networks,
+        policy_hidden_layer_sizes=hl,
+        value_hidden_layer_sizes=hl,
+        activation=_ACT[cfg.activation],
+    )
 
 
 def list_checkpoints(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Path]]:
@@ -63,10 +68,19 @@ def load_params(path: str | pathlib.Path):
     return tuple(ppo_checkpoint.load(str(path)))
 
 
-def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step: int = 0,
-            restore_params: Any = None, on_eval: Callable[[int, dict], None] = lambda s, m: None,
-            on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None,
-            run_evals: bool = True, eval_env=None):
+def run_ppo(
+    env,
+    cfg: PPOConfig,
+    seed: int,
+    run_dir: pathlib.Path,
+    *,
+    start_step: int = 0,
+    restore_params: Any = None,
+    on_eval: Callable[[int, dict], None] = lambda s, m: None,
+    on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None,
+    run_evals: bool = True,
+    eval_env=None,
+):
     """Trains from ``start_step`` to ``cfg.total_steps``; returns ``(make_policy, params)``.
 
     ``start_step`` must be a whole number of epochs (a checkpoint step). ``on_eval(step, m)``
@@ -76,17 +90,21 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
     ``run_evals=False`` skips brax's evaluator (``on_eval`` then gets training metrics only).
     """
     compat.install()
-    check_num_envs(cfg.num_envs, cfg.max_devices_per_host)   # data-parallel over all devices
+    check_num_envs(cfg.num_envs, cfg.max_devices_per_host)  # data-parallel over all devices
     if start_step % cfg.steps_per_epoch:
-        raise ValueError(f"start_step {start_step} is not a multiple of the epoch size {cfg.steps_per_epoch}")
+        raise ValueError(
+            f"start_step {start_step} is not a multiple of the epoch size {cfg.steps_per_epoch}"
+        )
     done_epochs = start_step // cfg.steps_per_epoch
     epochs = cfg.num_checkpoints - done_epochs
     factory = network_factory(cfg)
-    ckpt_root = pathlib.Path(run_dir).resolve() / CKPT_DIR   # orbax needs absolute paths
-    net_cfg = ppo_checkpoint.network_config(observation_size=env.observation_size,
-                                            action_size=env.action_size,
-                                            normalize_observations=cfg.normalize_observations,
-                                            network_factory=factory)
+    ckpt_root = pathlib.Path(run_dir).resolve() / CKPT_DIR  # orbax needs absolute paths
+    net_cfg = ppo_checkpoint.network_config(
+        observation_size=env.observation_size,
+        action_size=env.action_size,
+        normalize_observations=cfg.normalize_observations,
+        network_factory=factory,
+    )
 
     def policy_params_fn(step, make_policy, params):
         if step == 0:
@@ -99,31 +117,52 @@ def run_ppo(env, cfg: PPOConfig, seed: int, run_dir: pathlib.Path, *, start_step
 
     def progress_fn(step, metrics):
         m = {k: float(np.asarray(v)) for k, v in metrics.items()}
-        if any(k.startswith("episode/") for k in m):   # training-episode logger: once per epoch
+        if any(k.startswith("episode/") for k in m):  # training-episode logger: once per epoch
             pending.update(m)
             return
         on_eval(start_step + int(step), {**m, **pending})
         pending.clear()
 
-    if epochs <= 0:   # nothing left to train (resuming a finished run)
+    if epochs <= 0:  # nothing left to train (resuming a finished run)
         return make_policy_fn(env, cfg), restore_params
     make_policy, params, _ = ppo_train.train(
-        environment=env, num_timesteps=epochs * cfg.steps_per_epoch, num_evals=epochs + 1,
-        episode_length=env.episode_length, wrap_env_fn=wrap_for_training, num_envs=cfg.num_envs,
-        unroll_length=cfg.unroll_length, batch_size=cfg.batch_size, num_minibatches=cfg.num_minibatches,
-        num_updates_per_batch=cfg.num_updates_per_batch, learning_rate=cfg.learning_rate,
-        entropy_cost=cfg.entropy_cost, discounting=cfg.discounting, gae_lambda=cfg.gae_lambda,
-        clipping_epsilon=cfg.clipping_epsilon, reward_scaling=cfg.reward_scaling,
-        normalize_observations=cfg.normalize_observations, max_grad_norm=cfg.max_grad_norm,
-        network_factory=factory, seed=seed + 7919 * done_epochs, num_eval_envs=cfg.num_eval_envs,
-        deterministic_eval=False, progress_fn=progress_fn, policy_params_fn=policy_params_fn,
-        restore_params=restore_params, max_devices_per_host=cfg.max_devices_per_host, run_evals=run_evals, eval_env=eval_env,
-        log_training_metrics=True, training_metrics_steps=cfg.steps_per_epoch)
+        environment=env,
+        num_timesteps=epochs * cfg.steps_per_epoch,
+        num_evals=epochs + 1,
+        episode_length=env.episode_length,
+        wrap_env_fn=wrap_for_training,
+        num_envs=cfg.num_envs,
+        unroll_length=cfg.unroll_length,
+        batch_size=cfg.batch_size,
+        num_minibatches=cfg.num_minibatches,
+        num_updates_per_batch=cfg.num_updates_per_batch,
+        learning_rate=cfg.learning_rate,
+        entropy_cost=cfg.entropy_cost,
+        discounting=cfg.discounting,
+        gae_lambda=cfg.gae_lambda,
+        clipping_epsilon=cfg.clipping_epsilon,
+        reward_scaling=cfg.reward_scaling,
+        normalize_observations=cfg.normalize_observations,
+        max_grad_norm=cfg.max_grad_norm,
+        network_factory=factory,
+        seed=seed + 7919 * done_epochs,
+        num_eval_envs=cfg.num_eval_envs,
+        deterministic_eval=False,
+        progress_fn=progress_fn,
+        policy_params_fn=policy_params_fn,
+        restore_params=restore_params,
+        max_devices_per_host=cfg.max_devices_per_host,
+        run_evals=run_evals,
+        eval_env=eval_env,
+        log_training_metrics=True,
+        training_metrics_steps=cfg.steps_per_epoch,
+    )
     return make_policy, params
 
 
 def _normalizer():
     from brax.training.acme import running_statistics
+
     return running_statistics.normalize
 
 
@@ -155,18 +194,28 @@ def evaluate(env, make_policy, params, episodes: int, seed: int = 0) -> tuple[di
             s = jax.vmap(env.step)(s, a)
             return (s, ret + s.reward), jax.tree.map(lambda x: x[-1], s.pipeline_state)
 
-        (s, ret), traj = jax.lax.scan(body, (s0, jnp.zeros(n)), jax.random.split(key, env.episode_length))
+        (s, ret), traj = jax.lax.scan(
+            body, (s0, jnp.zeros(n)), jax.random.split(key, env.episode_length)
+        )
         traj = jax.tree.map(lambda a, b: jnp.concatenate([a[-1][None], b]), s0.pipeline_state, traj)
         return s.info["success"], ret, traj
 
     succ, ret, traj = jax.jit(run)(jax.random.PRNGKey(seed))
     succ, ret = np.asarray(succ), np.asarray(ret)
-    return {"episodes": int(episodes), "success_rate": float(succ[:-1].mean()),
-            "successes": int(succ[:-1].sum()), "episode_success": succ[:-1].tolist(),
-            "mean_return": float(ret[:-1].mean()), "episode_return": ret[:-1].tolist(),
-            "deterministic_success": float(succ[-1]), "deterministic_return": float(ret[-1])}, traj
+    return {
+        "episodes": int(episodes),
+        "success_rate": float(succ[:-1].mean()),
+        "successes": int(succ[:-1].sum()),
+        "episode_success": succ[:-1].tolist(),
+        "mean_return": float(ret[:-1].mean()),
+        "episode_return": ret[:-1].tolist(),
+        "deterministic_success": float(succ[-1]),
+        "deterministic_return": float(ret[-1]),
+    }, traj
 
 
 def render_frames(renderer, camera, traj) -> np.ndarray:
     """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory."""
-    return np.asarray(jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj))
+    return np.asarray(
+        jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj)
+    )

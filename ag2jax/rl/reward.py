@@ -25,7 +25,8 @@ Reward modes (one switch, :data:`REWARD_MODES`):
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -37,7 +38,7 @@ from ag2jax.render.raycast import RenderConfig
 from ag2jax.vision.resnet import EncoderConfig, embed
 
 REWARD_MODES = ("shaped", "similarity", "oracle")
-_BETA_EPS = 1e-6      # absolute |beta| floor
+_BETA_EPS = 1e-6  # absolute |beta| floor
 _BETA_REL_EPS = 1e-3  # |beta| floor relative to ||z_g|| (float noise guard, see VisualReward)
 
 
@@ -68,7 +69,9 @@ def check_mode(mode: str) -> str:
     return mode
 
 
-def shaped_reward(s: jax.Array, beta: jax.Array, alpha: float = 3.0, eps: float = _BETA_EPS) -> jax.Array:
+def shaped_reward(
+    s: jax.Array, beta: jax.Array, alpha: float = 3.0, eps: float = _BETA_EPS
+) -> jax.Array:
     """``exp((1 + alpha 1[s - beta > 0]) (s - beta) / max(|beta|, eps)) - 1``."""
     s = jnp.asarray(s, jnp.float32)
     beta = jnp.asarray(beta, jnp.float32)
@@ -91,8 +94,16 @@ class VisualReward:
     |beta| >> eps, where the floor never acts.
     """
 
-    def __init__(self, renderer, camera, variables: Mapping[str, Any], encoder_cfg: EncoderConfig,
-                 z_goal: jax.Array, mode: str = "shaped", alpha: float = 3.0):
+    def __init__(
+        self,
+        renderer,
+        camera,
+        variables: Mapping[str, Any],
+        encoder_cfg: EncoderConfig,
+        z_goal: jax.Array,
+        mode: str = "shaped",
+        alpha: float = 3.0,
+    ):
         if check_mode(mode) == "oracle":
             raise ValueError("VisualReward is for 'shaped'/'similarity'; 'oracle' is OracleReward")
         if alpha < 0:
@@ -122,9 +133,15 @@ class VisualReward:
         return r, {"similarity": s}
 
 
-def make_reward(env, mode: str = "shaped", camera: str = "front",
-                encoder: tuple[Mapping[str, Any], EncoderConfig] | None = None,
-                image_size: int = 128, alpha: float = 3.0, caster: str = "mjx"):
+def make_reward(
+    env,
+    mode: str = "shaped",
+    camera: str = "front",
+    encoder: tuple[Mapping[str, Any], EncoderConfig] | None = None,
+    image_size: int = 128,
+    alpha: float = 3.0,
+    caster: str = "mjx",
+):
     """The reward function of ``mode`` for ``env``'s task, plus the goal image (or None).
 
     ``caster`` is the renderer's ray caster (``RenderConfig.caster``: 'mjx' or 'fused').

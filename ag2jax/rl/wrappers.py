@@ -46,8 +46,11 @@ class AutoResetTrainingWrapper(Wrapper):
         state = jax.vmap(self.env.reset)(rng)
         metrics = dict(state.metrics, final_success=jnp.zeros_like(state.reward))
         info = dict(state.info)
-        info["first"] = {"pipeline_state": state.pipeline_state, "obs": state.obs,
-                         "info": {k: v for k, v in state.info.items() if k not in _RNG_KEYS}}
+        info["first"] = {
+            "pipeline_state": state.pipeline_state,
+            "obs": state.obs,
+            "info": {k: v for k, v in state.info.items() if k not in _RNG_KEYS},
+        }
         info["steps"] = jnp.zeros_like(state.reward)
         info["episode_done"] = jnp.zeros_like(state.reward)
         info["episode_metrics"] = self._episode_metrics(metrics, state.reward)
@@ -79,14 +82,23 @@ class AutoResetTrainingWrapper(Wrapper):
         for k, v0 in first["info"].items():
             if k != "truncation":
                 info[k] = where_done(v0, ns.info[k])
-        info.update(first=first, steps=ns.info["step"].astype(jnp.float32), episode_done=done,
-                    episode_metrics=em)
-        return ns.replace(pipeline_state=jax.tree.map(where_done, first["pipeline_state"], ns.pipeline_state),
-                          obs=where_done(first["obs"], ns.obs), metrics=metrics, info=info)
+        info.update(
+            first=first,
+            steps=ns.info["step"].astype(jnp.float32),
+            episode_done=done,
+            episode_metrics=em,
+        )
+        return ns.replace(
+            pipeline_state=jax.tree.map(where_done, first["pipeline_state"], ns.pipeline_state),
+            obs=where_done(first["obs"], ns.obs),
+            metrics=metrics,
+            info=info,
+        )
 
 
-def wrap_for_training(env: Env, episode_length: int = 75, action_repeat: int = 1,
-                      randomization_fn=None) -> AutoResetTrainingWrapper:
+def wrap_for_training(
+    env: Env, episode_length: int = 75, action_repeat: int = 1, randomization_fn=None
+) -> AutoResetTrainingWrapper:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train`` (same keyword signature)."""
     if action_repeat != 1:
         raise ValueError(f"action_repeat must be 1 for the proxy env, got {action_repeat}")

@@ -14,7 +14,7 @@ agent (proxy sphere, later the robot), which the renderer excludes unless asked.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -47,7 +47,7 @@ def new_spec(timestep: float, model_name: str) -> mujoco.MjSpec:
     """An empty spec with the palette, MJX-friendly solver options and a floor-less world."""
     spec = mujoco.MjSpec()
     spec.modelname = model_name
-    spec.compiler.degree = False          # all angles in radians
+    spec.compiler.degree = False  # all angles in radians
     spec.option.timestep = timestep
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
     spec.option.iterations = 4
@@ -77,9 +77,17 @@ def _geom_common(geom, name: str, material: str, collide: bool, group: int, mass
     return geom
 
 
-def box(body, name: str, pos: Sequence[float], half: Sequence[float], material: str,
-        collide: bool = False, group: int = SCENE_GROUP, mass: float | None = None,
-        quat: Sequence[float] | None = None):
+def box(
+    body,
+    name: str,
+    pos: Sequence[float],
+    half: Sequence[float],
+    material: str,
+    collide: bool = False,
+    group: int = SCENE_GROUP,
+    mass: float | None = None,
+    quat: Sequence[float] | None = None,
+):
     """Adds a box with half-sizes ``half`` at ``pos`` (body frame)."""
     if min(half) <= 0:
         raise ValueError(f"box {name!r}: half-sizes must be positive, got {tuple(half)}")
@@ -89,39 +97,78 @@ def box(body, name: str, pos: Sequence[float], half: Sequence[float], material: 
     return _geom_common(g, name, material, collide, group, mass)
 
 
-def capsule(body, name: str, p0: Sequence[float], p1: Sequence[float], radius: float,
-            material: str, collide: bool = False, group: int = SCENE_GROUP,
-            mass: float | None = None):
+def capsule(
+    body,
+    name: str,
+    p0: Sequence[float],
+    p1: Sequence[float],
+    radius: float,
+    material: str,
+    collide: bool = False,
+    group: int = SCENE_GROUP,
+    mass: float | None = None,
+):
     """Adds a capsule between points ``p0`` and ``p1`` (body frame)."""
     g = body.add_geom(type=_GEOM.mjGEOM_CAPSULE, fromto=list(p0) + list(p1), size=[radius, 0, 0])
     return _geom_common(g, name, material, collide, group, mass)
 
 
-def sphere(body, name: str, pos: Sequence[float], radius: float, material: str,
-           collide: bool = False, group: int = SCENE_GROUP, mass: float | None = None):
+def sphere(
+    body,
+    name: str,
+    pos: Sequence[float],
+    radius: float,
+    material: str,
+    collide: bool = False,
+    group: int = SCENE_GROUP,
+    mass: float | None = None,
+):
     g = body.add_geom(type=_GEOM.mjGEOM_SPHERE, pos=list(pos), size=[radius, 0, 0])
     return _geom_common(g, name, material, collide, group, mass)
 
 
-def floor(spec: mujoco.MjSpec, half_extent: float = 3.0, material: str = "floor",
-          collide: bool = False):
+def floor(
+    spec: mujoco.MjSpec, half_extent: float = 3.0, material: str = "floor", collide: bool = False
+):
     g = spec.worldbody.add_geom(type=_GEOM.mjGEOM_PLANE, size=[half_extent, half_extent, 0.1])
     return _geom_common(g, "floor", material, collide, SCENE_GROUP, None)
 
 
-def add_joint(body, name: str, kind: str, axis: Sequence[float], range_: Sequence[float],
-              damping: float, frictionloss: float, pos: Sequence[float] = (0, 0, 0)):
+def add_joint(
+    body,
+    name: str,
+    kind: str,
+    axis: Sequence[float],
+    range_: Sequence[float],
+    damping: float,
+    frictionloss: float,
+    pos: Sequence[float] = (0, 0, 0),
+):
     """Adds a limited slide or hinge joint (the articulated task part)."""
     types = {"slide": mujoco.mjtJoint.mjJNT_SLIDE, "hinge": mujoco.mjtJoint.mjJNT_HINGE}
     if kind not in types:
         raise ValueError(f"joint {name!r}: kind must be one of {sorted(types)}, got {kind!r}")
-    return body.add_joint(name=name, type=types[kind], axis=list(axis), pos=list(pos),
-                          range=list(range_), limited=_LIMITED, damping=damping,
-                          frictionloss=frictionloss)
+    return body.add_joint(
+        name=name,
+        type=types[kind],
+        axis=list(axis),
+        pos=list(pos),
+        range=list(range_),
+        limited=_LIMITED,
+        damping=damping,
+        frictionloss=frictionloss,
+    )
 
 
-def add_proxy(spec: mujoco.MjSpec, radius: float, workspace_lo: Sequence[float],
-              workspace_hi: Sequence[float], kp: float, kv: float, mass: float = 1.0) -> None:
+def add_proxy(
+    spec: mujoco.MjSpec,
+    radius: float,
+    workspace_lo: Sequence[float],
+    workspace_hi: Sequence[float],
+    kp: float,
+    kv: float,
+    mass: float = 1.0,
+) -> None:
     """The proxy agent: a sphere on three world-aligned slide joints with PD position servos.
 
     The body sits at the world origin, so the three joint positions *are* the sphere's world
@@ -132,10 +179,18 @@ def add_proxy(spec: mujoco.MjSpec, radius: float, workspace_lo: Sequence[float],
     body.gravcomp = 1.0
     for i, axis_name in enumerate("xyz"):
         axis = np.eye(3)[i]
-        body.add_joint(name=f"proxy_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                       axis=list(axis), range=[workspace_lo[i], workspace_hi[i]],
-                       limited=_LIMITED, armature=0.01)
-        act = spec.add_actuator(name=f"proxy_{axis_name}", target=f"proxy_{axis_name}",
-                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        body.add_joint(
+            name=f"proxy_{axis_name}",
+            type=mujoco.mjtJoint.mjJNT_SLIDE,
+            axis=list(axis),
+            range=[workspace_lo[i], workspace_hi[i]],
+            limited=_LIMITED,
+            armature=0.01,
+        )
+        act = spec.add_actuator(
+            name=f"proxy_{axis_name}",
+            target=f"proxy_{axis_name}",
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+        )
         act.set_to_position(kp=kp, kv=kv)
     sphere(body, "proxy_sphere", (0, 0, 0), radius, "agent", group=AGENT_GROUP, mass=mass)

@@ -17,7 +17,7 @@ and friction default to Ag2Manip's values (``shared/facts/ag2manip_tasks.json``)
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 import mujoco
 
@@ -37,19 +37,18 @@ def _carcass(w, center: Vec3, half: Vec3, t: float, side_mat: str, back_mat: str
     B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), back_mat)
 
 
-
 # ----------------------------------------------------------------------------- drawer
 @dataclasses.dataclass(frozen=True)
 class DrawerParams:
     """A three-drawer wooden chest on a plinth; the middle drawer slides out along -y."""
 
-    center: Vec3 = (0.0, 0.0, 0.95)      # carcass centre
-    half: Vec3 = (0.30, 0.25, 0.36)      # carcass half extents
-    panel: float = 0.015                  # panel half thickness
-    travel: float = 0.5                   # joint range [0, travel] (m)
+    center: Vec3 = (0.0, 0.0, 0.95)  # carcass centre
+    half: Vec3 = (0.30, 0.25, 0.36)  # carcass half extents
+    panel: float = 0.015  # panel half thickness
+    travel: float = 0.5  # joint range [0, travel] (m)
     handle_half: Vec3 = (0.09, 0.015, 0.012)
     damping: float = 1.0
-    friction: float = 0.5                 # Ag2Manip's wood drawer joint friction
+    friction: float = 0.5  # Ag2Manip's wood drawer joint friction
     mass: float = 2.0
     carcass_mat: str = "wood"
     front_mat: str = "wood_dark"
@@ -64,8 +63,9 @@ def build_drawer(spec: mujoco.MjSpec, p: DrawerParams) -> None:
     w = spec.worldbody
     _carcass(w, p.center, p.half, t, p.carcass_mat, "dark")
     if cz - hz > 0.01:
-        B.box(w, "plinth", (cx, cy, (cz - hz) / 2), (hx - 0.01, hy - 0.01, (cz - hz) / 2),
-              p.front_mat)
+        B.box(
+            w, "plinth", (cx, cy, (cz - hz) / 2), (hx - 0.01, hy - 0.01, (cz - hz) / 2), p.front_mat
+        )
     slot = (2 * hz - 4 * t) / 3
     front_y = cy - hy
     front_half = (hx - 2 * t - 0.003, t, slot / 2 - 0.004)
@@ -82,11 +82,23 @@ def build_drawer(spec: mujoco.MjSpec, p: DrawerParams) -> None:
     m = p.mass
     B.box(body, "drawer_front", (0, -t, 0), front_half, p.front_mat, mass=0.4 * m)
     B.box(body, "handle", (0, -2 * t - hhy, 0), p.handle_half, p.handle_mat, mass=0.05 * m)
-    B.box(body, "drawer_floor", (0, depth / 2, -slot / 2 + 2 * t), (inner_x, depth / 2, t),
-          p.interior_mat, mass=0.25 * m)
+    B.box(
+        body,
+        "drawer_floor",
+        (0, depth / 2, -slot / 2 + 2 * t),
+        (inner_x, depth / 2, t),
+        p.interior_mat,
+        mass=0.25 * m,
+    )
     for s, label in ((-1, "left"), (1, "right")):
-        B.box(body, f"drawer_side_{label}", (s * (inner_x - t), depth / 2, -slot / 4),
-              (t, depth / 2, slot / 4), p.carcass_mat, mass=0.15 * m)
+        B.box(
+            body,
+            f"drawer_side_{label}",
+            (s * (inner_x - t), depth / 2, -slot / 4),
+            (t, depth / 2, slot / 4),
+            p.carcass_mat,
+            mass=0.15 * m,
+        )
 
 
 # ----------------------------------------------------------------------------- door
@@ -97,7 +109,7 @@ class DoorParams:
     center: Vec3 = (0.0, 0.1, 1.45)
     half: Vec3 = (0.30, 0.20, 0.35)
     panel: float = 0.012
-    travel: float = 1.7                   # joint range [0, travel] (rad)
+    travel: float = 1.7  # joint range [0, travel] (rad)
     handle_half: Vec3 = (0.012, 0.015, 0.08)
     damping: float = 1.0
     friction: float = 0.05
@@ -120,12 +132,18 @@ def build_door(spec: mujoco.MjSpec, p: DoorParams) -> None:
         B.box(w, "stand", (cx, cy, (cz - hz) / 2), (hx - 0.02, hy - 0.02, (cz - hz) / 2), "dark")
     front_y = cy - hy
     body = w.add_body(name="object", pos=[cx - hx, front_y, cz])
-    body.gravcomp = 1.0   # Ag2Manip ran this cabinet without gravity
+    body.gravcomp = 1.0  # Ag2Manip ran this cabinet without gravity
     B.add_joint(body, "object_joint", "hinge", (0, 0, -1), (0.0, p.travel), p.damping, p.friction)
     B.box(body, "door", (hx, -t, 0), (hx - 0.004, t, hz - 0.004), p.door_mat, mass=0.95 * p.mass)
     hhx, hhy, hhz = p.handle_half
-    B.box(body, "handle", (2 * hx - 0.07, -2 * t - hhy, 0), p.handle_half, p.handle_mat,
-          mass=0.05 * p.mass)
+    B.box(
+        body,
+        "handle",
+        (2 * hx - 0.07, -2 * t - hhy, 0),
+        p.handle_half,
+        p.handle_mat,
+        mass=0.05 * p.mass,
+    )
 
 
 # ----------------------------------------------------------------------------- slide cabinet
@@ -161,11 +179,16 @@ def build_slide_cabinet(spec: mujoco.MjSpec, p: SlideCabinetParams) -> None:
     body = w.add_body(name="object", pos=[cx + hx / 2, front_y - 3 * t, cz])
     body.gravcomp = 1.0
     B.add_joint(body, "object_joint", "slide", (-1, 0, 0), (0.0, p.travel), p.damping, p.friction)
-    B.box(body, "door", (0, 0, 0), (hx / 2 - 0.004, t, hz - 0.004), p.door_mat,
-          mass=0.95 * p.mass)
+    B.box(body, "door", (0, 0, 0), (hx / 2 - 0.004, t, hz - 0.004), p.door_mat, mass=0.95 * p.mass)
     hhx, hhy, hhz = p.handle_half
-    B.box(body, "handle", (-hx / 2 + 0.07, -t - hhy, 0), p.handle_half, p.handle_mat,
-          mass=0.05 * p.mass)
+    B.box(
+        body,
+        "handle",
+        (-hx / 2 + 0.07, -t - hhy, 0),
+        p.handle_half,
+        p.handle_mat,
+        mass=0.05 * p.mass,
+    )
 
 
 # ----------------------------------------------------------------------------- light switch
@@ -173,7 +196,7 @@ def build_slide_cabinet(spec: mujoco.MjSpec, p: SlideCabinetParams) -> None:
 class SwitchParams:
     """A lever switch on a kitchen backsplash above a stove top; the lever turns about -y."""
 
-    plate: Vec3 = (-0.2, 0.08, 2.0)       # switch plate centre (on the wall)
+    plate: Vec3 = (-0.2, 0.08, 2.0)  # switch plate centre (on the wall)
     lever_half: Vec3 = (0.012, 0.012, 0.05)
     travel: tuple[float, float] = (-0.7, 0.0)
     damping: float = 1.0
@@ -191,8 +214,9 @@ def build_switch(spec: mujoco.MjSpec, p: SwitchParams) -> None:
     B.box(w, "backsplash", (px + 0.2, py + 0.03, pz + 0.05), (0.7, 0.02, 0.4), p.wall_mat)
     B.box(w, "stove_top", (px + 0.2, py - 0.30, pz - 0.38), (0.7, 0.32, 0.03), p.counter_mat)
     for i, dx in enumerate((-0.15, 0.15, 0.45)):
-        B.box(w, f"burner_{i}", (px + 0.2 + dx, py - 0.30, pz - 0.345), (0.09, 0.09, 0.006),
-              "metal")
+        B.box(
+            w, f"burner_{i}", (px + 0.2 + dx, py - 0.30, pz - 0.345), (0.09, 0.09, 0.006), "metal"
+        )
     B.box(w, "switch_plate", (px, py, pz), (0.05, 0.01, 0.07), p.plate_mat)
     body = w.add_body(name="object", pos=[px, py - 0.01, pz - 0.03])
     B.add_joint(body, "object_joint", "hinge", (0, -1, 0), p.travel, p.damping, p.friction)
@@ -228,7 +252,7 @@ def build_cube(spec: mujoco.MjSpec, p: CubeParams) -> None:
     body = w.add_body(name="object", pos=list(p.cube_pos))
     body.gravcomp = 1.0
     j = body.add_freejoint(name="object_joint")
-    j.damping = [p.damping, 0.0, 0.0]   # MuJoCo 4: [linear, higher-order terms]
+    j.damping = [p.damping, 0.0, 0.0]  # MuJoCo 4: [linear, higher-order terms]
     h = p.cube_half
     B.box(body, "handle", (0, 0, 0), (h, h, h), p.cube_mat, collide=True, mass=p.mass)
 
@@ -260,11 +284,21 @@ def build_button(spec: mujoco.MjSpec, p: ButtonParams) -> None:
     B.box(w, "back_wall", (cx, cy + hy + 0.3, 1.0), (1.5, 0.02, 1.0), "wall")
     front_y = cy - hy
     strip_h = 0.045
-    B.box(w, "front_panel", (cx, front_y - 0.01, cz - strip_h), (hx - 0.01, 0.01, hz - strip_h - 0.01),
-          p.panel_mat)
+    B.box(
+        w,
+        "front_panel",
+        (cx, front_y - 0.01, cz - strip_h),
+        (hx - 0.01, 0.01, hz - strip_h - 0.01),
+        p.panel_mat,
+    )
     strip_z = cz + hz - strip_h
-    B.box(w, "control_strip", (cx, front_y - 0.01, strip_z), (hx - 0.01, 0.01, strip_h - 0.005),
-          p.strip_mat)
+    B.box(
+        w,
+        "control_strip",
+        (cx, front_y - 0.01, strip_z),
+        (hx - 0.01, 0.01, strip_h - 0.005),
+        p.strip_mat,
+    )
     B.box(w, "door_grip", (cx, front_y - 0.03, strip_z - 2 * strip_h), (0.2, 0.01, 0.01), "dark")
     bhx, bhy, bhz = p.button_half
     body = w.add_body(name="object", pos=[cx + p.button_x, front_y - 0.02 - bhy, strip_z])

@@ -33,13 +33,15 @@ class Camera:
     name: str
     pos: Vec3
     lookat: Vec3
-    fovy: float = 45.0   # vertical field of view, degrees (Ag2Manip's code does not state one)
+    fovy: float = 45.0  # vertical field of view, degrees (Ag2Manip's code does not state one)
 
     def __post_init__(self):
         if np.allclose(self.pos, self.lookat):
             raise ValueError(f"camera {self.name!r}: pos and lookat coincide")
         if not 1.0 <= self.fovy <= 170.0:
-            raise ValueError(f"camera {self.name!r}: fovy must be in [1, 170] degrees, got {self.fovy}")
+            raise ValueError(
+                f"camera {self.name!r}: fovy must be in [1, 170] degrees, got {self.fovy}"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -95,16 +97,22 @@ class TaskConfig:
     def __post_init__(self):
         n = 1 if self.kind == "joint" else 3
         if self.kind not in ("joint", "free"):
-            raise ValueError(f"task {self.name!r}: kind must be 'joint' or 'free', got {self.kind!r}")
+            raise ValueError(
+                f"task {self.name!r}: kind must be 'joint' or 'free', got {self.kind!r}"
+            )
         if len(self.init) != n or len(self.goal) != n:
-            raise ValueError(f"task {self.name!r}: init/goal must have {n} values for kind {self.kind!r}")
+            raise ValueError(
+                f"task {self.name!r}: init/goal must have {n} values for kind {self.kind!r}"
+            )
         if tuple(c.name for c in self.cameras) != CAMERA_NAMES:
             raise ValueError(f"task {self.name!r}: cameras must be named {CAMERA_NAMES}")
         if self.tol <= 0 or self.max_force <= 0 or self.episode_length <= 0:
             raise ValueError(f"task {self.name!r}: tol, max_force and episode_length must be > 0")
         lo, hi = np.asarray(self.workspace[0]), np.asarray(self.workspace[1])
         if not np.all(lo < hi) or not np.all((lo <= self.proxy_start) & (self.proxy_start <= hi)):
-            raise ValueError(f"task {self.name!r}: proxy_start {self.proxy_start} outside workspace")
+            raise ValueError(
+                f"task {self.name!r}: proxy_start {self.proxy_start} outside workspace"
+            )
 
     # ------------------------------------------------------------------ derived quantities
     @property
@@ -115,7 +123,9 @@ class TaskConfig:
         for cam in self.cameras:
             if cam.name == name:
                 return cam
-        raise ValueError(f"unknown camera {name!r} for task {self.name!r}; valid: {list(CAMERA_NAMES)}")
+        raise ValueError(
+            f"unknown camera {name!r} for task {self.name!r}; valid: {list(CAMERA_NAMES)}"
+        )
 
     def progress(self, x: jnp.ndarray) -> jnp.ndarray:
         """Task progress in [0, 1] of object state ``x`` (Ag2Manip's per-task score)."""

@@ -15,7 +15,7 @@ from ag2jax.scenes import builder as B
 from ag2jax.scenes import objects as O
 from ag2jax.tasks.config import AttachSpec, TaskConfig
 
-PROXY_RADIUS = 0.02   # m, the paper's proxy sphere
+PROXY_RADIUS = 0.02  # m, the paper's proxy sphere
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,19 +31,18 @@ class ProxyGains:
 class TaskModel:
     """Static (numpy) facts about a compiled task model, used inside jitted code as constants."""
 
-    proxy_qadr: int            # qpos index of proxy x (y, z follow)
-    proxy_dadr: int            # dof index of proxy x
+    proxy_qadr: int  # qpos index of proxy x (y, z follow)
+    proxy_dadr: int  # dof index of proxy x
     object_body: int
-    object_qadr: int           # qpos index of the object joint (free: of its position)
+    object_qadr: int  # qpos index of the object joint (free: of its position)
     object_dadr: int
     object_joint: int
     kind: str
-    attach_local: np.ndarray   # [P, 3] attach points in the object body frame
-    qpos0: np.ndarray          # [nq] start state (object at init, proxy at proxy_start)
+    attach_local: np.ndarray  # [P, 3] attach points in the object body frame
+    qpos0: np.ndarray  # [nq] start state (object at init, proxy at proxy_start)
 
 
-def build_spec(task: TaskConfig, gains: ProxyGains = ProxyGains(),
-               params=None) -> mujoco.MjSpec:
+def build_spec(task: TaskConfig, gains: ProxyGains = ProxyGains(), params=None) -> mujoco.MjSpec:
     """The task's scene (floor, object family, proxy) as an `MjSpec`.
 
     ``params`` replaces the family parameters (procedural variants for demo videos).
@@ -51,16 +50,19 @@ def build_spec(task: TaskConfig, gains: ProxyGains = ProxyGains(),
     spec = B.new_spec(task.physics_dt, task.name)
     B.floor(spec)
     O.build_family(spec, task.family, task.params if params is None else params)
-    B.add_proxy(spec, PROXY_RADIUS, task.workspace[0], task.workspace[1], gains.kp, gains.kv,
-                gains.mass)
+    B.add_proxy(
+        spec, PROXY_RADIUS, task.workspace[0], task.workspace[1], gains.kp, gains.kv, gains.mass
+    )
     return spec
 
 
 def _geom_local_pose(m: mujoco.MjModel, gid: int, body: int) -> tuple[np.ndarray, np.ndarray]:
     """Pose (pos, 3x3 rot) of geom ``gid`` in the frame of ``body`` (its own body)."""
     if m.geom_bodyid[gid] != body:
-        raise ValueError(f"grasp geom {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid)!r} "
-                         "is not on the object body")
+        raise ValueError(
+            f"grasp geom {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid)!r} "
+            "is not on the object body"
+        )
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, m.geom_quat[gid])
     return m.geom_pos[gid].copy(), rot.reshape(3, 3)
@@ -90,8 +92,9 @@ def attach_points(m: mujoco.MjModel, body: int, specs: tuple[AttachSpec, ...]) -
     return np.asarray(pts, dtype=np.float64)
 
 
-def compile_task(task: TaskConfig, gains: ProxyGains = ProxyGains(),
-                 params=None) -> tuple[mujoco.MjModel, TaskModel]:
+def compile_task(
+    task: TaskConfig, gains: ProxyGains = ProxyGains(), params=None
+) -> tuple[mujoco.MjModel, TaskModel]:
     """Compiles the scene and returns (MjModel, TaskModel)."""
     spec = build_spec(task, gains, params)
     m = spec.compile()
@@ -99,8 +102,10 @@ def compile_task(task: TaskConfig, gains: ProxyGains = ProxyGains(),
     jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
     px = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "proxy_x")
     if body < 0 or jnt < 0:
-        raise ValueError(f"task {task.name!r}: object body/joint "
-                         f"{task.object_body!r}/{task.object_joint!r} not in the scene")
+        raise ValueError(
+            f"task {task.name!r}: object body/joint "
+            f"{task.object_body!r}/{task.object_joint!r} not in the scene"
+        )
     expected = mujoco.mjtJoint.mjJNT_FREE if task.kind == "free" else None
     if expected is not None and m.jnt_type[jnt] != expected:
         raise ValueError(f"task {task.name!r}: kind 'free' needs a free joint")
@@ -110,29 +115,38 @@ def compile_task(task: TaskConfig, gains: ProxyGains = ProxyGains(),
         lo, hi = m.jnt_range[jnt]
         for label, v in (("init", task.init[0]), ("goal", task.goal[0])):
             if not lo - 1e-9 <= v <= hi + 1e-9:
-                raise ValueError(f"task {task.name!r}: {label} {v} outside joint range [{lo}, {hi}]")
+                raise ValueError(
+                    f"task {task.name!r}: {label} {v} outside joint range [{lo}, {hi}]"
+                )
         qpos0[qadr] = task.init[0]
     else:
-        qpos0[qadr:qadr + 3] = task.init
-        qpos0[qadr + 3:qadr + 7] = (1.0, 0.0, 0.0, 0.0)
+        qpos0[qadr : qadr + 3] = task.init
+        qpos0[qadr + 3 : qadr + 7] = (1.0, 0.0, 0.0, 0.0)
     pq = int(m.jnt_qposadr[px])
-    qpos0[pq:pq + 3] = task.proxy_start
+    qpos0[pq : pq + 3] = task.proxy_start
     tm = TaskModel(
-        proxy_qadr=pq, proxy_dadr=int(m.jnt_dofadr[px]), object_body=body, object_qadr=qadr,
-        object_dadr=int(m.jnt_dofadr[jnt]), object_joint=jnt, kind=task.kind,
-        attach_local=attach_points(m, body, task.attach), qpos0=qpos0)
+        proxy_qadr=pq,
+        proxy_dadr=int(m.jnt_dofadr[px]),
+        object_body=body,
+        object_qadr=qadr,
+        object_dadr=int(m.jnt_dofadr[jnt]),
+        object_joint=jnt,
+        kind=task.kind,
+        attach_local=attach_points(m, body, task.attach),
+        qpos0=qpos0,
+    )
     return m, tm
 
 
 def object_state_np(task: TaskConfig, tm: TaskModel, qpos: np.ndarray) -> np.ndarray:
     """The object state used by progress/success: (q,) or the free body's position."""
     n = 1 if task.kind == "joint" else 3
-    return np.asarray(qpos[tm.object_qadr:tm.object_qadr + n])
+    return np.asarray(qpos[tm.object_qadr : tm.object_qadr + n])
 
 
 def goal_qpos(task: TaskConfig, tm: TaskModel) -> np.ndarray:
     """qpos with the object at its goal state (the proxy where it starts; it is not rendered)."""
     q = tm.qpos0.copy()
     n = 1 if task.kind == "joint" else 3
-    q[tm.object_qadr:tm.object_qadr + n] = task.goal
+    q[tm.object_qadr : tm.object_qadr + n] = task.goal
     return q

@@ -21,24 +21,36 @@ def _cams(front, left, right) -> tuple[Camera, Camera, Camera]:
 
 # Camera poses (pos, lookat) per Ag2Manip task class.
 _CAMS = {
-    "PullWooddrawer": _cams(((0.0, -1.5, 1.7), (0.0, 0.0, 1.0)),
-                            ((-1.0, -1.2, 1.5), (0.0, 0.0, 1.2)),
-                            ((1.0, -1.2, 1.5), (0.0, 0.0, 1.2))),
-    "OpenDoor": _cams(((0.0, -1.0, 2.0), (0.0, 0.0, 1.5)),
-                      ((-0.4, -0.9, 2.0), (0.1, 0.0, 1.5)),
-                      ((0.4, -0.9, 2.0), (-0.1, 0.0, 1.5))),
-    "OpenSlidecabinet": _cams(((0.0, -1.1, 2.7), (0.0, 0.0, 2.0)),
-                              ((-0.5, -0.9, 2.7), (0.0, 0.0, 2.2)),
-                              ((0.5, -0.9, 2.7), (0.0, 0.0, 2.2))),
-    "PickupCube": _cams(((0.0, -0.3, 1.3), (0.0, 0.4, 1.3)),
-                        ((-0.2, -0.2, 1.3), (0.2, 0.2, 1.3)),
-                        ((0.2, -0.2, 1.3), (-0.2, 0.2, 1.3))),
-    "TurnonSwitch": _cams(((-0.2, -0.6, 2.5), (-0.2, 0.0, 2.0)),
-                          ((-0.4, -0.5, 2.5), (-0.2, 0.0, 2.0)),
-                          ((0.0, -0.5, 2.5), (-0.2, 0.0, 2.0))),
-    "PressButton": _cams(((0.0, -0.8, 1.2), (0.0, 0.6, 0.6)),
-                         ((-0.4, -0.8, 1.2), (0.3, 0.6, 0.6)),
-                         ((0.4, -0.8, 1.2), (-0.3, 0.6, 0.6))),
+    "PullWooddrawer": _cams(
+        ((0.0, -1.5, 1.7), (0.0, 0.0, 1.0)),
+        ((-1.0, -1.2, 1.5), (0.0, 0.0, 1.2)),
+        ((1.0, -1.2, 1.5), (0.0, 0.0, 1.2)),
+    ),
+    "OpenDoor": _cams(
+        ((0.0, -1.0, 2.0), (0.0, 0.0, 1.5)),
+        ((-0.4, -0.9, 2.0), (0.1, 0.0, 1.5)),
+        ((0.4, -0.9, 2.0), (-0.1, 0.0, 1.5)),
+    ),
+    "OpenSlidecabinet": _cams(
+        ((0.0, -1.1, 2.7), (0.0, 0.0, 2.0)),
+        ((-0.5, -0.9, 2.7), (0.0, 0.0, 2.2)),
+        ((0.5, -0.9, 2.7), (0.0, 0.0, 2.2)),
+    ),
+    "PickupCube": _cams(
+        ((0.0, -0.3, 1.3), (0.0, 0.4, 1.3)),
+        ((-0.2, -0.2, 1.3), (0.2, 0.2, 1.3)),
+        ((0.2, -0.2, 1.3), (-0.2, 0.2, 1.3)),
+    ),
+    "TurnonSwitch": _cams(
+        ((-0.2, -0.6, 2.5), (-0.2, 0.0, 2.0)),
+        ((-0.4, -0.5, 2.5), (-0.2, 0.0, 2.0)),
+        ((0.0, -0.5, 2.5), (-0.2, 0.0, 2.0)),
+    ),
+    "PressButton": _cams(
+        ((0.0, -0.8, 1.2), (0.0, 0.6, 0.6)),
+        ((-0.4, -0.8, 1.2), (0.3, 0.6, 0.6)),
+        ((0.4, -0.8, 1.2), (-0.3, 0.6, 0.6)),
+    ),
 }
 
 
@@ -59,66 +71,160 @@ def _register(task: TaskConfig) -> None:
     _TASKS[task.name] = task
 
 
-def _pair(open_task: TaskConfig, close_name: str, close_paper_id: str, close_start,
-          close_description: str) -> None:
+def _pair(
+    open_task: TaskConfig, close_name: str, close_paper_id: str, close_start, close_description: str
+) -> None:
     """Registers a task and its twin (start and goal swapped, its own proxy start)."""
     _register(dataclasses.replace(open_task, twin=close_name))
-    _register(dataclasses.replace(
-        open_task, name=close_name, paper_id=close_paper_id, init=open_task.goal,
-        goal=open_task.init, proxy_start=close_start, twin=open_task.name,
-        description=close_description))
+    _register(
+        dataclasses.replace(
+            open_task,
+            name=close_name,
+            paper_id=close_paper_id,
+            init=open_task.goal,
+            goal=open_task.init,
+            proxy_start=close_start,
+            twin=open_task.name,
+            description=close_description,
+        )
+    )
 
 
-_pair(TaskConfig(
-    name="pull_drawer", suite="partmanip", paper_id="t_pull_drawer", family="drawer",
-    params=O.DrawerParams(), kind="joint", init=(0.0,), goal=(0.4,), tol=0.05, attach=_BAR,
-    cameras=_CAMS["PullWooddrawer"], proxy_start=(0.0, -0.6, 1.15),
-    workspace=((-0.6, -1.3, 0.3), (0.6, 0.3, 1.6)), max_force=30.0,
-    description="Pull the middle drawer of a wooden chest out by 0.4 m."),
-    "push_drawer", "v_push_drawer", (0.0, -1.0, 1.2),
-    "Push the open middle drawer (0.4 m out) back in.")
+_pair(
+    TaskConfig(
+        name="pull_drawer",
+        suite="partmanip",
+        paper_id="t_pull_drawer",
+        family="drawer",
+        params=O.DrawerParams(),
+        kind="joint",
+        init=(0.0,),
+        goal=(0.4,),
+        tol=0.05,
+        attach=_BAR,
+        cameras=_CAMS["PullWooddrawer"],
+        proxy_start=(0.0, -0.6, 1.15),
+        workspace=((-0.6, -1.3, 0.3), (0.6, 0.3, 1.6)),
+        max_force=30.0,
+        description="Pull the middle drawer of a wooden chest out by 0.4 m.",
+    ),
+    "push_drawer",
+    "v_push_drawer",
+    (0.0, -1.0, 1.2),
+    "Push the open middle drawer (0.4 m out) back in.",
+)
 
-_pair(TaskConfig(
-    name="open_door", suite="maniskill", paper_id="k_open_door", family="door",
-    params=O.DoorParams(), kind="joint", init=(0.0,), goal=(1.0,), tol=0.2, attach=_BAR,
-    cameras=_CAMS["OpenDoor"], proxy_start=(0.0, -0.5, 1.6),
-    workspace=((-0.9, -1.1, 0.9), (0.9, 0.4, 2.1)), max_force=20.0,
-    description="Swing the cabinet door open by 1 rad."),
-    "close_door", "l_close_door", (0.3, -0.6, 1.6),
-    "Swing the open cabinet door (1 rad) shut.")
+_pair(
+    TaskConfig(
+        name="open_door",
+        suite="maniskill",
+        paper_id="k_open_door",
+        family="door",
+        params=O.DoorParams(),
+        kind="joint",
+        init=(0.0,),
+        goal=(1.0,),
+        tol=0.2,
+        attach=_BAR,
+        cameras=_CAMS["OpenDoor"],
+        proxy_start=(0.0, -0.5, 1.6),
+        workspace=((-0.9, -1.1, 0.9), (0.9, 0.4, 2.1)),
+        max_force=20.0,
+        description="Swing the cabinet door open by 1 rad.",
+    ),
+    "close_door",
+    "l_close_door",
+    (0.3, -0.6, 1.6),
+    "Swing the open cabinet door (1 rad) shut.",
+)
 
-_pair(TaskConfig(
-    name="open_slide_cabinet", suite="frankakitchen", paper_id="c_open_slidecabinet",
-    family="slide_cabinet", params=O.SlideCabinetParams(), kind="joint", init=(0.0,),
-    goal=(0.44,), tol=0.04, attach=_BAR, cameras=_CAMS["OpenSlidecabinet"],
-    proxy_start=(0.3, -0.4, 2.3), workspace=((-0.9, -0.9, 1.6), (0.9, 0.1, 2.6)),
-    max_force=20.0, description="Slide the cabinet door 0.44 m to the left."),
-    "close_slide_cabinet", "f_close_slidecabinet", (0.0, -0.4, 2.3),
-    "Slide the open cabinet door back to the right.")
+_pair(
+    TaskConfig(
+        name="open_slide_cabinet",
+        suite="frankakitchen",
+        paper_id="c_open_slidecabinet",
+        family="slide_cabinet",
+        params=O.SlideCabinetParams(),
+        kind="joint",
+        init=(0.0,),
+        goal=(0.44,),
+        tol=0.04,
+        attach=_BAR,
+        cameras=_CAMS["OpenSlidecabinet"],
+        proxy_start=(0.3, -0.4, 2.3),
+        workspace=((-0.9, -0.9, 1.6), (0.9, 0.1, 2.6)),
+        max_force=20.0,
+        description="Slide the cabinet door 0.44 m to the left.",
+    ),
+    "close_slide_cabinet",
+    "f_close_slidecabinet",
+    (0.0, -0.4, 2.3),
+    "Slide the open cabinet door back to the right.",
+)
 
-_pair(TaskConfig(
-    name="turn_on_switch", suite="frankakitchen", paper_id="i_turnon_switch", family="switch",
-    params=O.SwitchParams(), kind="joint", init=(0.0,), goal=(-0.7,), tol=0.2, attach=_BAR,
-    cameras=_CAMS["TurnonSwitch"], proxy_start=(-0.2, -0.3, 2.2),
-    workspace=((-0.7, -0.7, 1.6), (0.3, 0.1, 2.5)), max_force=60.0,
-    description="Turn the light-switch lever by -0.7 rad."),
-    "turn_off_switch", "j_turnoff_switch", (-0.2, -0.3, 2.2),
-    "Turn the light-switch lever back to 0 rad.")
+_pair(
+    TaskConfig(
+        name="turn_on_switch",
+        suite="frankakitchen",
+        paper_id="i_turnon_switch",
+        family="switch",
+        params=O.SwitchParams(),
+        kind="joint",
+        init=(0.0,),
+        goal=(-0.7,),
+        tol=0.2,
+        attach=_BAR,
+        cameras=_CAMS["TurnonSwitch"],
+        proxy_start=(-0.2, -0.3, 2.2),
+        workspace=((-0.7, -0.7, 1.6), (0.3, 0.1, 2.5)),
+        max_force=60.0,
+        description="Turn the light-switch lever by -0.7 rad.",
+    ),
+    "turn_off_switch",
+    "j_turnoff_switch",
+    (-0.2, -0.3, 2.2),
+    "Turn the light-switch lever back to 0 rad.",
+)
 
-_register(TaskConfig(
-    name="pick_up_cube", suite="maniskill", paper_id="m_pickup_cube", family="cube",
-    params=O.CubeParams(), kind="free", init=(0.0, 0.0, 1.234), goal=(0.0, 0.0, 1.4), tol=0.1,
-    attach=(AttachSpec("handle", "faces", faces=("+x", "-x", "-y", "+y", "+z")),),
-    cameras=_cams_fov(_CAMS["PickupCube"], 60.0), proxy_start=(0.0, -0.3, 1.35),
-    workspace=((-0.5, -0.6, 1.0), (0.5, 0.5, 1.8)), max_force=2.0,
-    description="Lift the cube 0.166 m off the table (gravity compensated, as in Ag2Manip)."))
+_register(
+    TaskConfig(
+        name="pick_up_cube",
+        suite="maniskill",
+        paper_id="m_pickup_cube",
+        family="cube",
+        params=O.CubeParams(),
+        kind="free",
+        init=(0.0, 0.0, 1.234),
+        goal=(0.0, 0.0, 1.4),
+        tol=0.1,
+        attach=(AttachSpec("handle", "faces", faces=("+x", "-x", "-y", "+y", "+z")),),
+        cameras=_cams_fov(_CAMS["PickupCube"], 60.0),
+        proxy_start=(0.0, -0.3, 1.35),
+        workspace=((-0.5, -0.6, 1.0), (0.5, 0.5, 1.8)),
+        max_force=2.0,
+        description="Lift the cube 0.166 m off the table (gravity compensated, as in Ag2Manip).",
+    )
+)
 
-_register(TaskConfig(
-    name="press_button", suite="partmanip", paper_id="w_press_button", family="button",
-    params=O.ButtonParams(), kind="joint", init=(-0.01,), goal=(0.01,), tol=0.01,
-    attach=(AttachSpec("handle", "faces", faces=("-y",)),), cameras=_CAMS["PressButton"],
-    proxy_start=(0.0, -0.4, 1.0), workspace=((-0.7, -0.9, 0.3), (0.7, 0.3, 1.4)),
-    max_force=5.0, description="Press the dishwasher button 2 cm in."))
+_register(
+    TaskConfig(
+        name="press_button",
+        suite="partmanip",
+        paper_id="w_press_button",
+        family="button",
+        params=O.ButtonParams(),
+        kind="joint",
+        init=(-0.01,),
+        goal=(0.01,),
+        tol=0.01,
+        attach=(AttachSpec("handle", "faces", faces=("-y",)),),
+        cameras=_CAMS["PressButton"],
+        proxy_start=(0.0, -0.4, 1.0),
+        workspace=((-0.7, -0.9, 0.3), (0.7, 0.3, 1.4)),
+        max_force=5.0,
+        description="Press the dishwasher button 2 cm in.",
+    )
+)
 
 
 def names() -> list[str]:

@@ -27,8 +27,9 @@ import os
 import pathlib
 import shutil
 import tempfile
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Protocol
+from typing import Protocol
 
 import cv2
 import numpy as np
@@ -96,13 +97,20 @@ def _masked_median(values: np.ndarray, valid: np.ndarray) -> np.ndarray:
 def check_mask_shape(frames: np.ndarray, masks: np.ndarray, clip_id: str | None = None) -> None:
     """Raise ValueError unless ``masks.shape == frames.shape[:3]`` (``[T,H,W]``)."""
     if masks.shape != frames.shape[:3]:
-        raise ValueError(f"agent mask shape {tuple(masks.shape)} does not match frame shape "
-                         f"{tuple(frames.shape[:3])} [T,H,W] for clip {clip_id!r}; masks must have "
-                         f"one [H,W] mask per frame")
+        raise ValueError(
+            f"agent mask shape {tuple(masks.shape)} does not match frame shape "
+            f"{tuple(frames.shape[:3])} [T,H,W] for clip {clip_id!r}; masks must have "
+            f"one [H,W] mask per frame"
+        )
 
 
-def remove_agent(frames: np.ndarray, masks: np.ndarray, cfg: AgentRemovalConfig | None = None,
-                 *, clip_id: str | None = None) -> np.ndarray:
+def remove_agent(
+    frames: np.ndarray,
+    masks: np.ndarray,
+    cfg: AgentRemovalConfig | None = None,
+    *,
+    clip_id: str | None = None,
+) -> np.ndarray:
     """Return a copy of ``frames`` (uint8 ``[T,H,W,3]``) with the agent in ``masks`` removed.
 
     ``masks`` is ``[T,H,W]`` bool or integer (nonzero = agent).  Pure numpy/cv2; the algorithm is
@@ -111,8 +119,10 @@ def remove_agent(frames: np.ndarray, masks: np.ndarray, cfg: AgentRemovalConfig 
     cfg = cfg or AgentRemovalConfig()
     frames, masks = np.asarray(frames), np.asarray(masks)
     if frames.ndim != 4 or frames.shape[-1] != 3 or frames.dtype != np.uint8:
-        raise ValueError(f"frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape} "
-                         f"for clip {clip_id!r}")
+        raise ValueError(
+            f"frames must be uint8 [T,H,W,3], got {frames.dtype} {frames.shape} "
+            f"for clip {clip_id!r}"
+        )
     check_mask_shape(frames, masks, clip_id)
     t_len, h, w = masks.shape
     dil = dilate_masks(masks != 0, cfg.dilation_px(h, w))
@@ -126,7 +136,7 @@ def remove_agent(frames: np.ndarray, masks: np.ndarray, cfg: AgentRemovalConfig 
         chunk = max(1, cfg.max_window_bytes // ((hi - lo) * 3 * 4))
         hole = np.zeros((h, w), np.uint8)
         for s in range(0, ys.size, chunk):
-            cy, cx = ys[s:s + chunk], xs[s:s + chunk]
+            cy, cx = ys[s : s + chunk], xs[s : s + chunk]
             valid = ~dil[lo:hi, cy, cx]  # [W, n]
             has = valid.any(axis=0)
             if has.any():
@@ -179,8 +189,9 @@ class FolderMaskSource:
     codecs smear a binary mask's zeros into small positive values.
     """
 
-    def __init__(self, root: str | pathlib.Path, *, image_threshold: int = 0,
-                 video_threshold: int = 127):
+    def __init__(
+        self, root: str | pathlib.Path, *, image_threshold: int = 0, video_threshold: int = 127
+    ):
         self.root = pathlib.Path(root)
         if not self.root.is_dir():
             raise FileNotFoundError(f"mask folder not found: {self.root}")
@@ -198,22 +209,27 @@ class FolderMaskSource:
         folder = self.root / clip.clip_id
         video = self._find_video(clip.clip_id)
         if folder.is_dir() and list_images(folder):
-            raw, _, n, hw = read_image_sequence(list_images(folder), indices=clip.frame_indices,
-                                                color=False)
+            raw, _, n, hw = read_image_sequence(
+                list_images(folder), indices=clip.frame_indices, color=False
+            )
             agent = raw > self.image_threshold
         elif video is not None:
             raw, _, n, hw = read_video(video, indices=clip.frame_indices, color=False)
             agent = raw > self.video_threshold
         else:
             exts = ",".join(e[1:] for e in VIDEO_EXTENSIONS)
-            raise MaskUnavailable(f"no mask for clip {clip.clip_id!r}: searched image folder "
-                                  f"{folder}/ and videos {self.root / clip.clip_id}.{{{exts}}}")
+            raise MaskUnavailable(
+                f"no mask for clip {clip.clip_id!r}: searched image folder "
+                f"{folder}/ and videos {self.root / clip.clip_id}.{{{exts}}}"
+            )
         t_native = clip.native_length if clip.native_length is not None else len(clip.frames)
         hw_native = clip.native_hw if clip.native_hw is not None else clip.frames.shape[1:3]
         if (n, *hw) != (t_native, *hw_native):
-            raise ValueError(f"agent mask shape {(n, *hw)} does not match frame shape "
-                             f"{(t_native, *hw_native)} [T,H,W] for clip {clip.clip_id!r} "
-                             f"(mask source {folder if video is None else video})")
+            raise ValueError(
+                f"agent mask shape {(n, *hw)} does not match frame shape "
+                f"{(t_native, *hw_native)} [T,H,W] for clip {clip.clip_id!r} "
+                f"(mask source {folder if video is None else video})"
+            )
         m = agent.astype(np.uint8) * 255
         return np.stack([to_square(mi, clip.resolution, clip.square) > 0 for mi in m])
 
@@ -223,8 +239,13 @@ class FolderMaskSource:
 
 def _safe_clip_id(clip_id: str) -> str | None:
     """Reason why ``clip_id`` cannot be a directory name, or None if it can."""
-    if not clip_id or clip_id in (".", "..") or "/" in clip_id or "\\" in clip_id \
-            or "\0" in clip_id:
+    if (
+        not clip_id
+        or clip_id in (".", "..")
+        or "/" in clip_id
+        or "\\" in clip_id
+        or "\0" in clip_id
+    ):
         return f"clip id {clip_id!r} is not usable as a directory name"
     return None
 
@@ -238,19 +259,25 @@ def _check_target(out_dir: pathlib.Path, overwrite: bool) -> None:
         return
     manifest = out_dir / MANIFEST_NAME
     if not manifest.is_file():
-        raise FileExistsError(f"output directory {out_dir} is not empty and holds no "
-                              f"{MANIFEST_NAME}; refusing to replace data that is not an ag2jax "
-                              f"dataset; choose a new or empty directory")
+        raise FileExistsError(
+            f"output directory {out_dir} is not empty and holds no "
+            f"{MANIFEST_NAME}; refusing to replace data that is not an ag2jax "
+            f"dataset; choose a new or empty directory"
+        )
     try:
         fmt = json.loads(manifest.read_text()).get("format")
     except (ValueError, AttributeError):
         fmt = None
     if fmt != MANIFEST_FORMAT:
-        raise FileExistsError(f"{manifest} exists but its format is {fmt!r}, not "
-                              f"{MANIFEST_FORMAT!r}; refusing to replace it")
+        raise FileExistsError(
+            f"{manifest} exists but its format is {fmt!r}, not "
+            f"{MANIFEST_FORMAT!r}; refusing to replace it"
+        )
     if not overwrite:
-        raise FileExistsError(f"output directory {out_dir} already holds a dataset ({MANIFEST_NAME});"
-                              f" pass overwrite=True (--overwrite) to replace it")
+        raise FileExistsError(
+            f"output directory {out_dir} already holds a dataset ({MANIFEST_NAME});"
+            f" pass overwrite=True (--overwrite) to replace it"
+        )
 
 
 def _swap_into_place(tmp: pathlib.Path, out_dir: pathlib.Path) -> None:
@@ -274,15 +301,22 @@ def _write_frames(folder: pathlib.Path, frames: np.ndarray) -> None:
     folder.mkdir(parents=True)
     for i, f in enumerate(frames):
         path = folder / FRAME_NAME.format(i)
-        if not cv2.imwrite(str(path), cv2.cvtColor(f, cv2.COLOR_RGB2BGR),
-                           [cv2.IMWRITE_PNG_COMPRESSION, 3]):
+        if not cv2.imwrite(
+            str(path), cv2.cvtColor(f, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, 3]
+        ):
             raise OSError(f"cv2.imwrite failed for {path}")
 
 
-def write_dataset(clips: Iterable[Clip], masks_source: MaskSource | Mapping[str, np.ndarray] | None,
-                  out_dir: str | pathlib.Path, resolution: int, *,
-                  removal: AgentRemovalConfig | None = None, overwrite: bool = False,
-                  extra_skipped: Iterable[SkippedClip] = ()) -> dict:
+def write_dataset(
+    clips: Iterable[Clip],
+    masks_source: MaskSource | Mapping[str, np.ndarray] | None,
+    out_dir: str | pathlib.Path,
+    resolution: int,
+    *,
+    removal: AgentRemovalConfig | None = None,
+    overwrite: bool = False,
+    extra_skipped: Iterable[SkippedClip] = (),
+) -> dict:
     """Write D^a: ``out_dir/clips/<clip_id>/000000.png ...`` and ``out_dir/manifest.json``.
 
     Each clip's agent is removed with ``masks_source`` (``None`` = keep the agent, manifest says
@@ -314,10 +348,15 @@ def write_dataset(clips: Iterable[Clip], masks_source: MaskSource | Mapping[str,
 
         seen: set[str] = set()
         for clip in clips:
-            bad = _safe_clip_id(clip.clip_id) or (
-                "duplicate clip id" if clip.clip_id in seen else None) or (
-                f"only {len(clip.frames)} frame(s); at least {MIN_FRAMES} are needed"
-                if len(clip.frames) < MIN_FRAMES else None)
+            bad = (
+                _safe_clip_id(clip.clip_id)
+                or ("duplicate clip id" if clip.clip_id in seen else None)
+                or (
+                    f"only {len(clip.frames)} frame(s); at least {MIN_FRAMES} are needed"
+                    if len(clip.frames) < MIN_FRAMES
+                    else None
+                )
+            )
             if bad:
                 skip(clip, bad)
                 continue
@@ -333,13 +372,17 @@ def write_dataset(clips: Iterable[Clip], masks_source: MaskSource | Mapping[str,
                 frames = np.stack([to_square(f, resolution, clip.square) for f in frames])
             seen.add(clip.clip_id)
             _write_frames(tmp / "clips" / clip.clip_id, frames)
-            entries.append({"id": clip.clip_id, "num_frames": int(len(frames)),
-                            "source": clip.source})
+            entries.append(
+                {"id": clip.clip_id, "num_frames": int(len(frames)), "source": clip.source}
+            )
         all_skipped = [*getattr(clips, "skipped", []), *extra_skipped, *skipped]
         if not entries:
-            details = "; ".join(f"{s.clip_id}: {s.reason}" for s in all_skipped) or "input was empty"
-            raise ValueError(f"no clips to write to {out_dir} ({len(all_skipped)} skipped: "
-                             f"{details})")
+            details = (
+                "; ".join(f"{s.clip_id}: {s.reason}" for s in all_skipped) or "input was empty"
+            )
+            raise ValueError(
+                f"no clips to write to {out_dir} ({len(all_skipped)} skipped: {details})"
+            )
         manifest = {
             "format": MANIFEST_FORMAT,
             "resolution": int(resolution),

@@ -31,7 +31,7 @@ AVATAR_GROUP = 1
 AVATAR_BODY = "avatar"
 SKIN_RGBA = (0.88, 0.66, 0.53, 1.0)
 SLEEVE_RGBA = (0.20, 0.30, 0.55, 1.0)
-FINGER_X = (-0.03, -0.01, 0.01, 0.03)   # knuckle positions along x_H (m)
+FINGER_X = (-0.03, -0.01, 0.01, 0.03)  # knuckle positions along x_H (m)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,11 +66,25 @@ def add_avatar(spec: mujoco.MjSpec, geo: AvatarGeometry = AvatarGeometry()) -> l
     s = geo.scale
     g = dict(group=AVATAR_GROUP)
     root = spec.worldbody.add_body(name=AVATAR_BODY, pos=[0, 0, 3.0], mocap=True)
-    B.capsule(root, "avatar_forearm", (0, 0, -0.01 * s), (0, 0, -geo.forearm_len * s),
-              geo.forearm_r * s, "skin", **g)
+    B.capsule(
+        root,
+        "avatar_forearm",
+        (0, 0, -0.01 * s),
+        (0, 0, -geo.forearm_len * s),
+        geo.forearm_r * s,
+        "skin",
+        **g,
+    )
     z0 = -0.6 * geo.forearm_len * s
-    B.capsule(root, "avatar_sleeve", (0, 0, z0), (0, 0, z0 - geo.sleeve_len * s), geo.sleeve_r * s,
-              "sleeve", **g)
+    B.capsule(
+        root,
+        "avatar_sleeve",
+        (0, 0, z0),
+        (0, 0, z0 - geo.sleeve_len * s),
+        geo.sleeve_r * s,
+        "sleeve",
+        **g,
+    )
     ph = tuple(h * s for h in geo.palm_half)
     B.box(root, "avatar_palm", (0, 0, ph[2]), ph, "skin", **g)
     joints: list[str] = []

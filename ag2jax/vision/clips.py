@@ -6,7 +6,8 @@ A clip dataset exposes ``num_clips``, ``lengths`` (frames per clip, each >= 3) a
 
 from __future__ import annotations
 
-from typing import Protocol, Sequence, runtime_checkable
+from collections.abc import Sequence
+from typing import Protocol, runtime_checkable
 
 import cv2
 import numpy as np
@@ -53,13 +54,17 @@ class InMemoryClips:
         for c, clip in enumerate(clips):
             clip = np.asarray(clip)
             if clip.dtype != np.uint8 or clip.ndim != 4 or clip.shape[-1] != 3:
-                raise ValueError(f"clip {c} must be uint8 [T, H, W, 3], got {clip.dtype} {clip.shape}")
+                raise ValueError(
+                    f"clip {c} must be uint8 [T, H, W, 3], got {clip.dtype} {clip.shape}"
+                )
             if clip.shape[0] < 3:
                 raise ValueError(f"clip {c} has {clip.shape[0]} frames; every clip needs >= 3")
             stored.append(resize_frames(clip, resolution) if resolution is not None else clip)
         shapes = {s.shape[1:] for s in stored}
         if len(shapes) != 1 or next(iter(shapes))[0] != next(iter(shapes))[1]:
-            raise ValueError(f"clips must share one square frame size (pass resolution=...), got {sorted(shapes)}")
+            raise ValueError(
+                f"clips must share one square frame size (pass resolution=...), got {sorted(shapes)}"
+            )
         self._clips = stored
         self.resolution = int(stored[0].shape[1])
         self.num_clips = len(stored)
@@ -71,11 +76,15 @@ class InMemoryClips:
         idx = np.asarray(frame_indices, np.int64)
         n = self.lengths[clip_index]
         if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise IndexError(f"frame indices {idx.tolist()} out of range [0, {n}) for clip {clip_index}")
+            raise IndexError(
+                f"frame indices {idx.tolist()} out of range [0, {n}) for clip {clip_index}"
+            )
         return self._clips[int(clip_index)][idx]
 
 
-def gather_frames(dataset: ClipDataset, clip_ids: np.ndarray, frame_idx: np.ndarray, resolution: int) -> np.ndarray:
+def gather_frames(
+    dataset: ClipDataset, clip_ids: np.ndarray, frame_idx: np.ndarray, resolution: int
+) -> np.ndarray:
     """Stack ``dataset.frames(clip_ids[b], frame_idx[b])`` into uint8 [B, F, resolution, resolution, 3]."""
     clip_ids = np.asarray(clip_ids)
     frame_idx = np.asarray(frame_idx)

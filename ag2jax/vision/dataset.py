@@ -42,8 +42,10 @@ def read_manifest(root: str | pathlib.Path) -> dict:
     if not root.is_dir():
         raise FileNotFoundError(f"clip dataset directory not found: {root}")
     if not path.is_file():
-        raise FileNotFoundError(f"{path} not found: {root} is not an ag2jax clip dataset (write one "
-                                f"with `python -m ag2jax preprocess`)")
+        raise FileNotFoundError(
+            f"{path} not found: {root} is not an ag2jax clip dataset (write one "
+            f"with `python -m ag2jax preprocess`)"
+        )
     try:
         manifest = json.loads(path.read_text())
     except ValueError as e:
@@ -55,18 +57,28 @@ def read_manifest(root: str | pathlib.Path) -> dict:
         if key not in manifest:
             raise ValueError(f"{path} lacks the {key!r} entry")
     for i, c in enumerate(manifest["clips"]):
-        if not isinstance(c, dict) or not isinstance(c.get("id"), str) \
-                or not isinstance(c.get("num_frames"), int) or c["num_frames"] < 1:
-            raise ValueError(f"{path}: clips[{i}] must be {{'id': str, 'num_frames': int >= 1, ...}}"
-                             f", got {c!r}")
+        if (
+            not isinstance(c, dict)
+            or not isinstance(c.get("id"), str)
+            or not isinstance(c.get("num_frames"), int)
+            or c["num_frames"] < 1
+        ):
+            raise ValueError(
+                f"{path}: clips[{i}] must be {{'id': str, 'num_frames': int >= 1, ...}}, got {c!r}"
+            )
     return manifest
 
 
 class FrameDataset:
     """Frames of a clip dataset, in memory (``array`` + ``offsets``) or decoded lazily."""
 
-    def __init__(self, root: str | pathlib.Path, resolution: int | None = None, *,
-                 max_memory_bytes: int | None = None):
+    def __init__(
+        self,
+        root: str | pathlib.Path,
+        resolution: int | None = None,
+        *,
+        max_memory_bytes: int | None = None,
+    ):
         self.root = pathlib.Path(root)
         manifest = read_manifest(self.root)
         self.manifest = manifest
@@ -79,19 +91,23 @@ class FrameDataset:
         self.lengths = np.array([c["num_frames"] for c in manifest["clips"]], np.int64)
         self.num_clips = len(self.clip_ids)
         self.offsets = np.concatenate([[0], np.cumsum(self.lengths)]).astype(np.int64)
-        self._paths = [[self.root / "clips" / cid / FRAME_NAME.format(i) for i in range(n)]
-                       for cid, n in zip(self.clip_ids, self.lengths)]
+        self._paths = [
+            [self.root / "clips" / cid / FRAME_NAME.format(i) for i in range(n)]
+            for cid, n in zip(self.clip_ids, self.lengths)
+        ]
         for paths in self._paths:
             for p in paths:
                 if not p.is_file():
-                    raise FileNotFoundError(f"frame file {p} listed in {self.root / MANIFEST_NAME} "
-                                            f"is missing")
-        need = int(self.offsets[-1]) * self.resolution ** 2 * 3
+                    raise FileNotFoundError(
+                        f"frame file {p} listed in {self.root / MANIFEST_NAME} is missing"
+                    )
+        need = int(self.offsets[-1]) * self.resolution**2 * 3
         budget = available_memory_bytes() // 2 if max_memory_bytes is None else max_memory_bytes
         self.array: np.ndarray | None = None
         if need <= budget:
-            self.array = np.empty((int(self.offsets[-1]), self.resolution, self.resolution, 3),
-                                  np.uint8)
+            self.array = np.empty(
+                (int(self.offsets[-1]), self.resolution, self.resolution, 3), np.uint8
+            )
             for k, paths in enumerate(self._paths):
                 for i, p in enumerate(paths):
                     self.array[self.offsets[k] + i] = self._decode(p)
@@ -105,8 +121,10 @@ class FrameDataset:
         if img is None:
             raise ValueError(f"frame file {path} cannot be decoded")
         if img.shape[:2] != (self.stored_resolution,) * 2:
-            raise ValueError(f"frame file {path} is {img.shape[1]}x{img.shape[0]} but the manifest "
-                             f"says resolution {self.stored_resolution}")
+            raise ValueError(
+                f"frame file {path} is {img.shape[1]}x{img.shape[0]} but the manifest "
+                f"says resolution {self.stored_resolution}"
+            )
         img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         if self.resolution != self.stored_resolution:
             img = cv2.resize(img, (self.resolution, self.resolution), interpolation=cv2.INTER_AREA)
@@ -119,8 +137,10 @@ class FrameDataset:
         idx = np.asarray(frame_indices, np.int64).reshape(-1)
         n = int(self.lengths[clip_index])
         if idx.size and (idx.min() < 0 or idx.max() >= n):
-            raise IndexError(f"frame indices {idx.min()}..{idx.max()} out of range [0, {n}) for "
-                             f"clip {self.clip_ids[clip_index]!r}")
+            raise IndexError(
+                f"frame indices {idx.min()}..{idx.max()} out of range [0, {n}) for "
+                f"clip {self.clip_ids[clip_index]!r}"
+            )
         if self.array is not None:
             return self.array[self.offsets[clip_index] + idx]
         paths = self._paths[clip_index]
@@ -133,13 +153,16 @@ class FrameDataset:
         return self.num_clips
 
     def __repr__(self) -> str:
-        return (f"FrameDataset({str(self.root)!r}, clips={self.num_clips}, "
-                f"frames={int(self.offsets[-1])}, resolution={self.resolution}, "
-                f"agent_removed={self.agent_removed}, in_memory={self.in_memory})")
+        return (
+            f"FrameDataset({str(self.root)!r}, clips={self.num_clips}, "
+            f"frames={int(self.offsets[-1])}, resolution={self.resolution}, "
+            f"agent_removed={self.agent_removed}, in_memory={self.in_memory})"
+        )
 
 
-def load_clip_dataset(root: str | pathlib.Path, resolution: int | None = None, *,
-                      max_memory_bytes: int | None = None) -> FrameDataset:
+def load_clip_dataset(
+    root: str | pathlib.Path, resolution: int | None = None, *, max_memory_bytes: int | None = None
+) -> FrameDataset:
     """Open the dataset in ``root`` (see :class:`FrameDataset`); resize frames with INTER_AREA to
     ``resolution`` x ``resolution`` if given."""
     return FrameDataset(root, resolution, max_memory_bytes=max_memory_bytes)

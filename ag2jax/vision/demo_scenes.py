@@ -14,7 +14,8 @@ structure fixed per family (same geoms), so one compiled renderer serves all var
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -27,10 +28,22 @@ MIN_CAMERA_DIST = 0.03
 MAX_TRIES = 100
 FAMILIES = ("drawer", "door", "slide_cabinet", "switch", "cube", "button")
 # Where each family's scene sits: the camera follows this point when the scene moves.
-_ANCHOR = {"drawer": "center", "door": "center", "slide_cabinet": "center", "switch": "plate",
-           "cube": "table_center", "button": "body_center"}
-GRIP_STYLE = {"drawer": "wrap", "door": "wrap", "slide_cabinet": "wrap", "switch": "wrap",
-              "cube": "wrap", "button": "poke"}
+_ANCHOR = {
+    "drawer": "center",
+    "door": "center",
+    "slide_cabinet": "center",
+    "switch": "plate",
+    "cube": "table_center",
+    "button": "body_center",
+}
+GRIP_STYLE = {
+    "drawer": "wrap",
+    "door": "wrap",
+    "slide_cabinet": "wrap",
+    "switch": "wrap",
+    "cube": "wrap",
+    "button": "poke",
+}
 
 
 def family_tasks(family: str) -> list[TaskConfig]:
@@ -75,49 +88,71 @@ def _scale(v, rng, lo, hi):
 def _vary_drawer(p: O.DrawerParams, rng) -> O.DrawerParams:
     half = _scale(p.half, rng, 0.85, 1.2)
     c = _shift(p.center, rng, (-0.15, -0.1, -0.1), (0.15, 0.1, 0.15))
-    c = (c[0], c[1], max(c[2], half[2] + 0.05))   # keep the plinth (fixed geom count)
-    return dataclasses.replace(p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4))
+    c = (c[0], c[1], max(c[2], half[2] + 0.05))  # keep the plinth (fixed geom count)
+    return dataclasses.replace(
+        p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4)
+    )
 
 
 def _vary_door(p: O.DoorParams, rng) -> O.DoorParams:
     half = _scale(p.half, rng, 0.85, 1.2)
     c = _shift(p.center, rng, (-0.15, -0.1, -0.15), (0.15, 0.1, 0.1))
     c = (c[0], c[1], max(c[2], half[2] + 0.05))
-    return dataclasses.replace(p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4))
+    return dataclasses.replace(
+        p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4)
+    )
 
 
 def _vary_slide(p: O.SlideCabinetParams, rng) -> O.SlideCabinetParams:
     half = _scale(p.half, rng, 0.85, 1.15)
     return dataclasses.replace(
-        p, center=_shift(p.center, rng, (-0.15, -0.05, -0.15), (0.15, 0.05, 0.1)), half=half,
-        travel=p.travel * half[0] / p.half[0], handle_half=_scale(p.handle_half, rng, 0.7, 1.4))
+        p,
+        center=_shift(p.center, rng, (-0.15, -0.05, -0.15), (0.15, 0.05, 0.1)),
+        half=half,
+        travel=p.travel * half[0] / p.half[0],
+        handle_half=_scale(p.handle_half, rng, 0.7, 1.4),
+    )
 
 
 def _vary_switch(p: O.SwitchParams, rng) -> O.SwitchParams:
-    return dataclasses.replace(p, plate=_shift(p.plate, rng, (-0.12, -0.03, -0.12), (0.12, 0.03, 0.1)),
-                               lever_half=_scale(p.lever_half, rng, 0.8, 1.4))
+    return dataclasses.replace(
+        p,
+        plate=_shift(p.plate, rng, (-0.12, -0.03, -0.12), (0.12, 0.03, 0.1)),
+        lever_half=_scale(p.lever_half, rng, 0.8, 1.4),
+    )
 
 
 def _vary_cube(p: O.CubeParams, rng) -> O.CubeParams:
     tc = _shift(p.table_center, rng, (-0.1, -0.08, -0.25), (0.1, 0.08, 0.1))
     th = _scale(p.table_half, rng, 0.8, 1.2)
     h = float(rng.uniform(0.015, 0.035))
-    cube = (tc[0] + float(rng.uniform(-0.1, 0.1)), tc[1] - 0.1 + float(rng.uniform(-0.05, 0.05)),
-            tc[2] + 0.01 + h)
+    cube = (
+        tc[0] + float(rng.uniform(-0.1, 0.1)),
+        tc[1] - 0.1 + float(rng.uniform(-0.05, 0.05)),
+        tc[2] + 0.01 + h,
+    )
     return dataclasses.replace(p, table_center=tc, table_half=th, cube_half=h, cube_pos=cube)
 
 
 def _vary_button(p: O.ButtonParams, rng) -> O.ButtonParams:
     half = _scale(p.body_half, rng, 0.85, 1.15)
     c = _shift(p.body_center, rng, (-0.15, -0.08, 0.0), (0.15, 0.08, 0.0))
-    return dataclasses.replace(p, body_center=(c[0], c[1], half[2]), body_half=half,
-                               button_x=float(rng.uniform(-0.6, 0.6) * half[0]),
-                               button_half=_scale(p.button_half, rng, 0.8, 1.5))
+    return dataclasses.replace(
+        p,
+        body_center=(c[0], c[1], half[2]),
+        body_half=half,
+        button_x=float(rng.uniform(-0.6, 0.6) * half[0]),
+        button_half=_scale(p.button_half, rng, 0.8, 1.5),
+    )
 
 
 _VARY: dict[str, Callable[[Any, np.random.Generator], Any]] = {
-    "drawer": _vary_drawer, "door": _vary_door, "slide_cabinet": _vary_slide,
-    "switch": _vary_switch, "cube": _vary_cube, "button": _vary_button,
+    "drawer": _vary_drawer,
+    "door": _vary_door,
+    "slide_cabinet": _vary_slide,
+    "switch": _vary_switch,
+    "cube": _vary_cube,
+    "button": _vary_button,
 }
 
 
@@ -125,22 +160,22 @@ _VARY: dict[str, Callable[[Any, np.random.Generator], Any]] = {
 class DemoSample:
     """Everything that defines one demo clip except its length and resolution."""
 
-    task: str                    # benchmark task whose family/direction the clip imitates
+    task: str  # benchmark task whose family/direction the clip imitates
     family: str
-    params: Any                  # family params (procedural, rejected near defaults)
-    q_start: tuple[float, ...]   # object state at the start (joint q, or free-body position)
+    params: Any  # family params (procedural, rejected near defaults)
+    q_start: tuple[float, ...]  # object state at the start (joint q, or free-body position)
     q_end: tuple[float, ...]
     cam_pos: tuple[float, float, float]
     cam_lookat: tuple[float, float, float]
     fovy: float
     light_dir: tuple[float, float, float]
-    ambient: float               # A: ambient intensity
-    diffuse: float               # D: diffuse intensity
-    colors: dict[str, tuple[float, float, float]]   # material name -> RGB
-    approach: tuple[float, float, float]   # pointing direction of the hand (unit)
+    ambient: float  # A: ambient intensity
+    diffuse: float  # D: diffuse intensity
+    colors: dict[str, tuple[float, float, float]]  # material name -> RGB
+    approach: tuple[float, float, float]  # pointing direction of the hand (unit)
     hand_scale: float
-    timing: tuple[float, float, float]     # (reach end, grasp end, move end) as fractions
-    tremor: float                          # hand jitter amplitude (m)
+    timing: tuple[float, float, float]  # (reach end, grasp end, move end) as fractions
+    tremor: float  # hand jitter amplitude (m)
     seed: int
 
 
@@ -155,11 +190,12 @@ def _camera(task: TaskConfig, family: str, params: Any, rng) -> tuple[tuple, tup
 def _trajectory(task: TaskConfig, family: str, params: Any, rng) -> tuple[tuple, tuple]:
     if task.kind == "free":
         start = np.asarray(params.cube_pos)
-        end = start + np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.03),
-                                rng.uniform(0.1, 0.22)])
+        end = start + np.array(
+            [rng.uniform(-0.05, 0.05), rng.uniform(-0.05, 0.03), rng.uniform(0.1, 0.22)]
+        )
         return tuple(map(float, start)), tuple(map(float, end))
     q0, q1 = task.init[0], task.goal[0]
-    if family == "slide_cabinet":   # travel scales with the sampled door width
+    if family == "slide_cabinet":  # travel scales with the sampled door width
         scale = params.travel / task.params.travel
         q0, q1 = q0 * scale, q1 * scale
     frac = rng.uniform(0.65, 1.0)
@@ -194,9 +230,13 @@ def _approach(family: str, rng) -> tuple[float, float, float]:
     return tuple(float(x) for x in a / np.linalg.norm(a))
 
 
-def sample_demo(family: str, rng: np.random.Generator, material_rgb: dict[str, tuple],
-                seed: int = 0, vary: Callable[[Any, np.random.Generator], Any] | None = None
-                ) -> DemoSample:
+def sample_demo(
+    family: str,
+    rng: np.random.Generator,
+    material_rgb: dict[str, tuple],
+    seed: int = 0,
+    vary: Callable[[Any, np.random.Generator], Any] | None = None,
+) -> DemoSample:
     """One rejection-sampled demo of ``family`` (see the module docstring).
 
     ``vary`` overrides the family's parameter sampler (tests use it to force rejections).
@@ -217,12 +257,26 @@ def sample_demo(family: str, rng: np.random.Generator, material_rgb: dict[str, t
         t_grasp = t_reach + rng.uniform(0.05, 0.1)
         t_move = rng.uniform(0.8, 0.92)
         return DemoSample(
-            task=task.name, family=family, params=params, q_start=q0, q_end=q1, cam_pos=pos,
-            cam_lookat=look, fovy=fovy, light_dir=tuple(map(float, light / np.linalg.norm(light))),
-            ambient=float(rng.uniform(0.2, 0.5)), diffuse=float(rng.uniform(0.45, 0.8)),
-            colors=_colors(material_rgb, rng), approach=_approach(family, rng),
-            hand_scale=float(rng.uniform(0.9, 1.15)), timing=(t_reach, t_grasp, t_move),
-            tremor=float(rng.uniform(0.0, 0.004)), seed=seed)
-    raise RuntimeError(f"family {family!r}: no sample far enough from the benchmark defaults in "
-                       f"{MAX_TRIES} tries (MIN_PARAM_DIST={MIN_PARAM_DIST}, "
-                       f"MIN_CAMERA_DIST={MIN_CAMERA_DIST})")
+            task=task.name,
+            family=family,
+            params=params,
+            q_start=q0,
+            q_end=q1,
+            cam_pos=pos,
+            cam_lookat=look,
+            fovy=fovy,
+            light_dir=tuple(map(float, light / np.linalg.norm(light))),
+            ambient=float(rng.uniform(0.2, 0.5)),
+            diffuse=float(rng.uniform(0.45, 0.8)),
+            colors=_colors(material_rgb, rng),
+            approach=_approach(family, rng),
+            hand_scale=float(rng.uniform(0.9, 1.15)),
+            timing=(t_reach, t_grasp, t_move),
+            tremor=float(rng.uniform(0.0, 0.004)),
+            seed=seed,
+        )
+    raise RuntimeError(
+        f"family {family!r}: no sample far enough from the benchmark defaults in "
+        f"{MAX_TRIES} tries (MIN_PARAM_DIST={MIN_PARAM_DIST}, "
+        f"MIN_CAMERA_DIST={MIN_CAMERA_DIST})"
+    )

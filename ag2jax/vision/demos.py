@@ -30,7 +30,8 @@ import os
 import pathlib
 import shutil
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import cv2
 import jax
@@ -67,12 +68,28 @@ class DemoProfile:
 #        pull_drawer to success in 2 min and gives the Table II numbers there.
 # 'cpu': a smoke-test encoder only (minutes on 2 cores), not useful for real rewards.
 PROFILES: dict[str, DemoProfile] = {
-    "gpu": DemoProfile(clips=360, frames=48, resolution=128, encoder_depth=50,
-                       pretrain_resolution=128, pretrain_steps=6000, batch_clips=64,
-                       embed_dim=1024, dtype="bfloat16"),
-    "cpu": DemoProfile(clips=24, frames=20, resolution=64, encoder_depth=18,
-                       pretrain_resolution=32, pretrain_steps=150, batch_clips=8,
-                       embed_dim=128, dtype="float32"),
+    "gpu": DemoProfile(
+        clips=360,
+        frames=48,
+        resolution=128,
+        encoder_depth=50,
+        pretrain_resolution=128,
+        pretrain_steps=6000,
+        batch_clips=64,
+        embed_dim=1024,
+        dtype="bfloat16",
+    ),
+    "cpu": DemoProfile(
+        clips=24,
+        frames=20,
+        resolution=64,
+        encoder_depth=18,
+        pretrain_resolution=32,
+        pretrain_steps=150,
+        batch_clips=8,
+        embed_dim=128,
+        dtype="float32",
+    ),
 }
 BASE_AMBIENT = 0.35
 MANIFEST = "demos.json"
@@ -81,7 +98,9 @@ MANIFEST = "demos.json"
 def get_profile(name: str, **overrides) -> DemoProfile:
     if name not in PROFILES:
         raise ValueError(f"unknown profile {name!r}; valid: {', '.join(PROFILES)}")
-    return dataclasses.replace(PROFILES[name], **{k: v for k, v in overrides.items() if v is not None})
+    return dataclasses.replace(
+        PROFILES[name], **{k: v for k, v in overrides.items() if v is not None}
+    )
 
 
 @dataclasses.dataclass
@@ -94,8 +113,8 @@ class SceneVariant:
     object_qadr: int
     kind: str
     attach_local: np.ndarray
-    handle_axis: np.ndarray      # long axis of the handle geom in the object frame
-    avatar_qadr: np.ndarray      # qpos index of each avatar hinge
+    handle_axis: np.ndarray  # long axis of the handle geom in the object frame
+    avatar_qadr: np.ndarray  # qpos index of each avatar hinge
     avatar_geoms: np.ndarray
     grip_local: np.ndarray
     qpos0: np.ndarray
@@ -112,20 +131,33 @@ def build_variant(sample: S.DemoSample) -> SceneVariant:
     spec.modelname = f"demo_{sample.family}"
     m = spec.compile()
     # attach points of the object alone; the demo's own start/goal (inside the variant's range)
-    _, tm = compile_task(dataclasses.replace(task, init=sample.q_start, goal=sample.q_end),
-                         params=sample.params)
+    _, tm = compile_task(
+        dataclasses.replace(task, init=sample.q_start, goal=sample.q_end), params=sample.params
+    )
     hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, task.attach[0].geom)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, m.geom_quat[hid])
     axis = rot.reshape(3, 3)[:, int(np.argmax(m.geom_size[hid]))]
     if task.kind == "free":
         axis = np.array([1.0, 0.0, 0.0])
-    qadr = np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints])
+    qadr = np.array(
+        [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints]
+    )
     qpos0 = m.qpos0.copy()
-    qpos0[:tm.qpos0.size] = tm.qpos0   # the avatar's joints come last in qpos
-    return SceneVariant(m, mjx.put_model(m, impl="jax"), tm.object_body, tm.object_qadr, task.kind,
-                        tm.attach_local, axis, qadr, A.avatar_geom_ids(m),
-                        geo.grip_point(S.GRIP_STYLE[sample.family]), qpos0)
+    qpos0[: tm.qpos0.size] = tm.qpos0  # the avatar's joints come last in qpos
+    return SceneVariant(
+        m,
+        mjx.put_model(m, impl="jax"),
+        tm.object_body,
+        tm.object_qadr,
+        task.kind,
+        tm.attach_local,
+        axis,
+        qadr,
+        A.avatar_geom_ids(m),
+        geo.grip_point(S.GRIP_STYLE[sample.family]),
+        qpos0,
+    )
 
 
 def _same_structure(mx, template):
@@ -154,15 +186,25 @@ def clip_inputs(v: SceneVariant, s: S.DemoSample, frames: int) -> dict[str, np.n
     phase = rng.uniform(0, 2 * np.pi, (3,))
     tremor = s.tremor * np.sin(2 * np.pi * 1.7 * u[:, None] * 3 + phase[None])
     f = np.float32
-    return dict(albedo=(albedo * c).astype(f), gsize=v.m.geom_size.astype(f),
-                light=(np.asarray(s.light_dir) * k).astype(f), cam_pos=np.asarray(s.cam_pos, f),
-                cam_lookat=np.asarray(s.cam_lookat, f), fovy=np.asarray(s.fovy, f),
-                q_start=np.asarray(s.q_start, f), q_end=np.asarray(s.q_end, f),
-                approach=np.asarray(s.approach, f), timing=np.asarray(s.timing, f),
-                tremor=tremor.astype(f), attach_local=v.attach_local.mean(0).astype(f),
-                handle_axis=v.handle_axis.astype(f), grip_local=v.grip_local.astype(f),
-                qpos0=v.qpos0.astype(f), u=u.astype(f),
-                curl_closed=np.asarray(1.1 if S.GRIP_STYLE[s.family] == "wrap" else 0.25, f))
+    return dict(
+        albedo=(albedo * c).astype(f),
+        gsize=v.m.geom_size.astype(f),
+        light=(np.asarray(s.light_dir) * k).astype(f),
+        cam_pos=np.asarray(s.cam_pos, f),
+        cam_lookat=np.asarray(s.cam_lookat, f),
+        fovy=np.asarray(s.fovy, f),
+        q_start=np.asarray(s.q_start, f),
+        q_end=np.asarray(s.q_end, f),
+        approach=np.asarray(s.approach, f),
+        timing=np.asarray(s.timing, f),
+        tremor=tremor.astype(f),
+        attach_local=v.attach_local.mean(0).astype(f),
+        handle_axis=v.handle_axis.astype(f),
+        grip_local=v.grip_local.astype(f),
+        qpos0=v.qpos0.astype(f),
+        u=u.astype(f),
+        curl_closed=np.asarray(1.1 if S.GRIP_STYLE[s.family] == "wrap" else 0.25, f),
+    )
 
 
 def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8) -> Callable:
@@ -171,7 +213,9 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
     ob, oq, free = v.object_body, v.object_qadr, v.kind == "free"
     aq = jnp.asarray(v.avatar_qadr)
     av_ids = jnp.asarray(v.avatar_geoms)
-    mocap_id = int(v.m.body_mocapid[mujoco.mj_name2id(v.m, mujoco.mjtObj.mjOBJ_BODY, A.AVATAR_BODY)])
+    mocap_id = int(
+        v.m.body_mocapid[mujoco.mj_name2id(v.m, mujoco.mjtObj.mjOBJ_BODY, A.AVATAR_BODY)]
+    )
 
     def fn(mx, x):
         r = base.with_arrays(mx=mx, albedo=x["albedo"], geom_size=x["gsize"], light=x["light"])
@@ -181,12 +225,12 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
         q = x["q_start"][None] + s_obj[:, None] * (x["q_end"] - x["q_start"])[None]
         qpos = jnp.broadcast_to(x["qpos0"], (u.shape[0], x["qpos0"].shape[0]))
         n = 3 if free else 1
-        qpos = qpos.at[:, oq:oq + n].set(q)
+        qpos = qpos.at[:, oq : oq + n].set(q)
         d0 = mjx.make_data(mx, impl="jax")
         kin = jax.vmap(lambda qp: mjx.kinematics(mx, d0.replace(qpos=qp)))(qpos)
         xmat, xpos = kin.xmat[:, ob], kin.xpos[:, ob]
         handle = xpos + jnp.einsum("tij,j->ti", xmat, x["attach_local"])
-        rel = jnp.einsum("tij,kj->tik", xmat, xmat[0])          # R_obj(u) R_obj(0)^T
+        rel = jnp.einsum("tij,kj->tik", xmat, xmat[0])  # R_obj(u) R_obj(0)^T
         a = jnp.einsum("tij,j->ti", rel, x["approach"])
         knuckle = jnp.einsum("tij,j->ti", xmat, x["handle_axis"])
         R = A.hand_rotation(a, knuckle)
@@ -202,8 +246,11 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
 
         def one(args):
             qp, w, rq = args
-            d = d0.replace(qpos=qp, mocap_pos=d0.mocap_pos.at[mocap_id].set(w),
-                           mocap_quat=d0.mocap_quat.at[mocap_id].set(rq))
+            d = d0.replace(
+                qpos=qp,
+                mocap_pos=d0.mocap_pos.at[mocap_id].set(w),
+                mocap_quat=d0.mocap_quat.at[mocap_id].set(rq),
+            )
             d = mjx.kinematics(mx, d)
             fr = r.render_pose(d, x["cam_pos"], x["cam_lookat"], x["fovy"])
             return fr.rgb, jnp.isin(fr.geom_id, av_ids)
@@ -224,8 +271,10 @@ def _prepare_out(out: pathlib.Path, overwrite: bool) -> None:
         if not overwrite:
             raise FileExistsError(f"{out} is not empty; pass --overwrite to replace a demo dataset")
         if not (out / MANIFEST).is_file():
-            raise FileExistsError(f"{out} is not empty and holds no {MANIFEST}: refusing to delete "
-                                  "non-demo content; choose another --out")
+            raise FileExistsError(
+                f"{out} is not empty and holds no {MANIFEST}: refusing to delete "
+                "non-demo content; choose another --out"
+            )
         for sub in ("videos", "masks"):
             shutil.rmtree(out / sub, ignore_errors=True)
         (out / MANIFEST).unlink()
@@ -249,21 +298,29 @@ def sample_demos(num_clips: int, seed: int, families=S.FAMILIES) -> list[S.DemoS
     out = []
     for i in range(num_clips):
         fam = families[i % len(families)]
-        if fam not in mats:   # palette of this family's scene + avatar (names and base colours)
+        if fam not in mats:  # palette of this family's scene + avatar (names and base colours)
             spec = build_spec(S.family_tasks(fam)[0])
             A.add_avatar(spec)
             m = spec.compile()
-            mats[fam] = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, j): tuple(m.mat_rgba[j, :3])
-                         for j in range(m.nmat)}
+            mats[fam] = {
+                mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, j): tuple(m.mat_rgba[j, :3])
+                for j in range(m.nmat)
+            }
         out.append(S.sample_demo(fam, rng, mats[fam], seed=int(rng.integers(2**31))))
     return out
 
 
-def _render_clips(out: pathlib.Path, prof: DemoProfile, items: list[tuple[int, S.DemoSample]],
-                  log=None, total: int | None = None, t0: float | None = None) -> list[dict]:
+def _render_clips(
+    out: pathlib.Path,
+    prof: DemoProfile,
+    items: list[tuple[int, S.DemoSample]],
+    log=None,
+    total: int | None = None,
+    t0: float | None = None,
+) -> list[dict]:
     """Renders and writes the clips ``items`` ((index, sample) pairs); returns their records."""
     templates: dict[str, Any] = {}
-    fns: dict[tuple[str, Any], Callable] = {}   # one compiled renderer per (family, model structure)
+    fns: dict[tuple[str, Any], Callable] = {}  # one compiled renderer per (family, model structure)
     records = []
     t0 = time.perf_counter() if t0 is None else t0
     for n, (i, s) in enumerate(items):
@@ -285,9 +342,18 @@ def _render_clips(out: pathlib.Path, prof: DemoProfile, items: list[tuple[int, S
     return records
 
 
-def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None = None,
-               frames: int | None = None, resolution: int | None = None, seed: int = 0,
-               overwrite: bool = False, families=S.FAMILIES, log=print, workers: int = 1) -> dict:
+def make_demos(
+    out: str | pathlib.Path,
+    profile: str = "cpu",
+    clips: int | None = None,
+    frames: int | None = None,
+    resolution: int | None = None,
+    seed: int = 0,
+    overwrite: bool = False,
+    families=S.FAMILIES,
+    log=print,
+    workers: int = 1,
+) -> dict:
     """Renders and writes the demo dataset (layout in the module docstring); returns the manifest.
 
     ``workers > 1`` renders the families in that many spawned processes (each compiles only its
@@ -311,6 +377,7 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
     else:
         import concurrent.futures
         import multiprocessing
+
         # Balance by clip count: round-robin the families over min(workers, families) jobs.
         jobs: list[list] = [[] for _ in range(min(workers, len(groups)))]
         for k, g in enumerate(sorted(groups.values(), key=len, reverse=True)):
@@ -322,7 +389,9 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
         os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
         try:
             pool = concurrent.futures.ProcessPoolExecutor(len(jobs), mp_context=ctx)
-            futs = [pool.submit(_render_clips, out, prof, job) for job in jobs]   # spawned: fresh JAX each
+            futs = [
+                pool.submit(_render_clips, out, prof, job) for job in jobs
+            ]  # spawned: fresh JAX each
         finally:
             if old_env is None:
                 os.environ.pop("XLA_PYTHON_CLIENT_PREALLOCATE", None)
@@ -332,15 +401,25 @@ def make_demos(out: str | pathlib.Path, profile: str = "cpu", clips: int | None 
             for f in concurrent.futures.as_completed(futs):
                 records.extend(f.result())
                 if log:
-                    log(f"[make-demos] {len(records)}/{prof.clips} clips ({time.perf_counter() - t0:.0f}s)")
+                    log(
+                        f"[make-demos] {len(records)}/{prof.clips} clips ({time.perf_counter() - t0:.0f}s)"
+                    )
         records.sort(key=lambda r: r["id"])
-    manifest = {"profile": profile, "config": dataclasses.asdict(prof), "seed": seed,
-                "min_param_dist": S.MIN_PARAM_DIST, "min_camera_dist": S.MIN_CAMERA_DIST,
-                "seconds": time.perf_counter() - t0, "clips": records}
+    manifest = {
+        "profile": profile,
+        "config": dataclasses.asdict(prof),
+        "seed": seed,
+        "min_param_dist": S.MIN_PARAM_DIST,
+        "min_camera_dist": S.MIN_CAMERA_DIST,
+        "seconds": time.perf_counter() - t0,
+        "clips": records,
+    }
     (out / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n")
     if log:
-        log(f"[make-demos] wrote {prof.clips} clips x {prof.frames} frames at {prof.resolution}px "
-            f"to {out} in {manifest['seconds']:.0f}s")
+        log(
+            f"[make-demos] wrote {prof.clips} clips x {prof.frames} frames at {prof.resolution}px "
+            f"to {out} in {manifest['seconds']:.0f}s"
+        )
     return manifest
 
 
@@ -374,7 +453,12 @@ def default_paths(profile: str, variant: str = "ours") -> dict[str, pathlib.Path
     base = home / f"pretrain-{profile}"
     run = base if variant == "ours" else home / f"pretrain-{profile}-{variant}"
     data = run / "frames" if variant == "agent_aware" else base / "agent_removed"
-    return {"demos": home / f"demos-{profile}", "dataset": data, "run": run, "encoder": run / "encoder"}
+    return {
+        "demos": home / f"demos-{profile}",
+        "dataset": data,
+        "run": run,
+        "encoder": run / "encoder",
+    }
 
 
 def pretrain_config(profile: str, steps: int | None = None, variant: str = "ours"):
@@ -385,15 +469,20 @@ def pretrain_config(profile: str, steps: int | None = None, variant: str = "ours
     _check_variant(variant)
     p = get_profile(profile)
     n = steps or p.pretrain_steps
-    return PretrainConfig(encoder=EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim,
-                                                dtype=p.dtype),
-                          batch_clips=p.batch_clips, resolution=p.pretrain_resolution,
-                          num_steps=n, log_every=max(1, min(100, n // 10)),
-                          ckpt_every=max(1, min(1000, n)), loss="vip" if variant == "vip" else "tcn")
+    return PretrainConfig(
+        encoder=EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim, dtype=p.dtype),
+        batch_clips=p.batch_clips,
+        resolution=p.pretrain_resolution,
+        num_steps=n,
+        log_every=max(1, min(100, n // 10)),
+        ckpt_every=max(1, min(1000, n)),
+        loss="vip" if variant == "vip" else "tcn",
+    )
 
 
-def chain_paths(profile: str, out: str | pathlib.Path | None = None,
-                variant: str = "ours") -> dict[str, pathlib.Path]:
+def chain_paths(
+    profile: str, out: str | pathlib.Path | None = None, variant: str = "ours"
+) -> dict[str, pathlib.Path]:
     """:func:`default_paths`, or with ``out`` replacing ``<home>`` for all three stages
     (``out/demos``, ``out/agent_removed`` or ``out/frames``, run in ``out``)."""
     paths = default_paths(profile, variant)
@@ -404,8 +493,14 @@ def chain_paths(profile: str, out: str | pathlib.Path | None = None,
     return {"demos": root / "demos", "dataset": data, "run": root, "encoder": root / "encoder"}
 
 
-def prepare_data(profile: str = "cpu", out: str | pathlib.Path | None = None, seed: int = 0,
-                 log=print, variant: str = "ours", workers: int = 1) -> pathlib.Path:
+def prepare_data(
+    profile: str = "cpu",
+    out: str | pathlib.Path | None = None,
+    seed: int = 0,
+    log=print,
+    variant: str = "ours",
+    workers: int = 1,
+) -> pathlib.Path:
     """The first two stages of :func:`run_chain` (make-demos, then agent removal, or the plain
     frames for 'agent_aware'), each skipped if its output exists; returns the dataset path."""
     from ag2jax.vision.preprocess import preprocess
@@ -418,17 +513,32 @@ def prepare_data(profile: str = "cpu", out: str | pathlib.Path | None = None, se
         make_demos(paths["demos"], profile, seed=seed, log=log, workers=workers)
     if not (paths["dataset"] / "manifest.json").is_file():
         masks = None if variant == "agent_aware" else str(paths["demos"] / "masks")
-        what = "copying the frames with the agent visible" if masks is None else "removing the agent"
+        what = (
+            "copying the frames with the agent visible" if masks is None else "removing the agent"
+        )
         log(f"[pretrain] {what} -> {paths['dataset']}")
-        summary = preprocess(str(paths["demos"] / "videos"), masks, str(paths["dataset"]),
-                             resolution=prof.resolution, max_frames=prof.frames)
+        summary = preprocess(
+            str(paths["demos"] / "videos"),
+            masks,
+            str(paths["dataset"]),
+            resolution=prof.resolution,
+            max_frames=prof.frames,
+        )
         log(summary.format().splitlines()[0])
     return paths["dataset"]
 
 
-def run_chain(profile: str = "cpu", out: str | pathlib.Path | None = None, steps: int | None = None,
-              resume: bool = True, seed: int = 0, log=print, variant: str = "ours",
-              max_seconds: float | None = None, workers: int = 1) -> pathlib.Path:
+def run_chain(
+    profile: str = "cpu",
+    out: str | pathlib.Path | None = None,
+    steps: int | None = None,
+    resume: bool = True,
+    seed: int = 0,
+    log=print,
+    variant: str = "ours",
+    max_seconds: float | None = None,
+    workers: int = 1,
+) -> pathlib.Path:
     """make-demos (if absent) -> preprocess (agent removal, if absent) -> pretrain; returns the
     encoder path. ``out`` replaces ``<home>`` for all three stages (:func:`chain_paths`).
     ``variant`` (:data:`VARIANTS`) picks the data and loss; ``max_seconds`` bounds the
@@ -440,13 +550,19 @@ def run_chain(profile: str = "cpu", out: str | pathlib.Path | None = None, steps
 
     data = prepare_data(profile, out, seed, log, variant, workers)
     cfg = pretrain_config(profile, steps, variant)
-    res = pretrain(cfg, load_clip_dataset(data, resolution=cfg.resolution),
-                   chain_paths(profile, out, variant)["run"], resume=resume, max_seconds=max_seconds)
+    res = pretrain(
+        cfg,
+        load_clip_dataset(data, resolution=cfg.resolution),
+        chain_paths(profile, out, variant)["run"],
+        resume=resume,
+        max_seconds=max_seconds,
+    )
     return res.encoder_path
 
 
-def ensure_default_encoder(path: str | pathlib.Path | None = None, profile: str = "cpu",
-                           log=print) -> pathlib.Path:
+def ensure_default_encoder(
+    path: str | pathlib.Path | None = None, profile: str = "cpu", log=print
+) -> pathlib.Path:
     """The default encoder directory, built by :func:`run_chain` if it does not exist yet.
 
     ``path`` (a pretraining run directory whose ``encoder/`` is wanted) defaults to

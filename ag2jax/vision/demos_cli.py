@@ -20,47 +20,97 @@ DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     fmt = argparse.RawDescriptionHelpFormatter
-    p = subparsers.add_parser("make-demos", help="render the hand-avatar demo videos + masks",
-                              description=__doc__, formatter_class=fmt)
+    p = subparsers.add_parser(
+        "make-demos",
+        help="render the hand-avatar demo videos + masks",
+        description=__doc__,
+        formatter_class=fmt,
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (videos/, masks/)")
-    p.add_argument("--profile", choices=sorted(demos.PROFILES), default="cpu",
-                   help="default sizes (default cpu)")
+    p.add_argument(
+        "--profile",
+        choices=sorted(demos.PROFILES),
+        default="cpu",
+        help="default sizes (default cpu)",
+    )
     p.add_argument("--clips", type=int, default=None, help="number of clips (profile default)")
     p.add_argument("--frames", type=int, default=None, help="frames per clip (profile default)")
     p.add_argument("--resolution", type=int, default=None, help="square frame size in px")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
-                   help=f"render the object families in this many processes (default {DEFAULT_WORKERS})")
-    p.add_argument("--overwrite", action="store_true",
-                   help="replace an existing demo dataset in --out (never other content)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=DEFAULT_WORKERS,
+        help=f"render the object families in this many processes (default {DEFAULT_WORKERS})",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an existing demo dataset in --out (never other content)",
+    )
     p.set_defaults(func=_make_demos)
 
-    q = subparsers.add_parser("pretrain", help="make-demos -> preprocess -> pretrain the encoder",
-                              description=__doc__, formatter_class=fmt)
+    q = subparsers.add_parser(
+        "pretrain",
+        help="make-demos -> preprocess -> pretrain the encoder",
+        description=__doc__,
+        formatter_class=fmt,
+    )
     q.add_argument("--profile", choices=sorted(demos.PROFILES), default="gpu")
-    q.add_argument("--out", default=None, metavar="DIR",
-                   help="run folder (default: $AG2JAX_HOME or ~/.cache/ag2jax, pretrain-<profile>)")
+    q.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="run folder (default: $AG2JAX_HOME or ~/.cache/ag2jax, pretrain-<profile>)",
+    )
     q.add_argument("--steps", type=int, default=None, help="pretraining updates (profile default)")
-    q.add_argument("--resume", action=argparse.BooleanOptionalAction, default=True,
-                   help="continue an interrupted run in --out (default on)")
+    q.add_argument(
+        "--resume",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="continue an interrupted run in --out (default on)",
+    )
     q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
-    q.add_argument("--variant", choices=demos.VARIANTS, default="ours",
-                   help="ours: agent removed + TCN (default); agent_aware: agent visible + TCN; "
-                        "vip: agent removed + VIP loss (run in pretrain-<profile>-<variant>)")
-    q.add_argument("--workers", type=int, default=DEFAULT_WORKERS,
-                   help=f"make-demos: render the object families in this many processes "
-                        f"(default {DEFAULT_WORKERS})")
-    q.add_argument("--data-only", action="store_true",
-                   help="stop after make-demos and preprocess (prepare the dataset, no training)")
-    q.add_argument("--max-minutes", type=float, default=None,
-                   help="wall-clock budget of the pretraining updates; stops (checkpointed, "
-                        "resumable) when spent")
+    q.add_argument(
+        "--variant",
+        choices=demos.VARIANTS,
+        default="ours",
+        help="ours: agent removed + TCN (default); agent_aware: agent visible + TCN; "
+        "vip: agent removed + VIP loss (run in pretrain-<profile>-<variant>)",
+    )
+    q.add_argument(
+        "--workers",
+        type=int,
+        default=DEFAULT_WORKERS,
+        help=f"make-demos: render the object families in this many processes "
+        f"(default {DEFAULT_WORKERS})",
+    )
+    q.add_argument(
+        "--data-only",
+        action="store_true",
+        help="stop after make-demos and preprocess (prepare the dataset, no training)",
+    )
+    q.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="wall-clock budget of the pretraining updates; stops (checkpointed, "
+        "resumable) when spent",
+    )
     q.set_defaults(func=_pretrain)
 
 
 def _make_demos(args: argparse.Namespace) -> int:
-    demos.make_demos(args.out, args.profile, args.clips, args.frames, args.resolution, args.seed,
-                     args.overwrite, workers=args.workers)
+    demos.make_demos(
+        args.out,
+        args.profile,
+        args.clips,
+        args.frames,
+        args.resolution,
+        args.seed,
+        args.overwrite,
+        workers=args.workers,
+    )
     return 0
 
 
@@ -68,12 +118,21 @@ def _pretrain(args: argparse.Namespace) -> int:
     if args.max_minutes is not None and not args.max_minutes > 0:
         raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
     if args.data_only:
-        data = demos.prepare_data(args.profile, args.out, args.seed, variant=args.variant,
-                                  workers=args.workers)
+        data = demos.prepare_data(
+            args.profile, args.out, args.seed, variant=args.variant, workers=args.workers
+        )
         print(f"dataset: {data}")
         return 0
     budget = None if args.max_minutes is None else 60.0 * args.max_minutes
-    enc = demos.run_chain(args.profile, args.out, args.steps, args.resume, args.seed,
-                          variant=args.variant, max_seconds=budget, workers=args.workers)
+    enc = demos.run_chain(
+        args.profile,
+        args.out,
+        args.steps,
+        args.resume,
+        args.seed,
+        variant=args.variant,
+        max_seconds=budget,
+        workers=args.workers,
+    )
     print(f"encoder: {enc}")
     return 0

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import csv
 import pathlib
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 from ag2jax.vision.video_io import (
     VIDEO_EXTENSIONS,
@@ -54,8 +54,10 @@ def read_epic_annotations(csv_path: str | pathlib.Path) -> list[EpicSegment]:
         columns = [c.strip() for c in (reader.fieldnames or [])]
         missing = [c for c in EPIC_REQUIRED_COLUMNS if c not in columns]
         if missing:
-            raise ValueError(f"annotation CSV {csv_path} lacks required column(s) {missing}; "
-                             f"found columns {columns}; required {list(EPIC_REQUIRED_COLUMNS)}")
+            raise ValueError(
+                f"annotation CSV {csv_path} lacks required column(s) {missing}; "
+                f"found columns {columns}; required {list(EPIC_REQUIRED_COLUMNS)}"
+            )
         segments = []
         for line, row in enumerate(reader, start=2):
             row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
@@ -63,8 +65,10 @@ def read_epic_annotations(csv_path: str | pathlib.Path) -> list[EpicSegment]:
             try:
                 start, stop = int(row["start_frame"]), int(row["stop_frame"])
             except ValueError:
-                raise ValueError(f"{csv_path}:{line}: start_frame/stop_frame must be integers, "
-                                 f"got {row['start_frame']!r}, {row['stop_frame']!r}") from None
+                raise ValueError(
+                    f"{csv_path}:{line}: start_frame/stop_frame must be integers, "
+                    f"got {row['start_frame']!r}, {row['stop_frame']!r}"
+                ) from None
             pid = row.get("participant_id") or vid.split("_")[0]
             cid = row.get("narration_id") or f"{vid}_{start}_{stop}"
             segments.append(EpicSegment(cid, pid, vid, start, stop))
@@ -96,13 +100,20 @@ class EpicReader(ClipReader):
         return None
 
     def _read_segment(self, video: pathlib.Path, seg: EpicSegment) -> ReadResult:
-        out = read_video(video, start=seg.start_frame - 1, stop=seg.stop_frame,
-                         max_frames=self.max_frames, resolution=self.resolution,
-                         square=self.square)
+        out = read_video(
+            video,
+            start=seg.start_frame - 1,
+            stop=seg.stop_frame,
+            max_frames=self.max_frames,
+            resolution=self.resolution,
+            square=self.square,
+        )
         want = seg.stop_frame - seg.start_frame + 1
         if out[2] != want:
-            raise ClipReadError(f"{video} ends after {seg.start_frame - 1 + out[2]} frame(s) but "
-                                f"the segment needs frames {seg.start_frame}..{seg.stop_frame}")
+            raise ClipReadError(
+                f"{video} ends after {seg.start_frame - 1 + out[2]} frame(s) but "
+                f"the segment needs frames {seg.start_frame}..{seg.stop_frame}"
+            )
         return out
 
     def _clips(self) -> Iterator[Clip]:
@@ -113,30 +124,45 @@ class EpicReader(ClipReader):
                 continue
             seen.add(seg.clip_id)
             if seg.start_frame < 1 or seg.stop_frame < seg.start_frame:
-                self._skip(seg.clip_id, self.annotations, f"invalid segment [start_frame="
-                           f"{seg.start_frame}, stop_frame={seg.stop_frame}] (1-based, start<=stop)")
+                self._skip(
+                    seg.clip_id,
+                    self.annotations,
+                    f"invalid segment [start_frame="
+                    f"{seg.start_frame}, stop_frame={seg.stop_frame}] (1-based, start<=stop)",
+                )
                 continue
             video = self._find_video(seg)
             fdir = self.root / seg.participant_id / "rgb_frames" / seg.video_id
             if video is not None:
-                clip = self._make(seg.clip_id, video, lambda v=video, s=seg: self._read_segment(v, s))
+                clip = self._make(
+                    seg.clip_id, video, lambda v=video, s=seg: self._read_segment(v, s)
+                )
             elif fdir.is_dir():
                 paths = epic_frame_paths(fdir, seg.start_frame, seg.stop_frame)
-                clip = self._make(seg.clip_id, fdir, lambda paths=paths: read_image_sequence(
-                    paths, max_frames=self.max_frames, resolution=self.resolution,
-                    square=self.square))
+                clip = self._make(
+                    seg.clip_id,
+                    fdir,
+                    lambda paths=paths: read_image_sequence(
+                        paths,
+                        max_frames=self.max_frames,
+                        resolution=self.resolution,
+                        square=self.square,
+                    ),
+                )
             else:
                 exts = ",".join(e[1:] for e in VIDEO_EXTENSIONS)
-                self._skip(seg.clip_id, self.root / seg.participant_id,
-                           f"no source for video {seg.video_id}: searched "
-                           f"{self.root / seg.participant_id / 'videos' / seg.video_id}.{{{exts}}}"
-                           f" (any case) and {fdir}/")
+                self._skip(
+                    seg.clip_id,
+                    self.root / seg.participant_id,
+                    f"no source for video {seg.video_id}: searched "
+                    f"{self.root / seg.participant_id / 'videos' / seg.video_id}.{{{exts}}}"
+                    f" (any case) and {fdir}/",
+                )
                 continue
             if clip is not None:
                 yield clip
 
 
-def epic_frame_paths(folder: pathlib.Path, start_frame: int, stop_frame: int
-                     ) -> list[pathlib.Path]:
+def epic_frame_paths(folder: pathlib.Path, start_frame: int, stop_frame: int) -> list[pathlib.Path]:
     """EPIC rgb_frames file names for 1-based inclusive ``[start_frame, stop_frame]``."""
     return [folder / f"frame_{k:010d}.jpg" for k in range(start_frame, stop_frame + 1)]

@@ -40,13 +40,19 @@ def require_mediapipe():
         raise MissingExtraError(
             f"automatic human masks (--masks auto) need the optional extra "
             f"{MEDIAPIPE_REQUIREMENT}; install it with: {INSTALL_HINT}  (or pass --masks DIR with "
-            f"your own mask videos/frame folders, or --masks none)") from e
+            f"your own mask videos/frame folders, or --masks none)"
+        ) from e
     return mediapipe
 
 
-def hand_mask(landmarks_xy: np.ndarray, hw: tuple[int, int], *, dilate_px: int = 3,
-              forearm_length: float | None = None, forearm_width_scale: float = 1.0
-              ) -> np.ndarray:
+def hand_mask(
+    landmarks_xy: np.ndarray,
+    hw: tuple[int, int],
+    *,
+    dilate_px: int = 3,
+    forearm_length: float | None = None,
+    forearm_width_scale: float = 1.0,
+) -> np.ndarray:
     """Boolean ``[H,W]`` mask of one hand (+ forearm) from its 21 landmarks in pixels ``(x, y)``.
 
     See the module docstring for the geometry.  A degenerate hand (wrist on the middle MCP) gets
@@ -54,8 +60,9 @@ def hand_mask(landmarks_xy: np.ndarray, hw: tuple[int, int], *, dilate_px: int =
     """
     pts = np.asarray(landmarks_xy, np.float64)
     if pts.shape != (NUM_HAND_LANDMARKS, 2):
-        raise ValueError(f"hand landmarks must be [{NUM_HAND_LANDMARKS}, 2] pixel (x, y), "
-                         f"got shape {pts.shape}")
+        raise ValueError(
+            f"hand landmarks must be [{NUM_HAND_LANDMARKS}, 2] pixel (x, y), got shape {pts.shape}"
+        )
     h, w = hw
     canvas = np.zeros((h, w), np.uint8)
     hull = cv2.convexHull(np.round(pts).astype(np.int32))
@@ -69,8 +76,14 @@ def hand_mask(landmarks_xy: np.ndarray, hw: tuple[int, int], *, dilate_px: int =
         half = 0.5 * max(palm, 0.5 * norm) * forearm_width_scale
         length = math.hypot(h, w) if forearm_length is None else float(forearm_length)
         wrist = pts[WRIST]
-        quad = np.stack([wrist + normal * half, wrist - normal * half,
-                         wrist - normal * half + d * length, wrist + normal * half + d * length])
+        quad = np.stack(
+            [
+                wrist + normal * half,
+                wrist - normal * half,
+                wrist - normal * half + d * length,
+                wrist + normal * half + d * length,
+            ]
+        )
         cv2.fillConvexPoly(canvas, np.round(quad).astype(np.int32), 255)
     if dilate_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * dilate_px + 1, 2 * dilate_px + 1))
@@ -86,17 +99,34 @@ class HumanMaskSource:
     and consecutive clips are unrelated.
     """
 
-    def __init__(self, *, hands: bool = True, person: bool = True, person_threshold: float = 0.5,
-                 dilate_px: int | None = None, forearm_length: float | None = None,
-                 forearm_width_scale: float = 1.0, min_detection_confidence: float = 0.5):
+    def __init__(
+        self,
+        *,
+        hands: bool = True,
+        person: bool = True,
+        person_threshold: float = 0.5,
+        dilate_px: int | None = None,
+        forearm_length: float | None = None,
+        forearm_width_scale: float = 1.0,
+        min_detection_confidence: float = 0.5,
+    ):
         if not (hands or person):
             raise ValueError("HumanMaskSource needs hands=True and/or person=True")
         mp = require_mediapipe()
-        self._hands = mp.solutions.hands.Hands(
-            static_image_mode=True, max_num_hands=2,
-            min_detection_confidence=min_detection_confidence) if hands else None
-        self._person = (mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
-                        if person else None)
+        self._hands = (
+            mp.solutions.hands.Hands(
+                static_image_mode=True,
+                max_num_hands=2,
+                min_detection_confidence=min_detection_confidence,
+            )
+            if hands
+            else None
+        )
+        self._person = (
+            mp.solutions.selfie_segmentation.SelfieSegmentation(model_selection=0)
+            if person
+            else None
+        )
         self.person_threshold = person_threshold
         self.dilate_px, self.forearm_length = dilate_px, forearm_length
         self.forearm_width_scale = forearm_width_scale
@@ -110,8 +140,13 @@ class HumanMaskSource:
             res = self._hands.process(np.ascontiguousarray(frame))
             for hand in res.multi_hand_landmarks or []:
                 xy = np.array([[lm.x * w, lm.y * h] for lm in hand.landmark], np.float64)
-                mask |= hand_mask(xy, (h, w), dilate_px=dil, forearm_length=self.forearm_length,
-                                  forearm_width_scale=self.forearm_width_scale)
+                mask |= hand_mask(
+                    xy,
+                    (h, w),
+                    dilate_px=dil,
+                    forearm_length=self.forearm_length,
+                    forearm_width_scale=self.forearm_width_scale,
+                )
         if self._person is not None:
             seg = self._person.process(np.ascontiguousarray(frame)).segmentation_mask
             if seg is not None:

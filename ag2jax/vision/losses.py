@@ -43,7 +43,9 @@ def _check_lengths(lengths: jax.Array, minimum: int) -> jax.Array:
         if host.ndim != 1:
             raise ValueError(f"lengths must be 1-D [num_clips], got shape {host.shape}")
         if host.size and int(host.min()) < minimum:
-            raise ValueError(f"every clip needs >= {minimum} frames, got lengths with minimum {int(host.min())}")
+            raise ValueError(
+                f"every clip needs >= {minimum} frames, got lengths with minimum {int(host.min())}"
+            )
     lengths = jnp.asarray(lengths, jnp.int32)
     if lengths.ndim != 1:
         raise ValueError(f"lengths must be 1-D [num_clips], got shape {tuple(lengths.shape)}")
@@ -52,11 +54,19 @@ def _check_lengths(lengths: jax.Array, minimum: int) -> jax.Array:
 
 def _check_neg(neg_idx: jax.Array, batch: int) -> None:
     if neg_idx.ndim != 2 or neg_idx.shape[0] != batch or neg_idx.shape[1] < 1:
-        raise ValueError(f"neg_idx must have shape [B={batch}, num_negatives>=1], got {tuple(neg_idx.shape)}")
+        raise ValueError(
+            f"neg_idx must have shape [B={batch}, num_negatives>=1], got {tuple(neg_idx.shape)}"
+        )
 
 
-def tcn_loss(z: jax.Array, neg_idx: jax.Array, *, lambda_tcn: float = 1.0, lambda_l1: float = 1e-5,
-             lambda_l2: float = 1e-5) -> tuple[jax.Array, dict[str, jax.Array]]:
+def tcn_loss(
+    z: jax.Array,
+    neg_idx: jax.Array,
+    *,
+    lambda_tcn: float = 1.0,
+    lambda_l1: float = 1e-5,
+    lambda_l2: float = 1e-5,
+) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Time-contrastive loss of Ag2Manip (TCN with in-batch negatives) plus the L1/L2 regulariser.
 
     ``z``: float [B, 3, D], embeddings of frames ``i < j < k`` of each of ``B`` clips.
@@ -84,7 +94,9 @@ def tcn_loss(z: jax.Array, neg_idx: jax.Array, *, lambda_tcn: float = 1.0, lambd
     most similar candidate.
     """
     if z.ndim != 3 or z.shape[1] != 3:
-        raise ValueError(f"tcn_loss expects z of shape [B, 3, D] (frames i<j<k per clip), got {tuple(z.shape)}")
+        raise ValueError(
+            f"tcn_loss expects z of shape [B, 3, D] (frames i<j<k per clip), got {tuple(z.shape)}"
+        )
     _check_neg(neg_idx, z.shape[0])
     z = z.astype(jnp.float32)
     zi, zj, zk = z[:, 0], z[:, 1], z[:, 2]
@@ -92,7 +104,11 @@ def tcn_loss(z: jax.Array, neg_idx: jax.Array, *, lambda_tcn: float = 1.0, lambd
     def direction(anchor: jax.Array, hard: jax.Array) -> tuple[jax.Array, jax.Array]:
         negs = anchor[neg_idx]  # [B, N, D]: same frame role in other clips
         logits = jnp.concatenate(
-            [similarity(anchor, zj)[:, None], similarity(anchor, hard)[:, None], similarity(anchor[:, None], negs)],
+            [
+                similarity(anchor, zj)[:, None],
+                similarity(anchor, hard)[:, None],
+                similarity(anchor[:, None], negs),
+            ],
             axis=1,
         )  # [B, 2 + N]; column 0 is the positive
         loss = logsumexp(logits, axis=1) - logits[:, 0]
@@ -104,14 +120,26 @@ def tcn_loss(z: jax.Array, neg_idx: jax.Array, *, lambda_tcn: float = 1.0, lambd
     l1, l2 = regularizer(z)
     total = lambda_tcn * l_tcn + lambda_l1 * l1 + lambda_l2 * l2
     metrics = {
-        "l_tcn": l_tcn, "l_fwd": jnp.mean(l_fwd), "l_bwd": jnp.mean(l_bwd), "l1": l1, "l2": l2,
-        "l_reg": l1 + l2, "acc": jnp.mean(0.5 * (acc_fwd + acc_bwd)),
+        "l_tcn": l_tcn,
+        "l_fwd": jnp.mean(l_fwd),
+        "l_bwd": jnp.mean(l_bwd),
+        "l1": l1,
+        "l2": l2,
+        "l_reg": l1 + l2,
+        "acc": jnp.mean(0.5 * (acc_fwd + acc_bwd)),
     }
     return total, metrics
 
 
-def vip_loss(z: jax.Array, neg_idx: jax.Array | None = None, *, gamma: float = 0.98, lambda_vip: float = 1.0,
-             lambda_l1: float = 1e-5, lambda_l2: float = 1e-5) -> tuple[jax.Array, dict[str, jax.Array]]:
+def vip_loss(
+    z: jax.Array,
+    neg_idx: jax.Array | None = None,
+    *,
+    gamma: float = 0.98,
+    lambda_vip: float = 1.0,
+    lambda_l1: float = 1e-5,
+    lambda_l2: float = 1e-5,
+) -> tuple[jax.Array, dict[str, jax.Array]]:
     """Value-Implicit Pre-training objective (Ma et al. 2022, "VIP") with ``V(o; g) = S(phi(o), phi(g))``.
 
     ``z``: float [B, 4, D] = embeddings of ``(o_0, o_t, o_{t+1}, g)`` per clip: an initial frame,
@@ -129,7 +157,9 @@ def vip_loss(z: jax.Array, neg_idx: jax.Array | None = None, *, gamma: float = 0
     lambda_l2 * L2`` with the same L1/L2 regulariser as :func:`tcn_loss`.
     """
     if z.ndim != 3 or z.shape[1] != 4:
-        raise ValueError(f"vip_loss expects z of shape [B, 4, D] (o_0, o_t, o_t+1, goal), got {tuple(z.shape)}")
+        raise ValueError(
+            f"vip_loss expects z of shape [B, 4, D] (o_0, o_t, o_t+1, goal), got {tuple(z.shape)}"
+        )
     if not 0.0 < gamma < 1.0:
         raise ValueError(f"vip_loss gamma={gamma!r} must lie in (0, 1)")
     z = z.astype(jnp.float32)

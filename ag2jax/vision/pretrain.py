@@ -34,7 +34,8 @@ import os
 import pathlib
 import sys
 import time
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import flax.struct
 import jax
@@ -48,9 +49,19 @@ from ag2jax.checks import is_positive_int
 from ag2jax.distributed import barrier
 from ag2jax.vision.clips import ClipDataset, gather_frames
 from ag2jax.vision.losses import (
-    sample_frame_indices, sample_negative_indices, sample_vip_indices, tcn_loss, vip_loss,
+    sample_frame_indices,
+    sample_negative_indices,
+    sample_vip_indices,
+    tcn_loss,
+    vip_loss,
 )
-from ag2jax.vision.resnet import EncoderConfig, build_encoder, embed_train, load_encoder, save_encoder
+from ag2jax.vision.resnet import (
+    EncoderConfig,
+    build_encoder,
+    embed_train,
+    load_encoder,
+    save_encoder,
+)
 
 DATA_AXIS = "data"
 VALID_LOSSES = ("tcn", "vip")
@@ -83,8 +94,17 @@ class PretrainConfig:
         if isinstance(self.encoder, Mapping):
             object.__setattr__(self, "encoder", EncoderConfig.from_dict(self.encoder))
         if self.loss not in VALID_LOSSES:
-            raise ValueError(f"PretrainConfig.loss={self.loss!r}; valid choices: {', '.join(VALID_LOSSES)}")
-        for name in ("batch_clips", "resolution", "num_steps", "log_every", "ckpt_every", "num_negatives"):
+            raise ValueError(
+                f"PretrainConfig.loss={self.loss!r}; valid choices: {', '.join(VALID_LOSSES)}"
+            )
+        for name in (
+            "batch_clips",
+            "resolution",
+            "num_steps",
+            "log_every",
+            "ckpt_every",
+            "num_negatives",
+        ):
             v = getattr(self, name)
             if not is_positive_int(v, (int, np.integer)):
                 raise ValueError(f"PretrainConfig.{name}={v!r} must be a positive integer")
@@ -109,7 +129,7 @@ class PretrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "PretrainConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> PretrainConfig:
         unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(f"unknown PretrainConfig fields {sorted(unknown)}")
@@ -149,16 +169,27 @@ def _root_key(seed: int, stream: int) -> jax.Array:
     return jax.random.fold_in(jax.random.PRNGKey(seed), stream)
 
 
-def objective(cfg: PretrainConfig, z: jax.Array, neg_idx: jax.Array) -> tuple[jax.Array, dict[str, jax.Array]]:
+def objective(
+    cfg: PretrainConfig, z: jax.Array, neg_idx: jax.Array
+) -> tuple[jax.Array, dict[str, jax.Array]]:
     """The configured loss on embeddings ``z`` [B, F, D] with negatives ``neg_idx`` [B, N]."""
     if cfg.loss == "tcn":
-        return tcn_loss(z, neg_idx, lambda_tcn=cfg.lambda_tcn, lambda_l1=cfg.lambda_l1, lambda_l2=cfg.lambda_l2)
-    return vip_loss(z, neg_idx, gamma=cfg.gamma, lambda_vip=cfg.lambda_vip, lambda_l1=cfg.lambda_l1,
-                    lambda_l2=cfg.lambda_l2)
+        return tcn_loss(
+            z, neg_idx, lambda_tcn=cfg.lambda_tcn, lambda_l1=cfg.lambda_l1, lambda_l2=cfg.lambda_l2
+        )
+    return vip_loss(
+        z,
+        neg_idx,
+        gamma=cfg.gamma,
+        lambda_vip=cfg.lambda_vip,
+        lambda_l1=cfg.lambda_l1,
+        lambda_l2=cfg.lambda_l2,
+    )
 
 
-def batch_loss(variables: Mapping[str, Any], frames: jax.Array, neg_idx: jax.Array,
-               cfg: PretrainConfig) -> tuple[jax.Array, tuple[dict[str, jax.Array], Any]]:
+def batch_loss(
+    variables: Mapping[str, Any], frames: jax.Array, neg_idx: jax.Array, cfg: PretrainConfig
+) -> tuple[jax.Array, tuple[dict[str, jax.Array], Any]]:
     """Loss of uint8 ``frames`` [B, F, R, R, 3] with training-mode BN; ``(loss, (metrics, new_batch_stats))``."""
     b, f = frames.shape[:2]
     z, new_stats = embed_train(variables, frames.reshape(b * f, *frames.shape[2:]), cfg.encoder)
@@ -170,9 +201,13 @@ def _init_state(cfg: PretrainConfig) -> PretrainState:
     dummy = jnp.zeros((1, cfg.resolution, cfg.resolution, 3), jnp.uint8)
     variables = build_encoder(cfg.encoder).init(_root_key(cfg.seed, 0), dummy, train=False)
     params = variables["params"]
-    return PretrainState(params=params, batch_stats=variables["batch_stats"],
-                         opt_state=make_optimizer(cfg).init(params), step=jnp.zeros((), jnp.int32),
-                         rng=_root_key(cfg.seed, 2))
+    return PretrainState(
+        params=params,
+        batch_stats=variables["batch_stats"],
+        opt_state=make_optimizer(cfg).init(params),
+        step=jnp.zeros((), jnp.int32),
+        rng=_root_key(cfg.seed, 2),
+    )
 
 
 def _step_key(cfg: PretrainConfig) -> PretrainConfig:
@@ -189,7 +224,9 @@ def _init_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]):
 def init_state(cfg: PretrainConfig, mesh: Mesh | None = None) -> PretrainState:
     """Fresh state (deterministic in ``cfg.seed``), replicated over ``mesh``."""
     mesh = mesh or make_mesh()
-    key = dataclasses.replace(cfg, num_steps=1, log_every=1, ckpt_every=1)  # fields irrelevant to the init
+    key = dataclasses.replace(
+        cfg, num_steps=1, log_every=1, ckpt_every=1
+    )  # fields irrelevant to the init
     return _init_fn(key, tuple(mesh.devices.flat))()
 
 
@@ -207,18 +244,29 @@ def _train_step_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]):
     data = NamedSharding(mesh, PartitionSpec(DATA_AXIS))
     tx = make_optimizer(cfg)
 
-    def step(state: PretrainState, batch: Mapping[str, jax.Array]) -> tuple[PretrainState, dict[str, jax.Array]]:
+    def step(
+        state: PretrainState, batch: Mapping[str, jax.Array]
+    ) -> tuple[PretrainState, dict[str, jax.Array]]:
         frames = batch["frames"]
         rng, k_neg = jax.random.split(state.rng)
         neg_idx = sample_negative_indices(k_neg, frames.shape[0], cfg.num_negatives)
 
         def loss_fn(params):
-            return batch_loss({"params": params, "batch_stats": state.batch_stats}, frames, neg_idx, cfg)
+            return batch_loss(
+                {"params": params, "batch_stats": state.batch_stats}, frames, neg_idx, cfg
+            )
 
-        (loss, (metrics, new_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+        (loss, (metrics, new_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(
+            state.params
+        )
         updates, opt_state = tx.update(grads, state.opt_state, state.params)
-        new_state = PretrainState(params=optax.apply_updates(state.params, updates), batch_stats=new_stats,
-                                  opt_state=opt_state, step=state.step + 1, rng=rng)
+        new_state = PretrainState(
+            params=optax.apply_updates(state.params, updates),
+            batch_stats=new_stats,
+            opt_state=opt_state,
+            step=state.step + 1,
+            rng=rng,
+        )
         grad_norm = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree.leaves(grads)))
         return new_state, {"loss": loss, "grad_norm": grad_norm, **metrics}
 
@@ -247,11 +295,15 @@ def _sample_indices(key: jax.Array, lengths: jax.Array, batch_clips: int, loss: 
 def _host_device() -> jax.Device:
     try:
         return jax.local_devices(backend="cpu")[0]
-    except RuntimeError:  # CPU backend disabled (e.g. JAX_PLATFORMS=cuda): sample on the default device
+    except (
+        RuntimeError
+    ):  # CPU backend disabled (e.g. JAX_PLATFORMS=cuda): sample on the default device
         return jax.local_devices()[0]
 
 
-def sample_batch_indices(cfg: PretrainConfig, lengths: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+def sample_batch_indices(
+    cfg: PretrainConfig, lengths: np.ndarray, step: int
+) -> tuple[np.ndarray, np.ndarray]:
     """``(clip_ids [B], frame_idx [B, F])`` for update ``step``: a pure function of ``(cfg.seed, step, lengths)``.
 
     Clips are distinct within a batch (so in-batch negatives never come from the same clip).
@@ -263,20 +315,22 @@ def sample_batch_indices(cfg: PretrainConfig, lengths: np.ndarray, step: int) ->
         )
     dev = _host_device()
     key = jax.device_put(jax.random.fold_in(_root_key(cfg.seed, 1), step), dev)
-    clip_ids, frame_idx = _sample_indices(key, jax.device_put(np.asarray(lengths, np.int32), dev),
-                                          cfg.batch_clips, cfg.loss)
+    clip_ids, frame_idx = _sample_indices(
+        key, jax.device_put(np.asarray(lengths, np.int32), dev), cfg.batch_clips, cfg.loss
+    )
     return np.asarray(clip_ids), np.asarray(frame_idx)
 
 
-def make_batch(cfg: PretrainConfig, dataset: ClipDataset, step: int,
-               rows: tuple[int, int] | None = None) -> np.ndarray:
+def make_batch(
+    cfg: PretrainConfig, dataset: ClipDataset, step: int, rows: tuple[int, int] | None = None
+) -> np.ndarray:
     """Host batch of update ``step``: uint8 [batch_clips, frames_per_clip, R, R, 3].
 
     ``rows=(lo, hi)`` returns only rows ``lo:hi`` of the global batch (only those clips are read).
     """
     clip_ids, frame_idx = sample_batch_indices(cfg, np.asarray(dataset.lengths), step)
     if rows is not None:
-        clip_ids, frame_idx = clip_ids[rows[0]:rows[1]], frame_idx[rows[0]:rows[1]]
+        clip_ids, frame_idx = clip_ids[rows[0] : rows[1]], frame_idx[rows[0] : rows[1]]
     return gather_frames(dataset, clip_ids, frame_idx, cfg.resolution)
 
 
@@ -286,18 +340,22 @@ def process_rows(sharding: NamedSharding, batch_size: int) -> tuple[int, int]:
     The span covering all of this process's shards (contiguous for a 1-D mesh over ``jax.devices()``);
     the whole batch in a single-process run.
     """
-    spans = [idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
-             for idx in sharding.addressable_devices_indices_map((batch_size,)).values()]
+    spans = [
+        idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
+        for idx in sharding.addressable_devices_indices_map((batch_size,)).values()
+    ]
     return min(lo for lo, _ in spans), max(hi for _, hi in spans)
 
 
-def global_batch(local: np.ndarray, rows: tuple[int, int], batch_size: int, sharding: NamedSharding) -> jax.Array:
+def global_batch(
+    local: np.ndarray, rows: tuple[int, int], batch_size: int, sharding: NamedSharding
+) -> jax.Array:
     """The global ``jax.Array`` [batch_size, ...] from this process's rows ``rows`` (``local``)."""
     lo = rows[0]
 
     def shard(idx: tuple[slice, ...]) -> np.ndarray:
         start, stop = idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
-        return local[start - lo:stop - lo]
+        return local[start - lo : stop - lo]
 
     return jax.make_array_from_callback((batch_size, *local.shape[1:]), sharding, shard)
 
@@ -307,15 +365,20 @@ def _broadcast_flag(flag: bool) -> bool:
     if jax.process_count() == 1:
         return flag
     from jax.experimental import multihost_utils
+
     return bool(multihost_utils.broadcast_one_to_all(np.asarray(flag, np.int32)))
 
 
 def _check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
     lengths = np.asarray(dataset.lengths)
     if int(dataset.num_clips) != len(lengths):
-        raise ValueError(f"dataset.num_clips={dataset.num_clips} but len(dataset.lengths)={len(lengths)}")
+        raise ValueError(
+            f"dataset.num_clips={dataset.num_clips} but len(dataset.lengths)={len(lengths)}"
+        )
     if len(lengths) < cfg.batch_clips:
-        raise ValueError(f"dataset has {len(lengths)} clips; batch_clips={cfg.batch_clips} distinct clips are needed")
+        raise ValueError(
+            f"dataset has {len(lengths)} clips; batch_clips={cfg.batch_clips} distinct clips are needed"
+        )
     if lengths.min() < 3:
         bad = int(np.argmin(lengths))
         raise ValueError(f"clip {bad} has {int(lengths[bad])} frames; every clip needs >= 3")
@@ -324,10 +387,16 @@ def _check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
 def _check_resume_config(path: pathlib.Path, cfg: PretrainConfig) -> None:
     saved = json.loads(path.read_text())
     now = cfg.to_dict()
-    diff = sorted(k for k in set(saved) | set(now) if k not in _RESUMABLE_FIELDS and saved.get(k) != now.get(k))
+    diff = sorted(
+        k
+        for k in set(saved) | set(now)
+        if k not in _RESUMABLE_FIELDS and saved.get(k) != now.get(k)
+    )
     if diff:
         details = ", ".join(f"{k}: {saved.get(k)!r} -> {now.get(k)!r}" for k in diff)
-        raise ValueError(f"{path} was written by a run with a different config ({details}); use a fresh out_dir")
+        raise ValueError(
+            f"{path} was written by a run with a different config ({details}); use a fresh out_dir"
+        )
 
 
 def _read_csv(path: pathlib.Path, upto: int) -> list[dict[str, float]]:
@@ -354,8 +423,14 @@ def _fmt_time(seconds: float) -> str:
     return f"{h}:{m:02d}:{s:02d}"
 
 
-def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.Path, resume: bool = True,
-             progress: bool = True, max_seconds: float | None = None) -> PretrainResult:
+def pretrain(
+    cfg: PretrainConfig,
+    dataset: ClipDataset,
+    out_dir: str | pathlib.Path,
+    resume: bool = True,
+    progress: bool = True,
+    max_seconds: float | None = None,
+) -> PretrainResult:
     """Train the encoder for ``cfg.num_steps`` updates; the final encoder goes to ``out_dir/encoder``.
 
     ``max_seconds`` is a wall-clock budget for the updates of this call (compilation included):
@@ -377,7 +452,9 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
     has_ckpt = ckpt_dir.is_dir() and any(p.name.isdigit() for p in ckpt_dir.iterdir())
     if not resume and (enc_path.exists() or has_ckpt):
         what = "a finished run (encoder/)" if enc_path.exists() else "checkpoints of an earlier run"
-        raise FileExistsError(f"{out} already holds {what}; pass resume=True to continue it or choose a fresh out_dir")
+        raise FileExistsError(
+            f"{out} already holds {what}; pass resume=True to continue it or choose a fresh out_dir"
+        )
     _check_dataset(cfg, dataset)
     mesh = make_mesh()
     n_dev = mesh.devices.size
@@ -388,14 +465,21 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
     out.mkdir(parents=True, exist_ok=True)
     if cfg_path.exists():
         _check_resume_config(cfg_path, cfg)
-    barrier("ag2jax_pretrain_config_checked")  # every process has read the old config before it is rewritten
+    barrier(
+        "ag2jax_pretrain_config_checked"
+    )  # every process has read the old config before it is rewritten
     if primary:
         cfg_path.write_text(json.dumps(cfg.to_dict(), indent=2) + "\n")
 
     tag = f"[pretrain p{jax.process_index()}/{n_proc}]" if n_proc > 1 else "[pretrain]"
-    log = (lambda msg: print(msg.replace("[pretrain]", tag, 1), file=sys.stderr, flush=True)) if progress \
+    log = (
+        (lambda msg: print(msg.replace("[pretrain]", tag, 1), file=sys.stderr, flush=True))
+        if progress
         else (lambda msg: None)
-    options = ocp.CheckpointManagerOptions(max_to_keep=3, create=True, enable_async_checkpointing=False)
+    )
+    options = ocp.CheckpointManagerOptions(
+        max_to_keep=3, create=True, enable_async_checkpointing=False
+    )
     with ocp.CheckpointManager(ckpt_dir.absolute(), options=options) as mngr:
         latest = mngr.latest_step()
         if latest is not None:
@@ -409,58 +493,97 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
             raise ValueError(f"max_seconds={max_seconds!r} must be > 0 (or None for no budget)")
         if start >= cfg.num_steps and enc_path.exists():
             variables, _ = load_encoder(enc_path)
-            log(f"[pretrain] {out} already finished ({start} >= {cfg.num_steps} steps); loaded {enc_path}")
+            log(
+                f"[pretrain] {out} already finished ({start} >= {cfg.num_steps} steps); loaded {enc_path}"
+            )
             return PretrainResult(jax.device_get(variables), cfg, rows, enc_path, start)
-        barrier("ag2jax_pretrain_csv_read")  # every process has read the CSV before process 0 rewrites it
+        barrier(
+            "ag2jax_pretrain_csv_read"
+        )  # every process has read the CSV before process 0 rewrites it
         if primary:
             _write_csv(csv_path, rows)  # drop rows logged after the checkpoint we resumed from
 
         train_step = make_train_step(cfg, mesh)
         data_sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))
         rows_here = process_rows(data_sharding, cfg.batch_clips)
-        writer = SummaryWriter(str(out / "tb"), purge_step=start + 1 if start else None) if primary else None
+        writer = (
+            SummaryWriter(str(out / "tb"), purge_step=start + 1 if start else None)
+            if primary
+            else None
+        )
         pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
         try:
-            pending = pool.submit(make_batch, cfg, dataset, start, rows_here) if start < cfg.num_steps else None
+            pending = (
+                pool.submit(make_batch, cfg, dataset, start, rows_here)
+                if start < cfg.num_steps
+                else None
+            )
             t_ref, ref_step = time.perf_counter(), start
             t_start, budget_hit = t_ref, False
-            with (csv_path.open("a", newline="") if primary else open(os.devnull, "w")) as fcsv:
+            with csv_path.open("a", newline="") if primary else open(os.devnull, "w") as fcsv:
                 wcsv = csv.DictWriter(fcsv, fieldnames=CSV_FIELDS)
                 for s in range(start, cfg.num_steps):
                     frames = pending.result()
-                    pending = (pool.submit(make_batch, cfg, dataset, s + 1, rows_here) if s + 1 < cfg.num_steps
-                               else None)
+                    pending = (
+                        pool.submit(make_batch, cfg, dataset, s + 1, rows_here)
+                        if s + 1 < cfg.num_steps
+                        else None
+                    )
                     batch = global_batch(frames, rows_here, cfg.batch_clips, data_sharding)
                     state, metrics = train_step(state, {"frames": batch})
                     done = s + 1
                     if s == start:  # exclude compilation from the throughput
                         jax.block_until_ready(metrics)
-                        log(f"[pretrain] first step (incl. compile) took {time.perf_counter() - t_ref:.1f}s")
+                        log(
+                            f"[pretrain] first step (incl. compile) took {time.perf_counter() - t_ref:.1f}s"
+                        )
                         t_ref, ref_step = time.perf_counter(), done
-                    if max_seconds is not None and done < cfg.num_steps and (n_proc == 1 or done % cfg.log_every == 0):
+                    if (
+                        max_seconds is not None
+                        and done < cfg.num_steps
+                        and (n_proc == 1 or done % cfg.log_every == 0)
+                    ):
                         # every process must stop at the same step: decide on process 0's clock
                         budget_hit = _broadcast_flag(time.perf_counter() - t_start >= max_seconds)
                     if done % cfg.log_every == 0 or done == cfg.num_steps or budget_hit:
                         m = {k: float(v) for k, v in jax.device_get(metrics).items()}
                         now = time.perf_counter()
-                        rate = (done - ref_step) * cfg.batch_clips / (now - t_ref) if done > ref_step else float("nan")
-                        row = {"step": float(done), "loss": m["loss"], "l_tcn": m.get("l_tcn", float("nan")),
-                               "l_vip": m.get("l_vip", float("nan")), "l_reg": m["l_reg"], "clips_per_s": rate}
+                        rate = (
+                            (done - ref_step) * cfg.batch_clips / (now - t_ref)
+                            if done > ref_step
+                            else float("nan")
+                        )
+                        row = {
+                            "step": float(done),
+                            "loss": m["loss"],
+                            "l_tcn": m.get("l_tcn", float("nan")),
+                            "l_vip": m.get("l_vip", float("nan")),
+                            "l_reg": m["l_reg"],
+                            "clips_per_s": rate,
+                        }
                         rows.append(row)
                         wcsv.writerow({k: repr(float(row[k])) for k in CSV_FIELDS})
                         fcsv.flush()
-                        for k, v in (m.items() if writer is not None else ()):
+                        for k, v in m.items() if writer is not None else ():
                             writer.add_scalar(f"pretrain/{k}", v, done)
                         if writer is not None and math.isfinite(rate):
                             writer.add_scalar("pretrain/clips_per_s", rate, done)
-                        eta = (cfg.num_steps - done) * cfg.batch_clips / rate if rate > 0 else float("nan")
-                        log(f"[pretrain] step {done}/{cfg.num_steps} loss {m['loss']:.4f} "
-                            f"{rate:.1f} clips/s ETA {_fmt_time(eta)}")
+                        eta = (
+                            (cfg.num_steps - done) * cfg.batch_clips / rate
+                            if rate > 0
+                            else float("nan")
+                        )
+                        log(
+                            f"[pretrain] step {done}/{cfg.num_steps} loss {m['loss']:.4f} "
+                            f"{rate:.1f} clips/s ETA {_fmt_time(eta)}"
+                        )
                     if done % cfg.ckpt_every == 0 or done == cfg.num_steps or budget_hit:
                         mngr.save(done, args=ocp.args.StandardSave(state))
                     if budget_hit:
-                        log(f"[pretrain] time budget of {max_seconds:.0f}s spent: stopping at step "
-                            f"{done}/{cfg.num_steps} (checkpointed; resume continues)")
+                        log(
+                            f"[pretrain] time budget of {max_seconds:.0f}s spent: stopping at step "
+                            f"{done}/{cfg.num_steps} (checkpointed; resume continues)"
+                        )
                         break
             mngr.wait_until_finished()
         finally:
@@ -469,10 +592,14 @@ def pretrain(cfg: PretrainConfig, dataset: ClipDataset, out_dir: str | pathlib.P
                 writer.close()
 
     variables = jax.device_get({"params": state.params, "batch_stats": state.batch_stats})
-    barrier("ag2jax_pretrain_trained")  # all processes saw the old encoder (if any) before it is replaced
+    barrier(
+        "ag2jax_pretrain_trained"
+    )  # all processes saw the old encoder (if any) before it is replaced
     if primary:
         if enc_path.exists():
-            log(f"[pretrain] replacing the encoder of the earlier, shorter run at {enc_path} (resume extended it)")
+            log(
+                f"[pretrain] replacing the encoder of the earlier, shorter run at {enc_path} (resume extended it)"
+            )
         save_encoder(enc_path, variables, cfg.encoder, overwrite=enc_path.exists())
         log(f"[pretrain] wrote {enc_path}")
     barrier("ag2jax_pretrain_encoder_written")

@@ -24,7 +24,8 @@ import os
 import pathlib
 import shutil
 import tempfile
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import flax.linen as nn
 import jax
@@ -59,9 +60,17 @@ class EncoderConfig:
 
     def __post_init__(self) -> None:
         if isinstance(self.depth, bool) or self.depth not in VALID_DEPTHS:
-            raise ValueError(f"EncoderConfig.depth={self.depth!r} is not supported; valid choices: 18, 34, 50")
-        if isinstance(self.embed_dim, bool) or not isinstance(self.embed_dim, (int, np.integer)) or self.embed_dim < 1:
-            raise ValueError(f"EncoderConfig.embed_dim={self.embed_dim!r} must be a positive integer")
+            raise ValueError(
+                f"EncoderConfig.depth={self.depth!r} is not supported; valid choices: 18, 34, 50"
+            )
+        if (
+            isinstance(self.embed_dim, bool)
+            or not isinstance(self.embed_dim, (int, np.integer))
+            or self.embed_dim < 1
+        ):
+            raise ValueError(
+                f"EncoderConfig.embed_dim={self.embed_dim!r} must be a positive integer"
+            )
         if self.dtype not in VALID_DTYPES:
             raise ValueError(
                 f"EncoderConfig.dtype={self.dtype!r} is not supported; valid choices: {', '.join(VALID_DTYPES)}"
@@ -75,10 +84,12 @@ class EncoderConfig:
         return {"depth": int(self.depth), "embed_dim": int(self.embed_dim), "dtype": self.dtype}
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> "EncoderConfig":
+    def from_dict(cls, d: Mapping[str, Any]) -> EncoderConfig:
         unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
-            raise ValueError(f"unknown EncoderConfig fields {sorted(unknown)}; valid: depth, embed_dim, dtype")
+            raise ValueError(
+                f"unknown EncoderConfig fields {sorted(unknown)}; valid: depth, embed_dim, dtype"
+            )
         return cls(**d)
 
 
@@ -92,9 +103,13 @@ def check_images(images: Any) -> None:
     shape = getattr(images, "shape", None)
     dtype = getattr(images, "dtype", None)
     if shape is None or dtype is None:
-        raise ValueError(f"images must be an array of shape [B, H, W, 3], got {type(images).__name__}")
+        raise ValueError(
+            f"images must be an array of shape [B, H, W, 3], got {type(images).__name__}"
+        )
     if len(shape) != 4 or shape[-1] != 3:
-        raise ValueError(f"images must have shape [B, H, W, 3] (rank 4, 3 RGB channels), got shape {tuple(shape)}")
+        raise ValueError(
+            f"images must have shape [B, H, W, 3] (rank 4, 3 RGB channels), got shape {tuple(shape)}"
+        )
     if not jnp.issubdtype(dtype, jnp.integer):
         raise ValueError(
             f"images must be uint8-like integers in [0, 255], got dtype {dtype}; "
@@ -123,11 +138,23 @@ class BasicBlock(nn.Module):
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
-            f, (k, k), (s, s), padding="SAME", use_bias=False, dtype=self.dtype, param_dtype=jnp.float32, name=name
+            f,
+            (k, k),
+            (s, s),
+            padding="SAME",
+            use_bias=False,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            name=name,
         )
         norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
-            use_running_average=not self.train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
-            param_dtype=jnp.float32, scale_init=nn.initializers.zeros if zero else nn.initializers.ones, name=name,
+            use_running_average=not self.train,
+            momentum=0.9,
+            epsilon=1e-5,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            scale_init=nn.initializers.zeros if zero else nn.initializers.ones,
+            name=name,
         )
         y = nn.relu(norm("bn1")(conv(self.features, 3, self.strides, "conv1")(x)))
         y = norm("bn2", zero=True)(conv(self.features, 3, 1, "conv2")(y))
@@ -147,11 +174,23 @@ class BottleneckBlock(nn.Module):
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
-            f, (k, k), (s, s), padding="SAME", use_bias=False, dtype=self.dtype, param_dtype=jnp.float32, name=name
+            f,
+            (k, k),
+            (s, s),
+            padding="SAME",
+            use_bias=False,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            name=name,
         )
         norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
-            use_running_average=not self.train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
-            param_dtype=jnp.float32, scale_init=nn.initializers.zeros if zero else nn.initializers.ones, name=name,
+            use_running_average=not self.train,
+            momentum=0.9,
+            epsilon=1e-5,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            scale_init=nn.initializers.zeros if zero else nn.initializers.ones,
+            name=name,
         )
         out = 4 * self.features
         y = nn.relu(norm("bn1")(conv(self.features, 1, 1, "conv1")(x)))
@@ -175,18 +214,36 @@ class ResNetEncoder(nn.Module):
         blocks, kind = _STAGES[self.depth]
         block_cls = BasicBlock if kind == "basic" else BottleneckBlock
         x = ImageNetNormalize(name="normalize")(images).astype(self.dtype)
-        x = nn.Conv(64, (7, 7), (2, 2), padding=((3, 3), (3, 3)), use_bias=False, dtype=self.dtype,
-                    param_dtype=jnp.float32, name="stem_conv")(x)
-        x = nn.BatchNorm(use_running_average=not train, momentum=0.9, epsilon=1e-5, dtype=self.dtype,
-                         param_dtype=jnp.float32, name="stem_bn")(x)
+        x = nn.Conv(
+            64,
+            (7, 7),
+            (2, 2),
+            padding=((3, 3), (3, 3)),
+            use_bias=False,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            name="stem_conv",
+        )(x)
+        x = nn.BatchNorm(
+            use_running_average=not train,
+            momentum=0.9,
+            epsilon=1e-5,
+            dtype=self.dtype,
+            param_dtype=jnp.float32,
+            name="stem_bn",
+        )(x)
         x = nn.relu(x)
         x = nn.max_pool(x, (3, 3), (2, 2), padding="SAME")
         for stage, n in enumerate(blocks):
             for b in range(n):
                 strides = 2 if (stage > 0 and b == 0) else 1
-                x = block_cls(64 * 2**stage, strides, self.dtype, train, name=f"stage{stage + 1}_block{b + 1}")(x)
+                x = block_cls(
+                    64 * 2**stage, strides, self.dtype, train, name=f"stage{stage + 1}_block{b + 1}"
+                )(x)
         pooled = jnp.mean(x.astype(jnp.float32), axis=(1, 2))
-        z = nn.Dense(self.embed_dim, dtype=jnp.float32, param_dtype=jnp.float32, name="head")(pooled)
+        z = nn.Dense(self.embed_dim, dtype=jnp.float32, param_dtype=jnp.float32, name="head")(
+            pooled
+        )
         return z.astype(jnp.float32)
 
 
@@ -196,9 +253,13 @@ def build_encoder(cfg: EncoderConfig) -> ResNetEncoder:
 
 
 def _image_hw(image_size: int | Sequence[int]) -> tuple[int, int]:
-    hw = (image_size, image_size) if isinstance(image_size, (int, np.integer)) else tuple(image_size)
+    hw = (
+        (image_size, image_size) if isinstance(image_size, (int, np.integer)) else tuple(image_size)
+    )
     if len(hw) != 2 or any(int(s) < 1 for s in hw):
-        raise ValueError(f"image_size must be an int or (H, W) of positive ints, got {image_size!r}")
+        raise ValueError(
+            f"image_size must be an int or (H, W) of positive ints, got {image_size!r}"
+        )
     return int(hw[0]), int(hw[1])
 
 
@@ -230,16 +291,22 @@ def embed(variables: Mapping[str, Any], images: jax.Array, cfg: EncoderConfig) -
     """
     check_images(images)
     return build_encoder(cfg).apply(
-        {"params": variables["params"], "batch_stats": variables["batch_stats"]}, images, train=False
+        {"params": variables["params"], "batch_stats": variables["batch_stats"]},
+        images,
+        train=False,
     )
 
 
-def embed_train(variables: Mapping[str, Any], images: jax.Array, cfg: EncoderConfig) -> tuple[jax.Array, Any]:
+def embed_train(
+    variables: Mapping[str, Any], images: jax.Array, cfg: EncoderConfig
+) -> tuple[jax.Array, Any]:
     """Training-mode forward pass: BN uses batch statistics; returns ``(z, new_batch_stats)``."""
     check_images(images)
     z, updates = build_encoder(cfg).apply(
         {"params": variables["params"], "batch_stats": variables["batch_stats"]},
-        images, train=True, mutable=["batch_stats"],
+        images,
+        train=True,
+        mutable=["batch_stats"],
     )
     return z, updates["batch_stats"]
 
@@ -248,8 +315,12 @@ def _is_encoder_dir(path: pathlib.Path) -> bool:
     return path.is_dir() and (path / _CONFIG_FILE).is_file()
 
 
-def save_encoder(path: str | os.PathLike, variables: Mapping[str, Any], cfg: EncoderConfig,
-                 overwrite: bool = False) -> pathlib.Path:
+def save_encoder(
+    path: str | os.PathLike,
+    variables: Mapping[str, Any],
+    cfg: EncoderConfig,
+    overwrite: bool = False,
+) -> pathlib.Path:
     """Write the encoder artifact: directory ``path`` with ``variables.msgpack`` + ``encoder_config.json``.
 
     Refuses (``FileExistsError``) when ``path`` exists unless ``overwrite=True``; even then only a
@@ -259,18 +330,26 @@ def save_encoder(path: str | os.PathLike, variables: Mapping[str, Any], cfg: Enc
     path = pathlib.Path(path)
     if path.exists():
         if not overwrite:
-            raise FileExistsError(f"encoder artifact {path} already exists; pass overwrite=True to replace it")
+            raise FileExistsError(
+                f"encoder artifact {path} already exists; pass overwrite=True to replace it"
+            )
         if not _is_encoder_dir(path):
-            raise FileExistsError(f"{path} exists and is not an ag2jax encoder artifact; refusing to overwrite it")
+            raise FileExistsError(
+                f"{path} exists and is not an ag2jax encoder artifact; refusing to overwrite it"
+            )
     path.parent.mkdir(parents=True, exist_ok=True)
     state = {"params": variables["params"], "batch_stats": variables["batch_stats"]}
     state = jax.tree.map(lambda a: np.asarray(jax.device_get(a)), state)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
     try:
-        (tmp / _WEIGHTS_FILE).write_bytes(serialization.msgpack_serialize(serialization.to_state_dict(state)))
+        (tmp / _WEIGHTS_FILE).write_bytes(
+            serialization.msgpack_serialize(serialization.to_state_dict(state))
+        )
         meta = {"format": _FORMAT, "config": cfg.to_dict()}
         (tmp / _CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        if path.exists():  # move the old artifact aside first so one complete artifact always exists
+        if (
+            path.exists()
+        ):  # move the old artifact aside first so one complete artifact always exists
             old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
             path.rename(old / path.name)
             tmp.rename(path)
@@ -290,14 +369,18 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
     """
     path = pathlib.Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"no encoder artifact at {path} (expected a directory written by save_encoder)")
+        raise FileNotFoundError(
+            f"no encoder artifact at {path} (expected a directory written by save_encoder)"
+        )
     if not _is_encoder_dir(path) or not (path / _WEIGHTS_FILE).is_file():
         raise FileNotFoundError(
             f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside"
         )
     meta = json.loads((path / _CONFIG_FILE).read_text())
     if meta.get("format") != _FORMAT:
-        raise ValueError(f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}")
+        raise ValueError(
+            f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}"
+        )
     cfg = EncoderConfig.from_dict(meta["config"])
     restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
     dummy = jnp.zeros((1, 32, 32, 3), jnp.uint8)
@@ -308,6 +391,8 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
         raise ValueError(f"{path / _WEIGHTS_FILE}: variable tree does not match a {cfg} encoder")
     for got, want in zip(jax.tree.leaves(restored), jax.tree.leaves(expected)):
         if tuple(got.shape) != tuple(want.shape):
-            raise ValueError(f"{path / _WEIGHTS_FILE}: array of shape {got.shape} where {cfg} needs {want.shape}")
+            raise ValueError(
+                f"{path / _WEIGHTS_FILE}: array of shape {got.shape} where {cfg} needs {want.shape}"
+            )
     variables = jax.tree.map(jnp.asarray, restored)
     return {"params": variables["params"], "batch_stats": variables["batch_stats"]}, cfg

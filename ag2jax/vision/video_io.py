@@ -22,8 +22,9 @@ from __future__ import annotations
 import logging
 import pathlib
 import re
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Callable, Iterator, Literal, Sequence
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -87,8 +88,12 @@ def uniform_indices(length: int, max_frames: int | None) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, length - 1, max_frames)).astype(np.int64))
 
 
-def to_square(image: np.ndarray, resolution: int | None, square: str = "crop",
-              interpolation: int = cv2.INTER_AREA) -> np.ndarray:
+def to_square(
+    image: np.ndarray,
+    resolution: int | None,
+    square: str = "crop",
+    interpolation: int = cv2.INTER_AREA,
+) -> np.ndarray:
     """Resize one image (``[H,W]`` or ``[H,W,C]``) to ``resolution`` x ``resolution``.
 
     ``square="crop"`` takes the centred ``min(H,W)`` square first (keeps aspect ratio);
@@ -102,7 +107,7 @@ def to_square(image: np.ndarray, resolution: int | None, square: str = "crop",
     if square == "crop" and h != w:
         s = min(h, w)
         y0, x0 = (h - s) // 2, (w - s) // 2
-        image = image[y0:y0 + s, x0:x0 + s]
+        image = image[y0 : y0 + s, x0 : x0 + s]
     if image.shape[0] == resolution and image.shape[1] == resolution:
         return np.ascontiguousarray(image)
     return cv2.resize(image, (resolution, resolution), interpolation=interpolation)
@@ -132,9 +137,13 @@ def require_dir(path: pathlib.Path, what: str) -> None:
 ReadResult = tuple[np.ndarray, np.ndarray, int, tuple[int, int]]
 
 
-def _scan_video(path: pathlib.Path, start: int, stop: int | None, keep: set[int] | None,
-                convert: Callable[[np.ndarray], np.ndarray]
-                ) -> tuple[list[np.ndarray], list[int], int, tuple[int, int] | None]:
+def _scan_video(
+    path: pathlib.Path,
+    start: int,
+    stop: int | None,
+    keep: set[int] | None,
+    convert: Callable[[np.ndarray], np.ndarray],
+) -> tuple[list[np.ndarray], list[int], int, tuple[int, int] | None]:
     """One sequential pass over frames ``[start, stop)``: ``convert`` the frames whose relative
     index is in ``keep`` (all when None), only ``grab`` the others.  Returns (frames, their
     indices, number of frames in the range, native (H, W) or None if no frame decoded)."""
@@ -176,10 +185,17 @@ def _frame_count_hint(path: pathlib.Path) -> int:
         cap.release()
 
 
-def read_video(path: str | pathlib.Path, *, start: int = 0, stop: int | None = None,
-               max_frames: int | None = None, indices: np.ndarray | None = None,
-               resolution: int | None = None, square: str = "crop",
-               color: bool = True) -> ReadResult:
+def read_video(
+    path: str | pathlib.Path,
+    *,
+    start: int = 0,
+    stop: int | None = None,
+    max_frames: int | None = None,
+    indices: np.ndarray | None = None,
+    resolution: int | None = None,
+    square: str = "crop",
+    color: bool = True,
+) -> ReadResult:
     """Decode frames ``[start, stop)`` (0-based, ``stop=None`` = to the end) of a video.
 
     Frames kept: those at ``indices`` (relative to ``start``) when given, else
@@ -214,11 +230,11 @@ def read_video(path: str | pathlib.Path, *, start: int = 0, stop: int | None = N
         if kept != target:  # the container's frame count was wrong: sample the true length
             frames, kept, count, _ = _scan_video(path, start, stop, set(target), convert)
             if kept != target:
-                raise ClipReadError(f"{path} decoded differently on a second pass "
-                                    f"({count} frames)")
+                raise ClipReadError(f"{path} decoded differently on a second pass ({count} frames)")
     elif indices is not None and len(kept) != len(keep):
-        raise ClipReadError(f"{path} has {count} decodable frame(s); frame index "
-                            f"{max(keep)} was requested")
+        raise ClipReadError(
+            f"{path} has {count} decodable frame(s); frame index {max(keep)} was requested"
+        )
     return np.stack(frames), np.asarray(kept, np.int64), count, native_hw
 
 
@@ -230,9 +246,15 @@ def read_image(path: pathlib.Path, color: bool = True) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB) if color else img
 
 
-def read_image_sequence(paths: Sequence[pathlib.Path], *, max_frames: int | None = None,
-                        indices: np.ndarray | None = None, resolution: int | None = None,
-                        square: str = "crop", color: bool = True) -> ReadResult:
+def read_image_sequence(
+    paths: Sequence[pathlib.Path],
+    *,
+    max_frames: int | None = None,
+    indices: np.ndarray | None = None,
+    resolution: int | None = None,
+    square: str = "crop",
+    color: bool = True,
+) -> ReadResult:
     """Read ordered image files; same arguments and return convention as :func:`read_video`.
 
     All images must share one size; an unreadable or differently sized image raises
@@ -242,8 +264,10 @@ def read_image_sequence(paths: Sequence[pathlib.Path], *, max_frames: int | None
         raise ClipReadError("no image files")
     keep = uniform_indices(len(paths), max_frames) if indices is None else np.asarray(indices)
     if keep.size and (keep.min() < 0 or keep.max() >= len(paths)):
-        raise ClipReadError(f"{len(paths)} frame(s) available; frame index {int(keep.max())} "
-                            f"was requested (first file {paths[0]})")
+        raise ClipReadError(
+            f"{len(paths)} frame(s) available; frame index {int(keep.max())} "
+            f"was requested (first file {paths[0]})"
+        )
     out: list[np.ndarray] = []
     native_hw: tuple[int, int] | None = None
     for i in keep:
@@ -251,8 +275,10 @@ def read_image_sequence(paths: Sequence[pathlib.Path], *, max_frames: int | None
         if native_hw is None:
             native_hw = img.shape[:2]
         elif img.shape[:2] != native_hw:
-            raise ClipReadError(f"image {paths[i]} has size {img.shape[:2]}, expected {native_hw} "
-                                f"like the first frame")
+            raise ClipReadError(
+                f"image {paths[i]} has size {img.shape[:2]}, expected {native_hw} "
+                f"like the first frame"
+            )
         out.append(to_square(img, resolution, square))
     if native_hw is None:
         raise ClipReadError(f"no frame indices requested from {paths[0].parent}")
@@ -269,8 +295,9 @@ class ClipReader:
     ``None`` = all) and ``square`` (``'crop'`` or ``'stretch'``) apply to every clip.
     """
 
-    def __init__(self, *, resolution: int | None = None, max_frames: int | None = None,
-                 square: str = "crop"):
+    def __init__(
+        self, *, resolution: int | None = None, max_frames: int | None = None, square: str = "crop"
+    ):
         if resolution is not None and resolution < 1:
             raise ValueError(f"resolution must be a positive int or None, got {resolution}")
         if max_frames is not None and max_frames < MIN_FRAMES:
@@ -284,8 +311,9 @@ class ClipReader:
         self.skipped.append(SkippedClip(clip_id, str(path), reason))
         log.warning("skipping clip %r (%s): %s", clip_id, path, reason)
 
-    def _make(self, clip_id: str, path: pathlib.Path, read: Callable[[], ReadResult]
-              ) -> Clip | None:
+    def _make(
+        self, clip_id: str, path: pathlib.Path, read: Callable[[], ReadResult]
+    ) -> Clip | None:
         try:
             frames, kept, n, hw = read()
         except ClipReadError as e:
@@ -314,8 +342,10 @@ class VideoFolderReader(ClipReader):
         require_dir(self.root, "video folder")
         self.paths = list_videos(self.root)
         if not self.paths:
-            raise FileNotFoundError(f"no videos found in {self.root} (searched extensions "
-                                    f"{', '.join(VIDEO_EXTENSIONS)}, any case)")
+            raise FileNotFoundError(
+                f"no videos found in {self.root} (searched extensions "
+                f"{', '.join(VIDEO_EXTENSIONS)}, any case)"
+            )
 
     def _clips(self) -> Iterator[Clip]:
         seen: set[str] = set()
@@ -324,8 +354,13 @@ class VideoFolderReader(ClipReader):
                 self._skip(p.stem, p, "duplicate clip id (another video has the same stem)")
                 continue
             seen.add(p.stem)
-            clip = self._make(p.stem, p, lambda p=p: read_video(
-                p, max_frames=self.max_frames, resolution=self.resolution, square=self.square))
+            clip = self._make(
+                p.stem,
+                p,
+                lambda p=p: read_video(
+                    p, max_frames=self.max_frames, resolution=self.resolution, square=self.square
+                ),
+            )
             if clip is not None:
                 yield clip
 
@@ -337,8 +372,9 @@ class FrameFolderReader(ClipReader):
         super().__init__(**kw)
         self.root = pathlib.Path(root)
         require_dir(self.root, "frame-folder root")
-        self.folders = sorted((p for p in self.root.iterdir() if p.is_dir()),
-                              key=lambda p: natural_key(p.name))
+        self.folders = sorted(
+            (p for p in self.root.iterdir() if p.is_dir()), key=lambda p: natural_key(p.name)
+        )
         if not self.folders:
             raise FileNotFoundError(f"no frame folders (sub-directories) found in {self.root}")
 
@@ -348,9 +384,16 @@ class FrameFolderReader(ClipReader):
             if not images:
                 self._skip(d.name, d, f"no frames with extensions {', '.join(IMAGE_EXTENSIONS)}")
                 continue
-            clip = self._make(d.name, d, lambda images=images: read_image_sequence(
-                images, max_frames=self.max_frames, resolution=self.resolution,
-                square=self.square))
+            clip = self._make(
+                d.name,
+                d,
+                lambda images=images: read_image_sequence(
+                    images,
+                    max_frames=self.max_frames,
+                    resolution=self.resolution,
+                    square=self.square,
+                ),
+            )
             if clip is not None:
                 yield clip
 
@@ -369,8 +412,10 @@ def detect_layout(path: str | pathlib.Path) -> Layout:
     if path.is_file():
         if path.suffix.lower() == ".csv":
             return "epic"
-        raise ValueError(f"cannot detect layout of file {path}: expected a .csv annotation file "
-                         f"(EPIC-KITCHENS) or a directory")
+        raise ValueError(
+            f"cannot detect layout of file {path}: expected a .csv annotation file "
+            f"(EPIC-KITCHENS) or a directory"
+        )
     if list_videos(path):
         return "videos"
     if any(d.is_dir() and list_images(d) for d in path.iterdir()):
@@ -378,12 +423,18 @@ def detect_layout(path: str | pathlib.Path) -> Layout:
     raise ValueError(
         f"cannot detect layout of {path}: expected video files ({', '.join(VIDEO_EXTENSIONS)}) "
         f"directly inside it ('videos'), sub-folders of images ({', '.join(IMAGE_EXTENSIONS)}) "
-        f"('frames'), or an EPIC-KITCHENS annotation .csv ('epic', pass the CSV)")
+        f"('frames'), or an EPIC-KITCHENS annotation .csv ('epic', pass the CSV)"
+    )
 
 
-def open_clips(path: str | pathlib.Path, *, annotations: str | pathlib.Path | None = None,
-               resolution: int | None = None, max_frames: int | None = None,
-               square: str = "crop") -> ClipReader:
+def open_clips(
+    path: str | pathlib.Path,
+    *,
+    annotations: str | pathlib.Path | None = None,
+    resolution: int | None = None,
+    max_frames: int | None = None,
+    square: str = "crop",
+) -> ClipReader:
     """Build the reader for ``path``.  With ``annotations`` (or ``path`` being a CSV, whose folder
     is then the EPIC root) the EPIC reader is used; otherwise the layout is detected."""
     path = pathlib.Path(path)
