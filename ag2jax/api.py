@@ -24,7 +24,7 @@ from ag2jax.envs import ProxyEnv, ProxyEnvConfig
 from ag2jax.render.goal import render_goal, save_png
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import ppo as ppo_lib
-from ag2jax.rl.config import TrainConfig, load_config
+from ag2jax.config import TrainConfig, load_config
 from ag2jax.rl.reward import OracleReward, make_reward
 from ag2jax.tasks.config import TaskConfig
 
@@ -83,7 +83,7 @@ def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
                 "ag2jax.vision.resnet.save_encoder; omit --encoder to use the default)"
             )
     else:
-        from ag2jax.vision import demos
+        from ag2jax.data import demos
 
         default = demos.default_paths(cfg.profile)["encoder"]
         if not (default / "encoder_config.json").is_file():
@@ -103,7 +103,7 @@ def _agent_env(cfg: TrainConfig):
     """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
     if cfg.agent == "proxy":
         return ProxyEnv(cfg.task, ProxyEnvConfig(interact_radius=float(cfg.interact_radius)))
-    from ag2jax.retarget.robot_env import make_agent_env
+    from ag2jax.envs.franka import make_agent_env
 
     return make_agent_env(cfg.task, cfg.agent)
 

@@ -38,7 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ag2jax.eval.results import write_csv, write_json
+from ag2jax.io import write_csv, write_json
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig, embed, init_encoder
 

@@ -30,7 +30,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ag2jax.eval.results import write_csv, write_json
+from ag2jax.io import write_csv, write_json
 
 # Paper Table II, overall Spearman correlation (their encoders; not reproduced here).
 PAPER_OVERALL = {

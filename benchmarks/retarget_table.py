@@ -20,7 +20,7 @@ import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
+from ag2jax.io import write_csv, write_json  # noqa: E402
 
 FIELDS = (
     "task",

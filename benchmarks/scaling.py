@@ -38,7 +38,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from ag2jax import envs  # noqa: E402
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
+from ag2jax.io import write_csv, write_json  # noqa: E402
 from ag2jax.rl.reward import make_reward  # noqa: E402
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_train_step  # noqa: E402
 from ag2jax.vision.resnet import EncoderConfig, init_encoder  # noqa: E402

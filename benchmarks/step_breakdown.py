@@ -30,8 +30,8 @@ import jax  # noqa: E402
 from throughput import _time as median_time  # noqa: E402  (same folder)
 from train_throughput import add_workload_args, workload_encoder  # noqa: E402
 
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
-from ag2jax.rl.config import load_config  # noqa: E402
+from ag2jax.io import write_csv, write_json  # noqa: E402
+from ag2jax.config import load_config  # noqa: E402
 
 PARTS = ("physics", "render", "encoder", "visual", "residual")
 

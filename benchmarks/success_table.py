@@ -21,7 +21,7 @@ import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from ag2jax.eval.results import write_csv  # noqa: E402
+from ag2jax.io import write_csv  # noqa: E402
 
 SUITES = ("frankakitchen", "maniskill", "partmanip")
 SUITE_TITLES = {
@@ -176,8 +176,8 @@ def main(argv=None) -> int:
         )
     from ag2jax import tasks as tasks_lib
     from ag2jax.api import train
-    from ag2jax.rl.config import load_config
-    from ag2jax.rl.train_cli import parse_sets
+    from ag2jax.config import load_config
+    from ag2jax.cli.train import parse_sets
     from ag2jax.tasks.config import CAMERA_NAMES
 
     names = a.tasks.split(",") if a.tasks else list(tasks_lib.names())

@@ -30,7 +30,7 @@ from mujoco import mjx
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from ag2jax import envs  # noqa: E402
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
+from ag2jax.io import write_csv, write_json  # noqa: E402
 from ag2jax.render.camera import camera_rays  # noqa: E402
 from ag2jax.render.raycast import RenderConfig  # noqa: E402
 

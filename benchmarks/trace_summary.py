@@ -22,7 +22,7 @@ import sys
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from ag2jax.eval.results import write_json  # noqa: E402
+from ag2jax.io import write_json  # noqa: E402
 
 KINDS = ("conv", "gemm", "fusion", "copy", "other")
 

@@ -31,8 +31,8 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import jax  # noqa: E402
 
-from ag2jax.eval.results import write_csv, write_json  # noqa: E402
-from ag2jax.rl.config import PPOConfig, load_config  # noqa: E402
+from ag2jax.io import write_csv, write_json  # noqa: E402
+from ag2jax.config import PPOConfig, load_config  # noqa: E402
 
 
 def ppo_sps(cfg, encoder, trace_dir: str | None = None) -> float:

@@ -18,7 +18,7 @@ INFO = initialize_from_env()
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ag2jax.vision.clips import InMemoryClips, moving_bar_clips  # noqa: E402
+from ag2jax.data.clips import InMemoryClips, moving_bar_clips  # noqa: E402
 from ag2jax.vision.pretrain import PretrainConfig, pretrain  # noqa: E402
 from ag2jax.vision.resnet import EncoderConfig  # noqa: E402
 

@@ -16,17 +16,17 @@ import cv2
 import numpy as np
 import pytest
 
-from ag2jax.vision.agent_removal import (
+from ag2jax.data.agent_removal import (
     AgentRemovalConfig,
     FolderMaskSource,
     remove_agent,
     write_dataset,
 )
-from ag2jax.vision.clips import ClipDataset
-from ag2jax.vision.dataset import load_clip_dataset
-from ag2jax.vision.human_masks import HumanMaskSource, MissingExtraError, hand_mask
-from ag2jax.vision.preprocess import add_subcommand, preprocess
-from ag2jax.vision.video_io import Clip, FrameFolderReader, VideoFolderReader
+from ag2jax.data.clips import ClipDataset
+from ag2jax.data.dataset import load_clip_dataset
+from ag2jax.data.human_masks import HumanMaskSource, MissingExtraError, hand_mask
+from ag2jax.data.preprocess import add_subcommand, preprocess
+from ag2jax.data.video_io import Clip, FrameFolderReader, VideoFolderReader
 
 T, S = 24, 64
 AGENT = (255, 0, 255)

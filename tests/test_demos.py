@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from ag2jax.vision import demo_scenes as S
-from ag2jax.vision import demos
-from ag2jax.vision.video_io import read_image
+from ag2jax.data import demo_scenes as S
+from ag2jax.data import demos
+from ag2jax.data.video_io import read_image
 
 
 @pytest.fixture(scope="module")
@@ -88,8 +88,8 @@ def test_manifest_and_overwrite_policy(tiny, tmp_path):
 
 
 def test_preprocess_removes_the_agent_into_a_loadable_dataset(tiny, tmp_path):
-    from ag2jax.vision.dataset import load_clip_dataset
-    from ag2jax.vision.preprocess import preprocess
+    from ag2jax.data.dataset import load_clip_dataset
+    from ag2jax.data.preprocess import preprocess
 
     out, man = tiny
     summary = preprocess(
@@ -186,7 +186,7 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     out, man = tiny
     root = tmp_path / "chain"
     shutil.copytree(out, root / "demos")
-    from ag2jax.vision.dataset import read_manifest
+    from ag2jax.data.dataset import read_manifest
 
     data = demos.prepare_data("cpu", root, variant="agent_aware", log=None)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False

@@ -15,7 +15,7 @@ import jax
 import numpy as np
 import pytest
 
-from ag2jax.vision.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
+from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
 from ag2jax.vision.losses import sample_negative_indices
 from ag2jax.vision.pretrain import (
     PretrainConfig,
@@ -172,7 +172,7 @@ def test_config_validation():
 
 _TWO_DEVICE_SCRIPT = """
 import numpy as np, jax
-from ag2jax.vision.clips import InMemoryClips, moving_bar_clips
+from ag2jax.data.clips import InMemoryClips, moving_bar_clips
 from ag2jax.vision.pretrain import PretrainConfig, init_state, make_batch, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig
 assert jax.local_device_count() == 2, jax.devices()

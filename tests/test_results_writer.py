@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from ag2jax.eval.results import json_safe, write_csv, write_json
+from ag2jax.io import json_safe, write_csv, write_json
 
 
 def _strict_load(path):

@@ -12,7 +12,7 @@ from ag2jax import tasks
 from ag2jax.retarget import grasp as G
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
-from ag2jax.retarget import robot as R
+from ag2jax.scenes import panda as R
 from ag2jax.retarget.replay import replay
 from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
 
@@ -175,7 +175,7 @@ def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
 
 
 def test_franka_env_jits_on_cpu_with_two_envs():
-    from ag2jax.retarget.robot_env import FrankaEnv
+    from ag2jax.envs.franka import FrankaEnv
 
     env = FrankaEnv("pull_drawer")
     m = env.mj_model

@@ -7,7 +7,7 @@ import jax
 import numpy as np
 import pytest
 
-from ag2jax.rl.config import TrainConfig, load_config
+from ag2jax.config import TrainConfig, load_config
 
 TINY = dict(
     num_envs=8,
@@ -185,7 +185,7 @@ def test_cli_errors(capsys, tmp_path):
 def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):
     """orbax refuses relative checkpoint paths: a relative --out must still work."""
     from ag2jax.api import new_run_dir
-    from ag2jax.rl.config import load_config
+    from ag2jax.config import load_config
 
     monkeypatch.chdir(tmp_path)
     cfg = load_config("pull_drawer", "cpu", {"out_dir": "runs"})
@@ -195,7 +195,7 @@ def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):
 
 
 def test_agent_and_retarget_options_are_validated():
-    from ag2jax.rl.config import load_config
+    from ag2jax.config import load_config
 
     assert load_config("pull_drawer", "cpu", {"agent": "franka"}).agent == "franka"
     with pytest.raises(
@@ -209,8 +209,8 @@ def test_agent_and_retarget_options_are_validated():
 def test_env_and_renderer_options_and_cli_set(tmp_path):
     from ag2jax.api import _agent_env
     from ag2jax.cli import main
-    from ag2jax.rl.config import load_config
-    from ag2jax.rl.train_cli import parse_sets
+    from ag2jax.config import load_config
+    from ag2jax.cli.train import parse_sets
 
     cfg = load_config("pull_drawer", "cpu")
     assert cfg.interact_radius == 0.2 and cfg.render_caster == "fused"  # experiments/ defaults
@@ -238,7 +238,7 @@ def test_native_franka_agent_trains(tmp_path):
     env (joint-delta actions) and brax PPO trains on it (tiny, oracle reward, no evaluator:
     the rest of ``train()`` is agent-independent and tested on the proxy above)."""
     from ag2jax.api import build_env
-    from ag2jax.retarget.robot_env import FrankaEnv
+    from ag2jax.envs.franka import FrankaEnv
     from ag2jax.rl.ppo import list_checkpoints, run_ppo
 
     cfg = load_config("pull_drawer", "cpu", {**TINY, "reward": "oracle", "agent": "franka"})

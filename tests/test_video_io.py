@@ -13,9 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from ag2jax.vision import video_io
-from ag2jax.vision.epic import EpicReader, read_epic_annotations
-from ag2jax.vision.video_io import (
+from ag2jax.data import video_io
+from ag2jax.data.epic import EpicReader, read_epic_annotations
+from ag2jax.data.video_io import (
     FrameFolderReader,
     VideoFolderReader,
     detect_layout,

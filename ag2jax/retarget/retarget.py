@@ -29,7 +29,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
-from ag2jax.retarget import robot as R
+from ag2jax.scenes import panda as R
 from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
 from ag2jax.retarget.ik import FrankaIK, IKConfig, IKResult, pose
 from ag2jax.retarget.trajectory import ProxyTrajectory

@@ -34,7 +34,7 @@ from flax import linen as nn
 
 from ag2jax.distributed import check_num_envs
 from ag2jax.rl import compat
-from ag2jax.rl.config import PPOConfig
+from ag2jax.config import PPOConfig
 from ag2jax.rl.wrappers import wrap_for_training
 
 _ACT = {"elu": nn.elu, "relu": nn.relu, "swish": nn.swish, "tanh": nn.tanh}

@@ -47,7 +47,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ag2jax.checks import is_positive_int
 from ag2jax.distributed import barrier
-from ag2jax.vision.clips import ClipDataset, gather_frames
+from ag2jax.data.clips import ClipDataset, gather_frames
 from ag2jax.vision.losses import (
     sample_frame_indices,
     sample_negative_indices,

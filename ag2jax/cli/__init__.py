@@ -9,10 +9,10 @@ import sys
 
 # Modules that provide add_subcommand(subparsers); imported lazily so `--help` is quick.
 COMMAND_MODULES = (
-    "ag2jax.rl.train_cli",
-    "ag2jax.render.goal_cli",
-    "ag2jax.vision.preprocess",
-    "ag2jax.vision.demos_cli",
+    "ag2jax.cli.train",
+    "ag2jax.cli.goal_images",
+    "ag2jax.data.preprocess",
+    "ag2jax.cli.demos",
     "ag2jax.retarget.cli",
 )
 

@@ -91,7 +91,7 @@ def parse_sets(items: list[str]) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     from ag2jax.api import train
-    from ag2jax.rl.config import load_config
+    from ag2jax.config import load_config
 
     if args.resume:
         given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) not in (None, [])]

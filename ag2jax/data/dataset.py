@@ -1,4 +1,4 @@
-"""Reader of the clip dataset written by :func:`ag2jax.vision.agent_removal.write_dataset`.
+"""Reader of the clip dataset written by :func:`ag2jax.data.agent_removal.write_dataset`.
 
 :class:`FrameDataset` implements the ``ClipDataset`` protocol used by pretraining::
 
@@ -22,7 +22,7 @@ import pathlib
 import cv2
 import numpy as np
 
-from ag2jax.vision.agent_removal import FRAME_NAME, MANIFEST_FORMAT, MANIFEST_NAME
+from ag2jax.data.agent_removal import FRAME_NAME, MANIFEST_FORMAT, MANIFEST_NAME
 
 _DEFAULT_MEMORY = 4 << 30
 

@@ -44,8 +44,8 @@ from ag2jax.checks import is_positive_int
 from ag2jax.render.raycast import RayRenderer, RenderConfig
 from ag2jax.tasks import registry
 from ag2jax.tasks.model import build_spec, compile_task
-from ag2jax.vision import avatar as A
-from ag2jax.vision import demo_scenes as S
+from ag2jax.data import avatar as A
+from ag2jax.data import demo_scenes as S
 
 
 @dataclasses.dataclass(frozen=True)
@@ -503,7 +503,7 @@ def prepare_data(
 ) -> pathlib.Path:
     """The first two stages of :func:`run_chain` (make-demos, then agent removal, or the plain
     frames for 'agent_aware'), each skipped if its output exists; returns the dataset path."""
-    from ag2jax.vision.preprocess import preprocess
+    from ag2jax.data.preprocess import preprocess
 
     log = log or (lambda msg: None)
     paths = chain_paths(profile, out, variant)
@@ -545,7 +545,7 @@ def run_chain(
     pretraining updates (see ``pretrain``); ``workers`` renders the demos in that many
     processes (see :func:`make_demos`).
     """
-    from ag2jax.vision.dataset import load_clip_dataset
+    from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
 
     data = prepare_data(profile, out, seed, log, variant, workers)

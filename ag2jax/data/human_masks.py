@@ -20,7 +20,7 @@ import math
 import cv2
 import numpy as np
 
-from ag2jax.vision.video_io import Clip
+from ag2jax.data.video_io import Clip
 
 INSTALL_HINT = "pip install 'ag2jax[human]'"
 MEDIAPIPE_REQUIREMENT = "mediapipe==0.10.21"
@@ -92,7 +92,7 @@ def hand_mask(
 
 
 class HumanMaskSource:
-    """:class:`~ag2jax.vision.agent_removal.MaskSource` that detects hands and people per frame.
+    """:class:`~ag2jax.data.agent_removal.MaskSource` that detects hands and people per frame.
 
     Masks are computed on ``clip.frames`` themselves, so they always match the clip's shape.
     Frames are processed independently (``static_image_mode=True``) because clips are subsampled

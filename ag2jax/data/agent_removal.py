@@ -15,7 +15,7 @@ Algorithm of :func:`remove_agent`, per clip of ``T`` frames with boolean agent m
 
 Unmasked pixels are returned unchanged.  Masks come from a :class:`MaskSource`: simulator
 segmentation (:class:`ArrayMaskSource`), user mask videos / frame folders matched by clip id
-(:class:`FolderMaskSource`), or human hand/person detection (:mod:`ag2jax.vision.human_masks`).
+(:class:`FolderMaskSource`), or human hand/person detection (:mod:`ag2jax.data.human_masks`).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from ag2jax.vision.video_io import (
+from ag2jax.data.video_io import (
     MIN_FRAMES,
     VIDEO_EXTENSIONS,
     Clip,

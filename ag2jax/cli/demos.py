@@ -1,7 +1,7 @@
 """``make-demos`` and ``pretrain`` subcommands.
 
 ``make-demos``: render the embedded hand-avatar demonstration dataset (frames + masks, see
-:mod:`ag2jax.vision.demos`). ``pretrain``: the whole default-encoder chain, each stage skipped
+:mod:`ag2jax.data.demos`). ``pretrain``: the whole default-encoder chain, each stage skipped
 if its output exists: make-demos -> preprocess (agent removal with the rendered masks) ->
 encoder pretraining (:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (ResNet50,
 128 px, a few hundred clips) and 'cpu' (ResNet18, 32 px: a smoke-test encoder only).
@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from ag2jax.vision import demos
+from ag2jax.data import demos
 
 # make-demos is CPU-bound (scene compiles, PNG writes): half the cores, at most one per family
 DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))

@@ -7,7 +7,7 @@ Three on-disk layouts are understood (see :func:`detect_layout`):
 ``frames``  a folder of frame folders; each sub-folder is one clip (clip id = folder name) whose
             ``.png/.jpg/.jpeg`` images are ordered by *natural* sort (``f2 < f10``).
 ``epic``    the EPIC-KITCHENS-100 layout (annotation CSV of action segments), implemented in
-            :mod:`ag2jax.vision.epic`.
+            :mod:`ag2jax.data.epic`.
 
 Clips are produced lazily by iterating a reader.  Each clip is optionally subsampled to at most
 ``max_frames`` frames (uniformly over its length, never holding more than that many) and
@@ -439,7 +439,7 @@ def open_clips(
     is then the EPIC root) the EPIC reader is used; otherwise the layout is detected."""
     path = pathlib.Path(path)
     kw: dict = dict(resolution=resolution, max_frames=max_frames, square=square)
-    from ag2jax.vision.epic import EpicReader  # epic builds on this module
+    from ag2jax.data.epic import EpicReader  # epic builds on this module
 
     if annotations is not None:
         return EpicReader(root=path, annotations=pathlib.Path(annotations), **kw)

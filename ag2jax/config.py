@@ -18,7 +18,7 @@ from ag2jax.checks import is_positive_int
 from ag2jax.rl.reward import REWARD_MODES
 from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
 
-EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[2] / "experiments"
+EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[1] / "experiments"
 PROFILES = ("cpu", "gpu")
 ACTIVATIONS = ("elu", "relu", "swish", "tanh")
 AGENTS = ("proxy", "franka", "franka_ee")

@@ -30,7 +30,7 @@ from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.envs.base import ProgressReward, RewardFn, TaskEnv, start_data
-from ag2jax.retarget import robot as R
+from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import TaskModel, compile_task
 

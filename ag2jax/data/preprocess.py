@@ -1,10 +1,10 @@
 """``preprocess`` subcommand: demonstration videos -> agent-agnostic clip dataset D^a.
 
-Pipeline: open the input with :func:`~ag2jax.vision.video_io.open_clips` (videos folder, frame
+Pipeline: open the input with :func:`~ag2jax.data.video_io.open_clips` (videos folder, frame
 folders, or EPIC-KITCHENS with ``--annotations``), subsample each clip to ``max_frames`` and resize
 to ``resolution``; pick the mask source (``--masks DIR`` user masks matched by clip id, ``auto``
 MediaPipe hands + person, ``none`` keep the agent: the agent-aware baseline); remove the agent and
-write PNG clips + ``manifest.json`` with :func:`~ag2jax.vision.agent_removal.write_dataset`.
+write PNG clips + ``manifest.json`` with :func:`~ag2jax.data.agent_removal.write_dataset`.
 The summary lists every clip written and every clip skipped, with its reason.
 """
 
@@ -14,13 +14,13 @@ import argparse
 import pathlib
 from dataclasses import dataclass
 
-from ag2jax.vision.agent_removal import (
+from ag2jax.data.agent_removal import (
     AgentRemovalConfig,
     FolderMaskSource,
     MaskSource,
     write_dataset,
 )
-from ag2jax.vision.video_io import SQUARE_MODES, open_clips
+from ag2jax.data.video_io import SQUARE_MODES, open_clips
 
 MASK_CHOICES = "a mask directory, 'auto' (MediaPipe hands + person) or 'none' (keep the agent)"
 
@@ -55,7 +55,7 @@ def make_mask_source(masks: str | None) -> MaskSource | None:
     if masks is None or masks.lower() == "none":
         return None
     if masks.lower() == "auto":
-        from ag2jax.vision.human_masks import HumanMaskSource  # optional extra
+        from ag2jax.data.human_masks import HumanMaskSource  # optional extra
 
         return HumanMaskSource()
     if not pathlib.Path(masks).is_dir():

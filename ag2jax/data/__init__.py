@@ -1,0 +1,1 @@
+"""Training data for the encoder: demo-video synthesis, video readers, human masks, agent removal, clip datasets."""
