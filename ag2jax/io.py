@@ -1,16 +1,16 @@
-"""One writer for benchmark and evaluation result files (CSV + strict JSON).
+"""Every file ag2jax writes or re-reads goes through here: PNG, mp4, CSV, strict JSON, curves.
 
-Every script under ``benchmarks/`` writes its table through these two functions, so all
-result files follow the same rules:
+Rules shared by all writers:
 
+* Text files (CSV, JSON) are written atomically (temporary file in the same folder, then
+  ``os.replace``), so a run killed mid-write leaves the previous file, never a torn one.
 * JSON is strict (RFC 8259): a non-finite float (a skipped or failed measurement, NaN or
   +-inf) is written as ``null``, never as the bare ``NaN``/``Infinity`` tokens Python's
   ``json`` emits by default and strict parsers (``jq``, browsers, pandas' C parser) reject.
-  The same rule applies inside nested dicts, lists and tuples.
-* CSV keeps Python's float text (``nan`` stays ``nan``) so spreadsheets see a missing value
-  in the column and the row count matches the JSON's.
-* Both files are written atomically (temporary file + rename), so a run killed mid-write
-  leaves the previous table, not a truncated one.
+* CSV keeps Python's float text (``nan`` stays ``nan``), so a missing value stays in its
+  column and the row count matches the JSON's.
+* Images are RGB uint8 ``[H, W, 3]`` (or ``[H, W]`` grey) in memory; OpenCV's BGR order is
+  handled here and nowhere else.
 """
 
 from __future__ import annotations
@@ -24,7 +24,12 @@ import pathlib
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
 
+PathLike = str | os.PathLike
+
+
+# ----------------------------------------------------------------------------- text files
 def json_safe(obj: Any) -> Any:
     """``obj`` with every non-finite float replaced by ``None`` (recursively).
 
@@ -40,7 +45,9 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
-def _atomic_write(path: pathlib.Path, text: str) -> None:
+def atomic_write_text(path: PathLike, text: str) -> pathlib.Path:
+    """Writes ``text`` to ``path`` through a temporary file and ``os.replace``."""
+    path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # same folder: os.replace is atomic
     try:
@@ -50,28 +57,30 @@ def _atomic_write(path: pathlib.Path, text: str) -> None:
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
-
-
-def write_json(path: str | os.PathLike, obj: Any, indent: int = 2) -> pathlib.Path:
-    """Write ``obj`` as strict JSON (non-finite floats -> ``null``); returns the path."""
-    path = pathlib.Path(path)
-    _atomic_write(path, json.dumps(json_safe(obj), indent=indent, allow_nan=False) + "\n")
     return path
 
 
+def write_json(path: PathLike, obj: Any, indent: int = 2) -> pathlib.Path:
+    """Write ``obj`` as strict JSON (non-finite floats -> ``null``); returns the path."""
+    return atomic_write_text(
+        path, json.dumps(json_safe(obj), indent=indent, allow_nan=False) + "\n"
+    )
+
+
 def write_csv(
-    path: str | os.PathLike, rows: Sequence[Mapping[str, Any]], fields: Iterable[str] | None = None
+    path: PathLike, rows: Sequence[Mapping[str, Any]], fields: Iterable[str] | None = None
 ) -> pathlib.Path:
     """Write ``rows`` as CSV with header ``fields`` (default: the first row's keys).
 
     A row missing a field gets an empty cell; a key not in ``fields`` is an error unless
     ``fields`` was given explicitly, in which case extra keys are left out of the CSV (the
-    JSON written beside it keeps them).
+    JSON written beside it keeps them). With explicit ``fields`` an empty ``rows`` writes
+    the header alone.
     """
     path = pathlib.Path(path)
-    if not rows:
-        raise ValueError(f"no rows to write to {path}")
     explicit = fields is not None
+    if not rows and not explicit:
+        raise ValueError(f"no rows to write to {path}")
     fields = list(fields) if explicit else list(rows[0])
     buf = io.StringIO()
     w = csv.DictWriter(
@@ -79,5 +88,86 @@ def write_csv(
     )
     w.writeheader()
     w.writerows(rows)
-    _atomic_write(path, buf.getvalue())
+    return atomic_write_text(path, buf.getvalue())
+
+
+def read_float_csv(path: PathLike, upto_step: float | None = None) -> list[dict[str, float]]:
+    """Rows of a numeric CSV (every cell a float), optionally only those with
+    ``step <= upto_step``; ``[]`` if the file does not exist."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        return []
+    with path.open(newline="") as f:
+        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+    return rows if upto_step is None else [r for r in rows if r["step"] <= upto_step]
+
+
+# ----------------------------------------------------------------------------- images, video
+def write_png(
+    path: PathLike, image: np.ndarray, overwrite: bool = True, compression: int | None = None
+) -> pathlib.Path:
+    """Writes an RGB ``[H, W, 3]`` or grey ``[H, W]`` uint8 image as PNG.
+
+    ``overwrite=False`` refuses to replace an existing file (``FileExistsError``).
+    ``compression``: PNG compression level 0-9 (None: OpenCV's default).
+    """
+    import cv2
+
+    path = pathlib.Path(path)
+    if path.exists() and not overwrite:
+        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    img = np.asarray(image, np.uint8)
+    img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img
+    params = [] if compression is None else [cv2.IMWRITE_PNG_COMPRESSION, int(compression)]
+    if not cv2.imwrite(str(path), img, params):
+        raise OSError(f"could not write {path}")
     return path
+
+
+def write_video(path: PathLike, frames: np.ndarray, fps: int = 30) -> pathlib.Path:
+    """Writes RGB uint8 frames ``[T, H, W, 3]`` as an mp4 (OpenCV's mp4v codec)."""
+    import cv2
+
+    path = pathlib.Path(path)
+    h, w = frames.shape[1:3]
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
+    if not vw.isOpened():
+        raise OSError(f"could not open {path} for writing (cv2 mp4v)")
+    for f in frames:
+        vw.write(cv2.cvtColor(np.asarray(f, np.uint8), cv2.COLOR_RGB2BGR))
+    vw.release()
+    return path
+
+
+def plot_training_curve(rows: Sequence[Mapping[str, float]], path: PathLike, title: str) -> None:
+    """``curve.png`` of a run: training reward, and eval/training success, vs env steps."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps = [r["step"] for r in rows]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
+    a.plot(steps, [r["reward"] for r in rows], marker="o")
+    a.set(xlabel="env steps", ylabel="training episode reward", title=title)
+    b.plot(steps, [r["success"] for r in rows], marker="o", color="tab:green", label="eval")
+    b.plot(
+        steps, [r["train_success"] for r in rows], marker=".", color="tab:gray", label="training"
+    )
+    b.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(str(path), dpi=100)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- log text
+def format_duration(seconds: float) -> str:
+    """``1h02m`` from an hour on, else ``3m07s``; ``?`` if not finite."""
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = max(0, int(seconds))
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds // 60 % 60:02d}m"
+    return f"{seconds // 60}m{seconds % 60:02d}s"
