@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 import numpy as np
+from jax.typing import ArrayLike
 
 from ag2jax.tasks.config import Camera
 
 
-def camera_basis(pos, lookat) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+def camera_basis(pos: ArrayLike, lookat: ArrayLike) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """(forward, right, up) unit vectors; jit-able in ``pos``/``lookat`` (camera jitter)."""
     pos, lookat = jnp.asarray(pos, jnp.float32), jnp.asarray(lookat, jnp.float32)
     f = lookat - pos
@@ -32,7 +33,9 @@ def camera_basis(pos, lookat) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     return f, r, u
 
 
-def ray_directions(pos, lookat, fovy_deg, height: int, width: int) -> jnp.ndarray:
+def ray_directions(
+    pos: ArrayLike, lookat: ArrayLike, fovy_deg: ArrayLike, height: int, width: int
+) -> jnp.ndarray:
     """Unit ray directions [H*W, 3] (row-major, row 0 at the top)."""
     f, r, u = camera_basis(pos, lookat)
     t = jnp.tan(jnp.deg2rad(jnp.asarray(fovy_deg, jnp.float32)) / 2)
@@ -45,7 +48,9 @@ def ray_directions(pos, lookat, fovy_deg, height: int, width: int) -> jnp.ndarra
     return d / jnp.linalg.norm(d, axis=-1, keepdims=True)
 
 
-def camera_rays(cam: Camera, height: int, width: int):
+def camera_rays(
+    cam: Camera, height: int, width: int
+) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """(origin [3], directions [H*W, 3], forward [3]) for a fixed `Camera`."""
     f, _, _ = camera_basis(cam.pos, cam.lookat)
     return (

@@ -5,17 +5,23 @@ from __future__ import annotations
 
 import os
 import pathlib
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import cv2
 import jax
 import numpy as np
 
+from ag2jax.io import write_png
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.tasks.config import CAMERA_NAMES
 from ag2jax.tasks.model import goal_qpos
 
+if TYPE_CHECKING:
+    from ag2jax.envs.base import TaskEnv
 
-def render_goal(env, camera: str, cfg: RenderConfig = RenderConfig()) -> np.ndarray:
+
+def render_goal(env: TaskEnv, camera: str, cfg: RenderConfig = RenderConfig()) -> np.ndarray:
     """uint8 [H, W, 3] image of ``env``'s task at its goal state from ``camera`` (agent hidden)."""
     cam = env.task.camera(camera)
     if cfg.show_agent:
@@ -26,29 +32,17 @@ def render_goal(env, camera: str, cfg: RenderConfig = RenderConfig()) -> np.ndar
     return np.asarray(jax.jit(lambda dd: env.renderer(cfg).render(dd, cam).rgb)(d))
 
 
-def save_png(path: str | os.PathLike, rgb: np.ndarray, overwrite: bool = False) -> pathlib.Path:
-    """Writes an RGB uint8 image as PNG; refuses to replace an existing file unless asked."""
-    path = pathlib.Path(path)
-    if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), cv2.cvtColor(np.asarray(rgb, np.uint8), cv2.COLOR_RGB2BGR)):
-        raise OSError(f"could not write {path}")
-    return path
-
-
 def save_goal_images(
-    env,
+    env: TaskEnv,
     out_dir: str | os.PathLike,
-    cameras=CAMERA_NAMES,
+    cameras: Sequence[str] = CAMERA_NAMES,
     cfg: RenderConfig = RenderConfig(),
     overwrite: bool = False,
 ) -> dict[str, pathlib.Path]:
     """Renders and saves ``goal_<camera>.png`` for each camera under ``out_dir``."""
+    out_dir = pathlib.Path(out_dir)
     return {
-        cam: save_png(
-            pathlib.Path(out_dir) / f"goal_{cam}.png", render_goal(env, cam, cfg), overwrite
-        )
+        cam: write_png(out_dir / f"goal_{cam}.png", render_goal(env, cam, cfg), overwrite=overwrite)
         for cam in cameras
     }
 
