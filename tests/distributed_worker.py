@@ -1,4 +1,5 @@
-"""One process of the 2-process pretraining job of ``tests/test_distributed.py`` (not a test module).
+"""One process of the 2-process pretraining job of ``tests/test_distributed.py`` (not a test
+module).
 
 Joins the job from the ``AG2JAX_*`` variables, runs :func:`pretrain` on the shared ``out_dir`` and
 prints one JSON line: process index/count, device count, logged losses and a parameter checksum.
@@ -19,7 +20,8 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ag2jax.data.clips import InMemoryClips, moving_bar_clips  # noqa: E402
-from ag2jax.vision.pretrain import PretrainConfig, pretrain  # noqa: E402
+from ag2jax.vision.pretrain import pretrain  # noqa: E402
+from ag2jax.vision.pretrain_config import PretrainConfig  # noqa: E402
 from ag2jax.vision.resnet import EncoderConfig  # noqa: E402
 
 # Shared with the single-process reference in tests/test_distributed.py.

@@ -16,16 +16,14 @@ import cv2
 import numpy as np
 import pytest
 
-from ag2jax.data.agent_removal import (
-    AgentRemovalConfig,
-    FolderMaskSource,
-    remove_agent,
-    write_dataset,
-)
+from ag2jax.cli.preprocess import add_subcommand
+from ag2jax.data.agent_removal import AgentRemovalConfig, remove_agent
 from ag2jax.data.clips import ClipDataset
 from ag2jax.data.dataset import load_clip_dataset
+from ag2jax.data.dataset_writer import write_dataset
 from ag2jax.data.human_masks import HumanMaskSource, MissingExtraError, hand_mask
-from ag2jax.data.preprocess import add_subcommand, preprocess
+from ag2jax.data.mask_sources import FolderMaskSource
+from ag2jax.data.preprocess import preprocess
 from ag2jax.data.video_io import Clip, FrameFolderReader, VideoFolderReader
 
 T, S = 24, 64
@@ -116,7 +114,7 @@ def test_wrong_mask_shape_is_a_clear_error():
     assert "(24, 32, 64)" in msg and "(24, 64, 64)" in msg and "demo_7" in msg
 
 
-# ----------------------------------------------------------------------------- dataset writer/reader
+# ------------------------------------------------------------------------ dataset writer/reader
 
 
 def _clips(n: int = 2, size: int = 32) -> list[Clip]:

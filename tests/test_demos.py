@@ -8,9 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from ag2jax import pipeline
+from ag2jax.config import demo_profile
+from ag2jax.data import demo_render, demos
 from ag2jax.data import demo_scenes as S
-from ag2jax.data import demos
-from ag2jax.data.video_io import read_image
+from ag2jax.data.decode import read_image
 
 
 @pytest.fixture(scope="module")
@@ -41,9 +43,9 @@ def test_frames_and_masks_match_the_avatar(tiny):
     # are exactly the mask pixels
     samples = demos.sample_demos(2, 3, ("drawer",))
     s = samples[0]
-    v = demos.build_variant(s)
-    fn = demos.make_clip_fn(v, 32, 32)
-    x = demos.clip_inputs(v, s, 6)
+    v = demo_render.build_variant(s)
+    fn = demo_render.make_clip_fn(v, 32, 32)
+    x = demo_render.clip_inputs(v, s, 6)
     rgb_a, mask = map(np.asarray, fn(v.mx, x))
     x2 = dict(x, albedo=x["albedo"].copy())
     x2["albedo"][v.avatar_geoms] = 1.0 - x2["albedo"][v.avatar_geoms]
@@ -84,7 +86,7 @@ def test_manifest_and_overwrite_policy(tiny, tmp_path):
         )
     assert (tmp_path / "user.txt").read_text() == "keep me"
     with pytest.raises(ValueError, match="valid"):
-        demos.get_profile("tpu")
+        demo_profile("tpu")
 
 
 def test_preprocess_removes_the_agent_into_a_loadable_dataset(tiny, tmp_path):
@@ -128,10 +130,10 @@ def test_twin_tasks_share_one_model_structure():
     samples = demos.sample_demos(12, 0, ("drawer", "door"))
     templates, structures, tasks = {}, {}, {}
     for s in samples:
-        v = demos.build_variant(s)
+        v = demo_render.build_variant(s)
         tmpl = templates.setdefault(s.family, v.mx)
         structures.setdefault(s.family, set()).add(
-            jax.tree.structure(demos._same_structure(v.mx, tmpl))
+            jax.tree.structure(demo_render.same_structure(v.mx, tmpl))
         )
         tasks.setdefault(s.family, set()).add(s.task)
     assert all(len(t) == 2 for t in tasks.values()), tasks  # both twins were sampled
@@ -166,7 +168,7 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     import shutil
 
     monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
-    ours, aa, vip = (demos.default_paths("gpu", v) for v in demos.VARIANTS)
+    ours, aa, vip = (pipeline.default_paths("gpu", v) for v in pipeline.VARIANTS)
     home = tmp_path / "home"
     assert (
         ours["run"] == home / "pretrain-gpu"
@@ -178,17 +180,17 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
         and vip["encoder"] == home / "pretrain-gpu-vip" / "encoder"
     )
     assert len({p["demos"] for p in (ours, aa, vip)}) == 1  # one demo set for all three
-    assert demos.pretrain_config("cpu", 5, "vip").loss == "vip"
-    assert demos.pretrain_config("cpu", 5, "agent_aware").loss == "tcn"
+    assert pipeline.pretrain_config("cpu", 5, "vip").loss == "vip"
+    assert pipeline.pretrain_config("cpu", 5, "agent_aware").loss == "tcn"
     with pytest.raises(ValueError, match="valid: ours, agent_aware, vip"):
-        demos.default_paths("gpu", "r3m")
+        pipeline.default_paths("gpu", "r3m")
     # prepare_data reuses existing demos; 'agent_aware' keeps the frames exactly as rendered
     out, man = tiny
     root = tmp_path / "chain"
     shutil.copytree(out, root / "demos")
-    from ag2jax.data.dataset import read_manifest
+    from ag2jax.data.manifest import read_manifest
 
-    data = demos.prepare_data("cpu", root, variant="agent_aware", log=None)
+    data = pipeline.prepare_data("cpu", root, variant="agent_aware", log=None)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
-    removed = demos.prepare_data("cpu", root, variant="ours", log=None)
+    removed = pipeline.prepare_data("cpu", root, variant="ours", log=None)
     assert removed == root / "agent_removed" and read_manifest(removed)["agent_removed"] is True

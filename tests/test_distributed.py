@@ -125,8 +125,8 @@ def test_two_process_pretraining_matches_single_process(tmp_path):
         import distributed_worker as w
     finally:
         sys.path.remove(str(_HERE))
+    from ag2jax.vision.encoder_artifact import load_encoder
     from ag2jax.vision.pretrain import pretrain
-    from ag2jax.vision.resnet import load_encoder
 
     multi = _run_two_process_job(tmp_path / "multi")
     for i, r in enumerate(multi):

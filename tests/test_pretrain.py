@@ -1,4 +1,5 @@
-"""Encoder pretraining: loss goes down, checkpoints, exact resume after a crash, refusal to overwrite.
+"""Encoder pretraining: loss goes down, checkpoints, exact resume after a crash, refusal to
+overwrite.
 
 ResNet18 at 32 px on 8 moving-bar clips, 4 clips per batch, 3 negatives.  All runs share one
 ``PretrainConfig`` so they share one compiled train step.
@@ -16,17 +17,13 @@ import numpy as np
 import pytest
 
 from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
+from ag2jax.vision.encoder_artifact import load_encoder
 from ag2jax.vision.losses import sample_negative_indices
-from ag2jax.vision.pretrain import (
-    PretrainConfig,
-    batch_loss,
-    init_state,
-    make_batch,
-    make_train_step,
-    pretrain,
-    sample_batch_indices,
-)
-from ag2jax.vision.resnet import EncoderConfig, load_encoder
+from ag2jax.vision.pretrain import pretrain
+from ag2jax.vision.pretrain_config import PretrainConfig
+from ag2jax.vision.pretrain_data import make_batch, sample_batch_indices
+from ag2jax.vision.pretrain_step import batch_loss, init_state, make_train_step
+from ag2jax.vision.resnet import EncoderConfig
 
 CFG = PretrainConfig(
     encoder=EncoderConfig(depth=18, embed_dim=32),
@@ -173,11 +170,13 @@ def test_config_validation():
 _TWO_DEVICE_SCRIPT = """
 import numpy as np, jax
 from ag2jax.data.clips import InMemoryClips, moving_bar_clips
-from ag2jax.vision.pretrain import PretrainConfig, init_state, make_batch, make_mesh, make_train_step
+from ag2jax.vision.pretrain_config import PretrainConfig
+from ag2jax.vision.pretrain_data import make_batch
+from ag2jax.vision.pretrain_step import init_state, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig
 assert jax.local_device_count() == 2, jax.devices()
-cfg = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32, dtype="float32"), batch_clips=4, lr=3e-4,
-                     resolution=32, num_negatives=3)
+cfg = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32, dtype="float32"),
+                     batch_clips=4, lr=3e-4, resolution=32, num_negatives=3)
 ds = InMemoryClips(moving_bar_clips(8, 12, 32))
 losses = []
 for devices in (jax.local_devices()[:1], jax.local_devices()):

@@ -13,16 +13,12 @@ import cv2
 import numpy as np
 import pytest
 
-from ag2jax.data import video_io
+from ag2jax.data import decode
+from ag2jax.data.decode import uniform_indices
 from ag2jax.data.epic import EpicReader, read_epic_annotations
-from ag2jax.data.video_io import (
-    FrameFolderReader,
-    VideoFolderReader,
-    detect_layout,
-    natural_key,
-    open_clips,
-    uniform_indices,
-)
+from ag2jax.data.files import natural_key
+from ag2jax.data.readers import detect_layout, open_clips
+from ag2jax.data.video_io import FrameFolderReader, VideoFolderReader
 
 H, W = 48, 64
 
@@ -102,8 +98,8 @@ def test_video_subsample_and_resize(tmp_path):
 @pytest.mark.parametrize("wrong_count", [0, 7, 100])
 def test_video_subsample_survives_wrong_container_frame_count(tmp_path, monkeypatch, wrong_count):
     write_video(tmp_path / "long.avi", 30)
-    monkeypatch.setattr(video_io, "_frame_count_hint", lambda path: wrong_count)
-    frames, kept, n, hw = video_io.read_video(tmp_path / "long.avi", max_frames=5)
+    monkeypatch.setattr(decode, "_frame_count_hint", lambda path: wrong_count)
+    frames, kept, n, hw = decode.read_video(tmp_path / "long.avi", max_frames=5)
     assert n == 30 and hw == (H, W)
     np.testing.assert_array_equal(kept, [0, 7, 14, 22, 29])
     assert [decode_index(f) for f in frames] == [0, 7, 14, 22, 29]

@@ -1,4 +1,5 @@
-"""ResNet encoder: shapes/dtypes, normalisation, BN modes, input validation, jit/scan, artifact I/O."""
+"""ResNet encoder: shapes/dtypes, normalisation, BN modes, input validation, jit/scan, artifact
+I/O."""
 
 import json
 
@@ -7,6 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.resnet import (
     IMAGENET_MEAN,
     IMAGENET_STD,
@@ -16,8 +18,6 @@ from ag2jax.vision.resnet import (
     embed,
     embed_train,
     init_encoder,
-    load_encoder,
-    save_encoder,
 )
 
 CFG = EncoderConfig(depth=18, embed_dim=16)

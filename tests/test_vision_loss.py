@@ -33,7 +33,8 @@ def _dist(a, b):
 
 
 def _expected_tcn(z, neg, lambda_l1=1e-5, lambda_l2=1e-5):
-    """Direct transcription of -log(e^S(a,p) / (e^S(a,p) + e^S(a,h) + sum_l e^S(a,n_l))), S = -L2."""
+    """Direct transcription of -log(e^S(a,p) / (e^S(a,p) + e^S(a,h) + sum_l e^S(a,n_l))),
+    S = -L2."""
     total = 0.0
     for b in range(len(z)):
         zi, zj, zk = z[b]
@@ -192,7 +193,8 @@ def test_vip_matches_hand_computation():
         ],
         np.float32,
     )
-    # Clip 0, by hand, gamma=0.5: ||z0-g||=4, exponent 1 + 0.5*2 - 3 = -1; clip 1: 3 and 1 + 0.75 - 2 = -0.25.
+    # Clip 0, by hand, gamma=0.5: ||z0-g||=4, exponent 1 + 0.5*2 - 3 = -1;
+    # clip 1: 3 and 1 + 0.75 - 2 = -0.25.
     hand = 0.5 * (4 + 3) / 2 + math.log((math.exp(-1.0) + math.exp(-0.25)) / 2)
     total, m = jax.jit(lambda z: vip_loss(z, gamma=0.5, lambda_l1=0.0, lambda_l2=0.0))(
         jnp.asarray(z)

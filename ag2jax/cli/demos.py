@@ -1,9 +1,10 @@
 """``make-demos`` and ``pretrain`` subcommands.
 
 ``make-demos``: render the embedded hand-avatar demonstration dataset (frames + masks, see
-:mod:`ag2jax.data.demos`). ``pretrain``: the whole default-encoder chain, each stage skipped
-if its output exists: make-demos -> preprocess (agent removal with the rendered masks) ->
-encoder pretraining (:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (ResNet50,
+:mod:`ag2jax.data.demos`). ``pretrain``: the whole default-encoder chain
+(:mod:`ag2jax.pipeline`), each stage skipped if its output exists: make-demos -> preprocess
+(agent removal with the rendered masks) -> encoder pretraining
+(:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (ResNet50,
 128 px, a few hundred clips) and 'cpu' (ResNet18, 32 px: a smoke-test encoder only).
 """
 
@@ -12,6 +13,8 @@ from __future__ import annotations
 import argparse
 import os
 
+from ag2jax import pipeline
+from ag2jax.config import PROFILES
 from ag2jax.data import demos
 
 # make-demos is CPU-bound (scene compiles, PNG writes): half the cores, at most one per family
@@ -19,17 +22,25 @@ DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
 
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``make-demos`` and ``pretrain``; each sets ``func(args) -> int``."""
+    _add_make_demos(subparsers)
+    _add_pretrain(subparsers)
+
+
+def _parser(
+    subparsers: argparse._SubParsersAction, name: str, text: str
+) -> argparse.ArgumentParser:
+    """Sub-parser ``name`` with help ``text``, described by this module's docstring."""
     fmt = argparse.RawDescriptionHelpFormatter
-    p = subparsers.add_parser(
-        "make-demos",
-        help="render the hand-avatar demo videos + masks",
-        description=__doc__,
-        formatter_class=fmt,
-    )
+    return subparsers.add_parser(name, help=text, description=__doc__, formatter_class=fmt)
+
+
+def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
+    p = _parser(subparsers, "make-demos", "render the hand-avatar demo videos + masks")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (videos/, masks/)")
     p.add_argument(
         "--profile",
-        choices=sorted(demos.PROFILES),
+        choices=sorted(PROFILES),
         default="cpu",
         help="default sizes (default cpu)",
     )
@@ -50,13 +61,10 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     )
     p.set_defaults(func=_make_demos)
 
-    q = subparsers.add_parser(
-        "pretrain",
-        help="make-demos -> preprocess -> pretrain the encoder",
-        description=__doc__,
-        formatter_class=fmt,
-    )
-    q.add_argument("--profile", choices=sorted(demos.PROFILES), default="gpu")
+
+def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
+    q = _parser(subparsers, "pretrain", "make-demos -> preprocess -> pretrain the encoder")
+    q.add_argument("--profile", choices=sorted(PROFILES), default="gpu")
     q.add_argument(
         "--out",
         default=None,
@@ -73,7 +81,7 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
     q.add_argument(
         "--variant",
-        choices=demos.VARIANTS,
+        choices=pipeline.VARIANTS,
         default="ours",
         help="ours: agent removed + TCN (default); agent_aware: agent visible + TCN; "
         "vip: agent removed + VIP loss (run in pretrain-<profile>-<variant>)",
@@ -118,13 +126,13 @@ def _pretrain(args: argparse.Namespace) -> int:
     if args.max_minutes is not None and not args.max_minutes > 0:
         raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
     if args.data_only:
-        data = demos.prepare_data(
+        data = pipeline.prepare_data(
             args.profile, args.out, args.seed, variant=args.variant, workers=args.workers
         )
         print(f"dataset: {data}")
         return 0
     budget = None if args.max_minutes is None else 60.0 * args.max_minutes
-    enc = demos.run_chain(
+    enc = pipeline.pretrain_encoder(
         args.profile,
         args.out,
         args.steps,

@@ -89,7 +89,7 @@ def add_avatar(spec: mujoco.MjSpec, geo: AvatarGeometry = AvatarGeometry()) -> l
     B.box(root, "avatar_palm", (0, 0, ph[2]), ph, "skin", **g)
     joints: list[str] = []
     r = geo.finger_r * s
-    l1, l2 = (l * s for l in geo.phalanx)
+    l1, l2 = (length * s for length in geo.phalanx)
     for i, x in enumerate(FINGER_X):
         # the outer fingers are a little shorter
         k = 0.85 if i in (0, 3) else 1.0
@@ -143,7 +143,8 @@ def hand_rotation(point_dir: jnp.ndarray, knuckle_dir: jnp.ndarray) -> jnp.ndarr
 def mat_to_quat(R: jnp.ndarray) -> jnp.ndarray:
     """Rotation matrices [..., 3, 3] -> unit quaternions (w, x, y, z), branch-free.
 
-    |q_i| from the diagonal: w = sqrt(max(0, 1 + tr))/2, x = sqrt(max(0, 1 + R00 - R11 - R22))/2, ...
+    |q_i| from the diagonal: w = sqrt(max(0, 1 + tr))/2,
+    x = sqrt(max(0, 1 + R00 - R11 - R22))/2, ...
     with signs from the off-diagonal differences (copysign), which is exact for proper rotations.
     """
     r00, r11, r22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]

@@ -1,4 +1,5 @@
-"""Clip-dataset protocol used by encoder pretraining, an in-memory implementation and a toy generator.
+"""Clip-dataset protocol used by encoder pretraining, an in-memory implementation and a toy
+generator.
 
 A clip dataset exposes ``num_clips``, ``lengths`` (frames per clip, each >= 3) and
 ``frames(clip_index, frame_indices) -> uint8 [n, H, W, 3]`` at the training resolution.
@@ -28,7 +29,8 @@ class ClipDataset(Protocol):
 def resize_frames(frames: np.ndarray, resolution: int) -> np.ndarray:
     """Resize uint8 [T, H, W, 3] frames to [T, resolution, resolution, 3] (cv2, area/linear filter).
 
-    Non-square frames are stretched to a square; frames already at the resolution are returned as is.
+    Non-square frames are stretched to a square; frames already at the resolution are returned
+    as is.
     """
     t, h, w, _ = frames.shape
     if (h, w) == (resolution, resolution):
@@ -63,7 +65,8 @@ class InMemoryClips:
         shapes = {s.shape[1:] for s in stored}
         if len(shapes) != 1 or next(iter(shapes))[0] != next(iter(shapes))[1]:
             raise ValueError(
-                f"clips must share one square frame size (pass resolution=...), got {sorted(shapes)}"
+                "clips must share one square frame size (pass resolution=...), "
+                f"got {sorted(shapes)}"
             )
         self._clips = stored
         self.resolution = int(stored[0].shape[1])
@@ -85,7 +88,8 @@ class InMemoryClips:
 def gather_frames(
     dataset: ClipDataset, clip_ids: np.ndarray, frame_idx: np.ndarray, resolution: int
 ) -> np.ndarray:
-    """Stack ``dataset.frames(clip_ids[b], frame_idx[b])`` into uint8 [B, F, resolution, resolution, 3]."""
+    """Stack ``dataset.frames(clip_ids[b], frame_idx[b])`` into uint8
+    ``[B, F, resolution, resolution, 3]``."""
     clip_ids = np.asarray(clip_ids)
     frame_idx = np.asarray(frame_idx)
     out = np.empty((len(clip_ids), frame_idx.shape[1], resolution, resolution, 3), np.uint8)
@@ -93,7 +97,8 @@ def gather_frames(
         f = np.asarray(dataset.frames(int(c), frame_idx[b]))
         if f.shape != out.shape[1:] or f.dtype != np.uint8:
             raise ValueError(
-                f"dataset.frames({int(c)}, ...) returned {f.dtype} {f.shape}; expected uint8 {out.shape[1:]} "
+                f"dataset.frames({int(c)}, ...) returned {f.dtype} {f.shape}; "
+                f"expected uint8 {out.shape[1:]} "
                 f"(the dataset must serve frames at resolution {resolution})"
             )
         out[b] = f

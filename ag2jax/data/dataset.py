@@ -1,4 +1,4 @@
-"""Reader of the clip dataset written by :func:`ag2jax.data.agent_removal.write_dataset`.
+"""Reader of the clip dataset written by :func:`ag2jax.data.dataset_writer.write_dataset`.
 
 :class:`FrameDataset` implements the ``ClipDataset`` protocol used by pretraining::
 
@@ -15,14 +15,13 @@ frame file is checked to exist when the dataset is opened.
 
 from __future__ import annotations
 
-import json
 import os
 import pathlib
 
 import cv2
 import numpy as np
 
-from ag2jax.data.agent_removal import FRAME_NAME, MANIFEST_FORMAT, MANIFEST_NAME
+from ag2jax.data.manifest import FRAME_NAME, MANIFEST_NAME, read_manifest
 
 _DEFAULT_MEMORY = 4 << 30
 
@@ -33,40 +32,6 @@ def available_memory_bytes() -> int:
         return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
     except (ValueError, OSError, AttributeError):
         return _DEFAULT_MEMORY
-
-
-def read_manifest(root: str | pathlib.Path) -> dict:
-    """Load and validate ``root/manifest.json``; errors name the file and the problem."""
-    root = pathlib.Path(root)
-    path = root / MANIFEST_NAME
-    if not root.is_dir():
-        raise FileNotFoundError(f"clip dataset directory not found: {root}")
-    if not path.is_file():
-        raise FileNotFoundError(
-            f"{path} not found: {root} is not an ag2jax clip dataset (write one "
-            f"with `python -m ag2jax preprocess`)"
-        )
-    try:
-        manifest = json.loads(path.read_text())
-    except ValueError as e:
-        raise ValueError(f"{path} is not valid JSON: {e}") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
-        fmt = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
-        raise ValueError(f"{path} has format {fmt!r}; expected {MANIFEST_FORMAT!r}")
-    for key in ("resolution", "clips"):
-        if key not in manifest:
-            raise ValueError(f"{path} lacks the {key!r} entry")
-    for i, c in enumerate(manifest["clips"]):
-        if (
-            not isinstance(c, dict)
-            or not isinstance(c.get("id"), str)
-            or not isinstance(c.get("num_frames"), int)
-            or c["num_frames"] < 1
-        ):
-            raise ValueError(
-                f"{path}: clips[{i}] must be {{'id': str, 'num_frames': int >= 1, ...}}, got {c!r}"
-            )
-    return manifest
 
 
 class FrameDataset:

@@ -4,7 +4,7 @@ Annotation CSV: at least ``video_id, start_frame, stop_frame`` (1-based, inclusi
 EPIC counts them); optional ``narration_id`` (clip id; default ``<video_id>_<start>_<stop>``) and
 ``participant_id`` (default: ``video_id`` up to the first ``_``).  Frames for a segment come from
 the video ``<root>/<participant_id>/videos/<video_id>.MP4`` (any case, any of
-:data:`~ag2jax.data.video_io.VIDEO_EXTENSIONS`) or, when no video exists, from the frame folder
+:data:`~ag2jax.data.files.VIDEO_EXTENSIONS`) or, when no video exists, from the frame folder
 ``<root>/<participant_id>/rgb_frames/<video_id>/frame_0000000001.jpg``.
 """
 
@@ -15,17 +15,9 @@ import pathlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-from ag2jax.data.video_io import (
-    VIDEO_EXTENSIONS,
-    Clip,
-    ClipReader,
-    ClipReadError,
-    ReadResult,
-    list_videos,
-    read_image_sequence,
-    read_video,
-    require_dir,
-)
+from ag2jax.data.decode import ClipReadError, ReadResult, read_image_sequence, read_video
+from ag2jax.data.files import VIDEO_EXTENSIONS, list_videos, require_dir
+from ag2jax.data.video_io import Clip, ClipReader
 
 EPIC_REQUIRED_COLUMNS: tuple[str, ...] = ("video_id", "start_frame", "stop_frame")
 

@@ -16,6 +16,7 @@ lazily so the rest of ag2jax works without it.  Per frame the mask is the union 
 from __future__ import annotations
 
 import math
+import types
 
 import cv2
 import numpy as np
@@ -32,8 +33,9 @@ class MissingExtraError(ImportError):
     """An optional dependency group of ag2jax is not installed."""
 
 
-def require_mediapipe():
-    """Import and return ``mediapipe``; raise :class:`MissingExtraError` with the install command."""
+def require_mediapipe() -> types.ModuleType:
+    """Import and return ``mediapipe``; :class:`MissingExtraError` (with the install command)
+    if it is not installed."""
     try:
         import mediapipe  # noqa: PLC0415 - optional extra, imported lazily
     except ImportError as e:
@@ -92,7 +94,7 @@ def hand_mask(
 
 
 class HumanMaskSource:
-    """:class:`~ag2jax.data.agent_removal.MaskSource` that detects hands and people per frame.
+    """:class:`~ag2jax.data.mask_sources.MaskSource` that detects hands and people per frame.
 
     Masks are computed on ``clip.frames`` themselves, so they always match the clip's shape.
     Frames are processed independently (``static_image_mode=True``) because clips are subsampled

@@ -16,7 +16,7 @@ _SQRT_EPS = 1e-12  # squared distances below this count as 0 (distance error <= 
 
 
 def safe_l2(x: jax.Array, axis: int = -1) -> jax.Array:
-    """``||x||_2`` along ``axis`` whose gradient is 0 (not NaN) where ``x`` is (numerically) zero."""
+    """``||x||_2`` along ``axis``, with gradient 0 (not NaN) where ``x`` is (numerically) zero."""
     sq = jnp.sum(jnp.square(x), axis=axis)
     nonzero = sq > _SQRT_EPS
     return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
@@ -34,7 +34,8 @@ def regularizer(z: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 
 def _check_lengths(lengths: jax.Array, minimum: int) -> jax.Array:
-    """``lengths`` as int32 [B]; when concrete (not traced), also checks every entry >= ``minimum``."""
+    """``lengths`` as int32 [B]; when concrete (not traced), also checks every entry is
+    ``>= minimum``."""
     try:
         host = np.asarray(lengths)
     except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
@@ -85,9 +86,9 @@ def tcn_loss(
     each evaluated as ``logsumexp(all logits) - S(positive)`` for numerical stability, and
     ``L_tcn = mean_b (L_fwd + L_bwd) / 2``.  The regulariser over all 3B embeddings is
     ``L1 = mean ||z||_1``, ``L2 = mean ||z||_2`` and the total is
-    ``lambda_tcn * L_tcn + lambda_l1 * L1 + lambda_l2 * L2``.  The defaults (1, 1e-5, 1e-5) are those
-    of Ag2Manip's public code; the paper writes the regulariser as ``lambda (||z||_1 + ||z||_2)``
-    with a single ``lambda = 1``.
+    ``lambda_tcn * L_tcn + lambda_l1 * L1 + lambda_l2 * L2``.  The defaults (1, 1e-5, 1e-5) are
+    those of Ag2Manip's public code; the paper writes the regulariser as
+    ``lambda (||z||_1 + ||z||_2)`` with a single ``lambda = 1``.
 
     Returns ``(total, metrics)`` with metrics ``l_tcn, l_fwd, l_bwd, l1, l2, l_reg`` where
     ``l_reg = L1 + L2`` (unweighted) and ``acc`` = fraction of anchors whose positive is their
@@ -140,7 +141,8 @@ def vip_loss(
     lambda_l1: float = 1e-5,
     lambda_l2: float = 1e-5,
 ) -> tuple[jax.Array, dict[str, jax.Array]]:
-    """Value-Implicit Pre-training objective (Ma et al. 2022, "VIP") with ``V(o; g) = S(phi(o), phi(g))``.
+    """Value-Implicit Pre-training objective (Ma et al. 2022, "VIP") with
+    ``V(o; g) = S(phi(o), phi(g))``.
 
     ``z``: float [B, 4, D] = embeddings of ``(o_0, o_t, o_{t+1}, g)`` per clip: an initial frame,
     a frame and its successor, and the goal frame (see :func:`sample_vip_indices`).  With the
@@ -149,7 +151,8 @@ def vip_loss(
         L_vip = (1 - gamma) * mean_b[ -V(o_0; g) ]
                 + log mean_{(o, o'; g)} exp( -(r + gamma * V(o'; g) - V(o; g)) )
 
-    i.e. ``(1-gamma) E||phi(o_0)-phi(g)|| + log E exp(1 + gamma ||phi(o')-phi(g)|| - ||phi(o)-phi(g)||)``,
+    i.e. ``(1-gamma) E||phi(o_0)-phi(g)||
+    + log E exp(1 + gamma ||phi(o')-phi(g)|| - ||phi(o)-phi(g)||)``,
     the sign convention of the authors' released implementation; the log-mean-exp is computed as
     ``logsumexp - log(n)``.  When ``neg_idx`` [B, N] is given, the pairs ``(o_t, o_{t+1})`` of the
     clips ``neg_idx[b]`` are added to the second expectation with clip ``b``'s goal (also ``r=-1``),
@@ -214,7 +217,8 @@ def sample_vip_indices(rng: jax.Array, lengths: jax.Array) -> jax.Array:
 
 
 def sample_negative_indices(rng: jax.Array, batch_size: int, num_negatives: int) -> jax.Array:
-    """For each clip ``b`` of a batch, ``num_negatives`` distinct indices of *other* clips; int32 [B, N].
+    """For each clip ``b`` of a batch, ``num_negatives`` distinct indices of *other* clips;
+    int32 [B, N].
 
     Row ``b`` is ``(b + o) mod B`` for ``N`` distinct offsets ``o`` drawn uniformly from
     ``1..B-1``, so it never contains ``b``.  Deterministic given ``rng``.  Needs
@@ -225,7 +229,8 @@ def sample_negative_indices(rng: jax.Array, batch_size: int, num_negatives: int)
         raise ValueError(f"num_negatives={num_negatives} must be >= 1")
     if batch_size < num_negatives + 1:
         raise ValueError(
-            f"a batch of {batch_size} clips cannot supply {num_negatives} negatives from other clips; "
+            f"a batch of {batch_size} clips cannot supply {num_negatives} negatives "
+            "from other clips; "
             f"need batch_size >= num_negatives + 1 = {num_negatives + 1}"
         )
     scores = jax.random.uniform(rng, (batch_size, batch_size - 1))

@@ -12,18 +12,14 @@ with 4x expansion); stage widths 64/128/256/512 and stride 2 at the first block 
 BatchNorm uses batch statistics in training mode (``train=True``, updating running averages
 with momentum 0.9) and the running statistics at inference (``train=False``).  Convolutions and
 BatchNorm compute in ``dtype`` (bfloat16 by default) while all parameters are stored in
-float32; the pooled features and the head are float32, so ``z`` is float32.
+float32; the pooled features and the head are float32, so ``z`` is float32.  Trained weights
+are saved and loaded by :mod:`ag2jax.vision.encoder_artifact`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
-import json
-import os
-import pathlib
-import shutil
-import tempfile
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -31,7 +27,6 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import serialization
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -43,9 +38,6 @@ _STAGES: dict[int, tuple[tuple[int, ...], str]] = {
     34: ((3, 4, 6, 3), "basic"),
     50: ((3, 4, 6, 3), "bottleneck"),
 }
-_WEIGHTS_FILE = "variables.msgpack"
-_CONFIG_FILE = "encoder_config.json"
-_FORMAT = "ag2jax-encoder-v1"
 
 Variables = dict[str, Any]
 
@@ -73,7 +65,8 @@ class EncoderConfig:
             )
         if self.dtype not in VALID_DTYPES:
             raise ValueError(
-                f"EncoderConfig.dtype={self.dtype!r} is not supported; valid choices: {', '.join(VALID_DTYPES)}"
+                f"EncoderConfig.dtype={self.dtype!r} is not supported; "
+                f"valid choices: {', '.join(VALID_DTYPES)}"
             )
 
     @property
@@ -94,7 +87,7 @@ class EncoderConfig:
 
 
 def check_images(images: Any) -> None:
-    """Raise ``ValueError`` unless ``images`` is an integer (uint8-like) array of shape [B, H, W, 3].
+    """Raise ``ValueError`` unless ``images`` is an integer (uint8-like) array [B, H, W, 3].
 
     Only shape and dtype are checked, so this also works on tracers inside ``jax.jit``; the values
     are assumed to lie in [0, 255].  Float inputs are rejected because images already scaled to
@@ -108,7 +101,8 @@ def check_images(images: Any) -> None:
         )
     if len(shape) != 4 or shape[-1] != 3:
         raise ValueError(
-            f"images must have shape [B, H, W, 3] (rank 4, 3 RGB channels), got shape {tuple(shape)}"
+            "images must have shape [B, H, W, 3] (rank 4, 3 RGB channels), "
+            f"got shape {tuple(shape)}"
         )
     if not jnp.issubdtype(dtype, jnp.integer):
         raise ValueError(
@@ -127,78 +121,76 @@ class ImageNetNormalize(nn.Module):
         return (images.astype(jnp.float32) / 255.0 - mean) / std
 
 
-class BasicBlock(nn.Module):
+def _conv(dtype: Any, features: int, k: int, strides: int, name: str) -> nn.Conv:
+    """``k x k`` convolution, SAME padding, no bias, computing in ``dtype``."""
+    return nn.Conv(
+        features,
+        (k, k),
+        (strides, strides),
+        padding="SAME",
+        use_bias=False,
+        dtype=dtype,
+        param_dtype=jnp.float32,
+        name=name,
+    )
+
+
+def _norm(train: bool, dtype: Any, name: str, zero: bool = False) -> nn.BatchNorm:
+    """BatchNorm (momentum 0.9, eps 1e-5): batch statistics when ``train``, else the running
+    ones.  ``zero`` starts the scale at 0, so a residual branch begins as the identity."""
+    return nn.BatchNorm(
+        use_running_average=not train,
+        momentum=0.9,
+        epsilon=1e-5,
+        dtype=dtype,
+        param_dtype=jnp.float32,
+        scale_init=nn.initializers.zeros if zero else nn.initializers.ones,
+        name=name,
+    )
+
+
+def _shortcut(x: jax.Array, out: int, strides: int, dtype: Any, train: bool) -> jax.Array:
+    """Identity, or a 1x1 projection with BN where the block changes width or resolution."""
+    if x.shape[-1] == out and strides == 1:
+        return x
+    return _norm(train, dtype, "bn_proj")(_conv(dtype, out, 1, strides, "conv_proj")(x))
+
+
+class _Block(nn.Module):
+    """Fields shared by the residual blocks: width, stride of the first conv, compute dtype,
+    BatchNorm mode."""
+
+    features: int
+    strides: int
+    dtype: Any
+    train: bool
+
+
+class BasicBlock(_Block):
     """Two 3x3 convs with BN; identity (or 1x1 projection) shortcut; ``relu(F(x) + s(x))``."""
 
-    features: int
-    strides: int
-    dtype: Any
-    train: bool
-
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
-            f,
-            (k, k),
-            (s, s),
-            padding="SAME",
-            use_bias=False,
-            dtype=self.dtype,
-            param_dtype=jnp.float32,
-            name=name,
-        )
-        norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
-            use_running_average=not self.train,
-            momentum=0.9,
-            epsilon=1e-5,
-            dtype=self.dtype,
-            param_dtype=jnp.float32,
-            scale_init=nn.initializers.zeros if zero else nn.initializers.ones,
-            name=name,
-        )
+        conv = functools.partial(_conv, self.dtype)
+        norm = functools.partial(_norm, self.train, self.dtype)
         y = nn.relu(norm("bn1")(conv(self.features, 3, self.strides, "conv1")(x)))
         y = norm("bn2", zero=True)(conv(self.features, 3, 1, "conv2")(y))
-        if x.shape[-1] != self.features or self.strides != 1:
-            x = norm("bn_proj")(conv(self.features, 1, self.strides, "conv_proj")(x))
-        return nn.relu(y + x)
+        return nn.relu(y + _shortcut(x, self.features, self.strides, self.dtype, self.train))
 
 
-class BottleneckBlock(nn.Module):
-    """1x1 (f) -> 3x3 (f, stride) -> 1x1 (4f) convs with BN; projection shortcut when shapes differ."""
-
-    features: int
-    strides: int
-    dtype: Any
-    train: bool
+class BottleneckBlock(_Block):
+    """1x1 (f) -> 3x3 (f, stride) -> 1x1 (4f) convs with BN; projection shortcut when shapes
+    differ."""
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
-        conv = lambda f, k, s, name: nn.Conv(  # noqa: E731
-            f,
-            (k, k),
-            (s, s),
-            padding="SAME",
-            use_bias=False,
-            dtype=self.dtype,
-            param_dtype=jnp.float32,
-            name=name,
-        )
-        norm = lambda name, zero=False: nn.BatchNorm(  # noqa: E731
-            use_running_average=not self.train,
-            momentum=0.9,
-            epsilon=1e-5,
-            dtype=self.dtype,
-            param_dtype=jnp.float32,
-            scale_init=nn.initializers.zeros if zero else nn.initializers.ones,
-            name=name,
-        )
+        conv = functools.partial(_conv, self.dtype)
+        norm = functools.partial(_norm, self.train, self.dtype)
         out = 4 * self.features
         y = nn.relu(norm("bn1")(conv(self.features, 1, 1, "conv1")(x)))
         y = nn.relu(norm("bn2")(conv(self.features, 3, self.strides, "conv2")(y)))
         y = norm("bn3", zero=True)(conv(out, 1, 1, "conv3")(y))
-        if x.shape[-1] != out or self.strides != 1:
-            x = norm("bn_proj")(conv(out, 1, self.strides, "conv_proj")(x))
-        return nn.relu(y + x)
+        return nn.relu(y + _shortcut(x, out, self.strides, self.dtype, self.train))
 
 
 class ResNetEncoder(nn.Module):
@@ -224,14 +216,7 @@ class ResNetEncoder(nn.Module):
             param_dtype=jnp.float32,
             name="stem_conv",
         )(x)
-        x = nn.BatchNorm(
-            use_running_average=not train,
-            momentum=0.9,
-            epsilon=1e-5,
-            dtype=self.dtype,
-            param_dtype=jnp.float32,
-            name="stem_bn",
-        )(x)
+        x = _norm(train, self.dtype, "stem_bn")(x)
         x = nn.relu(x)
         x = nn.max_pool(x, (3, 3), (2, 2), padding="SAME")
         for stage, n in enumerate(blocks):
@@ -309,90 +294,3 @@ def embed_train(
         mutable=["batch_stats"],
     )
     return z, updates["batch_stats"]
-
-
-def _is_encoder_dir(path: pathlib.Path) -> bool:
-    return path.is_dir() and (path / _CONFIG_FILE).is_file()
-
-
-def save_encoder(
-    path: str | os.PathLike,
-    variables: Mapping[str, Any],
-    cfg: EncoderConfig,
-    overwrite: bool = False,
-) -> pathlib.Path:
-    """Write the encoder artifact: directory ``path`` with ``variables.msgpack`` + ``encoder_config.json``.
-
-    Refuses (``FileExistsError``) when ``path`` exists unless ``overwrite=True``; even then only a
-    previous encoder artifact is replaced, never an unrelated file or directory.  The write goes to
-    a temporary sibling directory that is renamed into place, so a crash leaves no partial artifact.
-    """
-    path = pathlib.Path(path)
-    if path.exists():
-        if not overwrite:
-            raise FileExistsError(
-                f"encoder artifact {path} already exists; pass overwrite=True to replace it"
-            )
-        if not _is_encoder_dir(path):
-            raise FileExistsError(
-                f"{path} exists and is not an ag2jax encoder artifact; refusing to overwrite it"
-            )
-    path.parent.mkdir(parents=True, exist_ok=True)
-    state = {"params": variables["params"], "batch_stats": variables["batch_stats"]}
-    state = jax.tree.map(lambda a: np.asarray(jax.device_get(a)), state)
-    tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.tmp-", dir=path.parent))
-    try:
-        (tmp / _WEIGHTS_FILE).write_bytes(
-            serialization.msgpack_serialize(serialization.to_state_dict(state))
-        )
-        meta = {"format": _FORMAT, "config": cfg.to_dict()}
-        (tmp / _CONFIG_FILE).write_text(json.dumps(meta, indent=2) + "\n")
-        if (
-            path.exists()
-        ):  # move the old artifact aside first so one complete artifact always exists
-            old = pathlib.Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-            path.rename(old / path.name)
-            tmp.rename(path)
-            shutil.rmtree(old)
-        else:
-            tmp.rename(path)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return path
-
-
-def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
-    """Read an artifact written by :func:`save_encoder`; returns ``(variables, cfg)``.
-
-    The restored tree is checked against the structure and shapes implied by ``cfg``.
-    """
-    path = pathlib.Path(path)
-    if not path.exists():
-        raise FileNotFoundError(
-            f"no encoder artifact at {path} (expected a directory written by save_encoder)"
-        )
-    if not _is_encoder_dir(path) or not (path / _WEIGHTS_FILE).is_file():
-        raise FileNotFoundError(
-            f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside"
-        )
-    meta = json.loads((path / _CONFIG_FILE).read_text())
-    if meta.get("format") != _FORMAT:
-        raise ValueError(
-            f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}"
-        )
-    cfg = EncoderConfig.from_dict(meta["config"])
-    restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
-    dummy = jnp.zeros((1, 32, 32, 3), jnp.uint8)
-    expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), dummy))
-    expected = {"params": expected["params"], "batch_stats": expected["batch_stats"]}
-    exp_struct = jax.tree.structure(expected)
-    if jax.tree.structure(restored) != exp_struct:
-        raise ValueError(f"{path / _WEIGHTS_FILE}: variable tree does not match a {cfg} encoder")
-    for got, want in zip(jax.tree.leaves(restored), jax.tree.leaves(expected)):
-        if tuple(got.shape) != tuple(want.shape):
-            raise ValueError(
-                f"{path / _WEIGHTS_FILE}: array of shape {got.shape} where {cfg} needs {want.shape}"
-            )
-    variables = jax.tree.map(jnp.asarray, restored)
-    return {"params": variables["params"], "batch_stats": variables["batch_stats"]}, cfg

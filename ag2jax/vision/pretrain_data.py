@@ -1,0 +1,123 @@
+"""Feeding pretraining: the batch of every update, and each process's part of it.
+
+Batch of update ``s``: ``key_s = fold_in(root_key(seed, DATA_STREAM), s)`` picks
+``batch_clips`` distinct clips and, per clip, the frame indices (``i<j<k`` for TCN,
+``(s, t, t+1, g)`` for VIP); frames are read from the dataset and stacked to uint8
+``[B, F, R, R, 3]``.  The batch is a pure function of ``(seed, s)``, so a resumed run sees
+exactly the batches of an uninterrupted one.
+
+Multi-process: every process computes the same global index set and reads only the clips of
+the rows its own devices hold (:func:`process_rows`); :func:`global_batch` assembles the
+sharded global array from those rows.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import NamedSharding
+
+from ag2jax.data.clips import ClipDataset, gather_frames
+from ag2jax.vision.losses import sample_frame_indices, sample_vip_indices
+from ag2jax.vision.pretrain_config import DATA_STREAM, PretrainConfig, root_key
+
+
+@functools.partial(jax.jit, static_argnames=("batch_clips", "loss"))
+def _sample_indices(
+    key: jax.Array, lengths: jax.Array, batch_clips: int, loss: str
+) -> tuple[jax.Array, jax.Array]:
+    """``batch_clips`` distinct clips, then the loss's frame indices within each."""
+    k_clip, k_frame = jax.random.split(key)
+    clip_ids = jax.random.choice(k_clip, lengths.shape[0], (batch_clips,), replace=False)
+    sampler = sample_frame_indices if loss == "tcn" else sample_vip_indices
+    return clip_ids.astype(jnp.int32), sampler(k_frame, lengths[clip_ids])
+
+
+def _host_device() -> jax.Device:
+    """The host CPU device, so index sampling never waits behind the accelerator's queue."""
+    try:
+        return jax.local_devices(backend="cpu")[0]
+    except RuntimeError:  # CPU backend disabled (e.g. JAX_PLATFORMS=cuda): use the default device
+        return jax.local_devices()[0]
+
+
+def sample_batch_indices(
+    cfg: PretrainConfig, lengths: np.ndarray, step: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(clip_ids [B], frame_idx [B, F])`` for update ``step``, a pure function of
+    ``(cfg.seed, step, lengths)``.
+
+    Clips are distinct within a batch (so in-batch negatives never come from the same clip).
+    Computed on the host CPU device.
+    """
+    if len(lengths) < cfg.batch_clips:
+        raise ValueError(
+            f"dataset has {len(lengths)} clips but batch_clips={cfg.batch_clips} "
+            "distinct clips are needed"
+        )
+    dev = _host_device()
+    key = jax.device_put(jax.random.fold_in(root_key(cfg.seed, DATA_STREAM), step), dev)
+    clip_ids, frame_idx = _sample_indices(
+        key, jax.device_put(np.asarray(lengths, np.int32), dev), cfg.batch_clips, cfg.loss
+    )
+    return np.asarray(clip_ids), np.asarray(frame_idx)
+
+
+def make_batch(
+    cfg: PretrainConfig, dataset: ClipDataset, step: int, rows: tuple[int, int] | None = None
+) -> np.ndarray:
+    """Host batch of update ``step``: uint8 [batch_clips, frames_per_clip, R, R, 3].
+
+    ``rows=(lo, hi)`` returns only rows ``lo:hi`` of the global batch (only those clips are read).
+    """
+    clip_ids, frame_idx = sample_batch_indices(cfg, np.asarray(dataset.lengths), step)
+    if rows is not None:
+        clip_ids, frame_idx = clip_ids[rows[0] : rows[1]], frame_idx[rows[0] : rows[1]]
+    return gather_frames(dataset, clip_ids, frame_idx, cfg.resolution)
+
+
+def process_rows(sharding: NamedSharding, batch_size: int) -> tuple[int, int]:
+    """``(lo, hi)``: the rows of a ``batch_size`` global batch held by this process's devices
+    under ``sharding``.
+
+    The span covering all of this process's shards (contiguous for a 1-D mesh over
+    ``jax.devices()``); the whole batch in a single-process run.
+    """
+    spans = [
+        idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
+        for idx in sharding.addressable_devices_indices_map((batch_size,)).values()
+    ]
+    return min(lo for lo, _ in spans), max(hi for _, hi in spans)
+
+
+def global_batch(
+    local: np.ndarray, rows: tuple[int, int], batch_size: int, sharding: NamedSharding
+) -> jax.Array:
+    """The global ``jax.Array`` [batch_size, ...] from this process's rows ``rows`` (``local``)."""
+    lo = rows[0]
+
+    def shard(idx: tuple[slice, ...]) -> np.ndarray:
+        start, stop = idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
+        return local[start - lo : stop - lo]
+
+    return jax.make_array_from_callback((batch_size, *local.shape[1:]), sharding, shard)
+
+
+def check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
+    """Raise unless ``dataset`` is consistent and can fill a batch (enough clips, >= 3 frames)."""
+    lengths = np.asarray(dataset.lengths)
+    if int(dataset.num_clips) != len(lengths):
+        raise ValueError(
+            f"dataset.num_clips={dataset.num_clips} but len(dataset.lengths)={len(lengths)}"
+        )
+    if len(lengths) < cfg.batch_clips:
+        raise ValueError(
+            f"dataset has {len(lengths)} clips; batch_clips={cfg.batch_clips} "
+            "distinct clips are needed"
+        )
+    if lengths.min() < 3:
+        bad = int(np.argmin(lengths))
+        raise ValueError(f"clip {bad} has {int(lengths[bad])} frames; every clip needs >= 3")
