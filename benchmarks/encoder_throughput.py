@@ -1,8 +1,7 @@
 """Encoder throughput benchmark: inference images/s and pretraining clips/s.
 
-Goal: >= 60k img/s for ResNet-50 inference at 128 px in bfloat16 on one H100 (reference point:
-a batch of 4096 such images took 56 ms, i.e. ~73k img/s).  The RL reward needs one embedding
-per environment step, so this bounds the vision cost of a PPO iteration.
+Goal: >= 60k img/s for ResNet-50 inference at 128 px in bfloat16 on one H100. The RL reward
+needs one embedding per environment step, so this bounds the vision cost of a PPO iteration.
 
 Measured, per (resolution, dtype): compile time (``lower().compile()``), then ``--warmup``
 untimed calls and ``--repeats`` timed calls of the jitted inference ``embed`` on a device-resident
@@ -19,8 +18,7 @@ Usage::
     python benchmarks/encoder_throughput.py                # full sizes (GPU)
     python benchmarks/encoder_throughput.py --quick        # tiny sizes, runs on CPU in seconds
 
-Writes ``encoder_throughput_<device>.csv`` and ``.json`` to ``--out`` (default benchmarks/results/)
-and prints a markdown table.
+Writes ``encoder_throughput_<device>.{csv,json,md}`` to ``--out`` and prints a markdown table.
 """
 
 from __future__ import annotations
@@ -28,18 +26,17 @@ from __future__ import annotations
 import argparse
 import pathlib
 import re
-import statistics
 import sys
 import time
-from collections.abc import Callable
 from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ag2jax.io import write_csv, write_json
-from ag2jax.vision.pretrain import PretrainConfig, init_state, make_mesh, make_train_step
+from ag2jax.eval import bench
+from ag2jax.vision.pretrain_config import PretrainConfig
+from ag2jax.vision.pretrain_step import init_state, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig, embed, init_encoder
 
 GOAL_IMG_PER_S = 60_000
@@ -59,7 +56,7 @@ FIELDS = (
 
 
 def _parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = bench.parser(__doc__)
     p.add_argument("--depth", type=int, default=50, choices=(18, 34, 50))
     p.add_argument("--embed-dim", type=int, default=1024)
     p.add_argument("--batch", type=int, default=4096, help="inference batch size")
@@ -71,12 +68,9 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--pretrain-resolution", type=int, default=PretrainConfig.resolution)
     p.add_argument("--pretrain-steps", type=int, default=10, help="updates per timed chunk")
     p.add_argument("--skip-pretrain", action="store_true")
-    p.add_argument(
-        "--quick",
-        action="store_true",
-        help="tiny sizes (ResNet18, 32/96 px, batch 8) for CPU smoke runs",
+    bench.add_common_args(
+        p, quick_help="tiny sizes (ResNet18, 32/96 px, batch 8) for CPU smoke runs"
     )
-    p.add_argument("--out", default=str(pathlib.Path(__file__).resolve().parent / "results"))
     args = p.parse_args(argv)
     if args.quick:
         args.depth, args.embed_dim, args.batch, args.resolutions = 18, 64, 8, "32,96"
@@ -90,18 +84,6 @@ def _parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def _time_calls(fn: Callable[[], Any], warmup: int, repeats: int) -> float:
-    """Median wall time of ``fn()`` (each call blocked until its outputs are ready)."""
-    for _ in range(warmup):
-        jax.block_until_ready(fn())
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
-
-
 def bench_inference(
     variables: dict[str, Any],
     depth: int,
@@ -112,7 +94,8 @@ def bench_inference(
     warmup: int,
     repeats: int,
 ) -> dict[str, Any]:
-    """``variables``: float32 weights of a ``depth`` encoder (shared by every dtype and resolution)."""
+    """``variables``: float32 weights of a ``depth`` encoder (shared by every dtype and
+    resolution)."""
     cfg = EncoderConfig(depth=depth, embed_dim=embed_dim, dtype=dtype)
     shape = (batch, resolution, resolution, 3)
     images = jax.jit(lambda k: jax.random.randint(k, shape, 0, 256, jnp.int32).astype(jnp.uint8))(
@@ -121,7 +104,7 @@ def bench_inference(
     t = time.perf_counter()
     compiled = jax.jit(lambda v, x: embed(v, x, cfg)).lower(variables, images).compile()
     compile_s = time.perf_counter() - t
-    median = _time_calls(lambda: compiled(variables, images), warmup, repeats)
+    median = bench.median_time(compiled, variables, images, repeats=repeats, warmup=warmup)
     return {
         "bench": "inference",
         "depth": depth,
@@ -173,7 +156,7 @@ def bench_pretrain(
         holder["state"] = s
         return m
 
-    median = _time_calls(chunk, warmup, repeats)
+    median = bench.median_time(chunk, repeats=repeats, warmup=warmup)
     return {
         "bench": "pretrain",
         "depth": depth,
@@ -196,82 +179,71 @@ def _markdown(rows: list[dict[str, Any]], device: str) -> str:
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        key = f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
         if r.get("error"):
-            lines.append(
-                f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
-                f"{r.get('devices', '')} | - | - | error: {r['error'][:60]} |"
-            )
+            lines.append(key + f"{r.get('devices', '')} | - | - | error: {r['error'][:60]} |")
         else:
             lines.append(
-                f"| {r['bench']} | {r['depth']} | {r['dtype']} | {r['resolution']} | {r['batch']} | "
-                f"{r['devices']} | {r['compile_s']:.1f} | {1e3 * r['median_s']:.2f} | "
+                key + f"{r['devices']} | {r['compile_s']:.1f} | {1e3 * r['median_s']:.2f} | "
                 f"{r['throughput']:,.0f} {r['unit']} |"
             )
     return "\n".join(lines)
 
 
+def _error_row(bench_name: str, depth: int, dtype: str, res: int, batch: int, e: Exception):
+    return {
+        "bench": bench_name,
+        "depth": depth,
+        "dtype": dtype,
+        "resolution": res,
+        "batch": batch,
+        "error": f"{type(e).__name__}: {e}",
+    }
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     args = _parse_args(argv)
     device = jax.devices()[0].device_kind
+    slug = re.sub(r"[^a-z0-9]+", "-", device.lower()).strip("-") + ("-quick" if args.quick else "")
+    stem = pathlib.Path(args.out) / f"encoder_throughput_{slug}"
     rows: list[dict[str, Any]] = []
+
+    def measured(row: dict[str, Any]) -> None:
+        """Adds ``row`` and rewrites the files: a call cut short keeps what it measured."""
+        rows.append(row)
+        print(f"[bench] {row}", file=sys.stderr, flush=True)
+        table = _markdown(rows, device)
+        meta = {
+            "device": device,
+            "num_devices": jax.local_device_count(),
+            "jax": jax.__version__,
+            "args": vars(args),
+            "goal_img_per_s_128px_bf16": GOAL_IMG_PER_S,
+            "markdown": table,
+        }
+        bench.write_table(stem, rows, fields=FIELDS, markdown=table, meta=meta)
+
     variables = init_encoder(
         EncoderConfig(depth=args.depth, embed_dim=args.embed_dim), jax.random.PRNGKey(0), 32
     )
-    for res in (int(r) for r in args.resolutions.split(",")):
+    sizes = (args.batch, args.warmup, args.repeats)
+    for res in bench.csv_ints(args.resolutions):
         for dtype in args.dtypes.split(","):
             try:
-                rows.append(
-                    bench_inference(
-                        variables,
-                        args.depth,
-                        args.embed_dim,
-                        dtype,
-                        res,
-                        args.batch,
-                        args.warmup,
-                        args.repeats,
-                    )
-                )
+                row = bench_inference(variables, args.depth, args.embed_dim, dtype, res, *sizes)
             except Exception as e:  # e.g. out of memory at a large size: report and go on
-                rows.append(
-                    {
-                        "bench": "inference",
-                        "depth": args.depth,
-                        "dtype": dtype,
-                        "resolution": res,
-                        "batch": args.batch,
-                        "error": f"{type(e).__name__}: {e}",
-                    }
-                )
-            print(f"[bench] {rows[-1]}", file=sys.stderr, flush=True)
+                row = _error_row("inference", args.depth, dtype, res, args.batch, e)
+            measured(row)
     if not args.skip_pretrain:
+        res, batch = args.pretrain_resolution, args.pretrain_batch
         try:
-            rows.append(
-                bench_pretrain(
-                    args.depth,
-                    args.embed_dim,
-                    args.pretrain_batch,
-                    args.pretrain_resolution,
-                    args.pretrain_steps,
-                    args.warmup,
-                    args.repeats,
-                )
+            row = bench_pretrain(
+                args.depth, args.embed_dim, batch, res, args.pretrain_steps, *sizes[1:]
             )
         except Exception as e:
-            rows.append(
-                {
-                    "bench": "pretrain",
-                    "depth": args.depth,
-                    "dtype": "bfloat16",
-                    "resolution": args.pretrain_resolution,
-                    "batch": args.pretrain_batch,
-                    "error": f"{type(e).__name__}: {e}",
-                }
-            )
-        print(f"[bench] {rows[-1]}", file=sys.stderr, flush=True)
-
-    table = _markdown(rows, device)
-    print(table)
+            row = _error_row("pretrain", args.depth, "bfloat16", res, batch, e)
+        measured(row)
+    print(_markdown(rows, device))
     goal = [
         r
         for r in rows
@@ -286,22 +258,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
             f"\ngoal >= {GOAL_IMG_PER_S:,} img/s (ResNet50, 128 px, bf16): "
             f"{goal[0]['throughput']:,.0f} img/s -> {'met' if ok else 'NOT met'}"
         )
-
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    slug = re.sub(r"[^a-z0-9]+", "-", device.lower()).strip("-") + ("-quick" if args.quick else "")
-    write_csv(out / f"encoder_throughput_{slug}.csv", rows, FIELDS)
-    meta = {
-        "device": device,
-        "num_devices": jax.local_device_count(),
-        "jax": jax.__version__,
-        "args": vars(args),
-        "goal_img_per_s_128px_bf16": GOAL_IMG_PER_S,
-        "rows": rows,
-        "markdown": table,
-    }
-    write_json(out / f"encoder_throughput_{slug}.json", meta)
-    print(f"\nwrote {out / f'encoder_throughput_{slug}.csv'} and .json", file=sys.stderr)
+    print(f"\nwrote {stem}.csv, .json and .md", file=sys.stderr)
     return rows
 
 

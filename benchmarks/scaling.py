@@ -13,20 +13,20 @@ For each ``n`` in ``--devices`` (those <= ``len(jax.devices())``):
   (``shard_map``, no cross-device traffic).
 
 Scaling efficiency = ``rate_n / (n * rate_1)`` (goal >= 0.85 at 8 GPUs).  Prints a markdown table
-and writes ``scaling_<platform>.csv`` / ``.json`` to ``--out``.
+and writes ``scaling_<platform>.{csv,json,md}`` to ``--out``.
 
-On a GPU host: ``python benchmarks/scaling.py``.  CPU smoke run simulating two devices:
-``XLA_FLAGS=--xla_force_host_platform_device_count=2 JAX_PLATFORMS=cpu python benchmarks/scaling.py --quick``.
+On a GPU host: ``python benchmarks/scaling.py``.  CPU smoke run simulating two devices::
+
+    XLA_FLAGS=--xla_force_host_platform_device_count=2 JAX_PLATFORMS=cpu \\
+        python benchmarks/scaling.py --quick
+
 This is a single-process benchmark of the local devices of one host.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import functools
 import pathlib
-import statistics
 import sys
 import time
 from collections.abc import Callable
@@ -35,13 +35,12 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
-
-from ag2jax import envs  # noqa: E402
-from ag2jax.io import write_csv, write_json  # noqa: E402
-from ag2jax.rl.reward import make_reward  # noqa: E402
-from ag2jax.vision.pretrain import PretrainConfig, init_state, make_train_step  # noqa: E402
-from ag2jax.vision.resnet import EncoderConfig, init_encoder  # noqa: E402
+from ag2jax import envs
+from ag2jax.eval import bench
+from ag2jax.rl.reward import make_reward
+from ag2jax.vision.pretrain_config import PretrainConfig
+from ag2jax.vision.pretrain_step import init_state, make_train_step
+from ag2jax.vision.resnet import EncoderConfig, init_encoder
 
 ENV_AXIS = "env"
 FIELDS = (
@@ -69,16 +68,6 @@ else:  # pragma: no cover - older JAX
         )
 
 
-def _median_time(fn: Callable[[], object], repeats: int) -> float:
-    """Median wall time of ``fn()`` (synchronised on its result)."""
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def bench_pretrain(
     cfg: PretrainConfig, devices: list[jax.Device], steps: int, repeats: int
 ) -> dict:
@@ -102,7 +91,7 @@ def bench_pretrain(
         holder[0] = s
         return metrics
 
-    dt = _median_time(run, repeats)
+    dt = bench.median_time(run, repeats=repeats)
     return {
         "bench": "pretrain",
         "rate": cfg.batch_clips * steps / dt,
@@ -113,12 +102,8 @@ def bench_pretrain(
 
 def make_visual_env(task: str, enc_cfg: EncoderConfig, image_size: int, camera: str):
     """ProxyEnv of ``task`` whose reward renders + embeds every step (random encoder weights)."""
-    env = envs.make(task)
     variables = init_encoder(enc_cfg, jax.random.PRNGKey(0), image_size)
-    env.reward_fn, _ = make_reward(
-        env, "shaped", camera, encoder=(variables, enc_cfg), image_size=image_size
-    )
-    return env
+    return envs.make(task, reward=make_reward("shaped", camera, (variables, enc_cfg), image_size))
 
 
 def bench_rollout(
@@ -155,7 +140,7 @@ def bench_rollout(
     t0 = time.perf_counter()
     jax.block_until_ready(run(state, acts))
     compile_s = time.perf_counter() - t0
-    dt = _median_time(functools.partial(run, state, acts), repeats)
+    dt = bench.median_time(run, state, acts, repeats=repeats)
     return {
         "bench": "rollout",
         "rate": num_envs * steps / dt,
@@ -167,10 +152,10 @@ def bench_rollout(
 
 def add_efficiency(rows: list[dict]) -> None:
     """``efficiency = rate_n / (n * rate_1)`` per benchmark (empty without an n = 1 row)."""
-    for bench in {r["bench"] for r in rows}:
-        base = next((r["rate"] for r in rows if r["bench"] == bench and r["devices"] == 1), None)
+    for kind in {r["bench"] for r in rows}:
+        base = next((r["rate"] for r in rows if r["bench"] == kind and r["devices"] == 1), None)
         for r in rows:
-            if r["bench"] == bench:
+            if r["bench"] == kind:
                 r["efficiency"] = r["rate"] / (r["devices"] * base) if base else float("nan")
 
 
@@ -179,22 +164,21 @@ def markdown(rows: list[dict], card: str) -> str:
     lines = [
         f"scaling on {card} (weak scaling: fixed work per device)",
         "",
-        "| benchmark | devices | per device | global batch | rate | efficiency | step (ms) | compile (s) |",
+        "| benchmark | devices | per device | global batch | rate | efficiency | step (ms) "
+        "| compile (s) |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['bench']} ({units[r['bench']]}) | {r['devices']} | {r['per_device']} | "
-            f"{r['global_batch']} | {r['rate']:,.1f} | {r['efficiency']:.3f} | {1e3 * r['step_s']:.2f} | "
-            f"{r['compile_s']:.1f} |"
+            f"{r['global_batch']} | {r['rate']:,.1f} | {r['efficiency']:.3f} "
+            f"| {1e3 * r['step_s']:.2f} | {r['compile_s']:.1f} |"
         )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = bench.parser(__doc__)
     p.add_argument(
         "--devices", default="1,2,4,8", help="device counts to try (those available are used)"
     )
@@ -211,8 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=20, help="rollout steps per repeat")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--skip", choices=("pretrain", "rollout"), action="append", default=[])
-    p.add_argument("--quick", action="store_true", help="tiny sizes for a CPU smoke run")
-    p.add_argument("--out", default="benchmarks/results")
+    bench.add_common_args(p)
     args = p.parse_args(argv)
     if args.quick:
         args.depth, args.embed_dim, args.dtype, args.resolution = 18, 32, "float32", 32
@@ -224,8 +207,7 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(
             f"none of --devices {args.devices} fits the {len(avail)} available devices"
         )
-    dev = avail[0]
-    card = f"{dev.platform}:{getattr(dev, 'device_kind', '?')}"
+    card = bench.device_card()
     print(f"# {len(avail)} devices ({card}); measuring n = {counts}", flush=True)
     enc_cfg = EncoderConfig(depth=args.depth, embed_dim=args.embed_dim, dtype=args.dtype)
     rows: list[dict] = []
@@ -250,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
             print(rows[-1], flush=True)
     if "rollout" not in args.skip:
         env = make_visual_env(args.task, enc_cfg, args.image_size, args.camera)
+        # The env computes (and caches) its start info at the first reset; do it here, outside
+        # any mesh, so the cached arrays fit every device count's shard_map.
+        jax.block_until_ready(env.reset(jax.random.PRNGKey(0)))
         for n in counts:
             r = bench_rollout(env, avail[:n], args.envs_per_device, args.steps, args.repeats)
             rows.append({**r, "devices": n, "per_device": args.envs_per_device})
@@ -266,20 +251,18 @@ def main(argv: list[str] | None = None) -> int:
     }
     for r in rows:
         r["card"] = card
-    out = pathlib.Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"scaling_{dev.platform}"
-    write_csv(f"{stem}.csv", rows, FIELDS)
-    write_json(f"{stem}.json", {"meta": meta, "rows": rows}, indent=1)
-    print("\n" + markdown(rows, card))
-    for bench in ("pretrain", "rollout"):
-        at8 = [r["efficiency"] for r in rows if r["bench"] == bench and r["devices"] == 8]
+    stem = pathlib.Path(args.out) / f"scaling_{avail[0].platform}"
+    md = markdown(rows, card)
+    bench.write_table(stem, rows, fields=FIELDS, markdown=md, meta={"meta": meta}, indent=1)
+    print("\n" + md)
+    for kind in ("pretrain", "rollout"):
+        at8 = [r["efficiency"] for r in rows if r["bench"] == kind and r["devices"] == 8]
         if at8:
             print(
                 f"{bench}: efficiency at 8 devices {at8[0]:.3f} (goal >= 0.85): "
                 f"{'met' if at8[0] >= 0.85 else 'NOT met'}"
             )
-    print(f"wrote {stem}.csv and {stem}.json")
+    print(f"wrote {stem}.csv, .json and .md")
     return 0
 
 

@@ -15,37 +15,20 @@ step of all N envs:
     residual  visual - (physics + render + encoder): what fusing the parts into one step costs
 
 ``benchmarks/train_throughput.py`` adds the PPO update on top of ``visual``. Prints a table and
-writes CSV + JSON.
+writes ``step_breakdown.{csv,json,md}``.
 """
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+import jax
 
-import jax  # noqa: E402
-from throughput import _time as median_time  # noqa: E402  (same folder)
-from train_throughput import add_workload_args, workload_encoder  # noqa: E402
-
-from ag2jax.io import write_csv, write_json  # noqa: E402
-from ag2jax.config import load_config  # noqa: E402
+from ag2jax.config import load_config
+from ag2jax.eval import bench
 
 PARTS = ("physics", "render", "encoder", "visual", "residual")
-
-
-def _median_s(fn, *args, repeats: int, trace_dir: str | None = None) -> float:
-    """Compiles ``fn``, then throughput.py's median synchronised wall time (profiled if ``trace_dir``)."""
-    jax.block_until_ready(fn(*args))  # compile
-    if not trace_dir:
-        return median_time(fn, *args, repeats=repeats)
-    jax.profiler.start_trace(trace_dir, create_perfetto_trace=True)
-    try:
-        return median_time(fn, *args, repeats=repeats)
-    finally:
-        jax.profiler.stop_trace()
 
 
 def _rollout_ms(
@@ -60,7 +43,11 @@ def _rollout_ms(
     def run(s, a):
         return jax.lax.scan(lambda st, x: (jax.vmap(env.step)(st, x), None), s, a)[0].reward
 
-    return 1e3 * _median_s(run, state, acts, repeats=repeats, trace_dir=trace_dir) / steps
+    return (
+        1e3
+        * bench.compiled_median_time(run, state, acts, repeats=repeats, trace_dir=trace_dir)
+        / steps
+    )
 
 
 def breakdown(
@@ -71,18 +58,19 @@ def breakdown(
     from ag2jax.vision.resnet import embed
 
     variables, enc_cfg = encoder
-    visual_env, _ = build_env(cfg.replace(reward="shaped"), encoder)
-    oracle_env, _ = build_env(cfg.replace(reward="oracle"))
+    visual_env = build_env(cfg.replace(reward="shaped"), encoder)
+    oracle_env = build_env(cfg.replace(reward="oracle"))
     reward = visual_env.reward_fn
     states = jax.jit(jax.vmap(oracle_env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
     render = jax.jit(lambda d: reward.renderer.render_batch(d, reward.camera).rgb)
     frames = render(states.pipeline_state)
     encode = jax.jit(lambda v, x: embed(v, x, enc_cfg))
     row = {
+        "caster": bench.reward_caster(visual_env),
         "num_envs": num_envs,
         "physics": _rollout_ms(oracle_env, num_envs, steps, repeats),
-        "render": 1e3 * _median_s(render, states.pipeline_state, repeats=repeats),
-        "encoder": 1e3 * _median_s(encode, variables, frames, repeats=repeats),
+        "render": 1e3 * bench.compiled_median_time(render, states.pipeline_state, repeats=repeats),
+        "encoder": 1e3 * bench.compiled_median_time(encode, variables, frames, repeats=repeats),
         "visual": _rollout_ms(visual_env, num_envs, steps, repeats, trace_dir),
     }
     row["residual"] = row["visual"] - row["physics"] - row["render"] - row["encoder"]
@@ -91,46 +79,54 @@ def breakdown(
     return row
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    add_workload_args(ap)
+def markdown(rows: list[dict]) -> str:
+    """One row per env count: each part's ms per control step, visual env steps/s and the
+    encoder's images/s."""
+    lines = [
+        "| envs | "
+        + " | ".join(f"{p} (ms)" for p in PARTS)
+        + " | visual env steps/s | encoder img/s |",
+        "|---" * (len(PARTS) + 3) + "|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['num_envs']} | "
+            + " | ".join(f"{r[p]:.2f}" for p in PARTS)
+            + f" | {r['visual_env_sps']:,.0f} | {r['encoder_sps']:,.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = bench.parser(__doc__)
+    bench.add_workload_args(ap)
     ap.add_argument("--steps", type=int, default=10, help="env steps per timed rollout")
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--out", default="benchmarks/results")
-    ap.add_argument(
-        "--trace",
-        default=None,
-        metavar="DIR",
-        help="profile the timed visual rollouts of the first env count into DIR "
+    bench.add_common_args(
+        ap,
+        quick_help="tiny CPU smoke run (4 envs, 32 px, ResNet18)",
+        trace_help="profile the timed visual rollouts of the first env count into DIR "
         "(repeats x steps control steps; see benchmarks/trace_summary.py)",
-    )
-    ap.add_argument(
-        "--quick", action="store_true", help="tiny CPU smoke run (4 envs, 32 px, ResNet18)"
     )
     a = ap.parse_args(argv)
     if a.quick:
         a.envs, a.image_size, a.depth, a.steps, a.repeats = "4", 32, 18, 2, 2
-    encoder = workload_encoder(a)
+    encoder = bench.workload_encoder(a)
     device = jax.devices()[0].device_kind
     cfg = load_config(
         a.task, "gpu" if not a.quick else "cpu", {"camera": a.camera, "image_size": a.image_size}
     )
     print(
-        f"device: {device}; {a.task}/{a.camera}, {a.image_size} px, ResNet{encoder[1].depth} {encoder[1].dtype}, "
-        f"{cfg.render_caster} caster",
+        f"device: {device}; {a.task}/{a.camera}, {a.image_size} px, "
+        f"ResNet{encoder[1].depth} {encoder[1].dtype}",
         flush=True,
     )
-    out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"step_breakdown{'_quick' if a.quick else ''}"
+    stem = pathlib.Path(a.out) / f"step_breakdown{'_quick' if a.quick else ''}"
     rows = []
-    for n in (int(x) for x in a.envs.split(",")):
+    for n in bench.csv_ints(a.envs):
         rows.append(
             {
                 "device": device,
-                "caster": cfg.render_caster,
                 "image_size": a.image_size,
                 **breakdown(cfg, encoder, n, a.steps, a.repeats, a.trace if not rows else None),
             }
@@ -138,21 +134,10 @@ def main(argv=None) -> int:
         print(
             {k: round(v, 3) if isinstance(v, float) else v for k, v in rows[-1].items()}, flush=True
         )
-        write_csv(f"{stem}.csv", rows)
-        write_json(f"{stem}.json", {"device": device, "rows": rows})
-    print(
-        "\n| envs | "
-        + " | ".join(f"{p} (ms)" for p in PARTS)
-        + " | visual env steps/s | encoder img/s |"
-    )
-    print("|---" * (len(PARTS) + 3) + "|")
-    for r in rows:
-        print(
-            f"| {r['num_envs']} | "
-            + " | ".join(f"{r[p]:.2f}" for p in PARTS)
-            + f" | {r['visual_env_sps']:,.0f} | {r['encoder_sps']:,.0f} |"
-        )
-    print(f"\nwrote {stem}.csv and {stem}.json")
+        # after every env count: a call cut short keeps what it measured
+        bench.write_table(stem, rows, markdown=markdown(rows), meta={"device": device})
+    print("\n" + markdown(rows))
+    print(f"\nwrote {stem}.csv, .json and .md")
     return 0
 
 

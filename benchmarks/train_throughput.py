@@ -10,38 +10,32 @@ reward, and the jitted encoder on a
 [num_envs, H, W, 3] batch of rendered frames (images/s = env-steps/s if the encoder were the
 only cost); then, for every env count, the same PPO loop with the oracle reward. Prints
 visual/encoder-only and visual/oracle ratios (goal on an H100: visual >= 0.7 x encoder-only)
-and writes CSV + JSON after every measurement.
+and writes ``train_throughput.{csv,json,md}`` after every measurement.
 
 An epoch is one call of brax's pmapped epoch function plus its dispatch, a host callback per
-update (training metrics) and a final block; a 40-control-step epoch at 2048 envs profiled with
-the GPU idle for ~0.4 s of its 1.7 s. The GPU training profile (``experiments/ppo_default.json``)
-runs 7 updates per epoch; the default here is 4; ``--updates-per-epoch 1`` is what this
-benchmark measured up to 2026-12-16.
+update (training metrics) and a final block. That per-epoch cost is fixed, so timing an epoch
+of one update would charge all of it to a few control steps; training runs several updates per
+epoch (``experiments/defaults.json``), and so does the timed epoch here (default 4).
 """
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 import tempfile
 import time
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+import jax
 
-import jax  # noqa: E402
-
-from ag2jax.io import write_csv, write_json  # noqa: E402
-from ag2jax.config import PPOConfig, load_config  # noqa: E402
+from ag2jax.config import PPOConfig, load_config
+from ag2jax.eval import bench
 
 
-def ppo_sps(cfg, encoder, trace_dir: str | None = None) -> float:
+def ppo_sps(env, cfg, trace_dir: str | None = None) -> float:
     """env steps/s of the second PPO epoch; ``trace_dir``: profile that epoch there
     (``jax.profiler``, perfetto trace; summarise with ``benchmarks/trace_summary.py``)."""
-    from ag2jax.api import build_env
     from ag2jax.rl.ppo import run_ppo
 
-    env, _ = build_env(cfg, encoder)
     got, tracing = [], []
 
     def on_eval(step, m):
@@ -60,13 +54,14 @@ def ppo_sps(cfg, encoder, trace_dir: str | None = None) -> float:
 
 
 def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
+    """images/s of the jitted encoder alone on ``num_envs`` frames of the training renderer."""
     from ag2jax.api import build_env
     from ag2jax.render.raycast import RenderConfig
     from ag2jax.vision.resnet import embed
 
     variables, enc_cfg = encoder
-    env, _ = build_env(cfg.replace(reward="oracle"))
-    r = env.renderer(RenderConfig(cfg.image_size, cfg.image_size, caster=cfg.render_caster))
+    env = build_env(cfg.replace(reward="oracle"))
+    r = env.renderer(RenderConfig(cfg.image_size, cfg.image_size))
     cam = env.task.camera(cfg.camera)
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_envs))
     frames = jax.jit(jax.vmap(lambda d: r.render(d, cam).rgb))(states.pipeline_state)
@@ -79,42 +74,30 @@ def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
     return num_envs * iters / (time.perf_counter() - t)
 
 
+def markdown(rows: list[dict]) -> str:
+    """One row per env count: visual PPO, oracle PPO, encoder alone and the two ratios."""
+    lines = [
+        "| envs | caster | visual PPO (steps/s) | oracle PPO (steps/s) | encoder alone (img/s) "
+        "| visual / encoder | visual / oracle |",
+        "|---" * 7 + "|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['num_envs']} | {r['caster']} | {r['visual_sps']:,.0f} | {r['oracle_sps']:,.0f} "
+            f"| {r['encoder_only_sps']:,.0f} | {r['visual_over_encoder']:.2f} "
+            f"| {r['visual_over_oracle']:.3f} |"
+        )
+    return "\n".join(lines)
+
+
 def write_rows(stem: pathlib.Path, device: str, rows: list[dict]) -> None:
-    """CSV + JSON of the rows so far; a skipped (NaN) value is null in the JSON."""
-    write_csv(f"{stem}.csv", rows)
-    write_json(f"{stem}.json", {"device": device, "rows": rows})
+    """CSV + JSON + markdown of the rows so far (a skipped, NaN, value is null in the JSON)."""
+    bench.write_table(stem, rows, markdown=markdown(rows), meta={"device": device})
 
 
-def add_workload_args(ap: argparse.ArgumentParser) -> None:
-    """The task / camera / env counts / image size / encoder options shared with step_breakdown.py."""
-    ap.add_argument("--task", default="pull_drawer")
-    ap.add_argument("--camera", default="front")
-    ap.add_argument("--envs", default="2048,4096")
-    ap.add_argument("--image-size", type=int, default=128)
-    ap.add_argument(
-        "--depth",
-        type=int,
-        default=50,
-        help="random-init ResNet depth (weights do not matter here)",
-    )
-    ap.add_argument("--encoder", default=None, help="use this encoder instead of a random-init one")
-
-
-def workload_encoder(a):
-    """(variables, EncoderConfig): ``--encoder`` loaded, else a random-init ResNet of ``--depth``."""
-    from ag2jax.vision.resnet import EncoderConfig, init_encoder, load_encoder
-
-    if a.encoder:
-        return load_encoder(a.encoder)
-    ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
-    return init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    add_workload_args(ap)
+def main(argv: list[str] | None = None) -> int:
+    ap = bench.parser(__doc__)
+    bench.add_workload_args(ap)
     ap.add_argument("--unroll", type=int, default=10)
     ap.add_argument(
         "--updates-per-epoch",
@@ -123,42 +106,31 @@ def main(argv=None) -> int:
         help="PPO updates (batch x minibatches x unroll env steps each) per timed epoch",
     )
     ap.add_argument(
-        "--caster",
-        choices=("mjx", "fused"),
-        default=None,
-        help="reward renderer's ray caster (default: experiments/ppo_default.json's)",
-    )
-    ap.add_argument("--out", default="benchmarks/results")
-    ap.add_argument(
         "--no-oracle",
         action="store_true",
         help="skip the oracle-reward PPO run (saves its compile; visual/oracle is then NaN)",
     )
-    ap.add_argument(
-        "--trace",
-        default=None,
-        metavar="DIR",
-        help="profile the timed visual PPO epoch of the first env count into DIR "
+    bench.add_common_args(
+        ap,
+        quick_help="tiny CPU smoke run (8 envs, 32 px, ResNet18)",
+        trace_help="profile the timed visual PPO epoch of the first env count into DIR "
         "(its rate is then measured with the profiler on)",
     )
-    ap.add_argument(
-        "--quick", action="store_true", help="tiny CPU smoke run (8 envs, 32 px, ResNet18)"
-    )
     a = ap.parse_args(argv)
+    from ag2jax.api import build_env
+
     if a.updates_per_epoch < 1:
         ap.error(f"--updates-per-epoch must be >= 1, got {a.updates_per_epoch}")
     if a.quick:
         a.envs, a.image_size, a.depth, a.unroll, a.updates_per_epoch = "8", 32, 18, 5, 1
-    envs = [int(n) for n in a.envs.split(",")]
-    encoder = workload_encoder(a)
+    envs = bench.csv_ints(a.envs)
+    encoder = bench.workload_encoder(a)
     device = jax.devices()[0].device_kind
     print(
         f"device: {device} ({jax.default_backend()}), encoder ResNet{encoder[1].depth} "
         f"{encoder[1].dtype}, {a.image_size} px, task {a.task}/{a.camera}"
     )
-    out = pathlib.Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = out / f"train_throughput{'_quick' if a.quick else ''}"
+    stem = pathlib.Path(a.out) / f"train_throughput{'_quick' if a.quick else ''}"
     rows, cfgs = [], []
     # Pass 1: visual PPO and encoder alone for every env count (the goal ratio); pass 2: the
     # oracle PPO runs. A call cut short thus has every visual/encoder ratio before any oracle run.
@@ -176,14 +148,15 @@ def main(argv=None) -> int:
             num_timesteps=2 * a.updates_per_epoch * batch * mb * a.unroll,
         )
         over = {"camera": a.camera, "image_size": a.image_size}
-        if a.caster:
-            over["render_caster"] = a.caster
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
-        vis = ppo_sps(cfg.replace(reward="shaped"), encoder, a.trace if not rows else None)
-        enc = encoder_sps(cfg, encoder, n, iters=3 if a.quick else 10)
+        vis_env = build_env(cfg.replace(reward="shaped"), encoder)
+        caster = bench.reward_caster(vis_env)
+        vis = ppo_sps(vis_env, cfg, a.trace if not rows else None)
+        enc = encoder_sps(cfg, encoder, n, 3 if a.quick else 10)
         print(
-            f"envs {n:5d} ({cfg.render_caster} caster): visual PPO {vis:.0f} env steps/s (timed epoch) | "
-            f"encoder only {enc:.0f} img/s | visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100)",
+            f"envs {n:5d} ({caster} caster): "
+            f"visual PPO {vis:.0f} env steps/s (timed epoch) | encoder only {enc:.0f} img/s | "
+            f"visual/encoder {vis / enc:.2f} (goal >= 0.7 on H100)",
             flush=True,
         )
         rows.append(
@@ -192,7 +165,7 @@ def main(argv=None) -> int:
                 "num_envs": n,
                 "image_size": a.image_size,
                 "depth": encoder[1].depth,
-                "caster": cfg.render_caster,
+                "caster": caster,
                 "visual_sps": vis,
                 "oracle_sps": float("nan"),
                 "encoder_only_sps": enc,
@@ -203,22 +176,14 @@ def main(argv=None) -> int:
             }
         )
         cfgs.append(cfg)
-        write_rows(
-            stem, device, rows
-        )  # after every measurement: a call cut short keeps what it measured
+        # after every measurement: a call cut short keeps what it measured
+        write_rows(stem, device, rows)
     for row, cfg in zip(rows, cfgs) if not a.no_oracle else ():
-        ora = ppo_sps(cfg.replace(reward="oracle"), None)
+        ora = ppo_sps(build_env(cfg.replace(reward="oracle")), cfg)
         row.update(oracle_sps=ora, visual_over_oracle=row["visual_sps"] / ora)
         write_rows(stem, device, rows)
-    for row in rows:
-        print(
-            f"envs {row['num_envs']:5d} ({row['caster']} caster): visual PPO {row['visual_sps']:10.0f} steps/s | "
-            f"oracle PPO {row['oracle_sps']:10.0f} | encoder only {row['encoder_only_sps']:10.0f} img/s | "
-            f"visual/encoder {row['visual_over_encoder']:.2f} (goal >= 0.7 on H100) | "
-            f"visual/oracle {row['visual_over_oracle']:.3f}",
-            flush=True,
-        )
-    print(f"wrote {stem}.csv and {stem}.json")
+    print("\n" + markdown(rows) + "\n(goal: visual / encoder >= 0.7 on an H100)")
+    print(f"wrote {stem}.csv, .json and .md")
     return 0
 
 

@@ -2,16 +2,10 @@
 
 from __future__ import annotations
 
-import importlib.util
-import pathlib
-
 import numpy as np
 import pytest
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "progress_consistency.py"
-_spec = importlib.util.spec_from_file_location("progress_consistency", _PATH)
-pc = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(pc)
+from ag2jax.eval import progress as pc
 
 
 def test_rankdata_averages_ties():
@@ -40,25 +34,11 @@ def test_pipeline_on_one_task(tmp_path):
     # the expert opens the drawer, so rho must be clearly positive
     pixels = lambda im: im.reshape(len(im), -1).astype(np.float64)  # noqa: E731
     cache = tmp_path / "frames"
-    rows = pc.evaluate(
-        ["pull_drawer"],
-        {"pixels": pixels},
-        resolution=32,
-        n_traj=2,
-        stride=5,
-        log=None,
-        cache=cache,
-    )
+    args = dict(resolution=32, n_traj=2, stride=5, log=None, cache=cache)
+    rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, **args)
     assert [p.name for p in cache.iterdir()] == ["pull_drawer-r32-n2-s5.npz"]
-    again = pc.evaluate(
-        ["pull_drawer"],
-        {"pixels": pixels},
-        resolution=32,
-        n_traj=2,
-        stride=5,
-        log=None,
-        cache=cache,
-    )  # from the cache: the same frames, so the same rows
+    # from the cache: the same frames, so the same rows
+    again = pc.evaluate(["pull_drawer"], {"pixels": pixels}, **args)
     assert again == rows
     assert len(rows) == 2 and {r["encoder"] for r in rows} == {"pixels"}
     for r in rows:

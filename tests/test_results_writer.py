@@ -1,4 +1,5 @@
-"""The shared benchmark result writer: strict JSON, CSV cells, atomic replace."""
+"""The shared result writers (strict JSON, CSV cells, atomic replace) and the benchmark harness
+(ag2jax.eval.bench: table writer, median timer, CLI options; ag2jax.eval.suite: stage runner)."""
 
 from __future__ import annotations
 
@@ -69,3 +70,87 @@ def test_written_files_get_umask_permissions(tmp_path):
     finally:
         os.umask(old)
     assert p.stat().st_mode & 0o777 == 0o644
+
+
+# ----------------------------------------------------------------------------- the harness
+def test_write_table_files_and_json_shape(tmp_path):
+    from ag2jax.eval import bench
+
+    rows = [{"a": 1, "b": float("nan")}]
+    paths = bench.write_table(tmp_path / "t", rows, markdown="| a |\n")
+    assert [p.name for p in paths] == ["t.csv", "t.json", "t.md"]
+    assert _strict_load(paths[1]) == [{"a": 1, "b": None}]
+    assert paths[2].read_text() == "| a |\n"
+    paths = bench.write_table(tmp_path / "m", rows, fields=("a",), meta={"device": "cpu"})
+    assert _strict_load(paths[1]) == {"device": "cpu", "rows": [{"a": 1, "b": None}]}
+    assert paths[0].read_text().splitlines() == ["a", "1"] and len(paths) == 2
+
+
+def test_median_time_blocks_and_takes_the_median():
+    import jax.numpy as jnp
+
+    from ag2jax.eval import bench
+
+    calls = []
+
+    def fn(x):
+        calls.append(x)
+        return jnp.ones(3) * x
+
+    assert bench.median_time(fn, 2.0, repeats=3, warmup=2) >= 0.0
+    assert calls == [2.0] * 5
+
+
+def test_common_args():
+    import argparse
+
+    from ag2jax.eval import bench
+
+    ap = argparse.ArgumentParser()
+    bench.add_common_args(ap, trace_help="profile")
+    a = ap.parse_args(["--quick", "--trace", "/tmp/t"])
+    assert a.quick and a.trace == "/tmp/t" and a.out == bench.DEFAULT_OUT
+    ap = argparse.ArgumentParser()
+    bench.add_common_args(ap, out_default=None)
+    with pytest.raises(SystemExit):
+        ap.parse_args([])
+    assert not hasattr(ap.parse_args(["--out", "x"]), "trace")
+
+
+def test_stage_runner_runs_skips_and_stops_on_budget(tmp_path):
+    """A stage that fits runs; one whose estimate does not fit is skipped; one that overruns
+    is stopped at the deadline; the summary is written as it goes."""
+    import sys
+    import time
+
+    from ag2jax.eval.suite import Runner, Skip, Stage
+
+    def py(code):
+        return lambda d: [[sys.executable, "-c", code, str(d)]]
+
+    def nothing(d):
+        raise Skip("nothing to do")
+
+    write = "import pathlib, sys; (pathlib.Path(sys.argv[1]) / 'r.txt').write_text('ok')"
+    stages = [
+        Stage("fits", 1, py(write)),
+        Stage("too_long", 1000, py("pass")),
+        Stage("empty", 1, nothing),
+        Stage("fails", 1, py("raise SystemExit(3)")),
+        Stage("hangs", 1, py("import time; time.sleep(60)")),
+    ]
+    t0 = time.monotonic()
+    rows = Runner(tmp_path, budget_s=6, echo=False).run(stages)
+    assert time.monotonic() - t0 < 30
+    assert [(r["stage"], r["status"]) for r in rows] == [
+        ("fits", "ok"),
+        ("too_long", "skipped"),
+        ("empty", "skipped"),
+        ("fails", "failed"),
+        ("hangs", "timeout"),
+    ]
+    assert (tmp_path / "fits" / "r.txt").read_text() == "ok"
+    assert rows[3]["rc"] == 3 and rows[2]["note"] == "nothing to do"
+    assert "| hangs | timeout |" in (tmp_path / "summary.md").read_text()
+    assert "skip too_long" in (tmp_path / "run_all.log").read_text()
+    assert _strict_load(tmp_path / "summary.json")[0]["stage"] == "fits"

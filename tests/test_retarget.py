@@ -12,9 +12,9 @@ from ag2jax import tasks
 from ag2jax.retarget import grasp as G
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
-from ag2jax.scenes import panda as R
 from ag2jax.retarget.replay import replay
 from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
+from ag2jax.scenes import panda as R
 
 _PRIMS = {
     int(mujoco.mjtGeom.mjGEOM_CAPSULE),
@@ -227,3 +227,16 @@ def test_fast_trained_policy_needs_the_slowdown():
     assert not fast.success and slow.success and slow.grasped
     with pytest.raises(ValueError, match="slowdown"):
         RT.RetargetConfig(slowdown=0)
+
+
+def test_retarget_modules_do_not_import_the_training_api():
+    """ag2jax.api imports the retarget hooks; retargeting itself must not import ag2jax.api
+    (it was a cycle: api -> retarget.hooks -> retarget.cli -> api)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, ag2jax.retarget.run, ag2jax.retarget.hooks, ag2jax.cli.retarget; "
+        "sys.exit('ag2jax.api' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

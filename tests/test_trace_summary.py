@@ -1,17 +1,11 @@
-"""benchmarks/trace_summary.py on a synthetic perfetto trace (no profiler, no GPU)."""
+"""ag2jax.eval.trace on a synthetic perfetto trace (no profiler, no GPU)."""
 
 import gzip
-import importlib.util
 import json
-import pathlib
 
 import pytest
 
-_SPEC = importlib.util.spec_from_file_location(
-    "trace_summary", pathlib.Path(__file__).resolve().parents[1] / "benchmarks" / "trace_summary.py"
-)
-ts = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(ts)
+from ag2jax.eval import trace as ts
 
 
 def _write(path, events):
@@ -23,14 +17,10 @@ def _write(path, events):
 def test_kernel_time_kinds_and_idle_gaps(tmp_path):
     gpu = {"ph": "M", "pid": 7, "name": "process_name", "args": {"name": "/device:GPU:0"}}
     host = {"ph": "M", "pid": 1, "name": "process_name", "args": {"name": "/host:CPU"}}
-    k = lambda ts, dur, name, tid=1: {
-        "ph": "X",
-        "pid": 7,
-        "tid": tid,
-        "ts": ts,
-        "dur": dur,
-        "name": name,
-    }  # noqa: E731
+
+    def k(ts, dur, name, tid=1):
+        return {"ph": "X", "pid": 7, "tid": tid, "ts": ts, "dur": dur, "name": name}
+
     _write(
         tmp_path / "plugins" / "profile" / "run",
         [
@@ -56,6 +46,15 @@ def test_kernel_time_kinds_and_idle_gaps(tmp_path):
     ] == pytest.approx(180)
     assert ts.kernel_kind("loop_convert_fusion") == "fusion"
     assert [r[0] for r in s["by_kernel"]][:2] == ["sm90_xmma_fprop_implicit_gemm_bf16", "Memset 3"]
+    md = ts.report(s, top=3, steps=2)
+    assert "kernel time 0.12 ms/step over a span of 1.10 ms/step" in md
+    assert "| conv | 0.050 | 42.6% |" in md and md.count("| sm90_") == 1
+    assert ts.as_json(s)["by_kernel"][0] == {
+        "name": "sm90_xmma_fprop_implicit_gemm_bf16",
+        "kind": "conv",
+        "us": 100.0,
+        "calls": 1,
+    }
 
 
 def test_a_trace_without_device_kernels_or_files_is_an_error(tmp_path):

@@ -1,11 +1,14 @@
 """Retargeting proxy skills to a Franka Panda (paper: "Robot-Specific Action Retargeting").
 
 trajectory  ProxyTrajectory, record_proxy_trajectory, expert_trajectory   (proxy rollout -> npz)
-robot       the FrankaKitchen Panda with primitive colliders in a task scene, base placement
 grasp       parallel grasp from the handle box (approach, closing axis, width, pre-grasp)
 ik          FrankaIK (mink FrameTask + PostureTask, limits, DAQP), UnreachableTarget
-retarget    plan (6D grasp-site targets) + solve (joint trajectory) = retarget
+retarget    plan (6D grasp-site targets) + solve (joint trajectory) = retarget; base placement
 replay      MuJoCo replay with position servos, weld at closure, latched success
-robot_env   FrankaEnv: the native-action ablation ("w/o Act.Repr.") in MJX
-cli         ``python -m ag2jax retarget RUN_DIR``;  hooks: after_train for ag2jax.train
+run         run_retarget(RUN_DIR): retarget + replay + render, files in RUN_DIR/retarget/
+hooks       after_train: save the trained policy's proxy trajectory (and retarget it)
+
+Elsewhere: the Panda model with primitive colliders in a task scene is `ag2jax.scenes.panda`;
+the native-action ablation ("w/o Act.Repr.") is `ag2jax.envs.franka.FrankaEnv`; the command
+``python -m ag2jax retarget RUN_DIR`` is `ag2jax.cli.retarget`.
 """

@@ -52,7 +52,9 @@ def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.arccos(np.clip(c, -1.0, 1.0)))
 
 
-def handle_box(m: mujoco.MjModel, d: mujoco.MjData, geom: str = "handle"):
+def handle_box(
+    m: mujoco.MjModel, d: mujoco.MjData, geom: str = "handle"
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(centre (3,), rotation (3, 3), half-sizes (3,)) of box geom ``geom`` in world."""
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
     if gid < 0 or m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:

@@ -4,10 +4,10 @@ into the run directory and retarget it to the Panda.
 Intended use at the end of ``train`` (after evaluation)::
 
     from ag2jax.retarget.hooks import after_train
-    summary["retarget"] = after_train(run_dir, env, make_policy, params, retarget=cfg.retarget, log=log)
+    rt = after_train(run_dir, env, make_policy, params, retarget=cfg.retarget, log=log)
 
 ``after_train`` always writes ``RUN_DIR/proxy_trajectory.npz`` (the deterministic policy's
-episode) and, if ``retarget``, runs `ag2jax.retarget.cli.run_retarget` on it.
+episode) and, if ``retarget``, runs `ag2jax.retarget.run.run_retarget` on it.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def after_train(
     log(f"proxy trajectory -> {path}")
     if not retarget:
         return None
-    from ag2jax.retarget.cli import run_retarget
+    from ag2jax.retarget.run import run_retarget
 
     try:
         return run_retarget(run_dir, video=video, log=log)

@@ -9,8 +9,9 @@ At each target T* = (R*, p*) the configuration q is iterated from the previous s
 with e_G = log(T_G(q)^-1 T*) the grasp-site frame error (mink FrameTask, body-frame twist),
 e_post the posture error to ``posture`` and the QP solved by DAQP. Iteration stops when the
 residuals  r_p = |p* - p_G(q)|  and  r_R = angle(R_G(q)^T R*)  are below
-``converge_frac`` times ``pos_tol`` / ``rot_tol``. Targets still above tolerance after ``max_iters`` are *reported*
-(`UnreachableTarget`: step, residuals), never silently clipped; the best q is kept.
+``converge_frac`` times ``pos_tol`` / ``rot_tol``. Targets still above tolerance after
+``max_iters`` are *reported* (`UnreachableTarget`: step, residuals), never silently clipped;
+the best q is kept.
 Finger joints are frozen (zero velocity bound) in the arm IK.
 """
 
@@ -146,7 +147,7 @@ class FrankaIK:
         for k, T in enumerate(targets):
             self.frame.set_target(mink.SE3.from_matrix(T))
             best = (np.inf, None)
-            for it in range(cfg.max_iters):
+            for it in range(cfg.max_iters):  # noqa: B007 - read after the loop (its)
                 ep, er = self.residual(T)
                 score = ep / cfg.pos_tol + er / cfg.rot_tol
                 if score < best[0]:

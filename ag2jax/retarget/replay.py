@@ -20,8 +20,8 @@ import mujoco
 import numpy as np
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.scenes import panda as R
 from ag2jax.retarget.retarget import RobotPlan, scene_model
+from ag2jax.scenes import panda as R
 
 
 @dataclasses.dataclass

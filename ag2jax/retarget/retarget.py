@@ -29,10 +29,10 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
-from ag2jax.scenes import panda as R
 from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
 from ag2jax.retarget.ik import FrankaIK, IKConfig, IKResult, pose
 from ag2jax.retarget.trajectory import ProxyTrajectory
+from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import compile_task
 
@@ -43,9 +43,10 @@ LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
 @dataclasses.dataclass(frozen=True)
 class RetargetConfig:
     time_scale: int = 3  # robot steps per proxy step
-    # Real-time replay of the proxy (PD target up to 1.5 m/s) makes the Panda's position servos
-    # lag by 0.1-0.5 m and miss the grasp; on three GPU-trained pull_drawer policies the robot
-    # succeeded 2/3 at slowdown 1 and 3/3 at 4 (weld grasp). The path is the same; only time stretches.
+    # Real-time replay of a fast proxy (PD target up to 1.5 m/s) makes the Panda's position servos
+    # lag behind and miss the grasp; 4x slower, trained policies retarget to robot successes
+    # (tests/test_retarget.py; numbers in benchmarks/results/README.md). The path is the same;
+    # only time stretches.
     slowdown: int = 4
     lead_steps: int = 40
     pre_steps: int = 20

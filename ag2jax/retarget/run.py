@@ -1,25 +1,31 @@
-"""``python -m ag2jax retarget RUN_DIR``: retarget a run's proxy trajectory to the Panda.
+"""Retarget one training run's proxy trajectory to the Panda, replay it, render it.
 
 Reads ``RUN_DIR/proxy_trajectory.npz`` (`ag2jax.retarget.trajectory.ProxyTrajectory`),
 writes ``RUN_DIR/retarget/joints.npz`` (joints [N, 9], targets [N, 4, 4], gripper, segment,
 IK residuals), ``result.json`` (robot vs proxy success, grasp, IK failures and times) and
-``robot.mp4`` (ray-cast render, robot primitives visible).
+``robot.mp4`` (ray-cast render, robot primitives visible). The command line is
+``python -m ag2jax retarget RUN_DIR`` (`ag2jax.cli.retarget`).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import pathlib
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ag2jax.io import write_json
 from ag2jax.retarget.trajectory import FILENAME, ProxyTrajectory
 
+if TYPE_CHECKING:
+    from ag2jax.retarget.retarget import RobotPlan
+    from ag2jax.tasks.config import Camera
 
-def robot_camera(p):
+
+def robot_camera(p: RobotPlan) -> Camera:
     """A camera beside the robot-object line (task cameras sit behind the robot):
     mid = (base + grasp) / 2, pos = mid + 1.8 r - 0.6 f + 0.6 z, with f the base's forward
     and r = f x z its right."""
@@ -34,7 +40,7 @@ def robot_camera(p):
 
 
 def render_video(
-    p,
+    p: RobotPlan,
     qpos: np.ndarray,
     path: pathlib.Path,
     camera: str | None = None,
@@ -48,7 +54,7 @@ def render_video(
     from mujoco import mjx
 
     from ag2jax import tasks as tasks_lib
-    from ag2jax.api import write_video
+    from ag2jax.io import write_video
     from ag2jax.render.raycast import RayRenderer, RenderConfig
     from ag2jax.retarget.retarget import scene_model
 
@@ -67,8 +73,11 @@ def render_video(
     return write_video(path, frames, fps)
 
 
-def run_retarget(run_dir: str | pathlib.Path, video: bool = True, log=print) -> dict:
-    """Retargets, replays and (optionally) renders; returns the result dict (also saved)."""
+def run_retarget(
+    run_dir: str | pathlib.Path, video: bool = True, log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Retargets ``RUN_DIR``'s proxy trajectory, replays it and (optionally) renders it;
+    returns the result dict (also saved as ``result.json``)."""
     from ag2jax.retarget.replay import replay
     from ag2jax.retarget.retarget import retarget
 
@@ -110,27 +119,10 @@ def run_retarget(run_dir: str | pathlib.Path, video: bool = True, log=print) -> 
     }
     if video and frames:
         res["video"] = render_video(p, np.stack(frames), out / "robot.mp4").name
-    (out / "result.json").write_text(json.dumps(res, indent=2) + "\n")
+    write_json(out / "result.json", res)
     log(
         f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
         f"{'success' if traj.proxy_success else 'failure'}), {len(p.ik.failures)} unreachable "
         f"target(s), IK {p.ik.seconds:.2f} s -> {out}"
     )
     return res
-
-
-def _main(args: argparse.Namespace) -> int:
-    res = run_retarget(args.run_dir, video=not args.no_video)
-    return 0 if res["robot_success"] else 1
-
-
-def add_subcommand(subparsers) -> None:
-    p = subparsers.add_parser(
-        "retarget",
-        help="retarget a run's proxy trajectory to a Franka Panda",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("run_dir", help=f"run directory holding {FILENAME}")
-    p.add_argument("--no-video", action="store_true", help="skip robot.mp4")
-    p.set_defaults(func=_main)
