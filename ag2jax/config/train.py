@@ -1,28 +1,34 @@
-"""Training configuration: frozen dataclasses loaded from ``experiments/*.json``.
-
-Resolution order (later wins): ``ppo_default.json`` ``common`` -> its ``profiles[profile]`` ->
-``<task>.json`` ``common`` -> its ``profiles[profile]`` -> caller overrides. Unknown keys are
-rejected everywhere with the list of valid ones.
-"""
+"""The run config dataclasses (`TrainConfig`, `PPOConfig`) and the valid choices of their
+fields; the defaults of the 'cpu' profile are the field defaults (see ``ag2jax.config``)."""
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import pathlib
 from collections.abc import Mapping
 from typing import Any
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
-from ag2jax.rl.reward import REWARD_MODES
 from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
 
-EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[1] / "experiments"
 PROFILES = ("cpu", "gpu")
 ACTIVATIONS = ("elu", "relu", "swish", "tanh")
 AGENTS = ("proxy", "franka", "franka_ee")
-CASTERS = ("mjx", "fused")
+REWARD_MODES = ("shaped", "similarity", "oracle")
+
+
+def check_reward_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`REWARD_MODES`, else a ValueError naming them."""
+    if mode not in REWARD_MODES:
+        raise ValueError(f"unknown reward mode {mode!r}; valid: {list(REWARD_MODES)}")
+    return mode
+
+
+def check_profile(profile: str) -> str:
+    """``profile`` if it is one of :data:`PROFILES`, else a ValueError naming them."""
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; valid: {list(PROFILES)}")
+    return profile
 
 
 def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
@@ -115,13 +121,12 @@ class PPOConfig:
 class TrainConfig:
     """Everything one goal-conditioned training run needs (``ag2jax.train(cfg)``).
 
-    ``encoder``: path of an encoder written by ``save_encoder`` (None: the default encoder,
-    pretrained first if absent; unused by ``reward='oracle'``). ``encoder_dtype`` overrides the
-    encoder's compute dtype (None keeps the saved one, bf16 by default).
-
-    ``interact_radius`` is the proxy's attach distance in m (``ProxyEnvConfig``; the paper's
-    text says 0.10, Ag2Manip's code, which produced its results, uses 0.2: experiments/ sets
-    0.2). ``render_caster`` picks the reward renderer's ray caster ('mjx' or 'fused').
+    The field defaults are the 'cpu' profile (sized for `make train` on 2 CPU cores);
+    ``experiments/defaults.json`` holds what the 'gpu' profile changes. ``encoder``: path of
+    an encoder written by ``save_encoder`` (None: the profile's default encoder, which
+    ``ag2jax.pipeline.default_encoder`` builds; unused by ``reward='oracle'``).
+    ``encoder_dtype`` overrides the encoder's compute dtype (None keeps the saved one).
+    ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
     """
 
     task: TaskConfig
@@ -139,8 +144,7 @@ class TrainConfig:
     video_size: int = 128
     agent: str = "proxy"  # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
     retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
-    interact_radius: float = 0.10  # proxy attach distance (m); experiments/ uses the code's 0.2
-    render_caster: str = "mjx"  # 'mjx' | 'fused' (see ag2jax.render.raycast)
+    interact_radius: float | None = None  # None: ProxyEnvConfig's
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
@@ -156,24 +160,17 @@ class TrainConfig:
             )
         if self.camera not in CAMERA_NAMES:
             raise ValueError(f"unknown camera {self.camera!r}; valid: {list(CAMERA_NAMES)}")
-        if self.reward not in REWARD_MODES:
-            raise ValueError(f"unknown reward mode {self.reward!r}; valid: {list(REWARD_MODES)}")
-        if self.profile not in PROFILES:
-            raise ValueError(f"unknown profile {self.profile!r}; valid: {list(PROFILES)}")
+        check_reward_mode(self.reward)
+        check_profile(self.profile)
         if not isinstance(self.image_size, int) or not 8 <= self.image_size <= 512:
             raise ValueError(f"image_size must be an int in [8, 512], got {self.image_size!r}")
         if self.eval_episodes < 1:
             raise ValueError(f"eval_episodes must be >= 1, got {self.eval_episodes}")
         if self.alpha < 0:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
-        if not (isinstance(self.interact_radius, (int, float)) and 0 < self.interact_radius <= 1):
-            raise ValueError(
-                f"interact_radius must be a distance in (0, 1] m, got {self.interact_radius!r}"
-            )
-        if self.render_caster not in CASTERS:
-            raise ValueError(
-                f"unknown render_caster {self.render_caster!r}; valid: {list(CASTERS)}"
-            )
+        r = self.interact_radius
+        if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
+            raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:
@@ -211,42 +208,3 @@ class TrainConfig:
             rest["task"] = tasks_lib.get(rest["task"])
         new_ppo = dataclasses.replace(rest.pop("ppo", self.ppo), **ppo)
         return dataclasses.replace(self, **rest, ppo=new_ppo)
-
-
-def _merge(base: dict, upd: Mapping[str, Any]) -> dict:
-    out = dict(base)
-    for k, v in upd.items():
-        if k.startswith("_"):
-            continue
-        out[k] = _merge(out.get(k, {}), v) if isinstance(v, Mapping) else v
-    return out
-
-
-def _read_layer(path: pathlib.Path, profile: str) -> dict:
-    data = json.loads(path.read_text())
-    bad = sorted(k for k in set(data) - {"common", "profiles"} if not k.startswith("_"))
-    if bad:
-        raise ValueError(f"{path}: unknown top-level key(s) {bad}; valid: ['common', 'profiles']")
-    return _merge(data.get("common", {}), data.get("profiles", {}).get(profile, {}))
-
-
-def load_config(
-    task: str | TaskConfig,
-    profile: str = "cpu",
-    overrides: Mapping[str, Any] | None = None,
-    experiments_dir: str | pathlib.Path | None = None,
-) -> TrainConfig:
-    """The resolved :class:`TrainConfig` of ``task`` for ``profile`` ('cpu' or 'gpu')."""
-    if profile not in PROFILES:
-        raise ValueError(f"unknown profile {profile!r}; valid: {list(PROFILES)}")
-    task_cfg = tasks_lib.get(task) if isinstance(task, str) else task
-    root = pathlib.Path(experiments_dir) if experiments_dir else EXPERIMENTS_DIR
-    default = root / "ppo_default.json"
-    if not default.is_file():
-        raise FileNotFoundError(f"shared PPO defaults {default} not found")
-    d = _read_layer(default, profile)
-    task_file = root / f"{task_cfg.name}.json"
-    if task_file.is_file():
-        d = _merge(d, _read_layer(task_file, profile))
-    cfg = TrainConfig.from_dict({**d, "task": task_cfg, "profile": profile})
-    return cfg.replace(**dict(overrides or {}))

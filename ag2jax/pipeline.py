@@ -1,0 +1,217 @@
+"""The chain from nothing to a table, as plain functions that return artifact directories.
+
+    make_demos -> remove_agent -> pretrain_encoder -> train -> retarget -> (tables: eval/)
+
+Each stage skips its work when its output already exists (a demo manifest, a dataset
+manifest, an encoder's ``encoder_config.json``) and says so through ``log``. The CLI,
+``make`` and ``ag2jax.train`` call these same functions; ``ag2jax.train(cfg)`` itself never
+starts a pretraining: :func:`default_encoder` is what builds the default encoder, and the
+``train`` CLI / ``make train`` call it first, saying so.
+
+Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
+
+    <home>/demos-<profile>/                  make_demos     (videos/, masks/, demos.json)
+    <home>/pretrain-<profile>/agent_removed  remove_agent   (clip dataset, agent inpainted)
+    <home>/pretrain-<profile>/encoder        pretrain_encoder
+
+Encoder variants trained on the same demos (Table II): 'ours' (agent removed, TCN),
+'agent_aware' (agent kept, TCN: our analog of R3M, its own copy of the frames in
+``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss, in
+``pretrain-<profile>-vip``, reusing the agent-removed dataset of 'ours').
+"""
+
+from __future__ import annotations
+
+import os
+import pathlib
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from ag2jax.config import check_profile, demo_profile
+
+if TYPE_CHECKING:
+    from ag2jax.vision.pretrain_config import PretrainConfig
+
+VARIANTS = ("ours", "agent_aware", "vip")
+DEMO_MANIFEST = "demos.json"  # written by ag2jax.data.demos.make_demos
+DATASET_MANIFEST = "manifest.json"  # written by the agent-removal preprocessing
+ENCODER_CONFIG = "encoder_config.json"  # written by ag2jax.vision.encoder_artifact.save_encoder
+
+Log = Callable[[str], None] | None
+
+
+def _say(log: Log, msg: str) -> None:
+    if log:
+        log(msg)
+
+
+def ag2jax_home() -> pathlib.Path:
+    """Root of generated artifacts: ``$AG2JAX_HOME`` if set, else ``~/.cache/ag2jax``."""
+    return pathlib.Path(os.environ.get("AG2JAX_HOME", pathlib.Path.home() / ".cache" / "ag2jax"))
+
+
+def check_variant(variant: str) -> str:
+    """``variant`` if it is one of :data:`VARIANTS`, else a ValueError naming them."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown pretraining variant {variant!r}; valid: {', '.join(VARIANTS)}")
+    return variant
+
+
+def chain_paths(
+    profile: str, out: str | pathlib.Path | None = None, variant: str = "ours"
+) -> dict[str, pathlib.Path]:
+    """``demos``, ``dataset``, ``run`` and ``encoder`` directories of the chain.
+
+    Default: the layout in the module docstring. ``out`` replaces ``<home>`` for all stages:
+    ``out/demos``, ``out/agent_removed`` (or ``out/frames`` for 'agent_aware'), run in ``out``.
+    """
+    check_profile(profile)
+    check_variant(variant)
+    if out is not None:
+        root = pathlib.Path(out)
+        data = root / ("frames" if variant == "agent_aware" else "agent_removed")
+        return {"demos": root / "demos", "dataset": data, "run": root, "encoder": root / "encoder"}
+    home = ag2jax_home()
+    base = home / f"pretrain-{profile}"
+    run = base if variant == "ours" else home / f"pretrain-{profile}-{variant}"
+    data = run / "frames" if variant == "agent_aware" else base / "agent_removed"
+    return {
+        "demos": home / f"demos-{profile}",
+        "dataset": data,
+        "run": run,
+        "encoder": run / "encoder",
+    }
+
+
+def default_paths(profile: str, variant: str = "ours") -> dict[str, pathlib.Path]:
+    """:func:`chain_paths` of the default location (``<home>``)."""
+    return chain_paths(profile, None, variant)
+
+
+def pretrain_config(
+    profile: str, steps: int | None = None, variant: str = "ours"
+) -> PretrainConfig:
+    """The ``PretrainConfig`` of a profile's default encoder (``steps`` overrides its count)."""
+    from ag2jax.vision.pretrain_config import PretrainConfig
+    from ag2jax.vision.resnet import EncoderConfig
+
+    check_variant(variant)
+    p = demo_profile(profile)
+    n = steps or p.pretrain_steps
+    return PretrainConfig(
+        encoder=EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim, dtype=p.dtype),
+        batch_clips=p.batch_clips,
+        resolution=p.pretrain_resolution,
+        num_steps=n,
+        log_every=max(1, min(100, n // 10)),
+        ckpt_every=max(1, min(1000, n)),
+        loss="vip" if variant == "vip" else "tcn",
+    )
+
+
+# ----------------------------------------------------------------------------- stages
+def make_demos(
+    profile: str, out: pathlib.Path, seed: int = 0, workers: int = 1, log: Log = print
+) -> pathlib.Path:
+    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present)."""
+    from ag2jax.data import demos
+
+    if (out / DEMO_MANIFEST).is_file():
+        _say(log, f"[pipeline] demos: {out} exists, skipped")
+        return out
+    _say(log, f"[pipeline] rendering demos into {out}")
+    demos.make_demos(out, profile, seed=seed, log=log, workers=workers)
+    return out
+
+
+def remove_agent(
+    profile: str,
+    demos_dir: pathlib.Path,
+    out: pathlib.Path,
+    keep_agent: bool = False,
+    log: Log = print,
+) -> pathlib.Path:
+    """Stage 2: the clip dataset in ``out``: the agent masked out and inpainted (or kept, for
+    ``keep_agent``, the agent-aware baseline); skipped if present."""
+    from ag2jax.data.preprocess import preprocess
+
+    if (out / DATASET_MANIFEST).is_file():
+        _say(log, f"[pipeline] dataset: {out} exists, skipped")
+        return out
+    prof = demo_profile(profile)
+    masks = None if keep_agent else str(demos_dir / "masks")
+    what = "copying the frames with the agent visible" if keep_agent else "removing the agent"
+    _say(log, f"[pipeline] {what} -> {out}")
+    summary = preprocess(
+        str(demos_dir / "videos"),
+        masks,
+        str(out),
+        resolution=prof.resolution,
+        max_frames=prof.frames,
+    )
+    _say(log, summary.format().splitlines()[0])
+    return out
+
+
+def prepare_data(
+    profile: str = "cpu",
+    out: str | pathlib.Path | None = None,
+    seed: int = 0,
+    log: Log = print,
+    variant: str = "ours",
+    workers: int = 1,
+) -> pathlib.Path:
+    """Stages 1-2 for ``variant``; returns the dataset directory."""
+    paths = chain_paths(profile, out, variant)
+    demos_dir = make_demos(profile, paths["demos"], seed, workers, log)
+    return remove_agent(profile, demos_dir, paths["dataset"], variant == "agent_aware", log)
+
+
+def pretrain_encoder(
+    profile: str = "cpu",
+    out: str | pathlib.Path | None = None,
+    steps: int | None = None,
+    resume: bool = True,
+    seed: int = 0,
+    log: Log = print,
+    variant: str = "ours",
+    max_seconds: float | None = None,
+    workers: int = 1,
+) -> pathlib.Path:
+    """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
+    encoder directory. ``max_seconds`` bounds the pretraining updates."""
+    from ag2jax.data.dataset import load_clip_dataset
+    from ag2jax.vision.pretrain import pretrain
+
+    data = prepare_data(profile, out, seed, log, variant, workers)
+    cfg = pretrain_config(profile, steps, variant)
+    res = pretrain(
+        cfg,
+        load_clip_dataset(data, resolution=cfg.resolution),
+        chain_paths(profile, out, variant)["run"],
+        resume=resume,
+        max_seconds=max_seconds,
+    )
+    return res.encoder_path
+
+
+def default_encoder(profile: str = "cpu", log: Log = print) -> pathlib.Path:
+    """The profile's default encoder directory, built by :func:`pretrain_encoder` first if it
+    does not exist yet (saying so)."""
+    enc = default_paths(profile)["encoder"]
+    if (enc / ENCODER_CONFIG).is_file():
+        return enc
+    _say(
+        log,
+        f"[pipeline] no default '{profile}' encoder at {enc}: building it "
+        "(demo videos -> agent removal -> TCN pretraining); pass --encoder DIR to skip",
+    )
+    return pretrain_encoder(profile, log=log)
+
+
+def retarget(run_dir: str | pathlib.Path, video: bool = True, log: Log = print) -> pathlib.Path:
+    """Stage 5: the run's proxy trajectory retargeted to the Panda, in ``RUN_DIR/retarget``."""
+    from ag2jax.retarget.run import run_retarget
+
+    run_retarget(run_dir, video=video, log=log or (lambda m: None))
+    return pathlib.Path(run_dir) / "retarget"
