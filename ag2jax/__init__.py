@@ -1,16 +1,20 @@
 """ag2jax: Ag2Manip's agent-agnostic visual and action representations, rebuilt on JAX + MJX.
 
-Data flows top to bottom through the sub-packages:
+Data flows top to bottom through the sub-packages (imports point down only):
 
-    scenes/  MjSpec builders          tasks/   registry of TaskConfig
-    envs/    proxy-agent MJX env      render/  jit ray-cast camera, goal images
-    vision/  encoder + TCN pretraining rl/     reward shaping, PPO glue
+    scenes/   MjSpec builders (object families, the Panda)   tasks/  registry of TaskConfig
+    envs/     proxy-agent and Franka MJX envs                  render/ jit camera, goal images
+    data/     demo videos, readers, agent removal, datasets    vision/ ResNet, losses, pretraining
+    rl/       reward, brax PPO glue                            retarget/ proxy path -> Panda
+    eval/     policy evaluation, Tables I/II, benchmark harness
+    config/   the one config tree (experiments/*.json)         pipeline  demos -> ... -> retarget
+    api       train(cfg)    runs  run directories    io  file writers    cli/  subcommands
 """
 
 __version__ = "0.1.0"
 
 
-def train(task_cfg=None, **kwargs):
+def train(task_cfg=None, **kwargs):  # noqa: ANN201 - lazy: the result type lives in api
     """``ag2jax.train(TrainConfig | task name, resume=None) -> TrainResult`` (see ag2jax.api)."""
     from ag2jax.api import train as _train
 

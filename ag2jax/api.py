@@ -1,15 +1,15 @@
 """``ag2jax.train(cfg) -> TrainResult``: one goal-conditioned PPO run and all its artefacts.
 
-A run directory (``<out_dir>/<task>-<camera>-s<seed>-<reward>``, suffixed ``-1``, ``-2``, ...
-if taken; never overwritten) receives: ``config.json`` (resolved config), ``goal.png``,
-``checkpoints/<step>/`` (orbax), ``metrics.csv`` + ``tb/`` (tensorboard), ``curve.png``
-(reward and success vs env steps), ``eval.mp4`` (deterministic policy, proxy visible) and
-``summary.json`` (success over the evaluation episodes).
+``train`` reads top to bottom as the run's steps: resolve the config (or the stored one of a
+run to resume), load the encoder, create the run directory, build the training env (with the
+reward) and the evaluation env (oracle reward: success does not depend on it), train with
+brax PPO while logging every epoch, then evaluate, save the video and the proxy episode, and
+write ``summary.json``. The run directory's layout is in ``ag2jax.runs``. ``train`` never
+pretrains an encoder: ``ag2jax.pipeline.default_encoder`` does (the CLI calls it first).
 """
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import pathlib
@@ -20,17 +20,19 @@ from typing import Any
 import jax
 import numpy as np
 
-from ag2jax.envs import ProxyEnv, ProxyEnvConfig
-from ag2jax.render.goal import render_goal, save_png
+from ag2jax import runs
+from ag2jax.config import TrainConfig, load_config
+from ag2jax.envs.base import OracleReward, TaskEnv
+from ag2jax.envs.franka import make_agent_env
+from ag2jax.eval.policy import evaluate, render_frames
+from ag2jax.io import write_png, write_video
+from ag2jax.render.goal import render_goal
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import ppo as ppo_lib
-from ag2jax.config import TrainConfig, load_config
-from ag2jax.rl.reward import OracleReward, make_reward
+from ag2jax.rl.reward import make_reward
 from ag2jax.tasks.config import TaskConfig
 
-# reward, train_success: training episodes (the reward being optimised); success, progress:
-# brax evaluation episodes (stochastic policy) on the same task.
-CSV_FIELDS = ("step", "reward", "train_success", "success", "progress", "sps", "elapsed_s")
+Log = Callable[[str], None]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,159 +47,21 @@ class TrainResult:
     make_policy: Callable
 
 
-def _fmt(seconds: float) -> str:
-    seconds = max(0, int(seconds))
-    return (
-        f"{seconds // 3600}h{seconds // 60 % 60:02d}m"
-        if seconds >= 3600
-        else f"{seconds // 60}m{seconds % 60:02d}s"
-    )
+@dataclasses.dataclass(frozen=True)
+class _Start:
+    """Where a run starts: a new run (``run_dir`` None, step 0) or a checkpoint to resume."""
 
-
-def new_run_dir(cfg: TrainConfig) -> pathlib.Path:
-    """A fresh directory under ``cfg.out_dir`` (an existing one is never reused)."""
-    base = cfg.run_name or f"{cfg.task.name}-{cfg.camera}-s{cfg.seed}-{cfg.reward}"
-    root = pathlib.Path(cfg.out_dir).resolve()
-    root.mkdir(parents=True, exist_ok=True)
-    for i in range(10_000):
-        p = root / (base if i == 0 else f"{base}-{i}")
-        try:
-            p.mkdir()
-            return p
-        except FileExistsError:
-            continue
-    raise FileExistsError(f"no free run directory name for {base!r} under {root}")
-
-
-def resolve_encoder(cfg: TrainConfig, log: Callable[[str], None]):
-    """(variables, EncoderConfig, path) for the visual rewards; (None, None, None) for oracle."""
-    if cfg.reward == "oracle":
-        return None, None, None
-    from ag2jax.vision.resnet import load_encoder
-
-    if cfg.encoder is not None:
-        path = pathlib.Path(cfg.encoder)
-        if not path.exists():
-            raise FileNotFoundError(
-                f"encoder path {path} does not exist (expected a directory written by "
-                "ag2jax.vision.resnet.save_encoder; omit --encoder to use the default)"
-            )
-    else:
-        from ag2jax.data import demos
-
-        default = demos.default_paths(cfg.profile)["encoder"]
-        if not (default / "encoder_config.json").is_file():
-            log(
-                f"No encoder at the default path {default}: running the default '{cfg.profile}' encoder "
-                "pretraining first (demo videos -> agent removal -> TCN pretraining); pass --encoder to skip."
-            )
-        quiet = lambda msg: None if str(msg).startswith("[ag2jax] no encoder at") else log(msg)  # noqa: E731
-        path = pathlib.Path(demos.ensure_default_encoder(None, profile=cfg.profile, log=quiet))
-    variables, enc_cfg = load_encoder(path)
-    if cfg.encoder_dtype is not None:
-        enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
-    return variables, enc_cfg, path
-
-
-def _agent_env(cfg: TrainConfig):
-    """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
-    if cfg.agent == "proxy":
-        return ProxyEnv(cfg.task, ProxyEnvConfig(interact_radius=float(cfg.interact_radius)))
-    from ag2jax.envs.franka import make_agent_env
-
-    return make_agent_env(cfg.task, cfg.agent)
-
-
-def build_eval_env(cfg: TrainConfig) -> ProxyEnv:
-    """The task's env with the cheap ORACLE reward: for success evaluation only (success is
-    reward-independent), so the renderer and encoder are compiled once, for training."""
-    env = _agent_env(cfg)
-    env.reward_fn = OracleReward()
-    return env
-
-
-def build_env(cfg: TrainConfig, encoder=None) -> tuple[ProxyEnv, np.ndarray]:
-    """The training env with ``cfg.reward`` installed, and the goal image at ``cfg.image_size``."""
-    env = _agent_env(cfg)
-    rf, goal = make_reward(
-        env, cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha, caster=cfg.render_caster
-    )
-    env.reward_fn = rf
-    if goal is None:
-        goal = render_goal(env, cfg.camera, RenderConfig(cfg.image_size, cfg.image_size))
-    return env, goal
-
-
-def _row(step: int, m: dict[str, float], elapsed: float, T: int) -> dict[str, float]:
-    nan = float("nan")
-    return {
-        "step": step,
-        "reward": m.get("episode/sum_reward", nan),
-        "train_success": m.get("episode/final_success", nan),
-        "success": m.get("eval/episode_final_success", nan),
-        "progress": m.get("eval/episode_progress", float("nan")) / T,
-        "sps": m.get("training/sps", float("nan")),
-        "elapsed_s": elapsed,
-    }
-
-
-def _write_csv(path: pathlib.Path, rows: list[dict]) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CSV_FIELDS, extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-
-
-def _read_csv(path: pathlib.Path, upto: int) -> list[dict]:
-    if not path.is_file():
-        return []
-    with path.open() as f:
-        return [
-            {k: float(v) for k, v in r.items()}
-            for r in csv.DictReader(f)
-            if float(r["step"]) <= upto
-        ]
-
-
-def plot_curve(rows: list[dict], path: pathlib.Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    steps = [r["step"] for r in rows]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.2))
-    a.plot(steps, [r["reward"] for r in rows], marker="o")
-    a.set(xlabel="env steps", ylabel="training episode reward", title=title)
-    b.plot(steps, [r["success"] for r in rows], marker="o", color="tab:green", label="eval")
-    b.plot(
-        steps, [r["train_success"] for r in rows], marker=".", color="tab:gray", label="training"
-    )
-    b.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
-    b.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def write_video(path: pathlib.Path, frames: np.ndarray, fps: int = 30) -> pathlib.Path:
-    import cv2
-
-    h, w = frames.shape[1:3]
-    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, (w, h))
-    if not vw.isOpened():
-        raise OSError(f"could not open {path} for writing (cv2 mp4v)")
-    for f in frames:
-        vw.write(cv2.cvtColor(np.asarray(f, np.uint8), cv2.COLOR_RGB2BGR))
-    vw.release()
-    return path
+    cfg: TrainConfig
+    run_dir: pathlib.Path | None = None
+    step: int = 0
+    params: Any = None
 
 
 def train(
     cfg: TrainConfig | TaskConfig | str | None = None,
     *,
     resume: str | pathlib.Path | None = None,
-    log: Callable[[str], None] = print,
+    log: Log = print,
     on_checkpoint: Callable[[int, pathlib.Path], None] | None = None,
 ) -> TrainResult:
     """Trains PPO on ``cfg`` (a TrainConfig, or a task for its CPU defaults) and evaluates it.
@@ -205,139 +69,214 @@ def train(
     ``resume=RUN_DIR`` continues a run from its newest checkpoint with its stored config
     (``cfg`` must then be None). ``on_checkpoint(step, path)`` runs after every checkpoint.
     """
-    if resume is not None:
-        if cfg is not None:
-            raise ValueError("pass either a config or resume=RUN_DIR, not both")
-        run_dir = pathlib.Path(resume).resolve()
-        if not (run_dir / "config.json").is_file():
-            raise FileNotFoundError(f"--resume {run_dir}: not a run directory (no config.json)")
-        stored = json.loads((run_dir / "config.json").read_text())
-        cfg = TrainConfig.from_dict(stored)
-        ckpts = ppo_lib.list_checkpoints(run_dir)
-        start_step, restore = (
-            (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
-        )
-        if start_step >= cfg.ppo.total_steps and (run_dir / "summary.json").is_file():
-            raise FileExistsError(
-                f"--resume {run_dir}: the run is already complete (summary.json, "
-                f"{start_step} steps); start a new run instead"
-            )
-        log(f"resuming {run_dir} from step {start_step} ({len(ckpts)} checkpoint(s))")
-    else:
-        if cfg is None:
-            raise ValueError("train() needs a TrainConfig (or a task name) or resume=RUN_DIR")
-        if not isinstance(cfg, TrainConfig):
-            cfg = load_config(cfg)
-        run_dir, start_step, restore = None, 0, None
-
-    variables, enc_cfg, enc_path = resolve_encoder(cfg, log)
-    if run_dir is None:
-        run_dir = new_run_dir(cfg)
-        stored = {
-            **cfg.to_dict(),
-            "encoder": str(enc_path) if enc_path else cfg.encoder,
-            "_resolved": {
-                "total_steps": cfg.ppo.total_steps,
-                "steps_per_epoch": cfg.ppo.steps_per_epoch,
-                "device": jax.devices()[0].device_kind,
-                "encoder_config": dataclasses.asdict(enc_cfg) if enc_cfg else None,
-            },
-        }
-        (run_dir / "config.json").write_text(json.dumps(stored, indent=2) + "\n")
-    env, goal = build_env(cfg, (variables, enc_cfg) if variables is not None else None)
+    start = resolve_start(cfg, resume, log)
+    cfg = start.cfg
+    encoder, encoder_path = load_run_encoder(cfg)
+    run_dir = start.run_dir or create_run_dir(cfg, encoder, encoder_path)
+    env = build_env(cfg, encoder)
     eval_env = build_eval_env(cfg)
-    if not (run_dir / "goal.png").exists():
-        save_png(run_dir / "goal.png", goal)
+    save_goal(run_dir, env, cfg)
 
-    from tensorboardX import SummaryWriter
-
-    tb = SummaryWriter(str(run_dir / "tb"))
-    rows = _read_csv(run_dir / "metrics.csv", start_step)
-    history: list[dict[str, float]] = []
-    total = cfg.ppo.total_steps
-    t0 = time.time()
-    elapsed0 = rows[-1]["elapsed_s"] if rows else 0.0
-    log(
-        f"training {cfg.task.name} camera={cfg.camera} seed={cfg.seed} reward={cfg.reward} "
-        f"({'ORACLE state-based reward: sanity check only' if cfg.reward == 'oracle' else 'visual reward'}) "
-        f"envs={cfg.ppo.num_envs} steps={total} on {jax.devices()[0].device_kind} -> {run_dir}"
-    )
-
-    def on_eval(step: int, m: dict[str, float]) -> None:
-        if rows and step <= rows[-1]["step"]:
-            return  # the restored checkpoint's step is already logged
-        el = time.time() - t0
-        row = _row(step, m, elapsed0 + el, env.episode_length)
-        rows.append(row)
-        history.append({"step": step, **m})
-        for k, v in m.items():
-            tb.add_scalar(k, v, step)
-        tb.flush()
-        _write_csv(run_dir / "metrics.csv", rows)
-        done = step - start_step
-        eta = el / done * (total - step) if done > 0 else float("nan")
-        log(
-            f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f} "
-            f"(train {row['train_success']:.2f})  "
-            f"{row['sps']:8.0f} steps/s  elapsed {_fmt(elapsed0 + el)}  "
-            f"ETA {_fmt(eta) if done > 0 else '(compiling)'}"
-        )
-
+    log_run_header(cfg, run_dir, log)
+    metrics = runs.MetricsLog(run_dir, cfg, env.episode_length, start.step, log)
     make_policy, params = ppo_lib.run_ppo(
         env,
         cfg.ppo,
         cfg.seed,
         run_dir,
-        start_step=start_step,
-        restore_params=restore,
-        on_eval=on_eval,
+        start_step=start.step,
+        restore_params=start.params,
+        on_eval=metrics.on_eval,
         on_checkpoint=on_checkpoint or (lambda s, p: None),
         eval_env=eval_env,
     )
-    tb.close()
-    plot_curve(rows, run_dir / "curve.png", f"{cfg.task.name} / {cfg.camera} / {cfg.reward}")
+    metrics.close()
 
+    summary = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
+    summary["wall_s"] = metrics.wall_s
+    record_proxy_episode(cfg, eval_env, make_policy, params, run_dir, summary, log)
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    log(
+        f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} episodes "
+        f"(deterministic policy: {'success' if summary['success'] else 'failure'}); {run_dir}"
+    )
+    return TrainResult(
+        params=params,
+        metrics=metrics.history,
+        success_rate=summary["success_rate"],
+        run_dir=run_dir,
+        summary=summary,
+        make_policy=make_policy,
+    )
+
+
+# ----------------------------------------------------------------------------- the steps
+def resolve_start(
+    cfg: TrainConfig | TaskConfig | str | None, resume: str | pathlib.Path | None, log: Log
+) -> _Start:
+    """The config of a new run, or the stored config and newest checkpoint of ``resume``."""
+    if resume is None:
+        if cfg is None:
+            raise ValueError("train() needs a TrainConfig (or a task name) or resume=RUN_DIR")
+        return _Start(cfg if isinstance(cfg, TrainConfig) else load_config(cfg))
+    if cfg is not None:
+        raise ValueError("pass either a config or resume=RUN_DIR, not both")
+    run_dir = pathlib.Path(resume).resolve()
+    cfg = runs.read_run_config(run_dir)
+    ckpts = ppo_lib.list_checkpoints(run_dir)
+    step, params = (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
+    if step >= cfg.ppo.total_steps and (run_dir / "summary.json").is_file():
+        raise FileExistsError(
+            f"--resume {run_dir}: the run is already complete (summary.json, "
+            f"{step} steps); start a new run instead"
+        )
+    log(f"resuming {run_dir} from step {step} ({len(ckpts)} checkpoint(s))")
+    return _Start(cfg, run_dir, step, params)
+
+
+def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.Path | None]:
+    """((variables, EncoderConfig), path) of the run's encoder; (None, None) for 'oracle'.
+
+    ``cfg.encoder`` None means the profile's default encoder, which must exist already
+    (``ag2jax.pipeline.default_encoder`` builds it; ``python -m ag2jax pretrain`` too).
+    """
+    if cfg.reward == "oracle":
+        return None, None
+    from ag2jax.pipeline import ENCODER_CONFIG, default_paths
+    from ag2jax.vision.encoder_artifact import load_encoder
+
+    if cfg.encoder is not None:
+        path = pathlib.Path(cfg.encoder)
+        if not path.exists():
+            raise FileNotFoundError(
+                f"encoder path {path} does not exist (expected a directory written by "
+                "ag2jax.vision.encoder_artifact.save_encoder; omit --encoder to use the default)"
+            )
+    else:
+        path = default_paths(cfg.profile)["encoder"]
+        if not (path / ENCODER_CONFIG).is_file():
+            raise FileNotFoundError(
+                f"no default '{cfg.profile}' encoder at {path}: build it with "
+                f"`python -m ag2jax pretrain --profile {cfg.profile}` (or "
+                "ag2jax.pipeline.default_encoder), or pass an encoder directory"
+            )
+    variables, enc_cfg = load_encoder(path)
+    if cfg.encoder_dtype is not None:
+        enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
+    return (variables, enc_cfg), path
+
+
+def create_run_dir(
+    cfg: TrainConfig, encoder: tuple[Any, Any] | None, encoder_path: pathlib.Path | None
+) -> pathlib.Path:
+    """A new run directory holding ``config.json``."""
+    run_dir = runs.new_run_dir(cfg)
+    enc_cfg = encoder[1] if encoder else None
+    runs.write_run_config(run_dir, cfg, encoder_path, enc_cfg, jax.devices()[0].device_kind)
+    return run_dir
+
+
+def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
+    """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
+    kw = (
+        {}
+        if cfg.interact_radius is None or cfg.agent != "proxy"
+        else {"interact_radius": float(cfg.interact_radius)}
+    )
+    return make_agent_env(cfg.task, cfg.agent, reward, **kw)
+
+
+def build_env(cfg: TrainConfig, encoder: tuple[Any, Any] | None = None) -> TaskEnv:
+    """The training env with ``cfg.reward`` built in."""
+    reward = make_reward(cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha)
+    return _agent_env(cfg, reward)
+
+
+def build_eval_env(cfg: TrainConfig) -> TaskEnv:
+    """The task's env with the cheap oracle reward: for success evaluation only (success is
+    reward-independent), so the renderer and encoder are compiled once, for training."""
+    return _agent_env(cfg, OracleReward())
+
+
+def goal_image(env: TaskEnv, cfg: TrainConfig) -> np.ndarray:
+    """The goal image the run's reward uses (rendered at ``cfg.image_size`` for 'oracle')."""
+    goal = getattr(env.reward_fn, "goal_rgb", None)
+    if goal is None:
+        goal = render_goal(env, cfg.camera, RenderConfig(cfg.image_size, cfg.image_size))
+    return goal
+
+
+def save_goal(run_dir: pathlib.Path, env: TaskEnv, cfg: TrainConfig) -> None:
+    """``goal.png`` (kept as it is when resuming)."""
+    if not (run_dir / "goal.png").exists():
+        write_png(run_dir / "goal.png", goal_image(env, cfg), overwrite=False)
+
+
+def log_run_header(cfg: TrainConfig, run_dir: pathlib.Path, log: Log) -> None:
+    kind = (
+        "ORACLE state-based reward: sanity check only"
+        if cfg.reward == "oracle"
+        else "visual reward"
+    )
+    log(
+        f"training {cfg.task.name} camera={cfg.camera} seed={cfg.seed} reward={cfg.reward} "
+        f"({kind}) envs={cfg.ppo.num_envs} steps={cfg.ppo.total_steps} on "
+        f"{jax.devices()[0].device_kind} -> {run_dir}"
+    )
+
+
+def evaluate_run(
+    cfg: TrainConfig,
+    env: TaskEnv,
+    eval_env: TaskEnv,
+    make_policy: Callable,
+    params: Any,
+    run_dir: pathlib.Path,
+    log: Log,
+) -> dict[str, Any]:
+    """Evaluates the final policy, writes ``eval.mp4`` (a new name if one exists) and returns
+    the summary's evaluation entries."""
     log(f"evaluating {cfg.eval_episodes} episodes ...")
-    ev, traj = ppo_lib.evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
+    ev, traj = evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
     renderer = env.renderer(RenderConfig(cfg.video_size, cfg.video_size, show_agent=True))
-    frames = ppo_lib.render_frames(renderer, env.task.camera(cfg.camera), traj)
+    frames = render_frames(renderer, env.task.camera(cfg.camera), traj)
     video = run_dir / "eval.mp4"
     if video.exists():
         video = run_dir / f"eval-{int(time.time())}.mp4"
     write_video(video, frames)
-    summary = {
+    return {
         "task": cfg.task.name,
         "suite": cfg.task.suite,
         "camera": cfg.camera,
         "seed": cfg.seed,
         "reward": cfg.reward,
-        "steps": total,
+        "steps": cfg.ppo.total_steps,
         **ev,
         "returns_are": "oracle reward (evaluation env)",
         "success": ev["deterministic_success"],
-        "wall_s": elapsed0 + time.time() - t0,
         "device": jax.devices()[0].device_kind,
         "run_dir": str(run_dir),
         "video": video.name,
         "agent": cfg.agent,
     }
-    if cfg.agent == "proxy":  # the proxy episode is kept so `ag2jax retarget RUN_DIR` works later
-        from ag2jax.retarget.hooks import after_train
 
-        rt = after_train(run_dir, eval_env, make_policy, params, retarget=cfg.retarget, log=log)
-        summary["proxy_trajectory"] = "proxy_trajectory.npz"
-        if cfg.retarget:
-            summary["retarget"] = rt
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    log(
-        f"done: success rate {ev['success_rate']:.2f} over {ev['episodes']} episodes "
-        f"(deterministic policy: {'success' if ev['deterministic_success'] else 'failure'}); {run_dir}"
-    )
-    return TrainResult(
-        params=params,
-        metrics=history,
-        success_rate=ev["success_rate"],
-        run_dir=run_dir,
-        summary=summary,
-        make_policy=make_policy,
-    )
+
+def record_proxy_episode(
+    cfg: TrainConfig,
+    eval_env: TaskEnv,
+    make_policy: Callable,
+    params: Any,
+    run_dir: pathlib.Path,
+    summary: dict[str, Any],
+    log: Log,
+) -> None:
+    """Keeps the proxy episode (so `ag2jax retarget RUN_DIR` works later) and, for
+    ``cfg.retarget``, retargets it to the Panda now (into ``summary['retarget']``)."""
+    if cfg.agent != "proxy":
+        return
+    from ag2jax.retarget.hooks import after_train
+
+    rt = after_train(run_dir, eval_env, make_policy, params, retarget=cfg.retarget, log=log)
+    summary["proxy_trajectory"] = "proxy_trajectory.npz"
+    if cfg.retarget:
+        summary["retarget"] = rt

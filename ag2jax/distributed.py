@@ -73,7 +73,8 @@ def _parse_int(name: str, value: str) -> int:
 
 
 def parse_env(environ: Mapping[str, str] | None = None) -> DistSpec | None:
-    """The multi-process spec from ``environ`` (default ``os.environ``); ``None`` if none of it is set.
+    """The multi-process spec from ``environ`` (default ``os.environ``); ``None`` if none of
+    it is set.
 
     Raises ``ValueError`` naming the missing variables when only some of the required ones are set,
     and on malformed values.
@@ -206,7 +207,8 @@ def data_parallel_device_count(max_devices_per_host: int | None = None) -> int:
 
 
 def check_num_envs(num_envs: int, max_devices_per_host: int | None = None) -> int:
-    """Validate that ``num_envs`` splits evenly over the data-parallel devices; returns envs per device.
+    """Validate that ``num_envs`` splits evenly over the data-parallel devices; returns envs
+    per device.
 
     brax's ``ppo.train`` pmaps the env batch over ``local devices x processes`` and only asserts;
     this raises a ``ValueError`` that names the numbers instead.

@@ -1,4 +1,5 @@
-"""Shared pytest set-up: JAX on CPU with a persistent compilation cache (compiles dominate CI time)."""
+"""Shared pytest set-up: JAX on CPU with a persistent compilation cache (compiles dominate
+CI time)."""
 
 import os
 import pathlib

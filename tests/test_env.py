@@ -73,8 +73,8 @@ def test_exploration_moves_target_and_force_is_limited(drawer):
 
 
 def test_interactable_radius_is_configurable():
-    near = envs.make("pull_drawer", interact_radius=0.2)
-    far = envs.make("pull_drawer")
+    near = envs.make("pull_drawer", interact_radius=0.2)  # Ag2Manip's code
+    far = envs.make("pull_drawer")  # the default: the paper's text, 0.10 m
 
     def attach_step(env):
         s = env.reset(jax.random.PRNGKey(0))

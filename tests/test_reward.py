@@ -5,8 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from ag2jax.config import REWARD_MODES, check_reward_mode
+from ag2jax.envs import OracleReward
 from ag2jax.rl import compat
-from ag2jax.rl.reward import REWARD_MODES, OracleReward, check_mode, shaped_reward
+from ag2jax.rl.reward import make_reward, shaped_reward
 
 
 def test_shaped_reward_values():
@@ -36,16 +38,24 @@ def test_shaped_reward_monotone_and_bounded():
 def test_reward_modes_and_errors():
     assert REWARD_MODES == ("shaped", "similarity", "oracle")
     with pytest.raises(ValueError, match="valid"):
-        check_mode("dense")
+        check_reward_mode("dense")
+    with pytest.raises(ValueError, match="unknown reward mode 'dense'"):
+        make_reward("dense")
+    with pytest.raises(ValueError, match="needs an encoder"):
+        make_reward("shaped")
+    assert isinstance(make_reward("oracle"), OracleReward)
 
 
 def test_oracle_reward_is_dense():
     from ag2jax.envs import ProxyEnv
 
-    env = ProxyEnv("pull_drawer", reward_fn=OracleReward())
+    env = ProxyEnv("pull_drawer", reward=OracleReward())
     s = env.reset(jax.random.PRNGKey(0))
     r, _ = env.reward_fn(env, s.pipeline_state, s.info)
     assert 0.0 < float(r) < 0.5  # reach term only: the drawer has not moved
+    assert isinstance(ProxyEnv("pull_drawer").reward_fn, OracleReward)  # the one default
+    with pytest.raises(AttributeError):  # built whole: the reward is never swapped afterwards
+        env.reward_fn = OracleReward()
 
 
 def test_device_put_replicated_compat():

@@ -26,7 +26,8 @@ TINY = dict(
 
 @pytest.fixture(scope="module")
 def encoder_dir(tmp_path_factory):
-    from ag2jax.vision.resnet import EncoderConfig, init_encoder, save_encoder
+    from ag2jax.vision.encoder_artifact import save_encoder
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder
 
     cfg = EncoderConfig(depth=18, embed_dim=32, dtype="bfloat16")
     path = tmp_path_factory.mktemp("enc") / "encoder"
@@ -206,23 +207,26 @@ def test_agent_and_retarget_options_are_validated():
         load_config("pull_drawer", "cpu", {"agent": "franka", "retarget": True})
 
 
-def test_env_and_renderer_options_and_cli_set(tmp_path):
-    from ag2jax.api import _agent_env
+def test_env_options_and_cli_set(tmp_path):
+    from ag2jax.api import build_eval_env
     from ag2jax.cli import main
-    from ag2jax.config import load_config
     from ag2jax.cli.train import parse_sets
+    from ag2jax.config import load_config
+    from ag2jax.envs import ProxyEnvConfig
 
     cfg = load_config("pull_drawer", "cpu")
-    assert cfg.interact_radius == 0.2 and cfg.render_caster == "fused"  # experiments/ defaults
-    assert _agent_env(cfg).config.interact_radius == 0.2
-    assert TrainConfig(task=cfg.task).interact_radius == 0.10  # the paper's, in code
-    with pytest.raises(ValueError, match="render_caster 'gl'; valid: \\['mjx', 'fused'\\]"):
-        load_config("pull_drawer", "cpu", {"render_caster": "gl"})
+    # the env's default is the paper's 0.10 m; the training profiles set the code's 0.2 m
+    assert ProxyEnvConfig().interact_radius == 0.10 and cfg.interact_radius == 0.2
+    assert build_eval_env(cfg).config.interact_radius == 0.2
+    none = TrainConfig(task=cfg.task)  # None: the env's default, not a second copy of it
+    assert none.interact_radius is None and build_eval_env(none).config.interact_radius == 0.10
     with pytest.raises(ValueError, match="interact_radius"):
         load_config("pull_drawer", "cpu", {"interact_radius": -1.0})
-    assert parse_sets(["image_size=64", "render_caster=fused", "hidden_layers=[64, 64]"]) == {
+    with pytest.raises(ValueError, match="unknown config key\\(s\\) \\['render_caster'\\]"):
+        load_config("pull_drawer", "cpu", {"render_caster": "fused"})
+    assert parse_sets(["image_size=64", "reward=oracle", "hidden_layers=[64, 64]"]) == {
         "image_size": 64,
-        "render_caster": "fused",
+        "reward": "oracle",
         "hidden_layers": [64, 64],
     }
     with pytest.raises(ValueError, match="KEY=VALUE"):
@@ -237,13 +241,13 @@ def test_native_franka_agent_trains(tmp_path):
     """The "w/o Act.Repr." ablation: the training config's ``agent='franka'`` builds the Panda
     env (joint-delta actions) and brax PPO trains on it (tiny, oracle reward, no evaluator:
     the rest of ``train()`` is agent-independent and tested on the proxy above)."""
-    from ag2jax.api import build_env
+    from ag2jax.api import build_env, goal_image
     from ag2jax.envs.franka import FrankaEnv
     from ag2jax.rl.ppo import list_checkpoints, run_ppo
 
     cfg = load_config("pull_drawer", "cpu", {**TINY, "reward": "oracle", "agent": "franka"})
-    env, goal = build_env(cfg)
-    assert isinstance(env, FrankaEnv) and goal.shape == (32, 32, 3)
+    env = build_env(cfg)
+    assert isinstance(env, FrankaEnv) and goal_image(env, cfg).shape == (32, 32, 3)
     seen = []
     _, params = run_ppo(
         env,
@@ -257,3 +261,15 @@ def test_native_franka_agent_trains(tmp_path):
     assert np.isfinite(seen[-1][1]["episode/sum_reward"])
     assert [step for step, _ in list_checkpoints(tmp_path)] == [800, 1600]
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(params))
+
+
+def test_train_never_pretrains_silently(tmp_path, monkeypatch):
+    """``train(cfg)`` with no encoder and no default encoder built names the command to run and
+    creates no run directory; the pipeline (CLI, make train) is what builds the encoder."""
+    from ag2jax.api import train
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
+    cfg = load_config("pull_drawer", "cpu", {"out_dir": str(tmp_path / "runs")})
+    with pytest.raises(FileNotFoundError, match="python -m ag2jax pretrain --profile cpu"):
+        train(cfg, log=lambda m: None)
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "home").exists()

@@ -11,9 +11,9 @@ import sys
 COMMAND_MODULES = (
     "ag2jax.cli.train",
     "ag2jax.cli.goal_images",
-    "ag2jax.data.preprocess",
+    "ag2jax.cli.preprocess",
     "ag2jax.cli.demos",
-    "ag2jax.retarget.cli",
+    "ag2jax.cli.retarget",
 )
 
 

@@ -26,7 +26,7 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
         "train",
         help="train PPO with the visual goal reward",
         description="Train PPO on a task with Ag2Manip's shaped visual reward. Defaults come from "
-        "experiments/ppo_default.json (+ experiments/<task>.json). The CPU profile "
+        "experiments/defaults.json (+ experiments/<task>.json). The CPU profile "
         "(default) is sized so `make train TASK=pull_drawer` finishes in <= 15 min on "
         "2 idle cores, default encoder pretraining included; --profile gpu uses 2048 envs.",
     )
@@ -39,7 +39,8 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
         "--reward",
         choices=("shaped", "similarity", "oracle"),
         default=None,
-        help="shaped (default) | similarity (w/o reward shaping) | oracle (state-based; sanity checks only)",
+        help="shaped (default) | similarity (w/o reward shaping) | "
+        "oracle (state-based; sanity checks only)",
     )
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--steps", type=int, default=None, help="total env steps")
@@ -69,7 +70,7 @@ def add_subcommand(subparsers) -> argparse.ArgumentParser:
         default=[],
         metavar="KEY=VALUE",
         help="override any TrainConfig / PPO field (VALUE parsed as JSON, else a string), "
-        "e.g. --set image_size=64 --set render_caster=fused; repeatable",
+        "e.g. --set image_size=64 --set interact_radius=0.1; repeatable",
     )
     p.set_defaults(func=run)
     return p
@@ -90,15 +91,15 @@ def parse_sets(items: list[str]) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ag2jax import pipeline
     from ag2jax.api import train
     from ag2jax.config import load_config
 
     if args.resume:
         given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) not in (None, [])]
         if given:
-            print(
-                f"note: --resume uses the run's stored config; ignoring {', '.join('--' + g.replace('_', '-') for g in given)}"
-            )
+            flags = ", ".join("--" + g.replace("_", "-") for g in given)
+            print(f"note: --resume uses the run's stored config; ignoring {flags}")
         train(resume=args.resume)
         return 0
     if not args.task:
@@ -116,8 +117,11 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_config(args.task, args.profile or "cpu", over)
     if cfg.profile == "cpu":
         print(
-            "CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle cores "
-            "including the default encoder pretraining; use --profile gpu for paper-scale runs."
+            "CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle "
+            "cores including the default encoder pretraining; use --profile gpu for paper-scale "
+            "runs."
         )
+    if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
+        cfg = cfg.replace(encoder=str(pipeline.default_encoder(cfg.profile)))
     train(cfg)
     return 0

@@ -1,13 +1,22 @@
 """What every agent's task env shares (proxy sphere or robot): object state, reward hook,
 latched success, horizon truncation, the NaN guard and the Brax `State` it returns.
 
-A subclass builds ``mj_model``, ``mjx_model``, ``tm`` (`TaskModel`), ``_data0`` (start state),
-``_attach_local`` and ``reward_fn``, and implements ``proxy_pos`` (the agent's contact point),
-``_initial_info`` and ``_obs``; its ``step`` runs the physics and ends with ``_finish``.
+An env is built whole and never changed afterwards. A subclass's ``__init__`` sets ``task``,
+``config``, ``mj_model``, ``mjx_model``, ``tm`` (`TaskModel`), ``_data0`` (start state) and
+``_attach_local``, then calls ``self._install_reward(reward)`` last; it implements the
+abstract methods below (``proxy_pos``: the agent's contact point; ``initial_info``;
+``observation``; ``step``, which runs the physics and ends with ``_finish``).
+
+Rewards (``RewardFn``) are given to the constructor either as a reward object or as a
+builder ``env -> RewardFn`` (a visual reward needs the env's renderer, so it is built from
+the env under construction). The default is :class:`OracleReward`.
 """
 
 from __future__ import annotations
 
+import abc
+import functools
+from collections.abc import Callable
 from typing import Protocol
 
 import jax
@@ -17,7 +26,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
-from ag2jax.render.raycast import RenderConfig, make_renderer
+from ag2jax.render.raycast import RayRenderer, RenderConfig
 
 
 class RewardFn(Protocol):
@@ -30,16 +39,29 @@ class RewardFn(Protocol):
     ) -> tuple[jax.Array, dict[str, jax.Array]]: ...
 
 
-class ProgressReward:
-    """Oracle reward: the task's state-based progress in [0, 1]. For sanity checks only."""
+class OracleReward:
+    """ORACLE (privileged simulator state): ``progress(x) + w (1 if attached else exp(-d / d0))``
+    with d the agent's distance to the nearest attach point.
+
+    Task progress alone is zero until the agent attaches and moves the object; the reach term
+    makes it dense. For sanity checks and upper bounds only, never a result of the method.
+    """
 
     name = "oracle"
 
-    def reset(self, env, data):
+    def __init__(self, reach_weight: float = 0.5, reach_scale: float = 0.1):
+        self.reach_weight, self.reach_scale = float(reach_weight), float(reach_scale)
+
+    def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]:
         return {}
 
-    def __call__(self, env, data, info):
-        return env.task.progress(env.object_state(data)), {}
+    def __call__(self, env: TaskEnv, data: mjx.Data, info: dict[str, jax.Array]):
+        d = jnp.min(jnp.linalg.norm(env.attach_world(data) - env.proxy_pos(data)[None], axis=-1))
+        reach = jnp.where(info["phase"] > 0.5, 1.0, jnp.exp(-d / self.reach_scale))
+        return env.task.progress(env.object_state(data)) + self.reach_weight * reach, {}
+
+
+RewardBuilder = Callable[["TaskEnv"], RewardFn]
 
 
 def start_data(m: mujoco.MjModel, qpos: np.ndarray, ctrl: np.ndarray | None = None) -> mjx.Data:
@@ -56,6 +78,18 @@ def start_data(m: mujoco.MjModel, qpos: np.ndarray, ctrl: np.ndarray | None = No
 class TaskEnv(Env):
     """Base of `ProxyEnv` and `FrankaEnv`: see the module docstring."""
 
+    def _install_reward(self, reward: RewardFn | RewardBuilder | None) -> None:
+        """Sets the env's reward once, at the end of construction (see the module docstring)."""
+        if reward is None:
+            reward = OracleReward()
+        elif not hasattr(reward, "reset"):
+            reward = reward(self)
+        self._reward_fn = reward
+
+    @property
+    def reward_fn(self) -> RewardFn:
+        return self._reward_fn
+
     @property
     def backend(self) -> str:
         return "mjx"
@@ -68,9 +102,21 @@ class TaskEnv(Env):
     def episode_length(self) -> int:
         return self.task.episode_length
 
-    # ----------------------------------------------------------------- state helpers
+    # ----------------------------------------------------------------- the subclass contract
+    @abc.abstractmethod
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
-        raise NotImplementedError
+        """The agent's contact point (world, [3])."""
+
+    @abc.abstractmethod
+    def initial_info(self) -> dict[str, jax.Array]:
+        """The env's own ``info`` entries at the start state (``step``, ``target``, ``phase``,
+        ``attach_idx``, ``success``, ``truncation``)."""
+
+    @abc.abstractmethod
+    def observation(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
+        """The policy observation (float32 [observation_size])."""
+
+    # ----------------------------------------------------------------- state helpers
 
     def attach_world(self, d: mjx.Data) -> jax.Array:
         """World positions [P, 3] of the attach points."""
@@ -116,32 +162,35 @@ class TaskEnv(Env):
         return jax.lax.scan(body, d, None, length=n)[0]
 
     # ----------------------------------------------------------------- reset / step tail
-    def _start_info(self) -> dict[str, jax.Array]:
-        """Info of the start state: ``_initial_info()`` plus ``reward_fn.reset`` at ``_data0``.
+    @functools.cached_property
+    def _start_info0(self) -> dict[str, jax.Array]:
+        """Info of the start state: ``initial_info()`` plus ``reward_fn.reset`` at ``_data0``.
 
         Every reset (and every NaN reset) starts from ``_data0``, so this is computed once per
-        reward function, eagerly even when first asked for inside a trace (a visual reward
-        would otherwise render and embed the start frame again in every step).
+        env, eagerly even when first asked for inside a trace (a visual reward would otherwise
+        render and embed the start frame again in every step).
         """
-        cached = getattr(self, "_start_info_cache", None)
-        if cached is None or cached[0] is not self.reward_fn:
-            with jax.ensure_compile_time_eval():
-                info = self._initial_info()
-                info.update(jax.jit(lambda d: self.reward_fn.reset(self, d))(self._data0))
-            self._start_info_cache = cached = (self.reward_fn, info)
-        return dict(cached[1])
+        with jax.ensure_compile_time_eval():
+            info = self.initial_info()
+            info.update(jax.jit(lambda d: self.reward_fn.reset(self, d))(self._data0))
+        return info
+
+    def _start_info(self) -> dict[str, jax.Array]:
+        return dict(self._start_info0)
 
     def reset(self, rng: jax.Array) -> State:
         del rng  # objects and agent start at fixed poses, as in Ag2Manip's code
         d = self._data0
-        info = self._start_info()
         zero = jnp.zeros((), jnp.float32)
+        return self._state(d, self._start_info(), zero, zero, zero)
+
+    def _state(self, d: mjx.Data, info, reward, done, nan_reset) -> State:
         return State(
             pipeline_state=d,
-            obs=self._obs(d, info),
-            reward=zero,
-            done=zero,
-            metrics=self._metrics(d, info, zero),
+            obs=self.observation(d, info),
+            reward=reward,
+            done=done,
+            metrics=self._metrics(d, info, nan_reset),
             info=info,
         )
 
@@ -167,19 +216,12 @@ class TaskEnv(Env):
         nan_reset = (~ok).astype(jnp.float32)
         done = ((step >= self.episode_length) | ~ok).astype(jnp.float32)
         info["truncation"] = done
-        return State(
-            pipeline_state=d,
-            obs=self._obs(d, info),
-            reward=reward,
-            done=done,
-            metrics=self._metrics(d, info, nan_reset),
-            info=info,
-        )
+        return self._state(d, info, reward, done, nan_reset)
 
     # ----------------------------------------------------------------- rendering
-    def renderer(self, cfg: RenderConfig = RenderConfig()):
+    def renderer(self, cfg: RenderConfig = RenderConfig()) -> RayRenderer:
         """A renderer for this env's scene (agent hidden unless ``cfg.show_agent``)."""
-        return make_renderer(self.mj_model, self.mjx_model, cfg)
+        return RayRenderer(self.mj_model, self.mjx_model, cfg)
 
     def state_at(self, qpos: np.ndarray) -> mjx.Data:
         """Data with the given qpos, zero velocity, forward kinematics done (e.g. the goal)."""

@@ -29,7 +29,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.envs.base import ProgressReward, RewardFn, TaskEnv, start_data
+from ag2jax.envs.base import RewardBuilder, RewardFn, TaskEnv, start_data
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import TaskModel, compile_task
@@ -79,11 +79,10 @@ class FrankaEnv(TaskEnv):
         self,
         task: TaskConfig | str,
         config: FrankaEnvConfig = FrankaEnvConfig(),
-        reward_fn: RewardFn | None = None,
+        reward: RewardFn | RewardBuilder | None = None,
     ):
         self.task = tasks_lib.get(task) if isinstance(task, str) else task
         self.config = config
-        self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
         m = franka_model(self.task, config)
         self.mj_model = m
         self.ix = R.robot_index(m)
@@ -111,6 +110,7 @@ class FrankaEnv(TaskEnv):
         self._hi = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 1])
         hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.task.attach[0].geom)
         self._handle_width = float(2 * np.min(m.geom_size[hid]))
+        self._install_reward(reward)
 
     # ----------------------------------------------------------------- brax Env interface
     @property
@@ -129,7 +129,7 @@ class FrankaEnv(TaskEnv):
     def _width(self, d):
         return d.qpos[self.ix.finger_qadr[0]] + d.qpos[self.ix.finger_qadr[1]]
 
-    def _obs(self, d, info):
+    def observation(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         ix = self.ix
         p = self.proxy_pos(d)
         return jnp.concatenate(
@@ -144,7 +144,7 @@ class FrankaEnv(TaskEnv):
             ]
         ).astype(jnp.float32)
 
-    def _initial_info(self):
+    def initial_info(self) -> dict[str, jax.Array]:
         zero = jnp.zeros((), jnp.float32)
         return {
             "step": jnp.zeros((), jnp.int32),
@@ -184,14 +184,21 @@ class FrankaEnv(TaskEnv):
         return self._finish(d, info, target=target, phase=phase, attach_idx=idx.astype(jnp.int32))
 
 
-def make_agent_env(task: TaskConfig | str, agent: str = "proxy", **kw):
-    """``agent='proxy'``: ProxyEnv; ``'franka'`` / ``'franka_ee'``: FrankaEnv (joint / EE deltas)."""
-    if agent == "proxy":
-        from ag2jax.envs import make
+AGENTS = {"franka": "joint_delta", "franka_ee": "ee_delta"}
 
-        return make(task, **kw)
-    if agent in ("franka", "franka_joint"):
-        return FrankaEnv(task, FrankaEnvConfig(action="joint_delta", **kw))
-    if agent == "franka_ee":
-        return FrankaEnv(task, FrankaEnvConfig(action="ee_delta", **kw))
-    raise ValueError(f"unknown agent {agent!r}; valid: proxy, franka, franka_ee")
+
+def make_agent_env(
+    task: TaskConfig | str,
+    agent: str = "proxy",
+    reward: RewardFn | RewardBuilder | None = None,
+    **config: object,
+) -> TaskEnv:
+    """``agent='proxy'``: ProxyEnv (``config``: ProxyEnvConfig fields); ``'franka'`` /
+    ``'franka_ee'``: FrankaEnv with joint / end-effector delta actions."""
+    if agent == "proxy":
+        from ag2jax.envs.proxy_env import make
+
+        return make(task, reward=reward, **config)
+    if agent in AGENTS:
+        return FrankaEnv(task, FrankaEnvConfig(action=AGENTS[agent], **config), reward)
+    raise ValueError(f"unknown agent {agent!r}; valid: proxy, {', '.join(AGENTS)}")

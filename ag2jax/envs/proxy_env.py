@@ -33,7 +33,7 @@ from brax.envs.base import State
 from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.envs.base import ProgressReward, RewardFn, TaskEnv, start_data
+from ag2jax.envs.base import RewardBuilder, RewardFn, TaskEnv, start_data
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import ProxyGains, compile_task
 
@@ -42,7 +42,9 @@ from ag2jax.tasks.model import ProxyGains, compile_task
 class ProxyEnvConfig:
     """Settings of the proxy agent. ``max_force=None`` takes the task's own limit."""
 
-    interact_radius: float = 0.10  # the paper's value; Ag2Manip's code used 0.2 m
+    # the paper's text; Ag2Manip's code (which produced its results) uses 0.2 m, and so do
+    # the training profiles (experiments/defaults.json)
+    interact_radius: float = 0.10
     max_speed: float = 1.5  # m/s of the PD target at |a| = 1
     max_force: float | None = None  # N
     gains: ProxyGains = ProxyGains()
@@ -61,11 +63,10 @@ class ProxyEnv(TaskEnv):
         self,
         task: TaskConfig | str,
         config: ProxyEnvConfig = ProxyEnvConfig(),
-        reward_fn: RewardFn | None = None,
+        reward: RewardFn | RewardBuilder | None = None,
     ):
         self.task = tasks_lib.get(task) if isinstance(task, str) else task
         self.config = config
-        self.reward_fn = reward_fn if reward_fn is not None else ProgressReward()
         self.mj_model, self.tm = compile_task(self.task, config.gains)
         self.mjx_model = mjx.put_model(self.mj_model, impl="jax")
         self._data0 = start_data(self.mj_model, self.tm.qpos0)
@@ -74,6 +75,7 @@ class ProxyEnv(TaskEnv):
         self._hi = jnp.asarray(self.task.workspace[1], jnp.float32)
         self._start = jnp.asarray(self.task.proxy_start, jnp.float32)
         self.max_force = float(config.max_force or self.task.max_force)
+        self._install_reward(reward)
 
     # ----------------------------------------------------------------- brax Env interface
     @property
@@ -93,7 +95,7 @@ class ProxyEnv(TaskEnv):
         a = self.tm.proxy_dadr
         return d.qvel[a : a + 3]
 
-    def _obs(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
+    def observation(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         p = self.proxy_pos(d)
         return jnp.concatenate(
             [
@@ -106,7 +108,7 @@ class ProxyEnv(TaskEnv):
             ]
         ).astype(jnp.float32)
 
-    def _initial_info(self) -> dict[str, jax.Array]:
+    def initial_info(self) -> dict[str, jax.Array]:
         zero = jnp.zeros((), jnp.float32)
         return {
             "step": jnp.zeros((), jnp.int32),
@@ -157,13 +159,15 @@ class ProxyEnv(TaskEnv):
         )
 
 
-def make(task: TaskConfig | str, **config_overrides: Any) -> ProxyEnv:
-    """``make('pull_drawer', interact_radius=0.2)``: an env with config fields overridden."""
+def make(
+    task: TaskConfig | str, reward: RewardFn | RewardBuilder | None = None, **config_overrides: Any
+) -> ProxyEnv:
+    """``make('pull_drawer', interact_radius=0.1)``: an env with config fields overridden."""
     valid = {f.name for f in dataclasses.fields(ProxyEnvConfig)}
     bad = sorted(set(config_overrides) - valid)
     if bad:
         raise ValueError(f"unknown ProxyEnvConfig field(s) {bad}; valid: {sorted(valid)}")
-    return ProxyEnv(task, ProxyEnvConfig(**config_overrides))
+    return ProxyEnv(task, ProxyEnvConfig(**config_overrides), reward)
 
 
-__all__ = ["ProxyEnv", "ProxyEnvConfig", "ProgressReward", "RewardFn", "make"]
+__all__ = ["ProxyEnv", "ProxyEnvConfig", "make"]

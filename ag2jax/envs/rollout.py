@@ -18,7 +18,7 @@ def rollout(
     state: State,
     steps: int | None = None,
     keep: Callable[[State], object] | None = None,
-):
+) -> tuple[State, object]:
     """Runs ``steps`` (default: the episode length) control steps from ``state``.
 
     Returns (final state, stacked ``keep(state)`` after every step; default: obs, reward,

@@ -1,4 +1,4 @@
-"""brax PPO on the proxy env with the visual reward: training loop glue, checkpoints, eval.
+"""brax PPO on the proxy env with the visual reward: training loop glue and checkpoints.
 
 ``run_ppo`` calls ``brax.training.agents.ppo.train`` with :func:`wrap_for_training` and splits
 training into ``num_checkpoints`` epochs; after each epoch brax's ``policy_params_fn`` hook
@@ -9,12 +9,14 @@ writes an orbax checkpoint ``checkpoints/<step:012d>/`` (brax's PPO checkpoint f
   optimised: ``episode/sum_reward``; ``episode/final_success``), from brax's training-metrics
   logger (one host callback per PPO update, none per env step);
 - ``eval/*``: brax's evaluator on ``eval_env`` (``num_eval_envs`` stochastic-policy episodes,
-  also before training). Success does not depend on the reward, so callers pass an env with the
-  cheap oracle reward here to avoid compiling the renderer and encoder a second time; its
-  ``eval/episode_reward`` is then the ORACLE return. Resuming restores the params of the newest checkpoint (brax's
-``restore_params``) and trains the remaining epochs; the Adam moments and the env states start
-fresh (brax 0.14.2 does not checkpoint them), so a resumed run is not bit-identical to an
-uninterrupted one but runs to the same step count.
+  also before training). Success does not depend on the reward, so callers pass an env with
+  the cheap oracle reward here to avoid compiling the renderer and encoder a second time; its
+  ``eval/episode_reward`` is then the ORACLE return.
+
+Resuming restores the params of the newest checkpoint (brax's ``restore_params``) and trains
+the remaining epochs; the Adam moments and the env states start fresh (brax 0.14.2 does not
+checkpoint them), so a resumed run is not bit-identical to an uninterrupted one but runs to
+the same step count. Policy evaluation after training lives in ``ag2jax.eval.policy``.
 """
 
 from __future__ import annotations
@@ -24,24 +26,22 @@ import pathlib
 from collections.abc import Callable
 from typing import Any
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 from brax.training.agents.ppo import networks as ppo_networks
 from brax.training.agents.ppo import train as ppo_train
 from flax import linen as nn
 
+from ag2jax.config import PPOConfig
 from ag2jax.distributed import check_num_envs
 from ag2jax.rl import compat
-from ag2jax.config import PPOConfig
 from ag2jax.rl.wrappers import wrap_for_training
 
 _ACT = {"elu": nn.elu, "relu": nn.relu, "swish": nn.swish, "tanh": nn.tanh}
 CKPT_DIR = "checkpoints"
 
 
-def network_factory(cfg: PPOConfig):
+def network_factory(cfg: PPOConfig) -> Callable[..., Any]:
     """MLP policy and value nets (``cfg.hidden_layers``, ``cfg.activation``) for brax PPO."""
     hl = tuple(cfg.hidden_layers)
     return functools.partial(
@@ -63,7 +63,7 @@ def list_checkpoints(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Pat
     return sorted(out)
 
 
-def load_params(path: str | pathlib.Path):
+def load_params(path: str | pathlib.Path) -> tuple[Any, Any, Any]:
     """(normalizer, policy, value) params of one checkpoint directory."""
     return tuple(ppo_checkpoint.load(str(path)))
 
@@ -80,7 +80,7 @@ def run_ppo(
     on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None,
     run_evals: bool = True,
     eval_env=None,
-):
+) -> tuple[Callable, Any]:
     """Trains from ``start_step`` to ``cfg.total_steps``; returns ``(make_policy, params)``.
 
     ``start_step`` must be a whole number of epochs (a checkpoint step). ``on_eval(step, m)``
@@ -166,56 +166,8 @@ def _normalizer():
     return running_statistics.normalize
 
 
-def make_policy_fn(env, cfg: PPOConfig):
+def make_policy_fn(env, cfg: PPOConfig) -> Callable:
     """``make_policy(params, deterministic)`` without training (for loading checkpoints)."""
     kw = {"preprocess_observations_fn": _normalizer()} if cfg.normalize_observations else {}
     net = network_factory(cfg)(env.observation_size, env.action_size, **kw)
     return ppo_networks.make_inference_fn(net)
-
-
-def evaluate(env, make_policy, params, episodes: int, seed: int = 0) -> tuple[dict[str, Any], Any]:
-    """``episodes`` parallel episodes with the stochastic policy plus one deterministic one.
-
-    One jitted ``lax.scan`` (the env step, renderer and encoder compile once). Returns
-    (metrics, the deterministic episode's ``mjx.Data`` trajectory [T + 1] for the video):
-    per-episode latched success and return, their means, and the deterministic episode's
-    success (the env's resets are deterministic, so one such episode suffices).
-    """
-    stoch, det = make_policy(params, deterministic=False), make_policy(params, deterministic=True)
-    n = episodes + 1
-    is_det = (jnp.arange(n) == episodes)[:, None]
-
-    def run(key):
-        s0 = jax.vmap(env.reset)(jax.random.split(key, n))
-
-        def body(carry, k):
-            s, ret = carry
-            a = jnp.where(is_det, det(s.obs, k)[0], stoch(s.obs, k)[0])
-            s = jax.vmap(env.step)(s, a)
-            return (s, ret + s.reward), jax.tree.map(lambda x: x[-1], s.pipeline_state)
-
-        (s, ret), traj = jax.lax.scan(
-            body, (s0, jnp.zeros(n)), jax.random.split(key, env.episode_length)
-        )
-        traj = jax.tree.map(lambda a, b: jnp.concatenate([a[-1][None], b]), s0.pipeline_state, traj)
-        return s.info["success"], ret, traj
-
-    succ, ret, traj = jax.jit(run)(jax.random.PRNGKey(seed))
-    succ, ret = np.asarray(succ), np.asarray(ret)
-    return {
-        "episodes": int(episodes),
-        "success_rate": float(succ[:-1].mean()),
-        "successes": int(succ[:-1].sum()),
-        "episode_success": succ[:-1].tolist(),
-        "mean_return": float(ret[:-1].mean()),
-        "episode_return": ret[:-1].tolist(),
-        "deterministic_success": float(succ[-1]),
-        "deterministic_return": float(ret[-1]),
-    }, traj
-
-
-def render_frames(renderer, camera, traj) -> np.ndarray:
-    """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory."""
-    return np.asarray(
-        jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj)
-    )

@@ -17,10 +17,12 @@ Reward modes (one switch, :data:`REWARD_MODES`):
 
 - ``shaped``      R_t above (default).
 - ``similarity``  plain S_t (the paper's "w/o Rew.Shp." ablation).
-- ``oracle``      dense state-based progress (:class:`OracleReward`): task progress in [0, 1]
-                  plus a reach term, ``R = progress + w (1 if attached else exp(-d / d0))``
-                  with d the proxy's distance to the nearest attach point. Uses privileged
-                  simulator state: an upper bound for sanity checks ONLY, never a result.
+- ``oracle``      dense state-based progress (``ag2jax.envs.OracleReward``: task progress
+                  plus a reach term). Uses privileged simulator state: an upper bound for
+                  sanity checks ONLY, never a result.
+
+The mode is validated where a run's config is built (``ag2jax.config.check_reward_mode``)
+and by :func:`make_reward`, the one constructor of rewards.
 """
 
 from __future__ import annotations
@@ -33,40 +35,15 @@ import jax.numpy as jnp
 import numpy as np
 from mujoco import mjx
 
+from ag2jax.config import check_reward_mode
+from ag2jax.envs.base import OracleReward, RewardBuilder, RewardFn, TaskEnv
 from ag2jax.render.goal import render_goal
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.vision.resnet import EncoderConfig, embed
 
-REWARD_MODES = ("shaped", "similarity", "oracle")
+VISUAL_MODES = ("shaped", "similarity")
 _BETA_EPS = 1e-6  # absolute |beta| floor
 _BETA_REL_EPS = 1e-3  # |beta| floor relative to ||z_g|| (float noise guard, see VisualReward)
-
-
-class OracleReward:
-    """ORACLE (privileged state): ``progress(x) + w * (1 if attached else exp(-d / d0))``.
-
-    ``ProgressReward`` alone is zero until the proxy attaches and moves the object; the
-    reach term makes it dense. For sanity checks and upper bounds only.
-    """
-
-    name = "oracle"
-
-    def __init__(self, reach_weight: float = 0.5, reach_scale: float = 0.1):
-        self.reach_weight, self.reach_scale = float(reach_weight), float(reach_scale)
-
-    def reset(self, env, data):
-        return {}
-
-    def __call__(self, env, data, info):
-        d = jnp.min(jnp.linalg.norm(env.attach_world(data) - env.proxy_pos(data)[None], axis=-1))
-        reach = jnp.where(info["phase"] > 0.5, 1.0, jnp.exp(-d / self.reach_scale))
-        return env.task.progress(env.object_state(data)) + self.reach_weight * reach, {}
-
-
-def check_mode(mode: str) -> str:
-    if mode not in REWARD_MODES:
-        raise ValueError(f"unknown reward mode {mode!r}; valid: {list(REWARD_MODES)}")
-    return mode
 
 
 def shaped_reward(
@@ -82,10 +59,11 @@ def shaped_reward(
 class VisualReward:
     """``RewardFn`` for :class:`ag2jax.envs.ProxyEnv`: render -> embed -> S_t -> reward.
 
-    Build it with :func:`make_reward`. Per env (vmap adds the batch axis): ``reset`` stores
-    ``beta = S_0`` and ``similarity`` in ``info``; ``__call__`` returns the step reward and the
-    new ``similarity``. The env computes its start state's reset entries once (see
-    ``TaskEnv._start_info``), so the NaN guard does not render a second frame per step.
+    Build it with :func:`make_reward` (the env calls the builder while it is constructed).
+    Per env (vmap adds the batch axis): ``reset`` stores ``beta = S_0`` and ``similarity`` in
+    ``info``; ``__call__`` returns the step reward and the new ``similarity``. The env computes
+    its start state's reset entries once (``TaskEnv._start_info0``), so the NaN guard does not
+    render a second frame per step.
 
     Numerical guard: |beta| is floored at ``eps = max(1e-6, 1e-3 ||z_g||)``. The same frame
     embedded in two differently fused XLA graphs differs by float noise (~1e-7 ||z||); for an
@@ -104,8 +82,8 @@ class VisualReward:
         mode: str = "shaped",
         alpha: float = 3.0,
     ):
-        if check_mode(mode) == "oracle":
-            raise ValueError("VisualReward is for 'shaped'/'similarity'; 'oracle' is OracleReward")
+        if mode not in VISUAL_MODES:
+            raise ValueError(f"VisualReward mode must be one of {list(VISUAL_MODES)}, got {mode!r}")
         if alpha < 0:
             raise ValueError(f"reward alpha must be >= 0, got {alpha}")
         self.name, self.mode, self.alpha = mode, mode, float(alpha)
@@ -123,7 +101,7 @@ class VisualReward:
         z = self.embed_frame(self.renderer.render(data, self.camera).rgb)
         return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
 
-    def reset(self, env, data):
+    def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]:
         s0 = self.similarity(data)
         return {"beta": s0, "similarity": s0}
 
@@ -134,30 +112,36 @@ class VisualReward:
 
 
 def make_reward(
-    env,
     mode: str = "shaped",
     camera: str = "front",
     encoder: tuple[Mapping[str, Any], EncoderConfig] | None = None,
     image_size: int = 128,
     alpha: float = 3.0,
-    caster: str = "mjx",
-):
-    """The reward function of ``mode`` for ``env``'s task, plus the goal image (or None).
+    goal_rgb: np.ndarray | None = None,
+) -> RewardFn | RewardBuilder:
+    """The reward of ``mode``, to pass as an env's ``reward`` argument.
 
-    ``caster`` is the renderer's ray caster (``RenderConfig.caster``: 'mjx' or 'fused').
-
-    Returns ``(reward_fn, goal_rgb)``; assign ``env.reward_fn = reward_fn`` before jitting.
-    ``oracle`` needs no encoder and returns ``(OracleReward(), None)``.
+    ``oracle`` is :class:`OracleReward` (no encoder). The visual modes return a builder: the
+    env under construction calls it, and it renders the goal image with the env's renderer at
+    ``image_size`` px from ``camera`` (agent hidden) unless ``goal_rgb`` (uint8 [H, W, 3] at
+    that size) is given, embeds it once and returns the :class:`VisualReward`, which keeps
+    the image as ``goal_rgb``.
     """
-    check_mode(mode)
-    cam = env.task.camera(camera)
+    check_reward_mode(mode)
     if mode == "oracle":
-        return OracleReward(), None
+        return OracleReward()
     if encoder is None:
         raise ValueError(f"reward mode {mode!r} needs an encoder (variables, EncoderConfig)")
     variables, enc_cfg = encoder
-    rcfg = RenderConfig(height=image_size, width=image_size, caster=caster)
-    goal = render_goal(env, camera, rcfg)
-    z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
-    rf = VisualReward(env.renderer(rcfg), cam, variables, enc_cfg, z_goal, mode, alpha)
-    return rf, np.asarray(goal)
+
+    def build(env: TaskEnv) -> VisualReward:
+        rcfg = RenderConfig(height=image_size, width=image_size)
+        goal = render_goal(env, camera, rcfg) if goal_rgb is None else np.asarray(goal_rgb)
+        z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
+        rf = VisualReward(
+            env.renderer(rcfg), env.task.camera(camera), variables, enc_cfg, z_goal, mode, alpha
+        )
+        rf.goal_rgb = np.asarray(goal)
+        return rf
+
+    return build

@@ -87,7 +87,7 @@ def box(
     group: int = SCENE_GROUP,
     mass: float | None = None,
     quat: Sequence[float] | None = None,
-):
+) -> mujoco.MjsGeom:
     """Adds a box with half-sizes ``half`` at ``pos`` (body frame)."""
     if min(half) <= 0:
         raise ValueError(f"box {name!r}: half-sizes must be positive, got {tuple(half)}")
@@ -107,7 +107,7 @@ def capsule(
     collide: bool = False,
     group: int = SCENE_GROUP,
     mass: float | None = None,
-):
+) -> mujoco.MjsGeom:
     """Adds a capsule between points ``p0`` and ``p1`` (body frame)."""
     g = body.add_geom(type=_GEOM.mjGEOM_CAPSULE, fromto=list(p0) + list(p1), size=[radius, 0, 0])
     return _geom_common(g, name, material, collide, group, mass)
@@ -122,14 +122,14 @@ def sphere(
     collide: bool = False,
     group: int = SCENE_GROUP,
     mass: float | None = None,
-):
+) -> mujoco.MjsGeom:
     g = body.add_geom(type=_GEOM.mjGEOM_SPHERE, pos=list(pos), size=[radius, 0, 0])
     return _geom_common(g, name, material, collide, group, mass)
 
 
 def floor(
     spec: mujoco.MjSpec, half_extent: float = 3.0, material: str = "floor", collide: bool = False
-):
+) -> mujoco.MjsGeom:
     g = spec.worldbody.add_geom(type=_GEOM.mjGEOM_PLANE, size=[half_extent, half_extent, 0.1])
     return _geom_common(g, "floor", material, collide, SCENE_GROUP, None)
 
@@ -143,7 +143,7 @@ def add_joint(
     damping: float,
     frictionloss: float,
     pos: Sequence[float] = (0, 0, 0),
-):
+) -> mujoco.MjsJoint:
     """Adds a limited slide or hinge joint (the articulated task part)."""
     types = {"slide": mujoco.mjtJoint.mjJNT_SLIDE, "hinge": mujoco.mjtJoint.mjJNT_HINGE}
     if kind not in types:

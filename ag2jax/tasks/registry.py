@@ -233,7 +233,8 @@ def names() -> list[str]:
 
 
 def get(name: str, **overrides) -> TaskConfig:
-    """The task called ``name``, optionally with fields replaced (``get('pull_drawer', tol=0.1)``)."""
+    """The task called ``name``, optionally with fields replaced
+    (``get('pull_drawer', tol=0.1)``)."""
     if name not in _TASKS:
         raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(names())}")
     task = _TASKS[name]

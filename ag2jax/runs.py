@@ -1,0 +1,145 @@
+"""A training run's directory: its name, its stored config, and its metrics log.
+
+Layout of ``<out_dir>/<task>-<camera>-s<seed>-<reward>`` (suffixed ``-1``, ``-2``, ... if
+taken; never overwritten): ``config.json`` (resolved config), ``goal.png``,
+``checkpoints/<step>/`` (orbax), ``metrics.csv`` + ``tb/`` (tensorboard), ``curve.png``
+(reward and success vs env steps), ``eval.mp4`` (deterministic policy, agent visible),
+``proxy_trajectory.npz`` and ``summary.json`` (success over the evaluation episodes).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import time
+from collections.abc import Callable
+from typing import Any
+
+from ag2jax.config import TrainConfig
+from ag2jax.io import format_duration, plot_training_curve, read_float_csv, write_csv
+
+# reward, train_success: training episodes (the reward being optimised); success, progress:
+# brax evaluation episodes (stochastic policy) on the same task.
+CSV_FIELDS = ("step", "reward", "train_success", "success", "progress", "sps", "elapsed_s")
+CONFIG_FILE = "config.json"
+METRICS_FILE = "metrics.csv"
+
+
+def new_run_dir(cfg: TrainConfig) -> pathlib.Path:
+    """A fresh directory under ``cfg.out_dir`` (an existing one is never reused)."""
+    base = cfg.run_name or f"{cfg.task.name}-{cfg.camera}-s{cfg.seed}-{cfg.reward}"
+    root = pathlib.Path(cfg.out_dir).resolve()
+    root.mkdir(parents=True, exist_ok=True)
+    for i in range(10_000):
+        p = root / (base if i == 0 else f"{base}-{i}")
+        try:
+            p.mkdir()
+            return p
+        except FileExistsError:
+            continue
+    raise FileExistsError(f"no free run directory name for {base!r} under {root}")
+
+
+def write_run_config(
+    run_dir: pathlib.Path,
+    cfg: TrainConfig,
+    encoder_path: pathlib.Path | None,
+    encoder_cfg: Any,
+    device: str,
+) -> None:
+    """``config.json``: the config (with the encoder actually used) and derived sizes."""
+    stored = {
+        **cfg.to_dict(),
+        "encoder": str(encoder_path) if encoder_path else cfg.encoder,
+        "_resolved": {
+            "total_steps": cfg.ppo.total_steps,
+            "steps_per_epoch": cfg.ppo.steps_per_epoch,
+            "device": device,
+            "encoder_config": dataclasses.asdict(encoder_cfg) if encoder_cfg else None,
+        },
+    }
+    (run_dir / CONFIG_FILE).write_text(json.dumps(stored, indent=2) + "\n")
+
+
+def read_run_config(run_dir: pathlib.Path) -> TrainConfig:
+    """The :class:`TrainConfig` stored in ``run_dir`` (``FileNotFoundError`` if none)."""
+    path = run_dir / CONFIG_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"--resume {run_dir}: not a run directory (no {CONFIG_FILE})")
+    return TrainConfig.from_dict(json.loads(path.read_text()))
+
+
+def metrics_row(step: int, m: dict[str, float], elapsed: float, T: int) -> dict[str, float]:
+    """One ``metrics.csv`` row from brax's metrics of an epoch (``T``: episode length)."""
+    nan = float("nan")
+    return {
+        "step": step,
+        "reward": m.get("episode/sum_reward", nan),
+        "train_success": m.get("episode/final_success", nan),
+        "success": m.get("eval/episode_final_success", nan),
+        "progress": m.get("eval/episode_progress", nan) / T,
+        "sps": m.get("training/sps", nan),
+        "elapsed_s": elapsed,
+    }
+
+
+class MetricsLog:
+    """Receives brax's metrics after every epoch: appends a ``metrics.csv`` row (the file is
+    rewritten atomically), writes tensorboard scalars and prints one progress line. On
+    resume it keeps the rows up to the restored checkpoint's step and the elapsed time."""
+
+    def __init__(
+        self,
+        run_dir: pathlib.Path,
+        cfg: TrainConfig,
+        episode_length: int,
+        start_step: int,
+        log: Callable[[str], None],
+    ):
+        from tensorboardX import SummaryWriter
+
+        self.run_dir, self.cfg, self.T, self.start_step, self.log = (
+            run_dir,
+            cfg,
+            episode_length,
+            start_step,
+            log,
+        )
+        self.rows = read_float_csv(run_dir / METRICS_FILE, start_step)
+        self.history: list[dict[str, float]] = []
+        self.elapsed0 = self.rows[-1]["elapsed_s"] if self.rows else 0.0
+        self.t0 = time.time()
+        self.tb = SummaryWriter(str(run_dir / "tb"))
+
+    @property
+    def wall_s(self) -> float:
+        """Seconds of training so far, earlier sessions of a resumed run included."""
+        return self.elapsed0 + time.time() - self.t0
+
+    def on_eval(self, step: int, m: dict[str, float]) -> None:
+        if self.rows and step <= self.rows[-1]["step"]:
+            return  # the restored checkpoint's step is already logged
+        el = time.time() - self.t0
+        row = metrics_row(step, m, self.elapsed0 + el, self.T)
+        self.rows.append(row)
+        self.history.append({"step": step, **m})
+        for k, v in m.items():
+            self.tb.add_scalar(k, v, step)
+        self.tb.flush()
+        write_csv(self.run_dir / METRICS_FILE, self.rows, CSV_FIELDS)
+        done, total = step - self.start_step, self.cfg.ppo.total_steps
+        eta = format_duration(el / done * (total - step)) if done > 0 else "(compiling)"
+        self.log(
+            f"[{step:>9d}/{total}] reward {row['reward']:8.3f}  success {row['success']:.2f} "
+            f"(train {row['train_success']:.2f})  {row['sps']:8.0f} steps/s  "
+            f"elapsed {format_duration(self.elapsed0 + el)}  ETA {eta}"
+        )
+
+    def close(self) -> None:
+        """Closes tensorboard and draws ``curve.png``."""
+        self.tb.close()
+        c = self.cfg
+        plot_training_curve(
+            self.rows, self.run_dir / "curve.png", f"{c.task.name} / {c.camera} / {c.reward}"
+        )
