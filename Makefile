@@ -11,7 +11,7 @@ PROFILE ?= gpu
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
 
-.PHONY: install test train benchmark pretrain clean-cache
+.PHONY: install lint test train benchmark pretrain clean-cache
 
 install: $(STAMP)
 
@@ -21,7 +21,11 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[test]'
 	touch $(STAMP)
 
-test: $(STAMP)
+lint: $(STAMP)
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+
+test: lint
 	$(PY) -m pytest -q tests
 
 train: $(STAMP)
@@ -31,7 +35,7 @@ pretrain: $(STAMP)
 	$(PY) -m ag2jax pretrain --profile $(PROFILE)
 
 benchmark: $(STAMP)
-	$(PY) benchmarks/throughput.py
+	$(PY) benchmarks/run_all.py --out benchmarks/results/run_$(shell date +%Y-%m-%d)
 
 clean-cache:
 	rm -rf .cache/jax
