@@ -185,8 +185,8 @@ def test_cli_errors(capsys, tmp_path):
 
 def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):
     """orbax refuses relative checkpoint paths: a relative --out must still work."""
-    from ag2jax.runs import new_run_dir
     from ag2jax.config import load_config
+    from ag2jax.runs import new_run_dir
 
     monkeypatch.chdir(tmp_path)
     cfg = load_config("pull_drawer", "cpu", {"out_dir": "runs"})
