@@ -11,10 +11,19 @@ Data flows top to bottom through the sub-packages (imports point down only):
     api       train(cfg)    runs  run directories    io  file writers    cli/  subcommands
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from ag2jax.api import TrainResult
+    from ag2jax.config import TrainConfig
+    from ag2jax.tasks.config import TaskConfig
+
 __version__ = "0.1.0"
 
 
-def train(task_cfg=None, **kwargs):  # noqa: ANN201 - lazy: the result type lives in api
+def train(task_cfg: TrainConfig | TaskConfig | str | None = None, **kwargs) -> TrainResult:
     """``ag2jax.train(TrainConfig | task name, resume=None) -> TrainResult`` (see ag2jax.api)."""
     from ag2jax.api import train as _train
 

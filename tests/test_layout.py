@@ -100,3 +100,32 @@ def test_modules_stay_small():
         m: n for m, p in _modules().items() if (n := len(p.read_text().splitlines())) > MAX_LINES
     }
     assert not long, f"modules over {MAX_LINES} lines: {long}"
+
+
+def _public_functions(tree: ast.Module):
+    """Module-level functions and class methods whose names have no leading underscore."""
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            yield node.name, node
+        elif isinstance(node, ast.ClassDef):
+            for sub in node.body:
+                if isinstance(sub, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    yield f"{node.name}.{sub.name}", sub
+
+
+def test_public_functions_are_typed():
+    missing = []
+    for mod, path in _modules().items():
+        for name, fn in _public_functions(ast.parse(path.read_text())):
+            if name.split(".")[-1].startswith("_"):
+                continue
+            a = fn.args
+            params = [
+                p for p in a.posonlyargs + a.args + a.kwonlyargs if p.arg not in ("self", "cls")
+            ]
+            untyped = [p.arg for p in params if p.annotation is None]
+            if untyped or fn.returns is None:
+                missing.append(
+                    f"{mod}.{name}({', '.join(untyped)})" + ("" if fn.returns else " ->")
+                )
+    assert not missing, f"public functions without type hints: {missing}"

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import argparse
 import pathlib
 
 
-def add_subcommand(sub) -> None:
+def add_subcommand(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("goal-images", help="render a task's goal images (agent hidden) to PNG")
     p.add_argument("--task", required=True)
     p.add_argument("--out", required=True, help="directory; goal_<camera>.png is written there")
@@ -15,7 +16,7 @@ def add_subcommand(sub) -> None:
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     from ag2jax import envs
     from ag2jax.render.goal import save_goal_images
     from ag2jax.render.raycast import RenderConfig

@@ -21,7 +21,7 @@ _RESUME_EXCLUSIVE = (
 )
 
 
-def add_subcommand(subparsers) -> argparse.ArgumentParser:
+def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "train",
         help="train PPO with the visual goal reward",

@@ -141,7 +141,7 @@ class TaskEnv(Env):
         att = self.attach_world(d)
         return att[jnp.argmin(jnp.linalg.norm(att - p[None], axis=-1))]
 
-    def time_feature(self, info) -> jax.Array:
+    def time_feature(self, info: dict[str, jax.Array]) -> jax.Array:
         """t / T in [0, 1]: grows to the very end of the episode."""
         return (info["step"].astype(jnp.float32) / self.episode_length)[None]
 

@@ -4,15 +4,20 @@ the frames of the deterministic episode for the run's video."""
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+if TYPE_CHECKING:
+    from ag2jax.envs.base import TaskEnv
+    from ag2jax.render.raycast import RayRenderer
+    from ag2jax.tasks.config import Camera
+
 
 def evaluate(
-    env, make_policy: Callable, params: Any, episodes: int, seed: int = 0
+    env: TaskEnv, make_policy: Callable, params: Any, episodes: int, seed: int = 0
 ) -> tuple[dict[str, Any], Any]:
     """``episodes`` parallel episodes with the stochastic policy plus one deterministic one.
 
@@ -54,7 +59,7 @@ def evaluate(
     }, traj
 
 
-def render_frames(renderer, camera, traj) -> np.ndarray:
+def render_frames(renderer: RayRenderer, camera: Camera, traj: Any) -> np.ndarray:
     """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory."""
     return np.asarray(
         jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj)

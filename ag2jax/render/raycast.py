@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from jax.typing import ArrayLike
 from mujoco import mjx
 
 from ag2jax.render.camera import camera_basis, ray_directions
@@ -156,7 +157,11 @@ class RayRenderer:
         return self._static_layer
 
     def with_arrays(
-        self, mx: mjx.Model | None = None, albedo=None, geom_size=None, light=None
+        self,
+        mx: mjx.Model | None = None,
+        albedo: ArrayLike | None = None,
+        geom_size: ArrayLike | None = None,
+        light: ArrayLike | None = None,
     ) -> RayRenderer:
         """A copy rendering with (possibly traced) arrays swapped in, for procedural scenes.
 
@@ -193,7 +198,9 @@ class RayRenderer:
         dirs = jnp.broadcast_to(dirs, origins.shape)
         return jax.vmap(lambda o, v: mjx.ray(self.mx, d, o, v, self.groups))(origins, dirs)
 
-    def render_rays(self, d: mjx.Data, origin, dirs, forward) -> Frame:
+    def render_rays(
+        self, d: mjx.Data, origin: jax.Array, dirs: jax.Array, forward: jax.Array
+    ) -> Frame:
         """Renders rays ``dirs`` [H*W, 3] from ``origin`` [3] for one env's data, casting
         every visible geom."""
         if self.one_pass(len(self.geom_ids)):
@@ -204,7 +211,15 @@ class RayRenderer:
         dist, gid = self._cast(d, origin, dirs)
         return self.shade(d, origin, dirs, forward, dist, gid)
 
-    def shade(self, d: mjx.Data, origin, dirs, forward, dist, gid) -> Frame:
+    def shade(
+        self,
+        d: mjx.Data,
+        origin: jax.Array,
+        dirs: jax.Array,
+        forward: jax.Array,
+        dist: jax.Array,
+        gid: jax.Array,
+    ) -> Frame:
         """The frame of primary hits (``dist``, ``gid`` [H*W]; gid -1: miss) of rays ``dirs``
         [H*W, 3] from ``origin`` [3]: lambert = max(0, n . l) with n the geom's outward normal
         at the hit turned to face the camera; 0 where a shadow ray hits a geom (shadows)."""
@@ -223,7 +238,14 @@ class RayRenderer:
             lambert = jnp.where(sdist > 1e-3, 0.0, lambert)
         return self.frame(dirs, forward, dist, gid, lambert)
 
-    def frame(self, dirs, forward, dist, gid, lambert) -> Frame:
+    def frame(
+        self,
+        dirs: jax.Array,
+        forward: jax.Array,
+        dist: jax.Array,
+        gid: jax.Array,
+        lambert: jax.Array,
+    ) -> Frame:
         """rgb = albedo (ambient + (1 - ambient) lambert), depth = dist (dirs . forward) and
         id of the hits (gid -1: miss: background, +inf, -1), as [H, W] images."""
         cfg = self.cfg
@@ -251,7 +273,7 @@ class RayRenderer:
             self._views[key] = CameraView(self, cam)
         return self._views[key]
 
-    def render_pose(self, d: mjx.Data, pos, lookat, fovy) -> Frame:
+    def render_pose(self, d: mjx.Data, pos: ArrayLike, lookat: ArrayLike, fovy: ArrayLike) -> Frame:
         """One env, a camera pose given as (traced) arrays: for camera jitter."""
         dirs = ray_directions(pos, lookat, fovy, self.cfg.height, self.cfg.width)
         fwd, _, _ = camera_basis(pos, lookat)

@@ -101,7 +101,9 @@ def parallel_grasp(
     return ParallelGrasp(np.asarray(point, float), best[0], float(best[1]), n, pregrasp)
 
 
-def handle_frames_at(task: TaskConfig, x) -> tuple[np.ndarray, np.ndarray]:
+def handle_frames_at(
+    task: TaskConfig, x: np.ndarray | tuple[float, ...]
+) -> tuple[np.ndarray, np.ndarray]:
     """(main attach point (world), outward normal) with the object at state ``x``."""
     m, tm = compile_task(task)
     d = mujoco.MjData(m)

@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import pathlib
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import jax
 
 from ag2jax.retarget.trajectory import ProxyTrajectory, record_proxy_trajectory
+
+if TYPE_CHECKING:
+    from ag2jax.envs.base import TaskEnv
 
 
 def brax_policy(make_policy: Callable, params: Any, seed: int = 0) -> Callable:
@@ -29,7 +32,7 @@ def brax_policy(make_policy: Callable, params: Any, seed: int = 0) -> Callable:
 
 
 def save_policy_trajectory(
-    env, make_policy: Callable, params: Any, run_dir: str | pathlib.Path, seed: int = 0
+    env: TaskEnv, make_policy: Callable, params: Any, run_dir: str | pathlib.Path, seed: int = 0
 ) -> pathlib.Path:
     """Records the deterministic policy's episode to ``RUN_DIR/proxy_trajectory.npz``."""
     traj: ProxyTrajectory = record_proxy_trajectory(env, brax_policy(make_policy, params, seed))
@@ -38,7 +41,7 @@ def save_policy_trajectory(
 
 def after_train(
     run_dir: str | pathlib.Path,
-    env,
+    env: TaskEnv,
     make_policy: Callable,
     params: Any,
     retarget: bool = False,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -56,7 +57,7 @@ def replay(
     p: RobotPlan,
     weld_tolerance: float = 0.02,
     every: int = 0,
-    on_frame=None,
+    on_frame: Callable[[mujoco.MjData], None] | None = None,
     grasp_mode: str = "weld",
 ) -> ReplayResult:
     """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps.

@@ -137,7 +137,7 @@ def _set_object(m, d, task: TaskConfig, x) -> None:
 def grasp_at(
     task: TaskConfig,
     m: mujoco.MjModel,
-    object_qpos,
+    object_qpos: np.ndarray | tuple[float, ...],
     attach_idx: int,
     ref_rot: np.ndarray,
     pregrasp: float,

@@ -11,9 +11,13 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import jax
 import numpy as np
+
+if TYPE_CHECKING:
+    from ag2jax.envs.base import TaskEnv
 
 FILENAME = "proxy_trajectory.npz"
 
@@ -83,7 +87,9 @@ def _row(env, state) -> dict:
     }
 
 
-def record_proxy_trajectory(env, policy: Callable, rng: jax.Array | None = None) -> ProxyTrajectory:
+def record_proxy_trajectory(
+    env: TaskEnv, policy: Callable, rng: jax.Array | None = None
+) -> ProxyTrajectory:
     """Rolls ``policy(state) -> action`` for one episode of ``env`` (a ProxyEnv) and records it."""
     from ag2jax.envs.rollout import rollout
 

@@ -24,7 +24,7 @@ from __future__ import annotations
 import functools
 import pathlib
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from brax.training.agents.ppo import checkpoint as ppo_checkpoint
@@ -36,6 +36,9 @@ from ag2jax.config import PPOConfig
 from ag2jax.distributed import check_num_envs
 from ag2jax.rl import compat
 from ag2jax.rl.wrappers import wrap_for_training
+
+if TYPE_CHECKING:
+    from brax.envs.base import Env
 
 _ACT = {"elu": nn.elu, "relu": nn.relu, "swish": nn.swish, "tanh": nn.tanh}
 CKPT_DIR = "checkpoints"
@@ -69,7 +72,7 @@ def load_params(path: str | pathlib.Path) -> tuple[Any, Any, Any]:
 
 
 def run_ppo(
-    env,
+    env: Env,
     cfg: PPOConfig,
     seed: int,
     run_dir: pathlib.Path,
@@ -79,7 +82,7 @@ def run_ppo(
     on_eval: Callable[[int, dict], None] = lambda s, m: None,
     on_checkpoint: Callable[[int, pathlib.Path], None] = lambda s, p: None,
     run_evals: bool = True,
-    eval_env=None,
+    eval_env: Env | None = None,
 ) -> tuple[Callable, Any]:
     """Trains from ``start_step`` to ``cfg.total_steps``; returns ``(make_policy, params)``.
 
@@ -166,7 +169,7 @@ def _normalizer():
     return running_statistics.normalize
 
 
-def make_policy_fn(env, cfg: PPOConfig) -> Callable:
+def make_policy_fn(env: Env, cfg: PPOConfig) -> Callable:
     """``make_policy(params, deterministic)`` without training (for loading checkpoints)."""
     kw = {"preprocess_observations_fn": _normalizer()} if cfg.normalize_observations else {}
     net = network_factory(cfg)(env.observation_size, env.action_size, **kw)

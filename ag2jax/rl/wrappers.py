@@ -22,6 +22,8 @@ It also provides what brax's trainer and ``EvalWrapper`` read: ``info['steps']``
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State, Wrapper
@@ -97,7 +99,10 @@ class AutoResetTrainingWrapper(Wrapper):
 
 
 def wrap_for_training(
-    env: Env, episode_length: int = 75, action_repeat: int = 1, randomization_fn=None
+    env: Env,
+    episode_length: int = 75,
+    action_repeat: int = 1,
+    randomization_fn: Callable | None = None,
 ) -> AutoResetTrainingWrapper:
     """``wrap_env_fn`` for ``brax.training.agents.ppo.train`` (same keyword signature)."""
     if action_repeat != 1:

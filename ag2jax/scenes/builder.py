@@ -78,7 +78,7 @@ def _geom_common(geom, name: str, material: str, collide: bool, group: int, mass
 
 
 def box(
-    body,
+    body: mujoco.MjsBody,
     name: str,
     pos: Sequence[float],
     half: Sequence[float],
@@ -98,7 +98,7 @@ def box(
 
 
 def capsule(
-    body,
+    body: mujoco.MjsBody,
     name: str,
     p0: Sequence[float],
     p1: Sequence[float],
@@ -114,7 +114,7 @@ def capsule(
 
 
 def sphere(
-    body,
+    body: mujoco.MjsBody,
     name: str,
     pos: Sequence[float],
     radius: float,
@@ -135,7 +135,7 @@ def floor(
 
 
 def add_joint(
-    body,
+    body: mujoco.MjsBody,
     name: str,
     kind: str,
     axis: Sequence[float],

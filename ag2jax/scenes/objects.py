@@ -317,7 +317,7 @@ FAMILIES: dict[str, tuple[type, Callable[[mujoco.MjSpec, object], None]]] = {
 }
 
 
-def build_family(spec: mujoco.MjSpec, family: str, params=None) -> None:
+def build_family(spec: mujoco.MjSpec, family: str, params: object | None = None) -> None:
     """Adds object family ``family`` (with ``params`` or its defaults) to ``spec``."""
     if family not in FAMILIES:
         raise ValueError(f"unknown object family {family!r}; valid: {sorted(FAMILIES)}")

@@ -42,7 +42,9 @@ class TaskModel:
     qpos0: np.ndarray  # [nq] start state (object at init, proxy at proxy_start)
 
 
-def build_spec(task: TaskConfig, gains: ProxyGains = ProxyGains(), params=None) -> mujoco.MjSpec:
+def build_spec(
+    task: TaskConfig, gains: ProxyGains = ProxyGains(), params: object | None = None
+) -> mujoco.MjSpec:
     """The task's scene (floor, object family, proxy) as an `MjSpec`.
 
     ``params`` replaces the family parameters (procedural variants for demo videos).
@@ -93,7 +95,7 @@ def attach_points(m: mujoco.MjModel, body: int, specs: tuple[AttachSpec, ...]) -
 
 
 def compile_task(
-    task: TaskConfig, gains: ProxyGains = ProxyGains(), params=None
+    task: TaskConfig, gains: ProxyGains = ProxyGains(), params: object | None = None
 ) -> tuple[mujoco.MjModel, TaskModel]:
     """Compiles the scene and returns (MjModel, TaskModel)."""
     spec = build_spec(task, gains, params)
