@@ -7,6 +7,8 @@ TASK   ?= pull_drawer
 CAMERA ?= front
 SEED   ?= 0
 PROFILE ?= gpu
+# pytest workers: test files are spread over them (CI has 2 cores; compiles are single-threaded)
+TEST_WORKERS ?= 2
 # Persistent XLA compilation cache shared by tests, training and benchmarks.
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
@@ -26,7 +28,7 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 
 test: lint
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
 
 train: $(STAMP)
 	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED)

@@ -92,9 +92,9 @@ def train(
     )
     metrics.close()
 
-    summary = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
+    summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
     summary["wall_s"] = metrics.wall_s
-    record_proxy_episode(cfg, eval_env, make_policy, params, run_dir, summary, log)
+    record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(
         f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} episodes "
@@ -233,13 +233,13 @@ def evaluate_run(
     params: Any,
     run_dir: pathlib.Path,
     log: Log,
-) -> dict[str, Any]:
+) -> tuple[dict[str, Any], Any]:
     """Evaluates the final policy, writes ``eval.mp4`` (a new name if one exists) and returns
-    the summary's evaluation entries."""
+    the summary's evaluation entries and the deterministic episode (stacked ``State``)."""
     log(f"evaluating {cfg.eval_episodes} episodes ...")
-    ev, traj = evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
+    ev, episode = evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
     renderer = env.renderer(RenderConfig(cfg.video_size, cfg.video_size, show_agent=True))
-    frames = render_frames(renderer, env.task.camera(cfg.camera), traj)
+    frames = render_frames(renderer, env.task.camera(cfg.camera), episode.pipeline_state)
     video = run_dir / "eval.mp4"
     if video.exists():
         video = run_dir / f"eval-{int(time.time())}.mp4"
@@ -258,25 +258,26 @@ def evaluate_run(
         "run_dir": str(run_dir),
         "video": video.name,
         "agent": cfg.agent,
-    }
+    }, episode
 
 
 def record_proxy_episode(
     cfg: TrainConfig,
     eval_env: TaskEnv,
-    make_policy: Callable,
-    params: Any,
+    episode: Any,
     run_dir: pathlib.Path,
     summary: dict[str, Any],
     log: Log,
 ) -> None:
-    """Keeps the proxy episode (so `ag2jax retarget RUN_DIR` works later) and, for
-    ``cfg.retarget``, retargets it to the Panda now (into ``summary['retarget']``)."""
+    """Keeps the deterministic proxy episode (so `ag2jax retarget RUN_DIR` works later) and,
+    for ``cfg.retarget``, retargets it to the Panda now (into ``summary['retarget']``)."""
     if cfg.agent != "proxy":
         return
     from ag2jax.retarget.hooks import after_train
+    from ag2jax.retarget.trajectory import trajectory_from_states
 
-    rt = after_train(run_dir, eval_env, make_policy, params, retarget=cfg.retarget, log=log)
+    traj = trajectory_from_states(eval_env, episode)
+    rt = after_train(run_dir, traj, retarget=cfg.retarget, log=log)
     summary["proxy_trajectory"] = "proxy_trajectory.npz"
     if cfg.retarget:
         summary["retarget"] = rt

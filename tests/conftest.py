@@ -17,3 +17,10 @@ jax.config.update(
     "jax_persistent_cache_min_compile_time_secs",
     float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"]),
 )
+
+
+def pytest_collection_modifyitems(config, items):
+    """Test files holding a ``slow`` test run first: ``make test`` spreads files over two
+    workers (``-n 2 --dist loadfile``), and a long file started last would finish alone."""
+    slow = {it.path for it in items if it.get_closest_marker("slow")}
+    items.sort(key=lambda it: it.path not in slow)  # stable: file order kept otherwise

@@ -119,6 +119,7 @@ def _run_two_process_job(out_dir: pathlib.Path) -> list[dict]:
     return [_last_json(out) for out, _ in outputs]
 
 
+@pytest.mark.slow
 def test_two_process_pretraining_matches_single_process(tmp_path):
     sys.path.insert(0, str(_HERE))
     try:

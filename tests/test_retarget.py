@@ -174,6 +174,7 @@ def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
     assert main(["retarget", str(tmp_path / "missing")]) == 2
 
 
+@pytest.mark.slow
 def test_franka_env_jits_on_cpu_with_two_envs():
     from ag2jax.envs.franka import FrankaEnv
 
@@ -199,10 +200,11 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
     """A policy that never attaches: the trajectory is saved, retargeting reports why not."""
     from ag2jax import envs
     from ag2jax.retarget.hooks import after_train
+    from ag2jax.retarget.trajectory import record_proxy_trajectory
 
     env = envs.make("pull_drawer")
-    idle = lambda params, deterministic: lambda obs, key: (jnp.zeros((obs.shape[0], 3)), {})  # noqa: E731
-    res = after_train(tmp_path, env, idle, None, retarget=True, video=False, log=lambda m: None)
+    idle = record_proxy_trajectory(env, lambda s: jnp.zeros(3))
+    res = after_train(tmp_path, idle, retarget=True, video=False, log=lambda m: None)
     traj = ProxyTrajectory.load(tmp_path)
     assert traj.switch_step is None and not traj.proxy_success
     assert res["robot_success"] is False and "never attaches" in res["error"]

@@ -42,6 +42,7 @@ def _artefacts(run: pathlib.Path):
     assert any((run / "checkpoints").iterdir())
 
 
+@pytest.mark.slow
 def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     from ag2jax.api import train
 
@@ -79,6 +80,7 @@ ORACLE = dict(
 )
 
 
+@pytest.mark.slow
 def test_oracle_ppo_improves_success(tmp_path):
     from ag2jax.api import train
 
@@ -106,6 +108,7 @@ def test_oracle_ppo_improves_success(tmp_path):
         assert (res.run_dir / "retarget" / "joints.npz").is_file()
 
 
+@pytest.mark.slow
 def test_resume_after_kill_reaches_same_steps(tmp_path):
     from ag2jax import api
     from ag2jax.rl.ppo import list_checkpoints
@@ -237,6 +240,7 @@ def test_env_options_and_cli_set(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_native_franka_agent_trains(tmp_path):
     """The "w/o Act.Repr." ablation: the training config's ``agent='franka'`` builds the Panda
     env (joint-delta actions) and brax PPO trains on it (tiny, oracle reward, no evaluator:
@@ -245,7 +249,13 @@ def test_native_franka_agent_trains(tmp_path):
     from ag2jax.envs.franka import FrankaEnv
     from ag2jax.rl.ppo import list_checkpoints, run_ppo
 
-    cfg = load_config("pull_drawer", "cpu", {**TINY, "reward": "oracle", "agent": "franka"})
+    # smaller than TINY (MJX steps the Panda slowly on CPU): 2 envs, 2 epochs of 40 steps per
+    # env, so each env finishes its first 75-step episode in the second epoch
+    small = dict(num_envs=2, batch_size=2, unroll_length=10, num_timesteps=160)
+    cfg = load_config(
+        "pull_drawer", "cpu", {**TINY, **small, "reward": "oracle", "agent": "franka"}
+    )
+    assert cfg.ppo.steps_per_epoch == 80
     env = build_env(cfg)
     assert isinstance(env, FrankaEnv) and goal_image(env, cfg).shape == (32, 32, 3)
     seen = []
@@ -257,9 +267,9 @@ def test_native_franka_agent_trains(tmp_path):
         run_evals=False,
         on_eval=lambda step, m: seen.append((step, m)),
     )
-    assert [step for step, _ in seen] == [800, 1600]  # no evaluator: no step-0 entry
+    assert [step for step, _ in seen] == [80, 160]  # no evaluator: no step-0 entry
     assert np.isfinite(seen[-1][1]["episode/sum_reward"])
-    assert [step for step, _ in list_checkpoints(tmp_path)] == [800, 1600]
+    assert [step for step, _ in list_checkpoints(tmp_path)] == [80, 160]
     assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(params))
 
 

@@ -21,31 +21,34 @@ def evaluate(
 ) -> tuple[dict[str, Any], Any]:
     """``episodes`` parallel episodes with the stochastic policy plus one deterministic one.
 
-    One jitted ``lax.scan`` (the env step, renderer and encoder compile once). Returns
-    (metrics, the deterministic episode's ``mjx.Data`` trajectory [T + 1] for the video):
-    per-episode latched success and return, their means, and the deterministic episode's
-    success (the env's resets are deterministic, so one such episode suffices).
+    One jitted ``lax.scan`` (the env step, renderer and encoder compile once; the params are
+    an argument, so another run of the same shapes reuses the compiled program). Returns
+    (metrics, the deterministic episode as stacked brax ``State`` rows [T + 1], row 0 the
+    reset: for the video and the proxy trajectory): per-episode latched success and return,
+    their means, and the deterministic episode's success (the env's resets are
+    deterministic, so one such episode suffices).
     """
-    stoch, det = make_policy(params, deterministic=False), make_policy(params, deterministic=True)
     n = episodes + 1
     is_det = (jnp.arange(n) == episodes)[:, None]
 
-    def run(key):
+    def run(params, key):
+        stoch = make_policy(params, deterministic=False)
+        det = make_policy(params, deterministic=True)
         s0 = jax.vmap(env.reset)(jax.random.split(key, n))
 
         def body(carry, k):
             s, ret = carry
             a = jnp.where(is_det, det(s.obs, k)[0], stoch(s.obs, k)[0])
             s = jax.vmap(env.step)(s, a)
-            return (s, ret + s.reward), jax.tree.map(lambda x: x[-1], s.pipeline_state)
+            return (s, ret + s.reward), jax.tree.map(lambda x: x[-1], s)
 
         (s, ret), traj = jax.lax.scan(
             body, (s0, jnp.zeros(n)), jax.random.split(key, env.episode_length)
         )
-        traj = jax.tree.map(lambda a, b: jnp.concatenate([a[-1][None], b]), s0.pipeline_state, traj)
+        traj = jax.tree.map(lambda a, b: jnp.concatenate([a[-1][None], b]), s0, traj)
         return s.info["success"], ret, traj
 
-    succ, ret, traj = jax.jit(run)(jax.random.PRNGKey(seed))
+    succ, ret, traj = jax.jit(run)(params, jax.random.PRNGKey(seed))
     succ, ret = np.asarray(succ), np.asarray(ret)
     return {
         "episodes": int(episodes),
@@ -60,7 +63,8 @@ def evaluate(
 
 
 def render_frames(renderer: RayRenderer, camera: Camera, traj: Any) -> np.ndarray:
-    """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory."""
+    """uint8 [T, H, W, 3] frames of a stacked ``mjx.Data`` trajectory (an episode's
+    ``pipeline_state``)."""
     return np.asarray(
         jax.jit(lambda ds: jax.lax.map(lambda d: renderer.render(d, camera).rgb, ds))(traj)
     )

@@ -1,6 +1,6 @@
 """Retargeting proxy skills to a Franka Panda (paper: "Robot-Specific Action Retargeting").
 
-trajectory  ProxyTrajectory, record_proxy_trajectory, expert_trajectory   (proxy rollout -> npz)
+trajectory  ProxyTrajectory, record_proxy_trajectory, trajectory_from_states (-> npz)
 grasp       parallel grasp from the handle box (approach, closing axis, width, pre-grasp)
 ik          FrankaIK (mink FrameTask + PostureTask, limits, DAQP), UnreachableTarget
 retarget    plan (6D grasp-site targets) + solve (joint trajectory) = retarget; base placement

@@ -14,9 +14,12 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 if TYPE_CHECKING:
+    from brax.envs.base import State
+
     from ag2jax.envs.base import TaskEnv
 
 FILENAME = "proxy_trajectory.npz"
@@ -87,6 +90,15 @@ def _row(env, state) -> dict:
     }
 
 
+def trajectory_from_states(env: TaskEnv, states: State) -> ProxyTrajectory:
+    """The trajectory of one episode given as stacked brax ``State`` rows [T + 1] (row 0 the
+    reset state), e.g. the deterministic episode that ``ag2jax.eval.policy.evaluate`` keeps."""
+    rows = jax.jit(jax.vmap(lambda s: _row(env, s)))(states)
+    cat = {k: np.asarray(v) for k, v in rows.items()}
+    cat["attach_idx"] = cat["attach_idx"].astype(np.int32)
+    return ProxyTrajectory(task=env.task.name, control_dt=float(env.dt), **cat)
+
+
 def record_proxy_trajectory(
     env: TaskEnv, policy: Callable, rng: jax.Array | None = None
 ) -> ProxyTrajectory:
@@ -99,14 +111,10 @@ def record_proxy_trajectory(
 
     @jax.jit
     def run(s):
-        _, rows = rollout(env, policy, s, keep=lambda st: _row(env, st))
-        return rows
+        return rollout(env, policy, s, keep=lambda st: st)[1]
 
-    rows = run(s0)
-    first = _row(env, s0)
-    cat = {k: np.concatenate([np.asarray(first[k])[None], np.asarray(v)]) for k, v in rows.items()}
-    cat["attach_idx"] = cat["attach_idx"].astype(np.int32)
-    return ProxyTrajectory(task=env.task.name, control_dt=float(env.dt), **cat)
+    states = jax.tree.map(lambda a, b: jnp.concatenate([a[None], b]), s0, run(s0))
+    return trajectory_from_states(env, states)
 
 
 def expert_trajectory(task: str) -> ProxyTrajectory:
