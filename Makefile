@@ -28,7 +28,7 @@ lint: $(STAMP)
 	$(PY) -m ruff format --check .
 
 test: lint
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder tests
 
 train: $(STAMP)
 	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED)

@@ -20,7 +20,11 @@ jax.config.update(
 
 
 def pytest_collection_modifyitems(config, items):
-    """Test files holding a ``slow`` test run first: ``make test`` spreads files over two
-    workers (``-n 2 --dist loadfile``), and a long file started last would finish alone."""
-    slow = {it.path for it in items if it.get_closest_marker("slow")}
-    items.sort(key=lambda it: it.path not in slow)  # stable: file order kept otherwise
+    """Files with the most ``slow`` tests run first: ``make test`` spreads whole files over
+    two workers in this order (``-n 2 --dist loadfile --no-loadscope-reorder``), and a long
+    file started last would finish alone."""
+    slow: dict = {}
+    for it in items:
+        if it.get_closest_marker("slow"):
+            slow[it.path] = slow.get(it.path, 0) + 1
+    items.sort(key=lambda it: -slow.get(it.path, 0))  # stable: file order kept otherwise
