@@ -94,6 +94,7 @@ def train(
 
     summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
     summary["wall_s"] = metrics.wall_s
+    summary["encoder"] = str(encoder_path.resolve()) if encoder_path else None
     record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     log(
@@ -178,11 +179,9 @@ def create_run_dir(
 
 def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
     """The proxy env, or the Franka itself for the "w/o Act.Repr." ablation (``cfg.agent``)."""
-    kw = (
-        {}
-        if cfg.interact_radius is None or cfg.agent != "proxy"
-        else {"interact_radius": float(cfg.interact_radius)}
-    )
+    kw: dict[str, Any] = {"attach_hint": cfg.attach_hint}
+    if cfg.interact_radius is not None and cfg.agent == "proxy":
+        kw["interact_radius"] = float(cfg.interact_radius)
     return make_agent_env(cfg.task, cfg.agent, reward, **kw)
 
 

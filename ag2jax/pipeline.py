@@ -14,6 +14,10 @@ Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
     <home>/pretrain-<profile>/agent_removed  remove_agent   (clip dataset, agent inpainted)
     <home>/pretrain-<profile>/encoder        pretrain_encoder
 
+Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``): the demos hold no clip
+of the excluded object families, and every directory of that chain gets the suffix
+``-without-<f1>-<f2>`` (sorted), so it never mixes with the full chain.
+
 Encoder variants trained on the same demos (Table II): 'ours' (agent removed, TCN),
 'agent_aware' (agent kept, TCN: our analog of R3M, its own copy of the frames in
 ``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss, in
@@ -24,7 +28,7 @@ from __future__ import annotations
 
 import os
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
 from ag2jax.config import check_profile, demo_profile
@@ -57,8 +61,25 @@ def check_variant(variant: str) -> str:
     return variant
 
 
+def demo_families(exclude: Sequence[str] = ()) -> tuple[str, ...]:
+    """The demo object families left after leaving out ``exclude`` (ValueError naming the
+    valid families for an unknown one, or when none is left)."""
+    from ag2jax.data.demo_scenes import FAMILIES
+
+    bad = sorted(set(exclude) - set(FAMILIES))
+    if bad:
+        raise ValueError(f"unknown demo families {bad}; valid: {', '.join(FAMILIES)}")
+    kept = tuple(f for f in FAMILIES if f not in exclude)
+    if not kept:
+        raise ValueError(f"excluding {sorted(exclude)} leaves no demo family")
+    return kept
+
+
 def chain_paths(
-    profile: str, out: str | pathlib.Path | None = None, variant: str = "ours"
+    profile: str,
+    out: str | pathlib.Path | None = None,
+    variant: str = "ours",
+    exclude: Sequence[str] = (),
 ) -> dict[str, pathlib.Path]:
     """``demos``, ``dataset``, ``run`` and ``encoder`` directories of the chain.
 
@@ -67,25 +88,29 @@ def chain_paths(
     """
     check_profile(profile)
     check_variant(variant)
+    demo_families(exclude)
     if out is not None:
         root = pathlib.Path(out)
         data = root / ("frames" if variant == "agent_aware" else "agent_removed")
         return {"demos": root / "demos", "dataset": data, "run": root, "encoder": root / "encoder"}
     home = ag2jax_home()
-    base = home / f"pretrain-{profile}"
-    run = base if variant == "ours" else home / f"pretrain-{profile}-{variant}"
+    sfx = "-without-" + "-".join(sorted(set(exclude))) if exclude else ""
+    base = home / f"pretrain-{profile}{sfx}"
+    run = base if variant == "ours" else home / f"pretrain-{profile}{sfx}-{variant}"
     data = run / "frames" if variant == "agent_aware" else base / "agent_removed"
     return {
-        "demos": home / f"demos-{profile}",
+        "demos": home / f"demos-{profile}{sfx}",
         "dataset": data,
         "run": run,
         "encoder": run / "encoder",
     }
 
 
-def default_paths(profile: str, variant: str = "ours") -> dict[str, pathlib.Path]:
+def default_paths(
+    profile: str, variant: str = "ours", exclude: Sequence[str] = ()
+) -> dict[str, pathlib.Path]:
     """:func:`chain_paths` of the default location (``<home>``)."""
-    return chain_paths(profile, None, variant)
+    return chain_paths(profile, None, variant, exclude)
 
 
 def pretrain_config(
@@ -111,16 +136,32 @@ def pretrain_config(
 
 # ----------------------------------------------------------------------------- stages
 def make_demos(
-    profile: str, out: pathlib.Path, seed: int = 0, workers: int = 1, log: Log = print
+    profile: str,
+    out: pathlib.Path,
+    seed: int = 0,
+    workers: int = 1,
+    log: Log = print,
+    exclude: Sequence[str] = (),
 ) -> pathlib.Path:
-    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present)."""
+    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present with
+    the same families; a ValueError if ``out`` holds demos of other families)."""
+    import json
+
     from ag2jax.data import demos
 
+    families = demo_families(exclude)
     if (out / DEMO_MANIFEST).is_file():
+        have = json.loads((out / DEMO_MANIFEST).read_text()).get("families", demo_families())
+        if tuple(have) != families:
+            raise ValueError(
+                f"{out} holds demos of the families {list(have)}, not {list(families)}: "
+                "choose another --out"
+            )
         _say(log, f"[pipeline] demos: {out} exists, skipped")
         return out
-    _say(log, f"[pipeline] rendering demos into {out}")
-    demos.make_demos(out, profile, seed=seed, log=log, workers=workers)
+    what = f" without {', '.join(sorted(exclude))}" if exclude else ""
+    _say(log, f"[pipeline] rendering demos{what} into {out}")
+    demos.make_demos(out, profile, seed=seed, log=log, workers=workers, families=families)
     return out
 
 
@@ -160,10 +201,12 @@ def prepare_data(
     log: Log = print,
     variant: str = "ours",
     workers: int = 1,
+    exclude: Sequence[str] = (),
 ) -> pathlib.Path:
-    """Stages 1-2 for ``variant``; returns the dataset directory."""
-    paths = chain_paths(profile, out, variant)
-    demos_dir = make_demos(profile, paths["demos"], seed, workers, log)
+    """Stages 1-2 for ``variant`` (demos without the ``exclude`` families); returns the
+    dataset directory."""
+    paths = chain_paths(profile, out, variant, exclude)
+    demos_dir = make_demos(profile, paths["demos"], seed, workers, log, exclude)
     return remove_agent(profile, demos_dir, paths["dataset"], variant == "agent_aware", log)
 
 
@@ -177,18 +220,20 @@ def pretrain_encoder(
     variant: str = "ours",
     max_seconds: float | None = None,
     workers: int = 1,
+    exclude: Sequence[str] = (),
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
-    encoder directory. ``max_seconds`` bounds the pretraining updates."""
+    encoder directory. ``max_seconds`` bounds the pretraining updates; ``exclude`` leaves
+    those demo families out (leave-family-out)."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
 
-    data = prepare_data(profile, out, seed, log, variant, workers)
+    data = prepare_data(profile, out, seed, log, variant, workers, exclude)
     cfg = pretrain_config(profile, steps, variant)
     res = pretrain(
         cfg,
         load_clip_dataset(data, resolution=cfg.resolution),
-        chain_paths(profile, out, variant)["run"],
+        chain_paths(profile, out, variant, exclude)["run"],
         resume=resume,
         max_seconds=max_seconds,
     )

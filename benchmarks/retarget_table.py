@@ -6,8 +6,10 @@
 For each proxy trajectory (a training run's deterministic evaluation episode, 3 seeds x 3
 cameras per task in the paper's protocol) the skill is retargeted to the Panda with mink,
 replayed and scored (`ag2jax.eval.tables`). Columns: proxy successes, robot successes with the
-weld-at-closure grasp (the default) and with a pure friction grasp, unreachable IK targets and
-IK wall time per trajectory. Writes ``retarget_table.{md,csv,json}`` to --out.
+friction grasp within the time limit (the default; an arm-scene collision or an unreachable IK
+target is a failure), with the labelled weld-at-closure option, replays where the arm hit the
+scene, unreachable IK targets and IK wall time per trajectory. Writes
+``retarget_table.{md,csv,json}`` to --out.
 """
 
 from __future__ import annotations

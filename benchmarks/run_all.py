@@ -113,8 +113,9 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         if enc is None and not q:  # --quick makes a random-init encoder itself
             raise Skip("no encoder: run the pretrain stage or pass --encoder")
         args = ["--tasks", a.table_tasks, "--seeds", a.table_seeds, "--cameras", a.table_cameras]
+        args += ["--first-seed", a.table_first_seed]
         args += ["--profile", prof, "--out", d, "--runs", d / "runs"]
-        args += ["--quick"] if q else ["--steps", a.table_steps, "--set", "num_checkpoints=8"]
+        args += ["--quick"] if q else ["--steps", a.table_steps, "--set", "num_checkpoints=6"]
         return [script("success_table", *args, *(["--encoder", enc] if enc else []))]
 
     def retarget(d: pathlib.Path) -> list[list[str]]:
@@ -153,12 +154,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--encoder", default=None, help="success table: this encoder, no pretraining")
     ap.add_argument("--table-tasks", default="pull_drawer", help="success table tasks")
     ap.add_argument("--table-seeds", type=int, default=3)
+    ap.add_argument("--table-first-seed", type=int, default=0)
     ap.add_argument("--table-cameras", default="front,left,right")
     ap.add_argument(
         "--table-steps",
         type=int,
-        default=1_310_720,
-        help="env steps per success-table run (default: 8 PPO epochs of the GPU profile)",
+        default=1_966_080,
+        help="env steps per success-table run (default: the paper's 1.92M steps per task, "
+        "rounded up to 6 epochs of 2 PPO updates of the GPU profile)",
     )
     bench.add_common_args(
         ap,

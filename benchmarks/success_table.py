@@ -9,8 +9,11 @@ Each (task, seed, camera) is trained with ``ag2jax.train``; counting and averagi
 seeds x 3 cameras as in the paper). The paper's rows are printed beside ours. Writes
 ``success_table.{csv,json,md}`` (one row per run; rewritten after every run, so a call cut
 short keeps the table of the finished runs). ``--collect DIR`` trains nothing: it reads
-every ``DIR/*/summary.json`` (runs of ``ag2jax train``, e.g. made on another machine) and
-tabulates those as ``success_table_collected.*``.
+every ``DIR/*/summary.json`` (runs of ``ag2jax train``, e.g. made on another machine),
+keeps those matching ``--agent/--reward/--encoder`` and tabulates them as
+``success_table_collected.*``. Runs of different agents, rewards or encoders are separate
+rows of the table ("Ours (Proxy)", "w/o Rew.Shp. (Proxy)", "w/o Act.Repr.", ...), never
+pooled; "Ours" (the Panda) appears for runs trained with ``--set retarget=true``.
 """
 
 from __future__ import annotations
@@ -28,11 +31,25 @@ ALL_CAMERAS = "front,left,right"
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = bench.parser(__doc__)
     ap.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--seeds", type=int, default=3, help="number of seeds per task and camera")
+    ap.add_argument("--first-seed", type=int, default=0, help="seeds first-seed .. + seeds - 1")
     ap.add_argument("--cameras", default=ALL_CAMERAS)
-    ap.add_argument("--reward", default="shaped", choices=("shaped", "similarity", "oracle"))
+    ap.add_argument(
+        "--reward",
+        default=None,
+        choices=("shaped", "similarity", "oracle"),
+        help="reward of the runs (default: shaped); with --collect: only runs of this reward",
+    )
+    ap.add_argument(
+        "--agent",
+        default=None,
+        choices=("proxy", "franka", "franka_ee"),
+        help="agent of the runs (default: proxy); with --collect: only runs of this agent",
+    )
     ap.add_argument("--profile", default="cpu", choices=("cpu", "gpu"))
-    ap.add_argument("--encoder", default=None)
+    ap.add_argument(
+        "--encoder", default=None, help="encoder directory; with --collect: only its runs"
+    )
     ap.add_argument("--steps", type=int, default=None, help="env steps per run (profile default)")
     ap.add_argument(
         "--runs",
@@ -75,17 +92,18 @@ def train_runs(
             raise SystemExit(f"unknown camera {c!r}; valid: {list(CAMERA_NAMES)}")
     for t in names:
         tasks_lib.get(t)  # fail fast on unknown task names
-    if a.seeds < 1:
-        raise SystemExit("--seeds must be >= 1")
+    if a.seeds < 1 or a.first_seed < 0:
+        raise SystemExit("--seeds must be >= 1 and --first-seed >= 0")
     out.mkdir(parents=True, exist_ok=True)
-    if a.quick and not a.encoder and a.reward != "oracle":
+    if a.quick and not a.encoder and a.reward != "oracle":  # None: shaped
         a.encoder = str(tables.quick_encoder(out))
         print(f"--quick: random-init ResNet18 encoder {a.encoder} (smoke run only, not a result)")
     rows = []
     for t in names:
-        for seed in range(a.seeds):
+        for seed in range(a.first_seed, a.first_seed + a.seeds):
             for cam in cams:
-                over = {"camera": cam, "seed": seed, "reward": a.reward}
+                over = {"camera": cam, "seed": seed, "reward": a.reward or "shaped"}
+                over["agent"] = a.agent or "proxy"
                 over["out_dir"] = a.runs or str(out / "runs")
                 if a.encoder:
                     over["encoder"] = a.encoder
@@ -110,17 +128,22 @@ def main(argv: list[str] | None = None) -> int:
     out = pathlib.Path(a.out)
     if a.collect:
         cams = a.cameras.split(",") if a.cameras != ALL_CAMERAS else None
+        enc = str(pathlib.Path(a.encoder).resolve()) if a.encoder else None
         rows = tables.collect(
-            pathlib.Path(a.collect), a.tasks.split(",") if a.tasks else None, cams
+            pathlib.Path(a.collect),
+            a.tasks.split(",") if a.tasks else None,
+            cams,
+            agent=a.agent,
+            reward=a.reward,
+            encoder=enc,
         )
         name = "success_table_collected"
-        label = f"Ours (ag2jax, {', '.join(sorted({r['reward'] for r in rows}))})"
     else:
         name = f"success_table{'_quick' if a.quick else ''}"
-        label = f"Ours (ag2jax, {a.reward}{', quick' if a.quick else ''})"
+    note = "quick: not a result" if a.quick else ""
 
     def write(rows: list[dict]) -> str:  # after every run: a session cut short keeps its table
-        md = tables.success_table(rows, label)
+        md = tables.success_table(rows, note)
         bench.write_table(out / name, rows, markdown=md)
         return md
 

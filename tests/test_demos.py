@@ -194,3 +194,36 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
     removed = pipeline.prepare_data("cpu", root, variant="ours", log=None)
     assert removed == root / "agent_removed" and read_manifest(removed)["agent_removed"] is True
+
+
+def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
+    """``pretrain --exclude-families``: the demos hold no clip of an excluded family, the chain
+    lives in its own folders, and a folder of other families is never reused."""
+    from ag2jax import pipeline
+    from ag2jax.data import demos
+    from ag2jax.data.demo_scenes import FAMILIES
+
+    kept = pipeline.demo_families(("drawer", "door"))
+    assert {s.family for s in demos.sample_demos(12, 0, kept)} == set(FAMILIES) - {"drawer", "door"}
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
+    p = pipeline.default_paths("cpu", exclude=("door", "drawer"))
+    assert p["demos"].name == "demos-cpu-without-door-drawer"
+    assert p["encoder"].parent.name == "pretrain-cpu-without-door-drawer"
+    assert pipeline.default_paths("cpu")["demos"].name == "demos-cpu"
+    with pytest.raises(ValueError, match=r"unknown demo families \['lid'\]; valid: drawer"):
+        pipeline.demo_families(("lid",))
+    with pytest.raises(ValueError, match="leaves no demo family"):
+        pipeline.demo_families(FAMILIES)
+    seen = {}
+
+    def fake_make_demos(out, profile, seed, log, workers, families):
+        seen["families"] = families
+        out.mkdir(parents=True)
+        (out / "demos.json").write_text(json.dumps({"families": list(families)}))
+
+    monkeypatch.setattr(demos, "make_demos", fake_make_demos)
+    d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("cube",), log=None)
+    assert "cube" not in seen["families"] and len(seen["families"]) == len(FAMILIES) - 1
+    assert pipeline.make_demos("cpu", d, exclude=("cube",), log=None) == d  # skipped: same set
+    with pytest.raises(ValueError, match="holds demos of the families"):
+        pipeline.make_demos("cpu", d, log=None)  # every family asked for: not this folder

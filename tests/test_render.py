@@ -73,8 +73,8 @@ def test_image_changes_when_drawer_opens(scene):
 def test_frame_is_identical_when_only_the_proxy_moves(scene):
     env, render, render_agent = scene
     a = env.tm.proxy_qadr
-    # Move the proxy right in front of the camera, in view.
-    near = _moved(env, {a: 0.0, a + 1: -0.4, a + 2: 1.0})
+    # Move the proxy right in front of the camera (0.35 m away: 3 px wide at 90 degrees, 48 px).
+    near = _moved(env, {a: 0.0, a + 1: -1.2, a + 2: 1.55})
     far = _moved(env, {a: 0.3, a + 1: -0.8, a + 2: 1.3})
     ref = _reference(env, CFG)
     render_ref = jax.jit(lambda d: ref.render(d, env.task.camera("front")))

@@ -1,5 +1,6 @@
 """Retargeting proxy skills to the Franka Panda: colliders, grasps, IK, replay, CLI, FrankaEnv."""
 
+import dataclasses
 import json
 
 import jax
@@ -127,16 +128,42 @@ def expert_trajs():
 
 @pytest.mark.parametrize("name", ["pull_drawer", "open_door"])
 def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
+    """The scripted expert's skill on the Panda. Scored as the paper counts it (friction grasp,
+    real time, time limit), the grasp closes on the handle but the friction grasp slips at the
+    proxy's speed (measured; README, Fidelity); with the labelled ``slowdown=4`` option the
+    friction grasp holds and the robot succeeds, within its (4x) time limit."""
     traj = expert_trajs[name]
     assert traj.proxy_success and traj.switch_step is not None
     p = RT.retarget(traj)
     assert p.ik.ok, [str(f) for f in p.ik.failures]
     assert p.joints.shape == (len(p.targets), 9)
+    assert len(p.targets) * p.dt <= p.time_limit  # the plan fits the scaled episode time
     r = replay(p)
     assert r.grasped, f"{name}: grasp site {r.grasp_error:.3f} m from the grasp at closure"
-    assert r.success, f"{name}: robot failed, object state {r.object_state[-1]}"
+    assert r.collision is None and r.unreachable == 0
+    slow = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
+    rs = replay(slow)
+    assert rs.success and rs.task_success, f"{name}: robot failed, object {rs.object_state[-1]}"
     # before the grasp closes the object has not moved: the robot, not the script, moved it
-    assert abs(r.object_state[p.weld_step] - tasks.get(name).init[0]) < 0.02
+    assert abs(rs.object_state[slow.weld_step] - tasks.get(name).init[0]) < 0.02
+    assert replay(p, grasp_mode="weld").success  # the weld option holds at real time
+
+
+def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):
+    """The arm collides with the static scene; a replay that touches it is a failure even
+    when the object reaches its goal."""
+    traj = expert_trajs["pull_drawer"]
+    slow = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
+    m = RT.scene_model(slow.task, slow.placement)
+    assert replay(slow).collision is None
+    # the fixed upper drawer front (a world geom: geom_pos is its world position)
+    front = m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "front_top")]
+    low = dataclasses.replace(slow, ik=None, targets=slow.targets.copy())
+    k = slow.weld_step // 2  # the first half of the approach: into the cabinet's upper front
+    low.targets[:k, :3, 3] = front + [0.0, 0.02, 0.0]
+    r = replay(RT.solve(low))
+    assert r.collision is not None and "@ robot step" in r.collision
+    assert not r.success
 
 
 def test_replay_without_interaction_fails(expert_trajs):
@@ -166,9 +193,11 @@ def test_trajectory_roundtrip_and_cli(expert_trajs, tmp_path):
         RT.plan(never)
     from ag2jax.cli import main
 
-    assert main(["retarget", str(tmp_path), "--no-video"]) == 0
+    assert main(["retarget", str(tmp_path), "--no-video", "--slowdown", "4"]) == 0
     res = json.loads((tmp_path / "retarget" / "result.json").read_text())
     assert res["robot_success"] and res["proxy_success"] and res["unreachable"] == []
+    assert res["slowdown"] == 4 and res["grasp_mode"] == "friction" and res["collision"] is None
+    assert main(["retarget", str(tmp_path), "--no-video", "--slowdown", "0"]) == 2
     z = np.load(tmp_path / "retarget" / "joints.npz")
     assert z["joints"].shape[1] == 9
     assert main(["retarget", str(tmp_path / "missing")]) == 2
@@ -203,17 +232,18 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
     from ag2jax.retarget.trajectory import record_proxy_trajectory
 
     env = envs.make("pull_drawer")
-    idle = record_proxy_trajectory(env, lambda s: jnp.zeros(3))
+    idle = record_proxy_trajectory(env, lambda s: jnp.zeros(env.action_size))
     res = after_train(tmp_path, idle, retarget=True, video=False, log=lambda m: None)
     traj = ProxyTrajectory.load(tmp_path)
     assert traj.switch_step is None and not traj.proxy_success
     assert res["robot_success"] is False and "never attaches" in res["error"]
 
 
-def test_fast_trained_policy_needs_the_slowdown():
-    """A GPU-trained pull_drawer policy (seed 1; it reaches the handle in 10 control steps):
-    replayed in the proxy's real time the servos lag and miss the grasp; the default slowdown
-    retargets it to a robot success. Data: tests/data (written by `ag2jax train`, H100)."""
+def test_unreachable_targets_fail_the_replay():
+    """A GPU-trained pull_drawer policy of an earlier proxy (seed 1; it reaches the handle in
+    10 control steps; tests/data, written by `ag2jax train` on an H100): slowed down 4x the
+    robot moves the drawer into its band, but 9 of its IK targets are beyond the Panda's reach,
+    so the replay is a failure, as the paper counts it."""
     import pathlib
     import shutil
     import tempfile
@@ -223,10 +253,10 @@ def test_fast_trained_policy_needs_the_slowdown():
         shutil.copy(src, pathlib.Path(d) / "proxy_trajectory.npz")
         traj = ProxyTrajectory.load(d)
     assert traj.proxy_success and traj.switch_step <= 12
-    assert RT.RetargetConfig().slowdown == 4
-    fast = replay(RT.retarget(traj, RT.RetargetConfig(slowdown=1)))
-    slow = replay(RT.retarget(traj))
-    assert not fast.success and slow.success and slow.grasped
+    assert RT.RetargetConfig().slowdown == 1  # real time unless asked
+    p = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
+    r = replay(p)
+    assert r.task_success and r.unreachable == len(p.ik.failures) > 0 and not r.success
     with pytest.raises(ValueError, match="slowdown"):
         RT.RetargetConfig(slowdown=0)
 

@@ -79,7 +79,7 @@ def test_wrapper_truncates_and_resets_whole_state():
     w = wrap_for_training(env, episode_length=env.episode_length)
     st = jax.jit(w.reset)(jax.random.split(jax.random.PRNGKey(0), 2))
     step = jax.jit(w.step)
-    act = jnp.ones((2, 3))
+    act = jnp.ones((2, env.action_size))
     dones, truncs = [], []
     for _ in range(env.episode_length):
         st = step(st, act)

@@ -10,8 +10,18 @@ import pytest
 from ag2jax.eval import bench, tables
 
 
-def _run(root: pathlib.Path, task: str, suite: str, seed: int, cam: str, success: float) -> None:
-    d = root / f"{task}-{cam}-s{seed}-shaped"
+def _run(
+    root: pathlib.Path,
+    task: str,
+    suite: str,
+    seed: int,
+    cam: str,
+    success: float,
+    reward: str = "shaped",
+    agent: str = "proxy",
+    **extra,
+) -> None:
+    d = root / f"{task}-{cam}-s{seed}-{reward}-{agent}"
     d.mkdir(parents=True)
     (d / "summary.json").write_text(
         json.dumps(
@@ -20,10 +30,12 @@ def _run(root: pathlib.Path, task: str, suite: str, seed: int, cam: str, success
                 "suite": suite,
                 "seed": seed,
                 "camera": cam,
-                "reward": "shaped",
+                "reward": reward,
+                "agent": agent,
                 "success": success,
                 "success_rate": success,
                 "steps": 100,
+                **extra,
             }
         )
     )
@@ -39,10 +51,10 @@ def test_collect_and_table(tmp_path):
     assert len(rows) == 5 and sum(r["success"] for r in rows) == 3
     assert len(tables.collect(tmp_path, tasks=["pull_drawer"])) == 3
     assert len(tables.collect(tmp_path, cameras=["left"])) == 1
-    md = tables.success_table(rows, "Ours")
-    assert "| pull_drawer | PartManip | 2/3 | 66.7% |" in md
+    md = tables.success_table(rows)
+    assert "| pull_drawer | PartManip | 2/3 |" in md
     # suite average over its tasks' rates: PartManip (2/3 + 0/1) / 2; overall over runs 3/5
-    assert "| Ours | - | 100.0 | 33.3 | 60.0 |" in md
+    assert "| Ours (Proxy) | - | 100.0 | 33.3 | 60.0 | 5 |" in md
     # the paper's rows follow ours
     assert "| Ours (paper) | 88.9 | 65.3 | 79.6 | 78.7 |" in md
     paths = bench.write_table(tmp_path / "out" / "success_table_collected", rows, markdown=md)
@@ -51,7 +63,7 @@ def test_collect_and_table(tmp_path):
         "success_table_collected.json",
         "success_table_collected.md",
     ]
-    assert json.loads(paths[1].read_text())[0]["run_dir"].endswith("open_door-left-s0-shaped")
+    assert json.loads(paths[1].read_text())[0]["run_dir"].endswith("open_door-left-s0-shaped-proxy")
     with pytest.raises(SystemExit, match="no finished runs"):
         tables.collect(tmp_path / "unfinished")
 
@@ -62,3 +74,35 @@ def test_quick_profile_is_a_valid_training_config():
     quick = smoke_overrides()  # the config tree's smoke section, used by --quick
     cfg = load_config("pull_drawer", "cpu", quick)
     assert cfg.ppo.num_envs == quick["num_envs"] == 8 and cfg.image_size == 32
+
+
+def test_rows_never_mix_agents_rewards_or_encoders(tmp_path):
+    """A Franka, similarity or oracle run never lands in "Ours (Proxy)"; "Ours" is the
+    retargeted robot's success of the proxy runs; two encoders are two rows."""
+    rt = {"retarget": {"robot_success": False}}
+    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, encoder="/e/ood", **rt)
+    _run(tmp_path, "pull_drawer", "partmanip", 1, "front", 1.0, encoder="/e/ood")
+    _run(tmp_path, "pull_drawer", "partmanip", 2, "front", 0.0, encoder="/e/indomain")
+    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, agent="franka")
+    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, reward="similarity")
+    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, reward="oracle")
+    rows = tables.collect(tmp_path)
+    g = tables.groups(rows)
+    assert sorted(g) == sorted(
+        [
+            "Ours (Proxy) [encoder /e/ood]",
+            "Ours (Proxy) [encoder /e/indomain]",
+            "Ours",
+            "w/o Act.Repr.",
+            "w/o Rew.Shp. (Proxy)",
+            "State-oracle reward (upper bound)",
+        ]
+    )
+    assert [r["success"] for r in g["Ours"]] == [0]  # the robot failed where the proxy succeeded
+    assert [r["success"] for r in g["Ours (Proxy) [encoder /e/ood]"]] == [1, 1]
+    md = tables.success_table(rows, note="quick: not a result")
+    assert "| Ours (quick: not a result) | - | - | 0.0 | 0.0 | 1 |" in md
+    assert len(tables.collect(tmp_path, agent="franka")) == 1
+    assert len(tables.collect(tmp_path, reward="shaped", encoder="/e/ood")) == 2
+    with pytest.raises(SystemExit, match="matching the filters"):
+        tables.collect(tmp_path, agent="ur5")

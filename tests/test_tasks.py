@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ag2jax import tasks
+from ag2jax.scenes.builder import AGENT_GROUP, PROXY_BIT
 from ag2jax.tasks.model import compile_task, goal_qpos
 
 FIRST_SET = {
@@ -76,7 +77,11 @@ def test_scene_is_mjx_friendly_and_attach_points_come_from_the_handle(name):
     assert {int(g) for g in np.unique(m.geom_type)} <= ALLOWED_GEOMS
     proxy = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "proxy_sphere")
     assert m.geom_size[proxy][0] == pytest.approx(0.02) and m.geom_group[proxy] == 5
-    assert m.geom_contype[proxy] == 0 and m.geom_conaffinity[proxy] == 0
+    # the sphere collides with every scene geom and nothing else: one pair per scene geom
+    assert m.geom_contype[proxy] == PROXY_BIT and m.geom_conaffinity[proxy] == 0
+    scene = np.asarray(m.geom_group) != AGENT_GROUP
+    assert np.all(np.asarray(m.geom_conaffinity)[scene] & PROXY_BIT)
+    assert not np.any(np.asarray(m.geom_contype)[scene] & PROXY_BIT)
     # Attach points lie on/in the handle box (in its own frame, within its half-sizes).
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
     rot = np.zeros(9)

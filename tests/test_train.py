@@ -65,9 +65,12 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
 
 
 # Shared by the oracle-learning and resume tests: identical graphs, so the second test hits the
-# compilation cache. 5 PPO updates of 1600 env steps per epoch.
+# compilation cache. 5 PPO updates of 1600 env steps per epoch. The privileged attach vector
+# (attach_hint) is on: a test of the training loop, not a result; without it this tiny run
+# does not attach within 32k steps (measured on CPU, 2026-12-16).
 ORACLE = dict(
     reward="oracle",
+    attach_hint=True,
     num_envs=16,
     unroll_length=25,
     batch_size=16,
@@ -225,6 +228,11 @@ def test_env_options_and_cli_set(tmp_path):
     assert none.interact_radius is None and build_eval_env(none).config.interact_radius == 0.10
     with pytest.raises(ValueError, match="interact_radius"):
         load_config("pull_drawer", "cpu", {"interact_radius": -1.0})
+    assert not build_eval_env(cfg).config.attach_hint  # privileged hint: off by default
+    hinted = load_config("pull_drawer", "cpu", {"attach_hint": True})
+    assert build_eval_env(hinted).config.attach_hint
+    with pytest.raises(ValueError, match="attach_hint must be true or false"):
+        load_config("pull_drawer", "cpu", {"attach_hint": "yes"})
     with pytest.raises(ValueError, match="unknown config key\\(s\\) \\['render_caster'\\]"):
         load_config("pull_drawer", "cpu", {"render_caster": "fused"})
     assert parse_sets(["image_size=64", "reward=oracle", "hidden_layers=[64, 64]"]) == {

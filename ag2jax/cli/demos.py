@@ -94,6 +94,13 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         f"(default {DEFAULT_WORKERS})",
     )
     q.add_argument(
+        "--exclude-families",
+        default="",
+        metavar="F,...",
+        help="leave these demo object families out (leave-family-out; its own folders, "
+        "suffixed -without-F)",
+    )
+    q.add_argument(
         "--data-only",
         action="store_true",
         help="stop after make-demos and preprocess (prepare the dataset, no training)",
@@ -125,9 +132,19 @@ def _make_demos(args: argparse.Namespace) -> int:
 def _pretrain(args: argparse.Namespace) -> int:
     if args.max_minutes is not None and not args.max_minutes > 0:
         raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
+    exclude = tuple(f for f in args.exclude_families.split(",") if f)
+    try:
+        pipeline.demo_families(exclude)
+    except ValueError as e:
+        raise SystemExit(f"--exclude-families: {e}") from None
     if args.data_only:
         data = pipeline.prepare_data(
-            args.profile, args.out, args.seed, variant=args.variant, workers=args.workers
+            args.profile,
+            args.out,
+            args.seed,
+            variant=args.variant,
+            workers=args.workers,
+            exclude=exclude,
         )
         print(f"dataset: {data}")
         return 0
@@ -141,6 +158,7 @@ def _pretrain(args: argparse.Namespace) -> int:
         variant=args.variant,
         max_seconds=budget,
         workers=args.workers,
+        exclude=exclude,
     )
     print(f"encoder: {enc}")
     return 0

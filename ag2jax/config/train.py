@@ -127,6 +127,8 @@ class TrainConfig:
     ``ag2jax.pipeline.default_encoder`` builds; unused by ``reward='oracle'``).
     ``encoder_dtype`` overrides the encoder's compute dtype (None keeps the saved one).
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
+    ``attach_hint``: the privileged vector to the nearest attach point in the policy
+    observation (not in the paper or its code; a labelled option, off by default).
     """
 
     task: TaskConfig
@@ -145,6 +147,7 @@ class TrainConfig:
     agent: str = "proxy"  # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
     retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
     interact_radius: float | None = None  # None: ProxyEnvConfig's
+    attach_hint: bool = False
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
@@ -168,6 +171,8 @@ class TrainConfig:
             raise ValueError(f"eval_episodes must be >= 1, got {self.eval_episodes}")
         if self.alpha < 0:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
+        if not isinstance(self.attach_hint, bool):
+            raise ValueError(f"attach_hint must be true or false, got {self.attach_hint!r}")
         r = self.interact_radius
         if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
             raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")

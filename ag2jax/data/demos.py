@@ -196,6 +196,7 @@ def make_demos(
         "profile": profile,
         "config": dataclasses.asdict(prof),
         "seed": seed,
+        "families": list(families),
         "min_param_dist": S.MIN_PARAM_DIST,
         "min_camera_dist": S.MIN_CAMERA_DIST,
         "seconds": time.perf_counter() - t0,

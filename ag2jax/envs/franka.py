@@ -45,6 +45,7 @@ class FrankaEnvConfig:
     substeps: int = 4
     dls_damping: float = 1e-3
     placement: R.RobotPlacement | None = None  # None: searched (retarget.choose_placement)
+    attach_hint: bool = False  # privileged: grasp site -> nearest attach point in the obs
 
     def __post_init__(self):
         if self.action not in ACTIONS:
@@ -115,7 +116,8 @@ class FrankaEnv(TaskEnv):
     # ----------------------------------------------------------------- brax Env interface
     @property
     def observation_size(self) -> int:
-        return 22 + (2 if self.task.kind == "joint" else 13)
+        hint = 3 if self.config.attach_hint else 0
+        return 19 + hint + (2 if self.task.kind == "joint" else 13)
 
     @property
     def action_size(self) -> int:
@@ -132,13 +134,14 @@ class FrankaEnv(TaskEnv):
     def observation(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         ix = self.ix
         p = self.proxy_pos(d)
+        hint = [self.nearest_attach(d) - p] if self.config.attach_hint else []
         return jnp.concatenate(
             [
                 d.qpos[ix.arm_qadr],
                 d.qvel[ix.arm_dadr],
                 self._width(d)[None],
                 p,
-                self.nearest_attach(d) - p,
+                *hint,
                 self.object_obs(d),
                 self.time_feature(info),
             ]

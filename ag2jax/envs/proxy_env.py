@@ -1,22 +1,30 @@
 """The proxy-agent environment (MJX): Ag2Manip's agent-agnostic action representation.
 
-One control step (``control_dt`` = 1/60 s, ``substeps`` physics steps), action a in [-1, 1]^3:
+One control step (``control_dt`` = 1/60 s, ``substeps`` physics steps), action a in [-1, 1]^7
+(clipped), as in Ag2Manip's code:
 
-- exploration (phase 0): the PD target moves, ``target <- clip(target + v_max dt a, workspace)``;
-  the sphere follows through its position servos. If the sphere ends the step within
-  ``interact_radius`` of one of the object's attach points, it attaches to the nearest one
-  (phase 1, for the rest of the episode).
-- interaction (phase 1): the action is a force at the attach point c,
-  ``F = f_max a / max(1, |a|)``, applied to the object body through ``xfrc_applied`` as the
-  wrench (F, (c - com) x F); the sphere is carried with c (it never collides).
+- exploration (phase 0): the PD target moves, ``target <- clip(target + v dt a[0:3], workspace)``;
+  the sphere follows through its position servos and collides with the scene (it stops at a
+  closed door and can push things). If the sphere ends the step within ``interact_radius``
+  of one of the object's attach points, it attaches to the nearest one (phase 1, for the
+  rest of the episode).
+- interaction (phase 1): the action is a force on the attached body at its centre of mass
+  (``xfrc_applied``), ``F = f_max sigmoid(a[6]) a[3:6] / |a[3:6]|``: one rule for every task
+  (``f_max`` = ``max_force``). The sphere is parked ``PARK_HEIGHT`` above the workspace, out
+  of the scene (Ag2Manip's code moves it away the same way), so it never touches the object
+  it pushes; ``info['target']`` is then the attach point.
 
 State is a Brax ``State``; ``info`` holds ``step``, ``target``, ``phase``, ``attach_idx``,
 ``success`` (latched), ``truncation`` (1 at the horizon or after a NaN reset) and the reward
-function's own entries. Observation (float32), in order:
+function's own entries. Observation (float32), in order, as Ag2Manip's code gives it
+(positions and velocities of the proxy and the object, the attached flag, the step counter):
 
-    proxy position (3), proxy velocity (3), nearest attach point - proxy (3), phase (1),
-    object state: joint q, q_dot (2) | free body position (3), quaternion (4), linear and
-    angular velocity (6), time t/T in [0, 1] (1).
+    proxy position (3), proxy velocity (3), [nearest attach point - proxy (3), only with
+    ``attach_hint``], phase (1), object state: joint q, q_dot (2) | free body position (3),
+    quaternion (4), linear and angular velocity (6), time t/T in [0, 1] (1).
+
+``attach_hint=True`` adds the vector to the nearest attach point: privileged (neither the
+paper nor its code gives it), a labelled option only.
 
 A NaN in the physics resets that env to its start state (reward 0, done, counted in
 ``metrics['nan_reset']``) so it never spreads through the batch.
@@ -37,23 +45,26 @@ from ag2jax.envs.base import RewardBuilder, RewardFn, TaskEnv, start_data
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import ProxyGains, compile_task
 
+PARK_HEIGHT = 5.0  # m above the workspace top: where the sphere waits while attached
+
 
 @dataclasses.dataclass(frozen=True)
 class ProxyEnvConfig:
-    """Settings of the proxy agent. ``max_force=None`` takes the task's own limit."""
+    """Settings of the proxy agent, the same for every task."""
 
     # the paper's text; Ag2Manip's code (which produced its results) uses 0.2 m, and so do
     # the training profiles (experiments/defaults.json)
     interact_radius: float = 0.10
-    max_speed: float = 1.5  # m/s of the PD target at |a| = 1
-    max_force: float | None = None  # N
+    # m/s of the PD target at |a| = 1. The code's target += 20 dt a (20 m/s) throws the
+    # sphere through a closed 2.4 cm door in MJX (tests/test_env.py; README, Fidelity).
+    max_speed: float = 1.5
+    max_force: float = 500.0  # N at sigmoid(a[6]) = 1 (the code's 500 N)
     gains: ProxyGains = ProxyGains()
+    attach_hint: bool = False  # privileged: the vector to the nearest attach point in the obs
 
     def __post_init__(self):
-        if self.interact_radius <= 0 or self.max_speed <= 0:
-            raise ValueError("ProxyEnvConfig: interact_radius and max_speed must be > 0")
-        if self.max_force is not None and self.max_force <= 0:
-            raise ValueError("ProxyEnvConfig: max_force must be > 0 (or None for the task's)")
+        if self.interact_radius <= 0 or self.max_speed <= 0 or self.max_force <= 0:
+            raise ValueError("ProxyEnvConfig: interact_radius, max_speed and max_force must be > 0")
 
 
 class ProxyEnv(TaskEnv):
@@ -74,17 +85,19 @@ class ProxyEnv(TaskEnv):
         self._lo = jnp.asarray(self.task.workspace[0], jnp.float32)
         self._hi = jnp.asarray(self.task.workspace[1], jnp.float32)
         self._start = jnp.asarray(self.task.proxy_start, jnp.float32)
-        self.max_force = float(config.max_force or self.task.max_force)
+        x, y, _ = self.task.proxy_start
+        self._park = jnp.asarray([x, y, self.task.workspace[1][2] + PARK_HEIGHT], jnp.float32)
         self._install_reward(reward)
 
     # ----------------------------------------------------------------- brax Env interface
     @property
     def observation_size(self) -> int:
-        return 11 + (2 if self.task.kind == "joint" else 13)
+        hint = 3 if self.config.attach_hint else 0
+        return 8 + hint + (2 if self.task.kind == "joint" else 13)
 
     @property
     def action_size(self) -> int:
-        return 3
+        return 7
 
     # ----------------------------------------------------------------- state helpers
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
@@ -97,11 +110,12 @@ class ProxyEnv(TaskEnv):
 
     def observation(self, d: mjx.Data, info: dict[str, jax.Array]) -> jax.Array:
         p = self.proxy_pos(d)
+        hint = [self.nearest_attach(d) - p] if self.config.attach_hint else []
         return jnp.concatenate(
             [
                 p,
                 self.proxy_vel(d),
-                self.nearest_attach(d) - p,
+                *hint,
                 info["phase"][None],
                 self.object_obs(d),
                 self.time_feature(info),
@@ -134,29 +148,44 @@ class ProxyEnv(TaskEnv):
 
         # Exploration moves the PD target; interaction pushes on the object.
         explore_target = jnp.clip(
-            info["target"] + self.config.max_speed * self.dt * a, self._lo, self._hi
+            info["target"] + self.config.max_speed * self.dt * a[:3], self._lo, self._hi
         )
-        c = self.attach_world(d)[idx]
-        force = self.max_force * a / jnp.maximum(1.0, jnp.linalg.norm(a))
+        force = push_force(a, self.config.max_force)
         force = jnp.where(interacting, force, 0.0)
         b = self.tm.object_body
-        torque = jnp.cross(c - d.xipos[b], force)
-        xfrc = jnp.zeros_like(d.xfrc_applied).at[b].set(jnp.concatenate([force, torque]))
-        target = jnp.where(interacting, c, explore_target)
+        xfrc = jnp.zeros_like(d.xfrc_applied).at[b, :3].set(force)
+        target = jnp.where(interacting, self._park, explore_target)
         d = self._physics(d.replace(ctrl=target, xfrc_applied=xfrc), self.task.substeps)
 
-        # Attach (exploration only) to the nearest point within reach; ride along after.
+        # Attach (exploration only) to the nearest point within reach; park the sphere after.
         att = self.attach_world(d)
         dist = jnp.linalg.norm(att - self.proxy_pos(d)[None], axis=-1)
         nearest = jnp.argmin(dist)
         attach_now = (~interacting) & (dist[nearest] < self.config.interact_radius)
         idx = jnp.where(attach_now, nearest, idx)
         phase = jnp.where(interacting | attach_now, 1.0, 0.0)
-        d = self._with_proxy_at(d, att[idx], phase > 0.5)
+        d = self._with_proxy_at(d, self._park, phase > 0.5)
 
         return self._finish(
             d, info, target=jnp.where(phase > 0.5, att[idx], target), phase=phase, attach_idx=idx
         )
+
+
+def push_force(a: jax.Array, max_force: float) -> jax.Array:
+    """``max_force sigmoid(a[6]) a[3:6] / |a[3:6]|`` (N; zero for a zero direction)."""
+    n = jnp.linalg.norm(a[3:6])
+    unit = jnp.where(n > 1e-6, a[3:6] / jnp.maximum(n, 1e-6), 0.0)
+    return max_force * jax.nn.sigmoid(a[6]) * unit
+
+
+def push_action(force: jax.Array, max_force: float) -> jax.Array:
+    """The interaction part ``a[3:7]`` whose :func:`push_force` is closest to ``force``: its
+    direction, and the magnitude clipped to what a in [-1, 1] reaches
+    (``max_force`` times [sigmoid(-1), sigmoid(1)] = [0.27, 0.73])."""
+    n = jnp.linalg.norm(force)
+    frac = jnp.clip(n / max_force, jax.nn.sigmoid(-1.0), jax.nn.sigmoid(1.0))
+    logit = jnp.log(frac) - jnp.log1p(-frac)
+    return jnp.concatenate([force / jnp.maximum(n, 1e-9), logit[None]])
 
 
 def make(
@@ -170,4 +199,4 @@ def make(
     return ProxyEnv(task, ProxyEnvConfig(**config_overrides), reward)
 
 
-__all__ = ["ProxyEnv", "ProxyEnvConfig", "make"]
+__all__ = ["ProxyEnv", "ProxyEnvConfig", "make", "push_action", "push_force"]

@@ -8,10 +8,15 @@ With R_t the runs of task t and T_s the tasks of suite s that were run:
     suite_s = mean_{t in T_s} rate_t,     overall = sum_r s_r / (number of runs)
 
 so the overall figure weighs tasks by their run count, as the paper's average over all runs.
+Runs are never pooled across what they measure: each Table I row (:func:`method_of`: agent
+and reward; split further by encoder where runs of one row used several) is counted on its
+own, with its denominator printed. "Ours (Proxy)" is the proxy's success, "Ours" the
+retargeted Panda's success of the same runs.
 
 Retargeting. Each proxy trajectory is retargeted to the Panda (`ag2jax.retarget`), replayed in
-MuJoCo with the weld-at-closure grasp (the default, `ag2jax.retarget.replay`) and with
-friction only, and scored with the task's success predicate.
+MuJoCo with the friction grasp (the default, `ag2jax.retarget.replay`: success within the
+time limit, no unreachable IK target, no arm-scene collision) and with the labelled
+weld-at-closure option.
 """
 
 from __future__ import annotations
@@ -23,15 +28,13 @@ from typing import Any
 
 from ag2jax.eval.paper import SUITE_TITLES, SUITES, TABLE1
 
-# --quick training overrides for success-table smoke runs: the smallest PPO that still runs
-# every stage (rollout, update, checkpoint, evaluation, video) in seconds on a CPU. Its
-# successes mean nothing. (The config tree in experiments/ is meant to hold this profile.)
 RETARGET_FIELDS = (
     "task",
     "run",
     "proxy_success",
     "robot_success",
-    "robot_success_friction",
+    "robot_success_weld",
+    "collisions",
     "unreachable",
     "ik_seconds",
     "ik_steps",
@@ -56,41 +59,97 @@ def quick_encoder(out: pathlib.Path) -> pathlib.Path:
     return path
 
 
+def method_of(agent: str, reward: str) -> str:
+    """The Table I row a run of (``agent``, ``reward``) measures, named as the paper names it.
+
+    A proxy run's success is "Ours (Proxy)"; "Ours" is the success of the same run retargeted
+    to the Panda (:func:`robot_rows`). The ORACLE reward is a privileged upper bound, never a
+    row of the method (the paper's Eureka row, which needs an LLM, has no analog here).
+    """
+    if reward == "oracle":
+        return "State-oracle reward (upper bound)"
+    if agent != "proxy":
+        return "w/o Act.Repr." + ("" if reward == "shaped" else f" ({reward} reward)")
+    return "Ours (Proxy)" if reward == "shaped" else "w/o Rew.Shp. (Proxy)"
+
+
 def run_row(summary: Mapping[str, Any], run_dir: str | pathlib.Path) -> dict[str, Any]:
     """The table row of one finished run from its ``summary.json`` contents."""
     s = summary
+    rt = s.get("retarget") or {}
+    agent = s.get("agent", "proxy")
     return {
+        "method": method_of(agent, s["reward"]),
         "task": s["task"],
         "suite": s["suite"],
         "seed": s["seed"],
         "camera": s["camera"],
+        "agent": agent,
         "reward": s["reward"],
+        "encoder": s.get("encoder") or "",
         "success": int(s["success"] > 0.5),
         "success_rate": s["success_rate"],
+        "robot_success": "" if "robot_success" not in rt else int(bool(rt["robot_success"])),
         "steps": s["steps"],
         "run_dir": str(run_dir),
     }
 
 
+def robot_rows(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """The "Ours" rows: every retargeted "Ours (Proxy)" run, scored by the Panda's success."""
+    return [
+        {**r, "method": "Ours", "success": int(r["robot_success"])}
+        for r in rows
+        if r["method"] == "Ours (Proxy)" and r["robot_success"] != ""
+    ]
+
+
 def collect(
-    root: pathlib.Path, tasks: Sequence[str] | None = None, cameras: Sequence[str] | None = None
+    root: pathlib.Path,
+    tasks: Sequence[str] | None = None,
+    cameras: Sequence[str] | None = None,
+    **match: str,
 ) -> list[dict[str, Any]]:
     """One row per finished run directory ``root/*/summary.json`` (sorted by name), optionally
-    only of ``tasks`` / ``cameras``; ``SystemExit`` if there is none."""
+    only of ``tasks`` / ``cameras`` and of rows whose fields equal ``match`` (``agent=``,
+    ``reward=``, ``encoder=``); ``SystemExit`` if there is none."""
     rows = []
     for f in sorted(pathlib.Path(root).glob("*/summary.json")):
-        s = json.loads(f.read_text())
-        if (tasks and s["task"] not in tasks) or (cameras and s["camera"] not in cameras):
+        r = run_row(json.loads(f.read_text()), f.parent)
+        if (tasks and r["task"] not in tasks) or (cameras and r["camera"] not in cameras):
             continue
-        rows.append(run_row(s, f.parent))
+        if any(v is not None and str(r[k]) != str(v) for k, v in match.items()):
+            continue
+        rows.append(r)
     if not rows:
-        raise SystemExit(f"no finished runs (*/summary.json) under {root}")
+        raise SystemExit(f"no finished runs (*/summary.json) under {root} matching the filters")
     return rows
 
 
+def group_label(r: Mapping[str, Any], encoders_per_method: Mapping[str, int]) -> str:
+    """The row's method, plus its encoder when runs of that method used more than one."""
+    if encoders_per_method[r["method"]] > 1:
+        return f"{r['method']} [encoder {r['encoder'] or 'default'}]"
+    return r["method"]
+
+
+def groups(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
+    """Rows split into Table I rows (method, and encoder where it varies), never pooled;
+    the "Ours" (retargeted) rows are added beside "Ours (Proxy)"."""
+    rows = [*rows, *robot_rows(rows)]
+    per_method: dict[str, set[str]] = {}
+    for r in rows:
+        per_method.setdefault(r["method"], set()).add(r["encoder"])
+    counts = {m: len(e) for m, e in per_method.items()}
+    out: dict[str, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        out.setdefault(group_label(r, counts), []).append(r)
+    return out
+
+
 def success_rates(rows: Sequence[Mapping[str, Any]]) -> tuple[dict, dict, float]:
-    """``({task: (suite, successes, runs)}, {suite: %}, overall %)`` (module docstring);
-    tasks in first-seen order, suites only where a task of theirs was run."""
+    """``({task: (suite, successes, runs)}, {suite: %}, overall %)`` of one group of rows
+    (module docstring); tasks in first-seen order, suites only where a task of theirs ran."""
     per_task: dict[str, tuple[str, int, int]] = {}
     for r in rows:
         suite, k, n = per_task.get(r["task"], (r["suite"], 0, 0))
@@ -101,28 +160,44 @@ def success_rates(rows: Sequence[Mapping[str, Any]]) -> tuple[dict, dict, float]
     return per_task, suites, overall
 
 
-def success_table(rows: Sequence[Mapping[str, Any]], label: str) -> str:
-    """Markdown: per-task successes, then our suite averages beside the paper's rows."""
-    per_task, ours, overall = success_rates(rows)
-    lines = ["| Task | Suite | Successes | Rate |", "|---|---|---|---|"]
-    for t, (suite, k, n) in per_task.items():
-        title = SUITE_TITLES.get(suite, suite)
-        lines.append(f"| {t} | {title} | {k}/{n} | {100 * k / n:.1f}% |")
+def success_table(rows: Sequence[Mapping[str, Any]], note: str = "") -> str:
+    """Markdown: successes per task for each Table I row (with its denominator), then every
+    row's suite averages beside the paper's rows. ``note`` is appended to each of our labels
+    (e.g. "quick: not a result")."""
+    grouped = groups(rows)
+    tag = f" ({note})" if note else ""
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    suite_of = {r["task"]: r["suite"] for r in rows}
+    names = list(grouped)
+    lines = [
+        "| Task | Suite | " + " | ".join(n + tag for n in names) + " |",
+        "|---" * (len(names) + 2) + "|",
+    ]
+    rates = {n: success_rates(g) for n, g in grouped.items()}
+    for t in tasks:
+        cells = []
+        for n in names:
+            k_n = rates[n][0].get(t)
+            cells.append(f"{k_n[1]}/{k_n[2]}" if k_n else "-")
+        title = SUITE_TITLES.get(suite_of[t], suite_of[t])
+        lines.append(f"| {t} | {title} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "| Method | " + " | ".join(SUITE_TITLES[s] for s in SUITES) + " | Overall |",
-        "|---" * (len(SUITES) + 2) + "|",
+        "| Method | " + " | ".join(SUITE_TITLES[s] for s in SUITES) + " | Overall | Runs |",
+        "|---" * (len(SUITES) + 3) + "|",
     ]
 
-    def row(name: str, suites: Mapping[str, float], ov: float) -> str:
+    def row(name: str, suites: Mapping[str, float], ov: float, runs: str) -> str:
         cells = (f"{suites[s]:.1f}" if s in suites else "-" for s in SUITES)
-        return f"| {name} | " + " | ".join(cells) + f" | {ov:.1f} |"
+        return f"| {name} | " + " | ".join(cells) + f" | {ov:.1f} | {runs} |"
 
-    lines.append(row(label, ours, overall))
-    lines += [row(name, suites, ov) for name, suites, ov in TABLE1]
+    for n in names:
+        _, suites, overall = rates[n]
+        lines.append(row(n + tag, suites, overall, str(len(grouped[n]))))
+    lines += [row(name, suites, ov, "9 per task") for name, suites, ov in TABLE1]
     lines.append(
-        f"\nOurs: {len(rows)} runs over {len(per_task)} task(s); the paper used 3 seeds x 3 "
-        "cameras on all tasks, so partial subsets are not directly comparable."
+        f"\nOurs: {len(rows)} runs over {len(tasks)} task(s); the paper used 3 seeds x 3 "
+        "cameras on all 24 tasks, so partial subsets are not directly comparable."
     )
     return "\n".join(lines)
 
@@ -149,13 +224,14 @@ def retarget_row(traj: Any, run: str) -> dict[str, Any]:
     from ag2jax.retarget.retarget import retarget
 
     p = retarget(traj)
-    weld, fric = replay(p), replay(p, grasp_mode="friction")
+    fric, weld = replay(p), replay(p, grasp_mode="weld")
     return {
         "task": traj.task,
         "run": run,
         "proxy_success": int(traj.proxy_success),
-        "robot_success": int(weld.success),
-        "robot_success_friction": int(fric.success),
+        "robot_success": int(fric.success),
+        "robot_success_weld": int(weld.success),
+        "collisions": int(fric.collision is not None),
         "unreachable": len(p.ik.failures),
         "ik_seconds": round(p.ik.seconds, 4),
         "ik_steps": len(p.targets),
@@ -165,12 +241,13 @@ def retarget_row(traj: Any, run: str) -> dict[str, Any]:
 
 
 def retarget_table(rows: Sequence[Mapping[str, Any]]) -> str:
-    """Markdown: per task, proxy vs robot successes (both grasps), unreachable IK targets and
+    """Markdown: per task, proxy vs robot successes (the default friction grasp, and the
+    labelled weld option), replays where the arm hit the scene, unreachable IK targets and
     the mean IK wall time per trajectory."""
     lines = [
-        "| Task | Runs | Ours (Proxy) | Ours (Franka, weld grasp) | Franka, friction grasp | "
-        "Unreachable targets | IK time / trajectory (s) |",
-        "|---" * 7 + "|",
+        "| Task | Runs | Ours (Proxy) | Ours (Panda, friction grasp) | Panda, weld grasp "
+        "(option) | Arm hit the scene | Unreachable targets | IK time / trajectory (s) |",
+        "|---" * 8 + "|",
     ]
     for t in dict.fromkeys(r["task"] for r in rows):
         rs = [r for r in rows if r["task"] == t]
@@ -178,7 +255,7 @@ def retarget_table(rows: Sequence[Mapping[str, Any]]) -> str:
         total = {k: sum(r[k] for r in rs) for k in RETARGET_FIELDS[2:]}
         lines.append(
             f"| {t} | {n} | {total['proxy_success']}/{n} | {total['robot_success']}/{n} | "
-            f"{total['robot_success_friction']}/{n} | {total['unreachable']} | "
-            f"{total['ik_seconds'] / n:.3f} |"
+            f"{total['robot_success_weld']}/{n} | {total['collisions']}/{n} | "
+            f"{total['unreachable']} | {total['ik_seconds'] / n:.3f} |"
         )
     return "\n".join(lines)

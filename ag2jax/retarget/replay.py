@@ -2,13 +2,18 @@
 
 Each robot control step (``plan.dt``) sets the position-servo targets of the 7 arm joints
 and the 2 fingers (ctrl = q_t, w_t / 2) and runs ``round(dt / timestep)`` physics steps.
-The links carry ideal gravity compensation. Grasping: the fingers touch the handle by
-contact (fingers/hand vs ``handle`` only), and -- because a friction grasp of a 2.4 cm
-primitive handle through stiff position servos slips -- the grasp is **held by a weld
-equality activated at closure** (``grasp_weld``, hand <-> object, relative pose = the one
-at closure, so activation moves nothing), only if the grasp site is within
-``weld_tolerance`` of its grasp target at that moment. The task's success predicate is
-evaluated after every step and latched, as in the proxy env.
+The links carry ideal gravity compensation; the arm's colliders touch the whole scene.
+
+Grasping (default ``'friction'``): the object moves only through finger / hand contacts.
+``grasp_mode='weld'`` (a labelled option: a friction grasp of a 2.4 cm primitive handle
+through stiff position servos slips) holds the grasp by a weld equality activated at
+closure (``grasp_weld``, hand <-> object, relative pose = the one at closure, so activation
+moves nothing), only if the grasp site is within ``weld_tolerance`` of its grasp target.
+
+Scoring, as the paper counts a robot success: the task's success predicate, latched, reached
+within the plan's ``time_limit``; and a replay fails when any IK target was unreachable
+(beyond the IK bound) or when the arm touched the scene anywhere but the object body (a
+collision) before the success.
 """
 
 from __future__ import annotations
@@ -23,12 +28,16 @@ import numpy as np
 from ag2jax import tasks as tasks_lib
 from ag2jax.retarget.retarget import RobotPlan, scene_model
 from ag2jax.scenes import panda as R
+from ag2jax.scenes.builder import AGENT_GROUP
 
 
 @dataclasses.dataclass
 class ReplayResult:
-    success: bool
-    grasped: bool  # weld engaged at closure
+    success: bool  # task_success, no unreachable target, no collision before the success
+    task_success: bool  # the object reached the success band within the time limit
+    collision: str | None  # the first robot-scene contact: "robot geom ~ scene geom @ step"
+    unreachable: int  # IK targets beyond the bound
+    grasped: bool  # grasp site within tolerance at closure (weld engaged if 'weld')
     grasp_error: float  # m, grasp site - grasp target at closure
     object_state: np.ndarray  # [N] object joint position (or [N, 3] free body position)
     tracking_error: np.ndarray  # [N] m, grasp site - target
@@ -58,13 +67,9 @@ def replay(
     weld_tolerance: float = 0.02,
     every: int = 0,
     on_frame: Callable[[mujoco.MjData], None] | None = None,
-    grasp_mode: str = "weld",
+    grasp_mode: str = "friction",
 ) -> ReplayResult:
-    """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps.
-
-    ``grasp_mode='friction'`` never engages the weld: the object moves only through the
-    finger/hand contacts (``grasped`` then reports whether the site was within tolerance).
-    """
+    """Replays ``p`` (with its IK solution). ``on_frame(d)`` is called every ``every`` steps."""
     if grasp_mode not in GRASP_MODES:
         raise ValueError(f"grasp_mode {grasp_mode!r} unknown; valid: {list(GRASP_MODES)}")
     if p.ik is None:
@@ -85,11 +90,15 @@ def replay(
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
     success, grasped, gerr = False, False, float("nan")
+    robot, static = _geom_roles(m, task)
+    collision = None
     for i in range(N):
         d.ctrl[ix.arm_act] = joints[i, :7]
         d.ctrl[ix.finger_act] = joints[i, 7:]
         for _ in range(sub):
             mujoco.mj_step(m, d)
+            if collision is None and not success:
+                collision = _first_collision(m, d, robot, static, i)
         if not np.all(np.isfinite(d.qpos)):
             raise FloatingPointError(f"replay of {p.task!r}: simulation diverged at robot step {i}")
         err[i] = np.linalg.norm(d.site_xpos[ix.grasp_site] - p.targets[i, :3, 3])
@@ -101,8 +110,45 @@ def replay(
                 grasped = True
         x = d.qpos[qa : qa + n_obj].copy()
         obj[i], qs[i] = x, d.qpos
-        success = success or bool(task.success(x))
+        in_time = (i + 1) * p.dt <= p.time_limit + 1e-9
+        success = success or (in_time and bool(task.success(x)))
         if on_frame is not None and every and i % every == 0:
             on_frame(d)
     d.eq_active[ix.weld] = 0
-    return ReplayResult(success, grasped, gerr, obj[:, 0] if n_obj == 1 else obj, err, qs)
+    unreachable = len(p.ik.failures)
+    return ReplayResult(
+        success and collision is None and unreachable == 0,
+        success,
+        collision,
+        unreachable,
+        grasped,
+        gerr,
+        obj[:, 0] if n_obj == 1 else obj,
+        err,
+        qs,
+    )
+
+
+def _geom_roles(m: mujoco.MjModel, task) -> tuple[np.ndarray, np.ndarray]:
+    """Masks [ngeom]: the robot's geoms, and the static scene's (neither robot, pedestal nor
+    the task's object body, which the robot is meant to touch)."""
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(m.nbody)]
+    body = np.asarray(m.geom_bodyid)
+    robot = np.array([names[b].startswith(R.PREFIX) for b in body])
+    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
+    agent = np.asarray(m.geom_group) == AGENT_GROUP
+    return robot, ~robot & ~agent & (body != obj)
+
+
+def _first_collision(m, d, robot, static, step) -> str | None:
+    """The first robot-static contact as "robot geom ~ scene geom @ step", else None."""
+    if d.ncon == 0:
+        return None
+    g1, g2 = np.asarray(d.contact.geom1), np.asarray(d.contact.geom2)
+    hit = (robot[g1] & static[g2]) | (robot[g2] & static[g1])
+    if not hit.any():
+        return None
+    k = int(np.argmax(hit))
+    a, b = (g1[k], g2[k]) if robot[g1[k]] else (g2[k], g1[k])
+    name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"  # noqa: E731
+    return f"{name(a)} ~ {name(b)} @ robot step {step}"

@@ -2,7 +2,11 @@
 Action Retargeting").
 
 Robot control steps are ``slowdown * control_dt / time_scale`` long: the robot follows the
-proxy's path ``slowdown`` times slower than the proxy moved. Segments, in order:
+proxy's path ``slowdown`` times slower than the proxy moved (default 1: in the proxy's own
+time; ``slowdown > 1`` is a labelled option). The replay counts a success only within
+``time_limit = horizon_scale * slowdown * episode_length * control_dt``: the proxy's episode
+time, scaled once for every task (``horizon_scale`` = 2) because the lead-in, pre-grasp,
+approach and closing segments have no proxy counterpart. Segments, in order:
 
 1. lead-in: slerp/lerp from the ready-pose hand to the first exploration target;
 2. exploration: p_t^hand = p_t^proxy + d_pre n with the fixed approach rotation R_G of the
@@ -43,11 +47,11 @@ LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
 @dataclasses.dataclass(frozen=True)
 class RetargetConfig:
     time_scale: int = 3  # robot steps per proxy step
-    # Real-time replay of a fast proxy (PD target up to 1.5 m/s) makes the Panda's position servos
-    # lag behind and miss the grasp; 4x slower, trained policies retarget to robot successes
-    # (tests/test_retarget.py; numbers in benchmarks/results/README.md). The path is the same;
-    # only time stretches.
-    slowdown: int = 4
+    # Real-time replay of a fast proxy (PD target up to 1.5 m/s) can make the Panda's position
+    # servos lag behind and miss the grasp. ``slowdown=4`` (a labelled option, "slowdown x4")
+    # replays the same path 4x slower, with a 4x longer time limit.
+    slowdown: int = 1
+    horizon_scale: float = 2.0  # time limit = horizon_scale * slowdown * proxy episode time
     lead_steps: int = 40
     pre_steps: int = 20
     approach_steps: int = 20
@@ -63,6 +67,8 @@ class RetargetConfig:
             v = getattr(self, k)
             if not is_positive_int(v):
                 raise ValueError(f"RetargetConfig.{k} must be a positive int, got {v!r}")
+        if not self.horizon_scale > 0:
+            raise ValueError(f"RetargetConfig.horizon_scale must be > 0, got {self.horizon_scale}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +94,7 @@ class RobotPlan:
     grasp: ParallelGrasp
     weld_step: int  # robot step at which the grasp closes
     dt: float  # robot control step (s)
+    time_limit: float  # s: a success after this does not count
     ik: IKResult | None = None
 
     @property
@@ -103,7 +110,9 @@ class RobotPlan:
 
 @functools.lru_cache(maxsize=16)
 def scene_model(task_name: str, placement: R.RobotPlacement) -> mujoco.MjModel:
-    return R.robot_scene_spec(tasks_lib.get(task_name), placement, visual_meshes=False).compile()
+    """The replay scene: primitive colliders, the arm colliding with the whole scene."""
+    task = tasks_lib.get(task_name)
+    return R.robot_scene_spec(task, placement, visual_meshes=False, arm_collides=True).compile()
 
 
 def _interp(T0: np.ndarray, T1: np.ndarray, n: int) -> list[np.ndarray]:
@@ -237,6 +246,7 @@ def plan(
         g,
         weld_step,
         traj.control_dt * cfg.slowdown / cfg.time_scale,
+        cfg.horizon_scale * cfg.slowdown * task.episode_length * task.control_dt,
     )
 
 

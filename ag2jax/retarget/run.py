@@ -21,7 +21,7 @@ from ag2jax.io import write_json
 from ag2jax.retarget.trajectory import FILENAME, ProxyTrajectory
 
 if TYPE_CHECKING:
-    from ag2jax.retarget.retarget import RobotPlan
+    from ag2jax.retarget.retarget import RetargetConfig, RobotPlan
     from ag2jax.tasks.config import Camera
 
 
@@ -74,22 +74,33 @@ def render_video(
 
 
 def run_retarget(
-    run_dir: str | pathlib.Path, video: bool = True, log: Callable[[str], None] = print
+    run_dir: str | pathlib.Path,
+    video: bool = True,
+    log: Callable[[str], None] = print,
+    cfg: RetargetConfig | None = None,
+    grasp_mode: str = "friction",
 ) -> dict[str, Any]:
     """Retargets ``RUN_DIR``'s proxy trajectory, replays it and (optionally) renders it;
-    returns the result dict (also saved as ``result.json``)."""
+    returns the result dict (also saved as ``result.json``). ``cfg`` (default
+    ``RetargetConfig()``) and ``grasp_mode`` are recorded in the result."""
     from ag2jax.retarget.replay import replay
-    from ag2jax.retarget.retarget import retarget
+    from ag2jax.retarget.retarget import RetargetConfig, retarget
 
+    cfg = cfg or RetargetConfig()
     run_dir = pathlib.Path(run_dir)
     traj = ProxyTrajectory.load(run_dir / FILENAME)
     out = run_dir / "retarget"
     out.mkdir(exist_ok=True)
     t0 = time.perf_counter()
-    p = retarget(traj)
+    p = retarget(traj, cfg)
     t_plan = time.perf_counter() - t0
     frames: list[np.ndarray] = []
-    r = replay(p, every=3 if video else 0, on_frame=lambda d: frames.append(d.qpos.copy()))
+    r = replay(
+        p,
+        every=3 if video else 0,
+        on_frame=lambda d: frames.append(d.qpos.copy()),
+        grasp_mode=grasp_mode,
+    )
     np.savez(
         out / "joints.npz",
         joints=p.joints,
@@ -105,8 +116,12 @@ def run_retarget(
         "task": p.task,
         "robot_success": r.success,
         "proxy_success": traj.proxy_success,
+        "task_success_in_time": r.task_success,
+        "collision": r.collision,
+        "time_limit_s": p.time_limit,
         "grasped": r.grasped,
-        "grasp_mode": "weld at closure (contacts fingers/hand-handle)",
+        "grasp_mode": grasp_mode,
+        "slowdown": cfg.slowdown,
         "grasp_error_m": r.grasp_error,
         "final_object_state": np.asarray(r.object_state[-1]).tolist(),
         "ik_seconds": p.ik.seconds,
@@ -120,9 +135,10 @@ def run_retarget(
     if video and frames:
         res["video"] = render_video(p, np.stack(frames), out / "robot.mp4").name
     write_json(out / "result.json", res)
+    why = f", arm hit the scene: {r.collision}" if r.collision else ""
     log(
         f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
         f"{'success' if traj.proxy_success else 'failure'}), {len(p.ik.failures)} unreachable "
-        f"target(s), IK {p.ik.seconds:.2f} s -> {out}"
+        f"target(s){why}, IK {p.ik.seconds:.2f} s -> {out}"
     )
     return res

@@ -4,9 +4,11 @@ Everything here builds geometry from planes, boxes, capsules and spheres only (M
 collision pipeline has no cylinder-box / cylinder-mesh pairs), and every scene carries a
 material palette (``mjx.ray`` indexes ``mat_rgba`` and crashes on a model without materials).
 
-Geoms never collide unless built with ``collide=True``: articulated parts are held by their
-joint limits, and only free objects need contacts with their support. This keeps the MJX
-collision pass tiny, which is what makes thousands of environments per GPU cheap.
+Geoms never collide with each other unless built with ``collide=True``: articulated parts
+are held by their joint limits, and only free objects need contacts with their support. The
+proxy sphere collides with every scene geom (:func:`let_proxy_collide`: contype
+``PROXY_BIT`` on the sphere, that bit in every scene geom's conaffinity), so one contact pair
+per scene geom and no scene-scene pairs: the MJX collision pass stays small.
 
 Geom groups: ``SCENE_GROUP`` (0) is everything a camera sees; ``AGENT_GROUP`` (5) is the
 agent (proxy sphere, later the robot), which the renderer excludes unless asked.
@@ -21,6 +23,7 @@ import numpy as np
 
 SCENE_GROUP = 0
 AGENT_GROUP = 5
+PROXY_BIT = 4  # contype of the proxy sphere (the Panda's grasp contacts use bit 2)
 
 # name -> RGBA. Scenes may add their own materials; these are always present.
 PALETTE: dict[str, tuple[float, float, float, float]] = {
@@ -172,9 +175,13 @@ def add_proxy(
     """The proxy agent: a sphere on three world-aligned slide joints with PD position servos.
 
     The body sits at the world origin, so the three joint positions *are* the sphere's world
-    position; the joint ranges are the workspace box. The sphere never collides and lives in
-    ``AGENT_GROUP`` so cameras can leave it out. Gravity is compensated (it floats).
+    position. The joints are unlimited: the env keeps the servo target inside the workspace
+    box and parks the sphere outside the scene while it is attached (as Ag2Manip's code
+    does). The sphere collides with the scene (contype ``PROXY_BIT``; see
+    :func:`let_proxy_collide`) and lives in ``AGENT_GROUP`` so cameras can leave it out.
+    Gravity is compensated (it floats).
     """
+    del workspace_lo, workspace_hi  # the env clips the target; no joint limit constraint
     body = spec.worldbody.add_body(name="proxy", pos=[0, 0, 0])
     body.gravcomp = 1.0
     for i, axis_name in enumerate("xyz"):
@@ -183,8 +190,7 @@ def add_proxy(
             name=f"proxy_{axis_name}",
             type=mujoco.mjtJoint.mjJNT_SLIDE,
             axis=list(axis),
-            range=[workspace_lo[i], workspace_hi[i]],
-            limited=_LIMITED,
+            limited=mujoco.mjtLimited.mjLIMITED_FALSE,
             armature=0.01,
         )
         act = spec.add_actuator(
@@ -193,4 +199,14 @@ def add_proxy(
             trntype=mujoco.mjtTrn.mjTRN_JOINT,
         )
         act.set_to_position(kp=kp, kv=kv)
-    sphere(body, "proxy_sphere", (0, 0, 0), radius, "agent", group=AGENT_GROUP, mass=mass)
+    g = sphere(body, "proxy_sphere", (0, 0, 0), radius, "agent", group=AGENT_GROUP, mass=mass)
+    g.contype, g.conaffinity = PROXY_BIT, 0
+
+
+def let_proxy_collide(spec: mujoco.MjSpec) -> None:
+    """Every scene geom (not the agent's) gets ``PROXY_BIT`` in its conaffinity: the proxy
+    sphere then stops at walls, carcasses and closed doors and can push objects, while
+    scene geoms keep their own contacts (contype unchanged)."""
+    for g in spec.geoms:
+        if g.group != AGENT_GROUP:
+            g.conaffinity = g.conaffinity | PROXY_BIT

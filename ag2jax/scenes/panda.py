@@ -38,6 +38,7 @@ from ag2jax.tasks.config import TaskConfig
 PREFIX = "robot/"
 VISUAL_GROUP = 2
 GRASP_BIT = 2
+ARM_BIT = 8  # robot colliders vs the scene (``robot_scene_spec(arm_collides=True)``)
 BOX_RATIO = 1.35
 ARM_JOINTS = tuple(f"{PREFIX}robot:panda0_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = (f"{PREFIX}robot:panda0_finger_joint1", f"{PREFIX}robot:panda0_finger_joint2")
@@ -207,12 +208,17 @@ def robot_scene_spec(
     placement: RobotPlacement | None = None,
     visual_meshes: bool = True,
     timestep: float = 0.002,
+    arm_collides: bool = False,
 ) -> mujoco.MjSpec:
     """Floor + the task's object family + the Panda on a pedestal (no proxy).
 
-    The ``handle`` geom gets conaffinity ``GRASP_BIT`` so fingers and hand can touch it;
-    nothing else of the robot collides. A weld ``grasp_weld`` (hand <-> object, inactive)
-    is available for `ag2jax.retarget.replay`.
+    The ``handle`` geom gets conaffinity ``GRASP_BIT`` so fingers and hand can touch it.
+    ``arm_collides``: every robot collider also touches every static scene geom (contype /
+    conaffinity ``ARM_BIT``; not the object body, touched through the grasp), so the arm is
+    stopped by walls, carcasses and tables as a real arm is (the retargeting replay);
+    otherwise nothing else of the robot collides (the MJX native-Franka env, where each
+    pair costs every step). A weld ``grasp_weld`` (hand <->
+    object, inactive) is available for `ag2jax.retarget.replay`.
     """
     placement = placement or placement_for(task)
     spec = B.new_spec(timestep, f"{task.name}_franka")
@@ -224,6 +230,11 @@ def robot_scene_spec(
     if handle is None:
         raise ValueError(f"task {task.name!r}: the object family has no 'handle' geom")
     handle.conaffinity = handle.conaffinity | GRASP_BIT
+    if arm_collides:  # the static scene; the object itself is touched through the grasp
+        for g in spec.geoms:
+            g.conaffinity = g.conaffinity | ARM_BIT
+        for g in spec.body(task.object_body).geoms:
+            g.conaffinity = g.conaffinity & ~ARM_BIT
     bx, by, bz = placement.pos
     ped = spec.worldbody.add_body(name="pedestal", pos=[bx, by, bz / 2])
     B.box(
@@ -231,6 +242,11 @@ def robot_scene_spec(
     )  # part of the agent: hidden from agent-agnostic renders
     frame = spec.worldbody.add_frame(pos=list(placement.pos), quat=list(placement.quat))
     frame.attach_body(franka_spec(timestep, visual_meshes).body("panda0_link0"), PREFIX, "")
+    if arm_collides:
+        for body in spec.bodies:
+            for g in body.geoms if body.name.startswith(PREFIX) else ():
+                if g.group == B.AGENT_GROUP:  # colliders (visual meshes are VISUAL_GROUP)
+                    g.contype = g.contype | ARM_BIT
     spec.add_equality(
         name="grasp_weld",
         type=mujoco.mjtEq.mjEQ_WELD,

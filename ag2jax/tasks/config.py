@@ -33,7 +33,9 @@ class Camera:
     name: str
     pos: Vec3
     lookat: Vec3
-    fovy: float = 45.0  # vertical field of view, degrees (Ag2Manip's code does not state one)
+    # Field of view, degrees (square images: vertical = horizontal). Ag2Manip's code never
+    # sets one, so IsaacGym's default horizontal 90 degrees applies.
+    fovy: float = 90.0
 
     def __post_init__(self):
         if np.allclose(self.pos, self.lookat):
@@ -85,7 +87,7 @@ class TaskConfig:
     cameras: tuple[Camera, ...]
     proxy_start: Vec3
     workspace: tuple[Vec3, Vec3]
-    max_force: float
+    expert_force: float  # N: the scripted expert's push (never a limit on the policy)
     twin: str | None = None
     object_body: str = "object"
     object_joint: str = "object_joint"
@@ -106,8 +108,10 @@ class TaskConfig:
             )
         if tuple(c.name for c in self.cameras) != CAMERA_NAMES:
             raise ValueError(f"task {self.name!r}: cameras must be named {CAMERA_NAMES}")
-        if self.tol <= 0 or self.max_force <= 0 or self.episode_length <= 0:
-            raise ValueError(f"task {self.name!r}: tol, max_force and episode_length must be > 0")
+        if self.tol <= 0 or self.expert_force <= 0 or self.episode_length <= 0:
+            raise ValueError(
+                f"task {self.name!r}: tol, expert_force and episode_length must be > 0"
+            )
         lo, hi = np.asarray(self.workspace[0]), np.asarray(self.workspace[1])
         if not np.all(lo < hi) or not np.all((lo <= self.proxy_start) & (self.proxy_start <= hi)):
             raise ValueError(

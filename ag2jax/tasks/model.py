@@ -45,13 +45,14 @@ class TaskModel:
 def build_spec(
     task: TaskConfig, gains: ProxyGains = ProxyGains(), params: object | None = None
 ) -> mujoco.MjSpec:
-    """The task's scene (floor, object family, proxy) as an `MjSpec`.
+    """The task's scene (floor, object family, proxy colliding with the scene) as an `MjSpec`.
 
     ``params`` replaces the family parameters (procedural variants for demo videos).
     """
     spec = B.new_spec(task.physics_dt, task.name)
     B.floor(spec)
     O.build_family(spec, task.family, task.params if params is None else params)
+    B.let_proxy_collide(spec)
     B.add_proxy(
         spec, PROXY_RADIUS, task.workspace[0], task.workspace[1], gains.kp, gains.kv, gains.mass
     )

@@ -54,12 +54,6 @@ _CAMS = {
 }
 
 
-def _cams_fov(cams, fovy: float):
-    """The same poses with another field of view (the cube's goal is 0.17 m above a camera
-    0.3 m away: 45 degrees would cut it off)."""
-    return tuple(dataclasses.replace(c, fovy=fovy) for c in cams)
-
-
 # Twins share camera poses in Ag2Manip's files (e.g. PushWooddrawer == PullWooddrawer).
 
 _TASKS: dict[str, TaskConfig] = {}
@@ -105,7 +99,7 @@ _pair(
         cameras=_CAMS["PullWooddrawer"],
         proxy_start=(0.0, -0.6, 1.15),
         workspace=((-0.6, -1.3, 0.3), (0.6, 0.3, 1.6)),
-        max_force=30.0,
+        expert_force=30.0,
         description="Pull the middle drawer of a wooden chest out by 0.4 m.",
     ),
     "push_drawer",
@@ -129,7 +123,7 @@ _pair(
         cameras=_CAMS["OpenDoor"],
         proxy_start=(0.0, -0.5, 1.6),
         workspace=((-0.9, -1.1, 0.9), (0.9, 0.4, 2.1)),
-        max_force=20.0,
+        expert_force=20.0,
         description="Swing the cabinet door open by 1 rad.",
     ),
     "close_door",
@@ -153,7 +147,7 @@ _pair(
         cameras=_CAMS["OpenSlidecabinet"],
         proxy_start=(0.3, -0.4, 2.3),
         workspace=((-0.9, -0.9, 1.6), (0.9, 0.1, 2.6)),
-        max_force=20.0,
+        expert_force=20.0,
         description="Slide the cabinet door 0.44 m to the left.",
     ),
     "close_slide_cabinet",
@@ -177,7 +171,7 @@ _pair(
         cameras=_CAMS["TurnonSwitch"],
         proxy_start=(-0.2, -0.3, 2.2),
         workspace=((-0.7, -0.7, 1.6), (0.3, 0.1, 2.5)),
-        max_force=60.0,
+        expert_force=60.0,
         description="Turn the light-switch lever by -0.7 rad.",
     ),
     "turn_off_switch",
@@ -198,10 +192,10 @@ _register(
         goal=(0.0, 0.0, 1.4),
         tol=0.1,
         attach=(AttachSpec("handle", "faces", faces=("+x", "-x", "-y", "+y", "+z")),),
-        cameras=_cams_fov(_CAMS["PickupCube"], 60.0),
+        cameras=_CAMS["PickupCube"],
         proxy_start=(0.0, -0.3, 1.35),
         workspace=((-0.5, -0.6, 1.0), (0.5, 0.5, 1.8)),
-        max_force=2.0,
+        expert_force=2.0,
         description="Lift the cube 0.166 m off the table (gravity compensated, as in Ag2Manip).",
     )
 )
@@ -221,7 +215,7 @@ _register(
         cameras=_CAMS["PressButton"],
         proxy_start=(0.0, -0.4, 1.0),
         workspace=((-0.7, -0.9, 0.3), (0.7, 0.3, 1.4)),
-        max_force=5.0,
+        expert_force=5.0,
         description="Press the dishwasher button 2 cm in.",
     )
 )
