@@ -6,7 +6,8 @@ STAMP  := $(VENV)/.installed
 TASK   ?= pull_drawer
 CAMERA ?= front
 SEED   ?= 0
-PROFILE ?= gpu
+# PROFILE empty: train picks gpu when JAX sees a GPU, else cpu; pretrain uses gpu
+PROFILE ?=
 # pytest workers: test files are spread over them (CI has 2 cores; compiles are single-threaded)
 TEST_WORKERS ?= 2
 # Persistent XLA compilation cache shared by tests, training and benchmarks.
@@ -31,10 +32,10 @@ test: lint
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder tests
 
 train: $(STAMP)
-	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED)
+	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED) $(if $(PROFILE),--profile $(PROFILE))
 
 pretrain: $(STAMP)
-	$(PY) -m ag2jax pretrain --profile $(PROFILE)
+	$(PY) -m ag2jax pretrain --profile $(or $(PROFILE),gpu)
 
 benchmark: $(STAMP)
 	$(PY) benchmarks/run_all.py --out benchmarks/results/run_$(shell date +%Y-%m-%d)

@@ -63,16 +63,20 @@ def train(
     resume: str | pathlib.Path | None = None,
     log: Log = print,
     on_checkpoint: Callable[[int, pathlib.Path], None] | None = None,
+    on_start: Callable[[pathlib.Path], None] | None = None,
 ) -> TrainResult:
     """Trains PPO on ``cfg`` (a TrainConfig, or a task for its CPU defaults) and evaluates it.
 
     ``resume=RUN_DIR`` continues a run from its newest checkpoint with its stored config
-    (``cfg`` must then be None). ``on_checkpoint(step, path)`` runs after every checkpoint.
+    (``cfg`` must then be None). ``on_start(run_dir)`` runs once the run directory exists,
+    ``on_checkpoint(step, path)`` after every checkpoint.
     """
     start = resolve_start(cfg, resume, log)
     cfg = start.cfg
     encoder, encoder_path = load_run_encoder(cfg)
     run_dir = start.run_dir or create_run_dir(cfg, encoder, encoder_path)
+    if on_start:
+        on_start(run_dir)
     env = build_env(cfg, encoder)
     eval_env = build_eval_env(cfg)
     save_goal(run_dir, env, cfg)

@@ -21,7 +21,7 @@ import json
 import math
 import os
 import pathlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -91,14 +91,29 @@ def write_csv(
     return atomic_write_text(path, buf.getvalue())
 
 
-def read_float_csv(path: PathLike, upto_step: float | None = None) -> list[dict[str, float]]:
+def read_float_csv(
+    path: PathLike, upto_step: float | None = None, warn: Callable[[str], None] | None = None
+) -> list[dict[str, float]]:
     """Rows of a numeric CSV (every cell a float), optionally only those with
-    ``step <= upto_step``; ``[]`` if the file does not exist."""
+    ``step <= upto_step``; ``[]`` if the file does not exist.
+
+    A torn last row (a write cut short: missing or unparsable cells) is dropped, saying so
+    through ``warn``; a bad row before the last is a ValueError naming the file and line.
+    """
     path = pathlib.Path(path)
     if not path.is_file():
         return []
     with path.open(newline="") as f:
-        rows = [{k: float(v) for k, v in r.items()} for r in csv.DictReader(f)]
+        raw = list(csv.DictReader(f))
+    rows = []
+    for i, r in enumerate(raw):
+        try:
+            rows.append({k: float(v) for k, v in r.items()})
+        except (TypeError, ValueError):
+            if i < len(raw) - 1:
+                raise ValueError(f"{path}: line {i + 2} is not a row of numbers: {r}") from None
+            if warn:
+                warn(f"warning: {path}: dropped a torn last row (line {i + 2}): {r}")
     return rows if upto_step is None else [r for r in rows if r["step"] <= upto_step]
 
 

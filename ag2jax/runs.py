@@ -106,7 +106,7 @@ class MetricsLog:
             start_step,
             log,
         )
-        self.rows = read_float_csv(run_dir / METRICS_FILE, start_step)
+        self.rows = read_float_csv(run_dir / METRICS_FILE, start_step, warn=log)
         self.history: list[dict[str, float]] = []
         self.elapsed0 = self.rows[-1]["elapsed_s"] if self.rows else 0.0
         self.t0 = time.time()

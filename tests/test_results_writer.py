@@ -154,3 +154,18 @@ def test_stage_runner_runs_skips_and_stops_on_budget(tmp_path):
     assert "| hangs | timeout |" in (tmp_path / "summary.md").read_text()
     assert "skip too_long" in (tmp_path / "run_all.log").read_text()
     assert _strict_load(tmp_path / "summary.json")[0]["stage"] == "fits"
+
+
+def test_torn_last_csv_row_is_dropped_with_a_warning(tmp_path):
+    """A kill during a metrics write leaves at most a torn last row: resume drops it, saying so."""
+    from ag2jax.io import read_float_csv
+
+    p = tmp_path / "metrics.csv"
+    for torn in ("16000,", "16"):
+        p.write_text(f"step,reward\n0,1.0\n8000,0.5\n{torn}")
+        said: list[str] = []
+        rows = read_float_csv(p, warn=said.append)
+        assert [r["step"] for r in rows] == [0.0, 8000.0] and "torn last row" in said[0]
+    p.write_text("step,reward\n0,x\n8000,0.5\n")
+    with pytest.raises(ValueError, match="line 2 is not a row of numbers"):
+        read_float_csv(p)

@@ -158,6 +158,19 @@ def test_bad_inputs(tmp_path):
         load_config("pull_drawer", "tpu")
     with pytest.raises(ValueError, match="reward mode"):
         load_config("pull_drawer", overrides={"reward": "sparse"})
+    # every field's type is checked at load time, in one line naming the key
+    for key, value, msg in (
+        ("learning_rate", "abc", "ppo.learning_rate must be a number, got 'abc'"),
+        ("seed", "abc", "seed must be an int, got 'abc'"),
+        ("eval_episodes", "abc", "eval_episodes must be an int"),
+        ("alpha", "abc", "alpha must be a number"),
+        ("hidden_layers", "abc", "ppo.hidden_layers must be a list of ints, got 'abc'"),
+        ("normalize_observations", 1, "ppo.normalize_observations must be true or false"),
+        ("ppo", 3, "ppo must be a mapping of PPO fields, got 3"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            load_config("pull_drawer", overrides={key: value, "out_dir": str(tmp_path / "r")})
+    assert not (tmp_path / "r").exists()  # nothing was created
     cfg = load_config(
         "pull_drawer", overrides={"encoder": str(tmp_path / "missing"), "out_dir": str(tmp_path)}
     )
@@ -291,3 +304,49 @@ def test_train_never_pretrains_silently(tmp_path, monkeypatch):
     with pytest.raises(FileNotFoundError, match="python -m ag2jax pretrain --profile cpu"):
         train(cfg, log=lambda m: None)
     assert not (tmp_path / "runs").exists() and not (tmp_path / "home").exists()
+
+
+def test_profile_follows_the_backend(monkeypatch):
+    """``train`` without --profile: gpu when JAX's backend is a GPU, else cpu, and says why."""
+    from ag2jax.cli.train import auto_profile
+
+    assert auto_profile()[0] == "cpu"  # the tests run on the CPU backend
+
+    class H100:
+        device_kind = "NVIDIA H100 80GB HBM3"
+
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    monkeypatch.setattr(jax, "devices", lambda *a: [H100()])
+    assert auto_profile() == ("gpu", "JAX sees NVIDIA H100 80GB HBM3")
+
+
+def test_cli_interrupt_and_unwritable_out(tmp_path, capsys, monkeypatch):
+    """An unwritable --out fails in one line before any compute; Ctrl-C (or an OS error such as
+    a full disk) during training says what was kept and the exact --resume command."""
+    from ag2jax import api
+    from ag2jax.cli import main
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    argv = ["train", "--task", "pull_drawer", "--reward", "oracle"]
+    assert main([*argv, "--out", str(blocker / "runs")]) == 2
+    assert "cannot write there" in capsys.readouterr().err
+
+    def interrupted(cfg=None, resume=None, on_start=None, on_checkpoint=None, **kw):
+        run = pathlib.Path(cfg.out_dir).resolve() / "r"
+        on_start(run)
+        on_checkpoint(8000, run / "checkpoints" / "8000")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(api, "train", interrupted)
+    assert main([*argv, "--out", str(tmp_path / "runs")]) == 130
+    err = capsys.readouterr().err
+    assert "step 8000" in err and f"--resume {tmp_path / 'runs' / 'r'}" in err
+
+    def disk_full(cfg=None, resume=None, on_start=None, on_checkpoint=None, **kw):
+        on_start(pathlib.Path(resume))
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(api, "train", disk_full)
+    assert main(["train", "--resume", str(tmp_path / "runs" / "r")]) == 1
+    assert "No space left on device" in capsys.readouterr().err

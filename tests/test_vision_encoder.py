@@ -180,3 +180,22 @@ def test_load_errors(tmp_path, variables):
     (path / "encoder_config.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match="does not match"):
         load_encoder(path)
+
+
+def test_corrupt_artifacts_name_the_file(tmp_path, variables):
+    """A truncated weights file or a broken config: one ValueError naming the file."""
+    import shutil
+
+    good = tmp_path / "good"
+    save_encoder(good, variables, CFG)
+    cut = tmp_path / "cut"
+    shutil.copytree(good, cut)
+    w = cut / "variables.msgpack"
+    w.write_bytes(w.read_bytes()[: w.stat().st_size // 2])
+    with pytest.raises(ValueError, match=r"variables\.msgpack: unreadable weights .*truncated"):
+        load_encoder(cut)
+    broken = tmp_path / "broken"
+    shutil.copytree(good, broken)
+    (broken / "encoder_config.json").write_text('{"format": ')
+    with pytest.raises(ValueError, match=r"encoder_config\.json: not valid JSON"):
+        load_encoder(broken)

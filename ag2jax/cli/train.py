@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import pathlib
+import sys
+import tempfile
 
 from ag2jax.tasks.config import CAMERA_NAMES
 
@@ -59,7 +62,7 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "--profile",
         choices=("cpu", "gpu"),
         default=None,
-        help="default hyper-parameter profile (cpu)",
+        help="hyper-parameter profile (default: gpu when JAX sees a GPU, else cpu)",
     )
     p.add_argument(
         "--out", default=None, help="parent directory of run directories (default: runs)"
@@ -90,9 +93,70 @@ def parse_sets(items: list[str]) -> dict:
     return out
 
 
+def auto_profile() -> tuple[str, str]:
+    """('gpu' | 'cpu', why): the GPU profile when JAX's default backend is a GPU."""
+    import jax
+
+    backend = jax.default_backend()
+    if backend == "gpu":
+        return "gpu", f"JAX sees {jax.devices()[0].device_kind}"
+    return "cpu", f"JAX's backend is {backend}, no GPU"
+
+
+def check_writable(out_dir: str) -> None:
+    """A ValueError naming ``out_dir`` unless a file can be created in it (before any compute)."""
+    path = pathlib.Path(out_dir)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as e:
+        raise ValueError(f"--out {path}: cannot write there ({e.strerror or e})") from None
+
+
+class _Progress:
+    """What a run has kept so far, for the message after an interruption or an OS error."""
+
+    def __init__(self, run_dir: pathlib.Path | None = None):
+        self.run_dir, self.step = run_dir, None
+
+    def started(self, run_dir: pathlib.Path) -> None:
+        self.run_dir = run_dir
+
+    def checkpoint(self, step: int, path: pathlib.Path) -> None:
+        self.step = step
+
+    def kept(self) -> str:
+        if self.run_dir is None:
+            return "no run directory was created"
+        if self.step is None:
+            return f"no new checkpoint was written in {self.run_dir}"
+        return (
+            f"checkpoints up to step {self.step} are kept in {self.run_dir}; continue with: "
+            f"python -m ag2jax train --resume {self.run_dir}"
+        )
+
+
+def _train_reporting(progress: _Progress, **kw) -> int:
+    """``api.train(**kw)``; Ctrl-C or an OS error (disk full, ...) ends in one message that
+    says what was kept and how to resume (exit 130 / 1)."""
+    from ag2jax.api import train
+
+    try:
+        train(on_start=progress.started, on_checkpoint=progress.checkpoint, **kw)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: {progress.kept()}", file=sys.stderr)
+        return 130
+    except (FileNotFoundError, FileExistsError):
+        raise  # bad input (a missing encoder, a finished run): one line from the CLI, exit 2
+    except OSError as e:
+        print(f"error: {e}; {progress.kept()}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from ag2jax import pipeline
-    from ag2jax.api import train
     from ag2jax.config import load_config
 
     if args.resume:
@@ -100,8 +164,8 @@ def run(args: argparse.Namespace) -> int:
         if given:
             flags = ", ".join("--" + g.replace("_", "-") for g in given)
             print(f"note: --resume uses the run's stored config; ignoring {flags}")
-        train(resume=args.resume)
-        return 0
+        run_dir = pathlib.Path(args.resume).resolve()
+        return _train_reporting(_Progress(run_dir), resume=run_dir)
     if not args.task:
         raise ValueError("--task is required (or --resume RUN_DIR)")
     over = {
@@ -114,7 +178,12 @@ def run(args: argparse.Namespace) -> int:
         "out_dir": args.out,
     }
     over = {**{k: v for k, v in over.items() if v is not None}, **parse_sets(args.set)}
-    cfg = load_config(args.task, args.profile or "cpu", over)
+    profile = args.profile
+    if profile is None:
+        profile, why = auto_profile()
+        print(f"profile {profile}: {why} (--profile / make PROFILE= overrides)")
+    cfg = load_config(args.task, profile, over)
+    check_writable(cfg.out_dir)
     if cfg.profile == "cpu":
         print(
             "CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle "
@@ -123,5 +192,4 @@ def run(args: argparse.Namespace) -> int:
         )
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
         cfg = cfg.replace(encoder=str(pipeline.default_encoder(cfg.profile)))
-    train(cfg)
-    return 0
+    return _train_reporting(_Progress(), cfg=cfg)

@@ -4,6 +4,9 @@ fields; the defaults of the 'cpu' profile are the field defaults (see ``ag2jax.c
 from __future__ import annotations
 
 import dataclasses
+import math
+import types
+import typing
 from collections.abc import Mapping
 from typing import Any
 
@@ -29,6 +32,48 @@ def check_profile(profile: str) -> str:
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; valid: {list(PROFILES)}")
     return profile
+
+
+def _type_ok(v: Any, tp: Any) -> bool:
+    """Whether ``v`` has the annotated type ``tp`` (bool is not a number; floats finite)."""
+    origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        return any(_type_ok(v, a) for a in typing.get_args(tp))
+    if tp is type(None):
+        return v is None
+    if tp is bool:
+        return isinstance(v, bool)
+    if tp is int:
+        return isinstance(v, int) and not isinstance(v, bool)
+    if tp is float:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if origin is tuple:
+        item = typing.get_args(tp)[0]
+        return isinstance(v, (tuple, list)) and all(_type_ok(x, item) for x in v)
+    return isinstance(v, tp) if isinstance(tp, type) else True
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin in (types.UnionType, typing.Union):
+        return " or ".join(_type_name(a) for a in typing.get_args(tp))
+    if tp is type(None):
+        return "null"
+    if origin is tuple:
+        return f"a list of {_type_name(typing.get_args(tp)[0]).removeprefix('an ')}s"
+    return {bool: "true or false", int: "an int", float: "a number", str: "a string"}.get(
+        tp, getattr(tp, "__name__", str(tp))
+    )
+
+
+def check_field_types(obj: Any, where: str) -> None:
+    """A ValueError naming the first field of dataclass ``obj`` whose value does not have its
+    annotated type (so a bad config value fails at load time, in one line)."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if not _type_ok(v, hints[f.name]):
+            raise ValueError(f"{where}{f.name} must be {_type_name(hints[f.name])}, got {v!r}")
 
 
 def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
@@ -68,7 +113,8 @@ class PPOConfig:
     max_devices_per_host: int | None = None  # None: every local device (brax pmaps over them)
 
     def __post_init__(self):
-        object.__setattr__(self, "hidden_layers", tuple(int(h) for h in self.hidden_layers))
+        check_field_types(self, "ppo.")
+        object.__setattr__(self, "hidden_layers", tuple(self.hidden_layers))
         for k in (
             "num_envs",
             "num_timesteps",
@@ -151,6 +197,9 @@ class TrainConfig:
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
+        if not isinstance(self.ppo, PPOConfig):
+            raise ValueError(f"ppo must be a mapping of PPO fields, got {self.ppo!r}")
+        check_field_types(self, "")
         if not isinstance(self.task, TaskConfig):
             raise ValueError(
                 f"TrainConfig.task must be a TaskConfig, got {type(self.task).__name__}"
@@ -211,5 +260,11 @@ class TrainConfig:
         rest = {k: v for k, v in overrides.items() if k in top}
         if isinstance(rest.get("task"), str):
             rest["task"] = tasks_lib.get(rest["task"])
-        new_ppo = dataclasses.replace(rest.pop("ppo", self.ppo), **ppo)
+        base = rest.pop("ppo", self.ppo)
+        if isinstance(base, Mapping):
+            _reject_unknown(PPOConfig, base, "ppo")
+            base = dataclasses.replace(self.ppo, **base)
+        if not isinstance(base, PPOConfig):
+            raise ValueError(f"ppo must be a mapping of PPO fields, got {base!r}")
+        new_ppo = dataclasses.replace(base, **ppo)
         return dataclasses.replace(self, **rest, ppo=new_ppo)

@@ -93,13 +93,28 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
         raise FileNotFoundError(
             f"{path} is not an encoder artifact: expected {_CONFIG_FILE} and {_WEIGHTS_FILE} inside"
         )
-    meta = json.loads((path / _CONFIG_FILE).read_text())
-    if meta.get("format") != _FORMAT:
+    try:
+        meta = json.loads((path / _CONFIG_FILE).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(
+            f"{path / _CONFIG_FILE}: not valid JSON ({e}); the artifact is broken"
+        ) from None
+    if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+        meta = meta if isinstance(meta, dict) else {}
         raise ValueError(
             f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}"
         )
-    cfg = EncoderConfig.from_dict(meta["config"])
-    restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
+    try:
+        cfg = EncoderConfig.from_dict(meta["config"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{path / _CONFIG_FILE}: no valid encoder config ({e})") from None
+    try:
+        restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
+    except Exception as e:  # msgpack raises its own types (e.g. "incomplete input")
+        raise ValueError(
+            f"{path / _WEIGHTS_FILE}: unreadable weights ({type(e).__name__}: {e}); the file "
+            "is truncated or corrupt"
+        ) from None
     dummy = jnp.zeros((1, 32, 32, 3), jnp.uint8)
     expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), dummy))
     expected = {"params": expected["params"], "batch_stats": expected["batch_stats"]}
