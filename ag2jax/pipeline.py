@@ -143,8 +143,8 @@ def make_demos(
     log: Log = print,
     exclude: Sequence[str] = (),
 ) -> pathlib.Path:
-    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present with
-    the same families; a ValueError if ``out`` holds demos of other families)."""
+    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present; a
+    ValueError if ``out`` holds clips of a family that ``exclude`` leaves out)."""
     import json
 
     from ag2jax.data import demos
@@ -152,10 +152,10 @@ def make_demos(
     families = demo_families(exclude)
     if (out / DEMO_MANIFEST).is_file():
         have = json.loads((out / DEMO_MANIFEST).read_text()).get("families", demo_families())
-        if tuple(have) != families:
+        if set(have) & set(exclude):
             raise ValueError(
-                f"{out} holds demos of the families {list(have)}, not {list(families)}: "
-                "choose another --out"
+                f"{out} holds demos of {sorted(set(have) & set(exclude))}, which this chain "
+                "leaves out: choose another --out"
             )
         _say(log, f"[pipeline] demos: {out} exists, skipped")
         return out

@@ -198,7 +198,7 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
 
 def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
     """``pretrain --exclude-families``: the demos hold no clip of an excluded family, the chain
-    lives in its own folders, and a folder of other families is never reused."""
+    lives in its own folders, and a folder holding an excluded family is never reused."""
     from ag2jax import pipeline
     from ag2jax.data import demos
     from ag2jax.data.demo_scenes import FAMILIES
@@ -225,5 +225,6 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
     d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("cube",), log=None)
     assert "cube" not in seen["families"] and len(seen["families"]) == len(FAMILIES) - 1
     assert pipeline.make_demos("cpu", d, exclude=("cube",), log=None) == d  # skipped: same set
-    with pytest.raises(ValueError, match="holds demos of the families"):
-        pipeline.make_demos("cpu", d, log=None)  # every family asked for: not this folder
+    assert pipeline.make_demos("cpu", d, log=None) == d  # a user's subset folder is reused
+    with pytest.raises(ValueError, match=r"holds demos of \['door'\], which this chain leaves out"):
+        pipeline.make_demos("cpu", d, exclude=("door",), log=None)

@@ -150,16 +150,16 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
 
 
 def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):
-    """The arm collides with the static scene; a replay that touches it is a failure even
-    when the object reaches its goal."""
+    """The arm collides with the static scene: the expert's real-time plan touches nothing;
+    swept into the cabinet's upper front, the replay reports the contact and fails."""
     traj = expert_trajs["pull_drawer"]
-    slow = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
-    m = RT.scene_model(slow.task, slow.placement)
-    assert replay(slow).collision is None
+    plan = RT.retarget(traj)
+    m = RT.scene_model(plan.task, plan.placement)
+    assert replay(plan).collision is None
     # the fixed upper drawer front (a world geom: geom_pos is its world position)
     front = m.geom_pos[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "front_top")]
-    low = dataclasses.replace(slow, ik=None, targets=slow.targets.copy())
-    k = slow.weld_step // 2  # the first half of the approach: into the cabinet's upper front
+    low = dataclasses.replace(plan, ik=None, targets=plan.targets.copy())
+    k = plan.weld_step // 2  # the first half of the approach: into the cabinet's upper front
     low.targets[:k, :3, 3] = front + [0.0, 0.02, 0.0]
     r = replay(RT.solve(low))
     assert r.collision is not None and "@ robot step" in r.collision
