@@ -150,10 +150,11 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
 
 
 def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):
-    """The arm collides with the static scene: the expert's real-time plan touches nothing;
-    swept into the cabinet's upper front, the replay reports the contact and fails."""
+    """The arm collides with the static scene: the expert's plan (slowed down, so the servos
+    follow the targets) touches nothing; swept into the cabinet's upper front, the replay
+    reports the contact and fails."""
     traj = expert_trajs["pull_drawer"]
-    plan = RT.retarget(traj)
+    plan = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
     m = RT.scene_model(plan.task, plan.placement)
     assert replay(plan).collision is None
     # the fixed upper drawer front (a world geom: geom_pos is its world position)
