@@ -28,7 +28,6 @@ import numpy as np
 from ag2jax import tasks as tasks_lib
 from ag2jax.retarget.retarget import RobotPlan, scene_model
 from ag2jax.scenes import panda as R
-from ag2jax.scenes.builder import AGENT_GROUP
 
 
 @dataclasses.dataclass
@@ -90,7 +89,7 @@ def replay(
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
     success, grasped, gerr = False, False, float("nan")
-    robot, static = _geom_roles(m, task)
+    robot, static = _geom_roles(m)
     collision = None
     for i in range(N):
         d.ctrl[ix.arm_act] = joints[i, :7]
@@ -129,15 +128,12 @@ def replay(
     )
 
 
-def _geom_roles(m: mujoco.MjModel, task) -> tuple[np.ndarray, np.ndarray]:
-    """Masks [ngeom]: the robot's geoms, and the static scene's (neither robot, pedestal nor
-    the task's object body, which the robot is meant to touch)."""
-    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "" for b in range(m.nbody)]
-    body = np.asarray(m.geom_bodyid)
-    robot = np.array([names[b].startswith(R.PREFIX) for b in body])
-    obj = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
-    agent = np.asarray(m.geom_group) == AGENT_GROUP
-    return robot, ~robot & ~agent & (body != obj)
+def _geom_roles(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """Masks [ngeom] of the robot's colliders and of the static scene, read from the contact
+    bits ``robot_scene_spec(arm_collides=True)`` set (``ARM_BIT``: robot contype, static
+    scene conaffinity; the object body and the pedestal carry none)."""
+    robot = (np.asarray(m.geom_contype) & R.ARM_BIT) != 0
+    return robot, ((np.asarray(m.geom_conaffinity) & R.ARM_BIT) != 0) & ~robot
 
 
 def _first_collision(m, d, robot, static, step) -> str | None:
