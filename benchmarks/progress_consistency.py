@@ -20,11 +20,23 @@ import sys
 import time
 
 from ag2jax.eval import bench, progress
+from ag2jax.eval import encoders as encoders_lib
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = bench.parser(__doc__)
-    p.add_argument("--encoders", default=None, help="name=path,... encoder artifacts")
+    p.add_argument(
+        "--encoders",
+        default=None,
+        help="name=path,... encoder artifacts; '{family}' in a path is replaced by each task's "
+        "family (leave-family-out encoders)",
+    )
+    p.add_argument(
+        "--allow-seen-families",
+        action="store_true",
+        help="evaluate encoders that saw a task's family (or of unknown demo families): an "
+        "ablation, labelled in the rows' 'demos' column; refused without it",
+    )
     p.add_argument("--tasks", default=None, help="comma-separated task names (default: all)")
     p.add_argument("--resolution", type=int, default=128)
     p.add_argument("--trajectories", type=int, default=3, choices=(1, 2, 3))
@@ -68,10 +80,19 @@ def main(argv: list[str] | None = None) -> int:
                 f"[progress-consistency] frames of {t}: {time.perf_counter() - t0:.0f}s", flush=True
             )
         return 0
-    encoders = progress.load_encoders(a.encoders, a.random_depth, a.resolution)
-    rows = progress.evaluate(
-        tasks, encoders, a.resolution, a.trajectories, a.stride, cache=a.frames_cache
-    )
+    try:
+        specs = encoders_lib.task_specs(a.encoders, tasks, a.allow_seen_families)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
+    rows, loaded = [], {}
+    for task, spec in specs.items():
+        if spec not in loaded:  # once, unless per-family encoders differ between tasks
+            loaded = {spec: progress.load_encoders(spec, a.random_depth, a.resolution)}
+        encoders = loaded[spec]
+        got = progress.evaluate(
+            [task], encoders, a.resolution, a.trajectories, a.stride, cache=a.frames_cache
+        )
+        rows += [{**r, "demos": encoders_lib.spec_demos(spec, r["encoder"], task)} for r in got]
     table = progress.markdown(rows, sorted({r["suite"] for r in rows}))
     meta = {"args": vars(a), "paper_overall": progress.PAPER_OVERALL}
     bench.write_table(

@@ -48,7 +48,18 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--profile", default="cpu", choices=("cpu", "gpu"))
     ap.add_argument(
-        "--encoder", default=None, help="encoder directory; with --collect: only its runs"
+        "--encoder",
+        default=None,
+        help="encoder directory (default: the profile's default encoder); '{family}' in it is "
+        "replaced by each task's family (leave-family-out encoders); with --collect: only its "
+        "runs",
+    )
+    ap.add_argument(
+        "--allow-seen-families",
+        action="store_true",
+        help="train with an encoder that saw the task's family (or of unknown demo families): "
+        "an ablation, labelled 'in-domain demos' / 'unknown demos' in the table; without it "
+        "such an encoder is refused",
     )
     ap.add_argument("--steps", type=int, default=None, help="env steps per run (profile default)")
     ap.add_argument(
@@ -72,6 +83,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     bench.add_common_args(ap, quick_help="tiny CPU smoke runs (not meaningful numbers)")
     return ap.parse_args(argv)
+
+
+def task_encoder(a: argparse.Namespace, task: str) -> str | None:
+    """The encoder of ``task``'s runs (`ag2jax.eval.encoders.encoder_for_task`: one that never
+    saw the task's family unless --allow-seen-families); None for the oracle reward."""
+    from ag2jax.eval.encoders import encoder_for_task
+    from ag2jax.pipeline import default_paths
+
+    if a.reward == "oracle":
+        return None
+    template = a.encoder or str(default_paths(a.profile)["encoder"])
+    try:
+        return str(encoder_for_task(task, template, a.allow_seen_families or a.quick))
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
 
 
 def train_runs(
@@ -98,6 +124,7 @@ def train_runs(
     if a.quick and not a.encoder and a.reward != "oracle":  # None: shaped
         a.encoder = str(tables.quick_encoder(out))
         print(f"--quick: random-init ResNet18 encoder {a.encoder} (smoke run only, not a result)")
+    encoders = {t: task_encoder(a, t) for t in names}  # refused before any training
     rows = []
     for t in names:
         for seed in range(a.first_seed, a.first_seed + a.seeds):
@@ -105,8 +132,8 @@ def train_runs(
                 over = {"camera": cam, "seed": seed, "reward": a.reward or "shaped"}
                 over["agent"] = a.agent or "proxy"
                 over["out_dir"] = a.runs or str(out / "runs")
-                if a.encoder:
-                    over["encoder"] = a.encoder
+                if encoders[t]:
+                    over["encoder"] = encoders[t]
                 if a.quick:
                     over.update(smoke_overrides())
                 if a.steps:
@@ -127,16 +154,20 @@ def main(argv: list[str] | None = None) -> int:
     a = parse_args(argv)
     out = pathlib.Path(a.out)
     if a.collect:
+        from ag2jax.eval.encoders import task_path
+
         cams = a.cameras.split(",") if a.cameras != ALL_CAMERAS else None
-        enc = str(pathlib.Path(a.encoder).resolve()) if a.encoder else None
+        fixed = a.encoder and "{family}" not in a.encoder
         rows = tables.collect(
             pathlib.Path(a.collect),
             a.tasks.split(",") if a.tasks else None,
             cams,
             agent=a.agent,
             reward=a.reward,
-            encoder=enc,
+            encoder=str(pathlib.Path(a.encoder).resolve()) if fixed else None,
         )
+        if a.encoder and not fixed:  # a per-family template: each task's own encoder
+            rows = [r for r in rows if r["encoder"] == str(task_path(a.encoder, r["task"]))]
         name = "success_table_collected"
     else:
         name = f"success_table{'_quick' if a.quick else ''}"

@@ -80,18 +80,23 @@ def test_rows_never_mix_agents_rewards_or_encoders(tmp_path):
     """A Franka, similarity or oracle run never lands in "Ours (Proxy)"; "Ours" is the
     retargeted robot's success of the proxy runs; two encoders are two rows."""
     rt = {"retarget": {"robot_success": False}}
-    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, encoder="/e/ood", **rt)
-    _run(tmp_path, "pull_drawer", "partmanip", 1, "front", 1.0, encoder="/e/ood")
-    _run(tmp_path, "pull_drawer", "partmanip", 2, "front", 0.0, encoder="/e/indomain")
-    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, agent="franka")
-    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, reward="similarity")
-    _run(tmp_path, "pull_drawer", "partmanip", 0, "front", 1.0, reward="oracle")
-    rows = tables.collect(tmp_path)
+    ood, ind = _encoder(tmp_path / "e/ood", "lid", "knob"), _encoder(tmp_path / "e/ind", "drawer")
+    runs = tmp_path / "runs"
+    _run(runs, "pull_drawer", "partmanip", 0, "front", 1.0, encoder=ood, **rt)
+    _run(runs, "pull_drawer", "partmanip", 1, "front", 1.0, encoder=ood)
+    _run(runs, "pull_drawer", "partmanip", 2, "front", 0.0, encoder=ind)
+    ood2 = _encoder(tmp_path / "e/ood2", "sash")
+    _run(runs, "pull_drawer", "partmanip", 3, "front", 0.0, encoder=ood2)
+    _run(runs, "pull_drawer", "partmanip", 0, "front", 1.0, agent="franka", encoder=ood)
+    _run(runs, "pull_drawer", "partmanip", 0, "front", 1.0, reward="similarity", encoder=ood)
+    _run(runs, "pull_drawer", "partmanip", 0, "front", 1.0, reward="oracle")
+    rows = tables.collect(runs)
     g = tables.groups(rows)
     assert sorted(g) == sorted(
         [
-            "Ours (Proxy) [encoder /e/ood]",
-            "Ours (Proxy) [encoder /e/indomain]",
+            f"Ours (Proxy) [encoder {ood}]",
+            f"Ours (Proxy) [encoder {ood2}]",
+            f"Ours (Proxy), in-domain demos [encoder {ind}]",
             "Ours",
             "w/o Act.Repr.",
             "w/o Rew.Shp. (Proxy)",
@@ -99,10 +104,66 @@ def test_rows_never_mix_agents_rewards_or_encoders(tmp_path):
         ]
     )
     assert [r["success"] for r in g["Ours"]] == [0]  # the robot failed where the proxy succeeded
-    assert [r["success"] for r in g["Ours (Proxy) [encoder /e/ood]"]] == [1, 1]
+    assert [r["success"] for r in g[f"Ours (Proxy) [encoder {ood}]"]] == [1, 1]
     md = tables.success_table(rows, note="quick: not a result")
     assert "| Ours (quick: not a result) | - | - | 0.0 | 0.0 | 1 |" in md
-    assert len(tables.collect(tmp_path, agent="franka")) == 1
-    assert len(tables.collect(tmp_path, reward="shaped", encoder="/e/ood")) == 2
+    assert len(tables.collect(runs, agent="franka")) == 1
+    assert len(tables.collect(runs, agent="proxy", reward="shaped", encoder=ood)) == 2
     with pytest.raises(SystemExit, match="matching the filters"):
-        tables.collect(tmp_path, agent="ur5")
+        tables.collect(runs, agent="ur5")
+
+
+def _encoder(d: pathlib.Path, *families: str) -> str:
+    from ag2jax.eval.encoders import write_provenance
+
+    d.mkdir(parents=True)
+    write_provenance(d, "test", families)
+    return str(d)
+
+
+def test_leave_family_out_encoders_per_task(tmp_path):
+    """Each task gets the encoder of its family's template; one that saw the family, or of
+    unknown provenance, is refused unless allowed; per-task encoders share one table row,
+    an in-domain encoder is its own labelled row."""
+    from ag2jax.eval.encoders import demos_label, encoder_for_task
+
+    tmpl = str(tmp_path / "without-{family}")
+    lfo = {
+        f: _encoder(tmp_path / f"without-{f}", *({"drawer", "door"} - {f}))
+        for f in ("drawer", "door")
+    }
+    assert str(encoder_for_task("pull_drawer", tmpl)) == lfo["drawer"]
+    assert str(encoder_for_task("open_door", tmpl)) == lfo["door"]
+    assert demos_label("drawer", ["door"]) == "leave-family-out"
+    assert demos_label("drawer", ["lid"]) == "out-of-domain"
+    assert demos_label("drawer", None) == "unknown"
+    seen = _encoder(tmp_path / "seen", "drawer")
+    with pytest.raises(ValueError, match="saw the 'drawer' family of pull_drawer"):
+        encoder_for_task("pull_drawer", seen)
+    assert str(encoder_for_task("pull_drawer", seen, allow_seen=True)) == seen
+    with pytest.raises(ValueError, match="demo families unknown"):
+        encoder_for_task("pull_drawer", str(tmp_path))
+    runs = tmp_path / "runs"
+    _run(runs, "pull_drawer", "partmanip", 0, "front", 1.0, encoder=lfo["drawer"])
+    _run(runs, "open_door", "partmanip", 0, "front", 0.0, encoder=lfo["door"])
+    seen_door = _encoder(tmp_path / "seen-door", "door", "lid")
+    _run(runs, "open_door", "partmanip", 1, "front", 1.0, encoder=seen_door)
+    g = tables.groups(tables.collect(runs))
+    assert sorted(g) == ["Ours (Proxy)", "Ours (Proxy), in-domain demos"]
+    assert [r["demos"] for r in g["Ours (Proxy)"]] == ["leave-family-out"] * 2
+
+
+def test_table2_specs_per_task(tmp_path):
+    """Table II's ``name=path`` specs: '{family}' filled per task, seen families refused."""
+    from ag2jax.eval.encoders import spec_demos, task_specs
+
+    a = _encoder(tmp_path / "without-drawer", "door")
+    b = _encoder(tmp_path / "without-door", "drawer")
+    specs = task_specs(f"ours={tmp_path}/without-{{family}}", ["pull_drawer", "open_door"], False)
+    assert specs == {"pull_drawer": f"ours={a}", "open_door": f"ours={b}"}
+    assert spec_demos(specs["open_door"], "ours", "open_door") == "leave-family-out"
+    assert spec_demos(specs["open_door"], "random", "open_door") == ""
+    with pytest.raises(ValueError, match="saw the 'door' family"):
+        task_specs(f"ours={a}", ["open_door"], False)
+    with pytest.raises(ValueError, match="name=path"):
+        task_specs(str(b), ["open_door"], False)

@@ -73,16 +73,24 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         default=[],
         metavar="KEY=VALUE",
         help="override any TrainConfig / PPO field (VALUE parsed as JSON, else a string), "
-        "e.g. --set image_size=64 --set interact_radius=0.1; repeatable",
+        "e.g. --set image_size=64 --set interact_radius=0.1; --set @FILE adds a settings "
+        "file (experiments/ppo_code.json: the code's PPO); repeatable",
     )
     p.set_defaults(func=run)
     return p
 
 
 def parse_sets(items: list[str]) -> dict:
-    """``['a=1', 'b=fused']`` -> ``{'a': 1, 'b': 'fused'}`` (JSON values, bare strings allowed)."""
+    """``['a=1', 'b=fused']`` -> ``{'a': 1, 'b': 'fused'}`` (JSON values, bare strings allowed);
+    an item ``@FILE`` adds the settings of a settings file (``config.read_settings``), later
+    items win."""
+    from ag2jax.config.load import read_settings
+
     out = {}
     for item in items:
+        if item.startswith("@"):
+            out.update(read_settings(item[1:]))
+            continue
         key, sep, raw = item.partition("=")
         if not sep or not key.strip():
             raise ValueError(f"--set expects KEY=VALUE, got {item!r}")

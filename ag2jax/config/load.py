@@ -56,6 +56,22 @@ def _defaults_file(experiments_dir: str | pathlib.Path | None) -> pathlib.Path:
     return path
 
 
+def read_settings(path: str | pathlib.Path) -> dict[str, Any]:
+    """The flat ``settings`` of a settings file (e.g. ``experiments/ppo_code.json``): TrainConfig /
+    PPO fields applied like ``--set KEY=VALUE`` (``--set @FILE``); unknown keys fail later, in
+    ``TrainConfig.replace``, with the valid ones."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"settings file {path} does not exist")
+    data = _read_json(path)
+    bad = sorted(k for k in data if k != "settings" and not k.startswith("_"))
+    if bad or not isinstance(data.get("settings"), Mapping):
+        raise ValueError(
+            f"{path}: a settings file holds one mapping 'settings' (and _doc), got {bad}"
+        )
+    return dict(data["settings"])
+
+
 def smoke_overrides(experiments_dir: str | pathlib.Path | None = None) -> dict[str, Any]:
     """The ``smoke`` section of ``defaults.json``: overrides (flat TrainConfig/PPOConfig
     fields, for :func:`load_config` on the 'cpu' profile) of benchmark ``--quick`` runs."""

@@ -17,9 +17,11 @@ Tables report mean +- std of rho over a suite's trajectories (``task.suite``) an
 
 from __future__ import annotations
 
+import functools
 import pathlib
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -145,6 +147,16 @@ def cached_expert_frames(
     return trajs, goal, suite, progress
 
 
+@functools.cache
+def _jitted_embed(cfg: Any) -> Callable:
+    """One jitted ``embed(variables, images)`` per encoder config (shared by every load)."""
+    import jax
+
+    from ag2jax.vision.resnet import embed
+
+    return jax.jit(lambda v, im: embed(v, im, cfg))
+
+
 def load_encoders(
     spec: str | None, random_depth: int, resolution: int, seed: int = 0
 ) -> dict[str, Embed]:
@@ -152,19 +164,13 @@ def load_encoders(
 
     Weights are arguments of one jitted function per encoder config, so encoders of the same
     architecture share one compilation."""
-    import functools
-
     import jax
 
     from ag2jax.vision.encoder_artifact import load_encoder
-    from ag2jax.vision.resnet import EncoderConfig, embed, embed_train, init_encoder
-
-    @functools.cache
-    def jitted(cfg):
-        return jax.jit(lambda v, im: embed(v, im, cfg))
+    from ag2jax.vision.resnet import EncoderConfig, embed_train, init_encoder
 
     def wrap(variables, cfg):
-        f = jitted(cfg)
+        f = _jitted_embed(cfg)
         return lambda images: np.asarray(f(variables, images))
 
     out = {}

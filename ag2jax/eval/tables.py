@@ -87,12 +87,27 @@ def run_row(summary: Mapping[str, Any], run_dir: str | pathlib.Path) -> dict[str
         "agent": agent,
         "reward": s["reward"],
         "encoder": s.get("encoder") or "",
+        "demos": _demos(s),
         "success": int(s["success"] > 0.5),
         "success_rate": s["success_rate"],
         "robot_success": "" if "robot_success" not in rt else int(bool(rt["robot_success"])),
         "steps": s["steps"],
         "run_dir": str(run_dir),
     }
+
+
+def _demos(s: Mapping[str, Any]) -> str:
+    """The run's ``demos`` label (`ag2jax.eval.encoders`); '' for runs without an encoder."""
+    from ag2jax.eval.encoders import demos_label, seen_families
+    from ag2jax.tasks import registry
+
+    if s["reward"] == "oracle" or not s.get("encoder"):
+        return ""
+    try:
+        family = registry.get(s["task"]).family
+    except ValueError:  # a task outside the registry: its family is not known here
+        return "unknown"
+    return demos_label(family, seen_families(s["encoder"]))
 
 
 def robot_rows(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
@@ -126,24 +141,35 @@ def collect(
     return rows
 
 
-def group_label(r: Mapping[str, Any], encoders_per_method: Mapping[str, int]) -> str:
-    """The row's method, plus its encoder when runs of that method used more than one."""
-    if encoders_per_method[r["method"]] > 1:
-        return f"{r['method']} [encoder {r['encoder'] or 'default'}]"
-    return r["method"]
+def group_label(r: Mapping[str, Any], split_encoders: Mapping[str, bool]) -> str:
+    """The row's method, its demos label unless the encoder never saw the task's family
+    ("Ours (Proxy), in-domain demos" is an ablation), plus its encoder where the method's
+    runs of one task used more than one encoder (``split_encoders[method]``)."""
+    from ag2jax.eval.encoders import CHECKED
+
+    label = r["method"]
+    if r.get("demos") and r["demos"] not in CHECKED:
+        label += f", {r['demos']} demos"
+    if split_encoders[r["method"]]:
+        label += f" [encoder {r['encoder'] or 'default'}]"
+    return label
 
 
 def groups(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any]]]:
-    """Rows split into Table I rows (method, and encoder where it varies), never pooled;
-    the "Ours" (retargeted) rows are added beside "Ours (Proxy)"."""
+    """Rows split into Table I rows (method and demos label, and encoder where one task of a
+    method and demos label ran with several), never pooled; per-task encoders
+    (leave-family-out) share a row; the "Ours" (retargeted) rows are added beside
+    "Ours (Proxy)"."""
     rows = [*rows, *robot_rows(rows)]
-    per_method: dict[str, set[str]] = {}
+    per_task: dict[tuple[str, str, str], set[str]] = {}
     for r in rows:
-        per_method.setdefault(r["method"], set()).add(r["encoder"])
-    counts = {m: len(e) for m, e in per_method.items()}
+        per_task.setdefault((r["method"], r.get("demos", ""), r["task"]), set()).add(r["encoder"])
+    split: dict[str, bool] = {}
+    for (method, _, _), encs in per_task.items():
+        split[method] = split.get(method, False) or len(encs) > 1
     out: dict[str, list[Mapping[str, Any]]] = {}
     for r in rows:
-        out.setdefault(group_label(r, counts), []).append(r)
+        out.setdefault(group_label(r, split), []).append(r)
     return out
 
 
