@@ -1,17 +1,19 @@
 """``ag2jax.train(cfg) -> TrainResult``: one goal-conditioned PPO run and all its artefacts.
 
 ``train`` reads top to bottom as the run's steps: resolve the config (or the stored one of a
-run to resume), load the encoder, create the run directory, build the training env (with the
-reward) and the evaluation env (oracle reward: success does not depend on it), train with
-brax PPO while logging every epoch, then evaluate, save the video and the proxy episode, and
-write ``summary.json``. The run directory's layout is in ``ag2jax.runs``. ``train`` never
-pretrains an encoder: ``ag2jax.pipeline.default_encoder`` does (the CLI calls it first).
+run to resume) and the reward's goal (the task's, a user's image or a user's object state),
+load the encoder, create the run directory, build the training env (with the reward) and the
+evaluation env (oracle reward: success does not depend on it), train with brax PPO while
+logging every epoch, then evaluate, save the video and the proxy episode, and write
+``summary.json``. From the run directory's creation on, ``status.json`` says whether the run
+is running, complete, interrupted or failed (``ag2jax.run_status.RunStatus``). The run directory's
+layout is in ``ag2jax.runs``. ``train`` never pretrains an encoder:
+``ag2jax.pipeline.default_encoder`` does (the CLI calls it first).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import pathlib
 import time
 from collections.abc import Callable
@@ -20,16 +22,17 @@ from typing import Any
 import jax
 import numpy as np
 
-from ag2jax import runs
+from ag2jax import run_status, runs
 from ag2jax.config import TrainConfig, load_config
 from ag2jax.envs.base import OracleReward, TaskEnv
 from ag2jax.envs.franka import make_agent_env
 from ag2jax.eval.policy import evaluate, render_frames
-from ag2jax.io import write_png, write_video
-from ag2jax.render.goal import render_goal
+from ag2jax.io import write_json, write_png, write_video
+from ag2jax.render.goal import read_goal_image, render_goal
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.reward import make_reward
+from ag2jax.run_goal import Goal, describe_goal, goal_state_reward, resolve_goal
 from ag2jax.tasks.config import TaskConfig
 
 Log = Callable[[str], None]
@@ -73,38 +76,42 @@ def train(
     """
     start = resolve_start(cfg, resume, log)
     cfg = start.cfg
+    goal = resolve_goal(cfg, start.run_dir, log)
     encoder, encoder_path = load_run_encoder(cfg)
-    run_dir = start.run_dir or create_run_dir(cfg, encoder, encoder_path)
-    if on_start:
-        on_start(run_dir)
-    env = build_env(cfg, encoder)
-    eval_env = build_eval_env(cfg)
-    save_goal(run_dir, env, cfg)
+    run_dir = start.run_dir or create_run_dir(cfg, encoder, encoder_path, goal)
+    with run_status.RunStatus(run_dir, start.step):
+        if on_start:
+            on_start(run_dir)
+        env = build_env(cfg, encoder, goal.rgb)
+        eval_env = build_eval_env(cfg)
+        save_goal(run_dir, env, cfg)
 
-    log_run_header(cfg, run_dir, log)
-    metrics = runs.MetricsLog(run_dir, cfg, env.episode_length, start.step, log)
-    make_policy, params = ppo_lib.run_ppo(
-        env,
-        cfg.ppo,
-        cfg.seed,
-        run_dir,
-        start_step=start.step,
-        restore_params=start.params,
-        on_eval=metrics.on_eval,
-        on_checkpoint=on_checkpoint or (lambda s, p: None),
-        eval_env=eval_env,
-    )
-    metrics.close()
+        log_run_header(cfg, run_dir, goal, log)
+        metrics = runs.MetricsLog(run_dir, cfg, env.episode_length, start.step, log)
+        make_policy, params = ppo_lib.run_ppo(
+            env,
+            cfg.ppo,
+            cfg.seed,
+            run_dir,
+            start_step=start.step,
+            restore_params=start.params,
+            on_eval=metrics.on_eval,
+            on_checkpoint=on_checkpoint or (lambda s, p: None),
+            eval_env=eval_env,
+        )
+        metrics.close()
 
-    summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
-    summary["wall_s"] = metrics.wall_s
-    summary["encoder"] = str(encoder_path.resolve()) if encoder_path else None
-    record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    log(
-        f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} episodes "
-        f"(deterministic policy: {'success' if summary['success'] else 'failure'}); {run_dir}"
-    )
+        summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
+        summary["wall_s"] = metrics.wall_s
+        summary["encoder"] = str(encoder_path.resolve()) if encoder_path else None
+        summary["goal"] = goal.record["source"]
+        record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
+        write_json(run_dir / "summary.json", summary)
+        log(
+            f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} "
+            f"episodes (deterministic policy: {'success' if summary['success'] else 'failure'}); "
+            f"{run_dir}"
+        )
     return TrainResult(
         params=params,
         metrics=metrics.history,
@@ -127,15 +134,15 @@ def resolve_start(
     if cfg is not None:
         raise ValueError("pass either a config or resume=RUN_DIR, not both")
     run_dir = pathlib.Path(resume).resolve()
-    cfg = runs.read_run_config(run_dir)
+    cfg = runs.read_run_config(run_dir, log)
     ckpts = ppo_lib.list_checkpoints(run_dir)
+    status = run_status.check_resumable(run_dir, cfg, [s for s, _ in ckpts])
     step, params = (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
-    if step >= cfg.ppo.total_steps and (run_dir / "summary.json").is_file():
-        raise FileExistsError(
-            f"--resume {run_dir}: the run is already complete (summary.json, "
-            f"{step} steps); start a new run instead"
-        )
-    log(f"resuming {run_dir} from step {step} ({len(ckpts)} checkpoint(s))")
+    before = ""
+    if status and status["state"] in ("failed", "interrupted"):
+        before = f"; the previous session was {status['state']}"
+        before += f" ({status['error']})" if status.get("error") else ""
+    log(f"resuming {run_dir} from step {step} ({len(ckpts)} checkpoint(s)){before}")
     return _Start(cfg, run_dir, step, params)
 
 
@@ -165,6 +172,9 @@ def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.
                 f"`python -m ag2jax pretrain --profile {cfg.profile}` (or "
                 "ag2jax.pipeline.default_encoder), or pass an encoder directory"
             )
+        from ag2jax.eval.encoders import check_default_encoder
+
+        check_default_encoder(path, cfg.profile)
     variables, enc_cfg = load_encoder(path)
     if cfg.encoder_dtype is not None:
         enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
@@ -172,12 +182,21 @@ def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.
 
 
 def create_run_dir(
-    cfg: TrainConfig, encoder: tuple[Any, Any] | None, encoder_path: pathlib.Path | None
+    cfg: TrainConfig,
+    encoder: tuple[Any, Any] | None,
+    encoder_path: pathlib.Path | None,
+    goal: Goal | None = None,
 ) -> pathlib.Path:
-    """A new run directory holding ``config.json``."""
+    """A new run directory holding ``config.json`` (and ``goal.png`` for a user's image, so
+    that a resumed run always finds the goal it trained on). ``goal``: :func:`resolve_goal`'s
+    (resolved here when None)."""
+    goal = goal or resolve_goal(cfg)
     run_dir = runs.new_run_dir(cfg)
     enc_cfg = encoder[1] if encoder else None
-    runs.write_run_config(run_dir, cfg, encoder_path, enc_cfg, jax.devices()[0].device_kind)
+    device = jax.devices()[0].device_kind
+    runs.write_run_config(run_dir, cfg, encoder_path, enc_cfg, device, goal.record)
+    if goal.rgb is not None:
+        write_png(run_dir / runs.GOAL_FILE, goal.rgb, overwrite=False)
     return run_dir
 
 
@@ -189,9 +208,19 @@ def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
     return make_agent_env(cfg.task, cfg.agent, reward, **kw)
 
 
-def build_env(cfg: TrainConfig, encoder: tuple[Any, Any] | None = None) -> TaskEnv:
-    """The training env with ``cfg.reward`` built in."""
-    reward = make_reward(cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha)
+def build_env(
+    cfg: TrainConfig, encoder: tuple[Any, Any] | None = None, goal_rgb: np.ndarray | None = None
+) -> TaskEnv:
+    """The training env with ``cfg.reward`` built in. The visual reward's goal image:
+    ``goal_rgb`` (uint8 at ``cfg.image_size``), else ``cfg.goal_image`` read, else the task
+    rendered with its object at ``cfg.goal_state``, else at the task's goal."""
+    if goal_rgb is None and cfg.goal_image is not None:
+        goal_rgb = read_goal_image(cfg.goal_image, cfg.image_size)[0]
+    if goal_rgb is None and cfg.goal_state is not None:
+        return _agent_env(cfg, goal_state_reward(cfg, encoder))
+    reward = make_reward(
+        cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha, goal_rgb, cfg.reward_sees_agent
+    )
     return _agent_env(cfg, reward)
 
 
@@ -211,11 +240,12 @@ def goal_image(env: TaskEnv, cfg: TrainConfig) -> np.ndarray:
 
 def save_goal(run_dir: pathlib.Path, env: TaskEnv, cfg: TrainConfig) -> None:
     """``goal.png`` (kept as it is when resuming)."""
-    if not (run_dir / "goal.png").exists():
-        write_png(run_dir / "goal.png", goal_image(env, cfg), overwrite=False)
+    if not (run_dir / runs.GOAL_FILE).exists():
+        write_png(run_dir / runs.GOAL_FILE, goal_image(env, cfg), overwrite=False)
 
 
-def log_run_header(cfg: TrainConfig, run_dir: pathlib.Path, log: Log) -> None:
+def log_run_header(cfg: TrainConfig, run_dir: pathlib.Path, goal: Goal, log: Log) -> None:
+    """The run's first lines: task, camera, seed, reward, sizes, device, directory, goal."""
     kind = (
         "ORACLE state-based reward: sanity check only"
         if cfg.reward == "oracle"
@@ -226,6 +256,8 @@ def log_run_header(cfg: TrainConfig, run_dir: pathlib.Path, log: Log) -> None:
         f"({kind}) envs={cfg.ppo.num_envs} steps={cfg.ppo.total_steps} on "
         f"{jax.devices()[0].device_kind} -> {run_dir}"
     )
+    if cfg.reward != "oracle":
+        log(f"reward goal: {describe_goal(goal.record)}; success: the task's own success band")
 
 
 def evaluate_run(

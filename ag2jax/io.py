@@ -2,15 +2,17 @@
 
 Rules shared by all writers:
 
-* Text files (CSV, JSON) are written atomically (temporary file in the same folder, then
-  ``os.replace``), so a run killed mid-write leaves the previous file, never a torn one.
+* Every file is written atomically (temporary file ``.<name>.<pid>.tmp`` in the same folder,
+  then ``os.replace``), so a run killed mid-write leaves the previous file, never a torn one;
+  videos are the exception (OpenCV's writer streams them to their final name).
 * JSON is strict (RFC 8259): a non-finite float (a skipped or failed measurement, NaN or
   +-inf) is written as ``null``, never as the bare ``NaN``/``Infinity`` tokens Python's
   ``json`` emits by default and strict parsers (``jq``, browsers, pandas' C parser) reject.
 * CSV keeps Python's float text (``nan`` stays ``nan``), so a missing value stays in its
   column and the row count matches the JSON's.
 * Images are RGB uint8 ``[H, W, 3]`` (or ``[H, W]`` grey) in memory; OpenCV's BGR order is
-  handled here and nowhere else.
+  handled here and nowhere else. A PNG/JPEG read back (:func:`read_image_rgb`) is checked
+  for truncation first: OpenCV decodes a cut-short file without an error (grey rows).
 """
 
 from __future__ import annotations
@@ -45,19 +47,29 @@ def json_safe(obj: Any) -> Any:
     return obj
 
 
-def atomic_write_text(path: PathLike, text: str) -> pathlib.Path:
-    """Writes ``text`` to ``path`` through a temporary file and ``os.replace``."""
+def _tmp_path(path: pathlib.Path) -> pathlib.Path:
+    """The temporary sibling of ``path`` (same folder: ``os.replace`` is atomic there)."""
+    return path.with_name(f".{path.name}.{os.getpid()}.tmp")
+
+
+def atomic_write_bytes(path: PathLike, data: bytes) -> pathlib.Path:
+    """Writes ``data`` to ``path`` through a temporary file and ``os.replace``."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # same folder: os.replace is atomic
+    tmp = _tmp_path(path)
     try:
-        with open(tmp, "w", newline="") as f:  # normal permissions (umask)
-            f.write(text)
+        with open(tmp, "wb") as f:  # normal permissions (umask)
+            f.write(data)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def atomic_write_text(path: PathLike, text: str) -> pathlib.Path:
+    """Writes ``text`` (UTF-8) to ``path`` through a temporary file and ``os.replace``."""
+    return atomic_write_bytes(path, text.encode("utf-8"))
 
 
 def write_json(path: PathLike, obj: Any, indent: int = 2) -> pathlib.Path:
@@ -121,7 +133,7 @@ def read_float_csv(
 def write_png(
     path: PathLike, image: np.ndarray, overwrite: bool = True, compression: int | None = None
 ) -> pathlib.Path:
-    """Writes an RGB ``[H, W, 3]`` or grey ``[H, W]`` uint8 image as PNG.
+    """Writes an RGB ``[H, W, 3]`` or grey ``[H, W]`` uint8 image as PNG (atomically).
 
     ``overwrite=False`` refuses to replace an existing file (``FileExistsError``).
     ``compression``: PNG compression level 0-9 (None: OpenCV's default).
@@ -131,13 +143,86 @@ def write_png(
     path = pathlib.Path(path)
     if path.exists() and not overwrite:
         raise FileExistsError(f"{path} exists; pass overwrite=True to replace it")
-    path.parent.mkdir(parents=True, exist_ok=True)
     img = np.asarray(image, np.uint8)
     img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR) if img.ndim == 3 else img
     params = [] if compression is None else [cv2.IMWRITE_PNG_COMPRESSION, int(compression)]
-    if not cv2.imwrite(str(path), img, params):
-        raise OSError(f"could not write {path}")
-    return path
+    ok, buf = cv2.imencode(".png", img, params)
+    if not ok:
+        raise OSError(f"could not encode {path} as PNG (image of shape {img.shape})")
+    return atomic_write_bytes(path, buf.tobytes())
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_JPEG_SOI, _JPEG_EOI = b"\xff\xd8\xff", b"\xff\xd9"
+
+
+def png_is_complete(data: bytes) -> bool:
+    """Whether PNG bytes hold every chunk up to ``IEND`` (walking the chunk lengths)."""
+    pos = len(_PNG_SIGNATURE)
+    while pos + 8 <= len(data):
+        length = int.from_bytes(data[pos : pos + 4], "big")
+        kind = data[pos + 4 : pos + 8]
+        pos += 12 + length  # length, type, data, CRC
+        if pos > len(data):
+            return False
+        if kind == b"IEND":
+            return True
+    return False
+
+
+def jpeg_is_complete(data: bytes) -> bool:
+    """Whether JPEG bytes end with the end-of-image marker ``FFD9`` (NUL/whitespace padding
+    after it allowed). A JPEG cut short has none there; bytes appended after the marker by
+    some cameras are refused too (re-save such a file)."""
+    return data.rstrip(b"\x00\r\n\t ").endswith(_JPEG_EOI)
+
+
+def image_file_problem(data: bytes) -> str | None:
+    """Why ``data`` is not a complete PNG or JPEG file (None when it is one)."""
+    if not data:
+        return "is empty (0 bytes)"
+    if data.startswith(_PNG_SIGNATURE):
+        if not png_is_complete(data):
+            return "is truncated: its PNG chunks stop before the IEND chunk"
+        return None
+    if data.startswith(_JPEG_SOI):
+        if not jpeg_is_complete(data):
+            return "is truncated: it does not end with the JPEG end-of-image marker FFD9"
+        return None
+    return f"could not be read as an image: not a PNG or JPEG file (starts with {data[:8]!r})"
+
+
+def read_image_rgb(path: PathLike, what: str = "image") -> np.ndarray:
+    """A PNG/JPEG file as RGB uint8 ``[H, W, 3]`` (grey and RGBA files converted, alpha
+    dropped). A missing file is a FileNotFoundError; an unreadable, empty, truncated (checked
+    before decoding) or undecodable one a ValueError: one line naming ``what`` and the file."""
+    import cv2
+
+    path = pathlib.Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path} does not exist")
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise ValueError(f"{what} {path} cannot be read ({e.strerror or e})") from None
+    problem = image_file_problem(data)
+    if problem:
+        raise ValueError(f"{what} {path} {problem}")
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None or img.size == 0:
+        raise ValueError(f"{what} {path} could not be read as an image (corrupt PNG/JPEG data)")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def file_sha256(path: PathLike) -> str:
+    """Hex SHA-256 of a file's bytes (what a run records of a user-supplied input)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def write_video(path: PathLike, frames: np.ndarray, fps: int = 30) -> pathlib.Path:
@@ -156,7 +241,8 @@ def write_video(path: PathLike, frames: np.ndarray, fps: int = 30) -> pathlib.Pa
 
 
 def plot_training_curve(rows: Sequence[Mapping[str, float]], path: PathLike, title: str) -> None:
-    """``curve.png`` of a run: training reward, and eval/training success, vs env steps."""
+    """``curve.png`` of a run (written atomically): training reward, and eval/training
+    success, vs env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -173,8 +259,10 @@ def plot_training_curve(rows: Sequence[Mapping[str, float]], path: PathLike, tit
     b.set(xlabel="env steps", ylabel="success rate", ylim=(-0.05, 1.05))
     b.legend()
     fig.tight_layout()
-    fig.savefig(str(path), dpi=100)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
     plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
 
 
 # ----------------------------------------------------------------------------- log text

@@ -13,10 +13,19 @@ Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
     <home>/demos-<profile>/                  make_demos     (videos/, masks/, demos.json)
     <home>/pretrain-<profile>/agent_removed  remove_agent   (clip dataset, agent inpainted)
     <home>/pretrain-<profile>/encoder        pretrain_encoder
+    <home>/demos-<profile>-in-domain/ ...    the same chain on the in-domain demo set
 
-Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``): the demos hold no clip
-of the excluded object families, and every directory of that chain gets the suffix
-``-without-<f1>-<f2>`` (sorted), so it never mixes with the full chain.
+Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (the default: demo-only object
+families in sampled rooms, cameras kept away from every benchmark camera, so the encoder never
+sees an evaluated scene) or 'in_domain' (the evaluated families jittered around the benchmark:
+the ablation "in-domain demos"), whose directories get the suffix ``-in-domain``. Each stage
+folder records its demo set (``demos.json`` and the dataset's ``manifest.json``: 'demo_set',
+'families'; older folders: inferred from their families or clip ids), and a folder of the other
+set is refused, never reused.
+
+Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``, over the chosen set): the
+demos hold no clip of the excluded object families, and every directory of that chain gets the
+suffix ``-without-<f1>-<f2>`` (sorted, after the set's), so it never mixes with the full chain.
 
 Encoder variants trained on the same demos (Table II): 'ours' (agent removed, TCN),
 'agent_aware' (agent kept, TCN: our analog of R3M, its own copy of the frames in
@@ -37,6 +46,9 @@ if TYPE_CHECKING:
     from ag2jax.vision.pretrain_config import PretrainConfig
 
 VARIANTS = ("ours", "agent_aware", "vip")
+DEMO_SETS = ("out_of_domain", "in_domain")  # = ag2jax.data.demo_scenes.DEMO_SETS (checked)
+DEFAULT_DEMO_SET = "out_of_domain"
+_SET_SUFFIX = {"out_of_domain": "", "in_domain": "-in-domain"}
 DEMO_MANIFEST = "demos.json"  # written by ag2jax.data.demos.make_demos
 DATASET_MANIFEST = "manifest.json"  # written by the agent-removal preprocessing
 ENCODER_CONFIG = "encoder_config.json"  # written by ag2jax.vision.encoder_artifact.save_encoder
@@ -61,18 +73,40 @@ def check_variant(variant: str) -> str:
     return variant
 
 
-def demo_families(exclude: Sequence[str] = ()) -> tuple[str, ...]:
-    """The demo object families left after leaving out ``exclude`` (ValueError naming the
-    valid families for an unknown one, or when none is left)."""
-    from ag2jax.data.demo_scenes import FAMILIES
+def check_demo_set(demo_set: str) -> str:
+    """``demo_set`` if it is one of :data:`DEMO_SETS`, else a ValueError naming them."""
+    if demo_set not in DEMO_SETS:
+        raise ValueError(f"unknown demo set {demo_set!r}; valid: {', '.join(DEMO_SETS)}")
+    return demo_set
 
-    bad = sorted(set(exclude) - set(FAMILIES))
+
+def demo_families(exclude: Sequence[str] = (), demo_set: str = DEFAULT_DEMO_SET) -> tuple[str, ...]:
+    """The families of ``demo_set`` left after leaving out ``exclude`` (ValueError naming the
+    set's families for one outside it, or when none is left)."""
+    from ag2jax.data.demo_scenes import DEMO_SETS as FAMILIES_OF
+
+    families = FAMILIES_OF[check_demo_set(demo_set)]
+    bad = sorted(set(exclude) - set(families))
     if bad:
-        raise ValueError(f"unknown demo families {bad}; valid: {', '.join(FAMILIES)}")
-    kept = tuple(f for f in FAMILIES if f not in exclude)
+        raise ValueError(
+            f"unknown demo families {bad} in demo set {demo_set!r}; valid: {', '.join(families)}"
+        )
+    kept = tuple(f for f in families if f not in exclude)
     if not kept:
         raise ValueError(f"excluding {sorted(exclude)} leaves no demo family")
     return kept
+
+
+def _refuse_other_set(folder: pathlib.Path, demo_set: str) -> None:
+    """ValueError (one line) if ``folder`` holds demos of a set other than ``demo_set``."""
+    from ag2jax.data.manifest import folder_demo_set
+
+    have = folder_demo_set(folder)
+    if have is not None and have != demo_set:
+        raise ValueError(
+            f"{folder} holds {have} demos, not {demo_set}: choose another --out "
+            f"(or --demo-set {have})"
+        )
 
 
 def chain_paths(
@@ -80,21 +114,24 @@ def chain_paths(
     out: str | pathlib.Path | None = None,
     variant: str = "ours",
     exclude: Sequence[str] = (),
+    demo_set: str = DEFAULT_DEMO_SET,
 ) -> dict[str, pathlib.Path]:
     """``demos``, ``dataset``, ``run`` and ``encoder`` directories of the chain.
 
-    Default: the layout in the module docstring. ``out`` replaces ``<home>`` for all stages:
-    ``out/demos``, ``out/agent_removed`` (or ``out/frames`` for 'agent_aware'), run in ``out``.
+    Default: the layout in the module docstring (suffixed for the in-domain set and for
+    ``exclude``). ``out`` replaces ``<home>`` for all stages: ``out/demos``,
+    ``out/agent_removed`` (or ``out/frames`` for 'agent_aware'), run in ``out``.
     """
     check_profile(profile)
     check_variant(variant)
-    demo_families(exclude)
+    demo_families(exclude, demo_set)
     if out is not None:
         root = pathlib.Path(out)
         data = root / ("frames" if variant == "agent_aware" else "agent_removed")
         return {"demos": root / "demos", "dataset": data, "run": root, "encoder": root / "encoder"}
     home = ag2jax_home()
-    sfx = "-without-" + "-".join(sorted(set(exclude))) if exclude else ""
+    sfx = _SET_SUFFIX[demo_set]
+    sfx += "-without-" + "-".join(sorted(set(exclude))) if exclude else ""
     base = home / f"pretrain-{profile}{sfx}"
     run = base if variant == "ours" else home / f"pretrain-{profile}{sfx}-{variant}"
     data = run / "frames" if variant == "agent_aware" else base / "agent_removed"
@@ -107,10 +144,13 @@ def chain_paths(
 
 
 def default_paths(
-    profile: str, variant: str = "ours", exclude: Sequence[str] = ()
+    profile: str,
+    variant: str = "ours",
+    exclude: Sequence[str] = (),
+    demo_set: str = DEFAULT_DEMO_SET,
 ) -> dict[str, pathlib.Path]:
     """:func:`chain_paths` of the default location (``<home>``)."""
-    return chain_paths(profile, None, variant, exclude)
+    return chain_paths(profile, None, variant, exclude, demo_set)
 
 
 def pretrain_config(
@@ -142,16 +182,18 @@ def make_demos(
     workers: int = 1,
     log: Log = print,
     exclude: Sequence[str] = (),
+    demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:
-    """Stage 1: the profile's demo videos + agent masks in ``out`` (skipped if present; a
-    ValueError if ``out`` holds clips of a family that ``exclude`` leaves out)."""
-    import json
-
+    """Stage 1: the profile's demo videos + agent masks of ``demo_set`` in ``out`` (skipped if
+    present; a ValueError if ``out`` holds another set's demos or clips of a family that
+    ``exclude`` leaves out)."""
     from ag2jax.data import demos
+    from ag2jax.data.manifest import folder_families
 
-    families = demo_families(exclude)
+    families = demo_families(exclude, demo_set)
     if (out / DEMO_MANIFEST).is_file():
-        have = json.loads((out / DEMO_MANIFEST).read_text()).get("families", demo_families())
+        _refuse_other_set(out, demo_set)
+        have = folder_families(out) or ()
         if set(have) & set(exclude):
             raise ValueError(
                 f"{out} holds demos of {sorted(set(have) & set(exclude))}, which this chain "
@@ -160,7 +202,7 @@ def make_demos(
         _say(log, f"[pipeline] demos: {out} exists, skipped")
         return out
     what = f" without {', '.join(sorted(exclude))}" if exclude else ""
-    _say(log, f"[pipeline] rendering demos{what} into {out}")
+    _say(log, f"[pipeline] rendering {demo_set} demos{what} into {out}")
     demos.make_demos(out, profile, seed=seed, log=log, workers=workers, families=families)
     return out
 
@@ -173,10 +215,15 @@ def remove_agent(
     log: Log = print,
 ) -> pathlib.Path:
     """Stage 2: the clip dataset in ``out``: the agent masked out and inpainted (or kept, for
-    ``keep_agent``, the agent-aware baseline); skipped if present."""
+    ``keep_agent``, the agent-aware baseline), its manifest recording the demos' set and
+    families; skipped if present (a ValueError if it holds another demo set than ``demos_dir``)."""
+    from ag2jax.data.manifest import annotate_manifest, folder_demo_set, folder_families
     from ag2jax.data.preprocess import preprocess
 
+    demo_set = folder_demo_set(demos_dir)
     if (out / DATASET_MANIFEST).is_file():
+        if demo_set is not None:
+            _refuse_other_set(out, demo_set)
         _say(log, f"[pipeline] dataset: {out} exists, skipped")
         return out
     prof = demo_profile(profile)
@@ -190,6 +237,7 @@ def remove_agent(
         resolution=prof.resolution,
         max_frames=prof.frames,
     )
+    annotate_manifest(out, {"demo_set": demo_set, "families": folder_families(demos_dir)})
     _say(log, summary.format().splitlines()[0])
     return out
 
@@ -202,11 +250,12 @@ def prepare_data(
     variant: str = "ours",
     workers: int = 1,
     exclude: Sequence[str] = (),
+    demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:
-    """Stages 1-2 for ``variant`` (demos without the ``exclude`` families); returns the
-    dataset directory."""
-    paths = chain_paths(profile, out, variant, exclude)
-    demos_dir = make_demos(profile, paths["demos"], seed, workers, log, exclude)
+    """Stages 1-2 for ``variant`` (demos of ``demo_set`` without the ``exclude`` families);
+    returns the dataset directory."""
+    paths = chain_paths(profile, out, variant, exclude, demo_set)
+    demos_dir = make_demos(profile, paths["demos"], seed, workers, log, exclude, demo_set)
     return remove_agent(profile, demos_dir, paths["dataset"], variant == "agent_aware", log)
 
 
@@ -221,37 +270,48 @@ def pretrain_encoder(
     max_seconds: float | None = None,
     workers: int = 1,
     exclude: Sequence[str] = (),
+    demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
-    encoder directory. ``max_seconds`` bounds the pretraining updates; ``exclude`` leaves
-    those demo families out (leave-family-out)."""
+    encoder directory, which records its demo set and families (``demo_families.json``,
+    `ag2jax.eval.encoders`). ``max_seconds`` bounds the pretraining updates; ``demo_set``
+    picks the demos (module docstring); ``exclude`` leaves those demo families out."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
 
-    data = prepare_data(profile, out, seed, log, variant, workers, exclude)
+    data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
     cfg = pretrain_config(profile, steps, variant)
     res = pretrain(
         cfg,
         load_clip_dataset(data, resolution=cfg.resolution),
-        chain_paths(profile, out, variant, exclude)["run"],
+        chain_paths(profile, out, variant, exclude, demo_set)["run"],
         resume=resume,
         max_seconds=max_seconds,
     )
+    from ag2jax.eval.encoders import write_provenance
+
+    write_provenance(res.encoder_path, demo_set, demo_families(exclude, demo_set))
     return res.encoder_path
 
 
-def default_encoder(profile: str = "cpu", log: Log = print) -> pathlib.Path:
-    """The profile's default encoder directory, built by :func:`pretrain_encoder` first if it
-    does not exist yet (saying so)."""
-    enc = default_paths(profile)["encoder"]
+def default_encoder(
+    profile: str = "cpu", log: Log = print, demo_set: str = DEFAULT_DEMO_SET
+) -> pathlib.Path:
+    """The profile's default encoder directory (of ``demo_set``'s demos), built by
+    :func:`pretrain_encoder` first if it does not exist yet (saying so); a ValueError if its
+    chain's demos or dataset hold another demo set (e.g. a folder from before demo sets)."""
+    paths = default_paths(profile, demo_set=demo_set)
+    enc = paths["encoder"]
     if (enc / ENCODER_CONFIG).is_file():
+        for stage in ("demos", "dataset"):
+            _refuse_other_set(paths[stage], demo_set)
         return enc
     _say(
         log,
         f"[pipeline] no default '{profile}' encoder at {enc}: building it "
         "(demo videos -> agent removal -> TCN pretraining); pass --encoder DIR to skip",
     )
-    return pretrain_encoder(profile, log=log)
+    return pretrain_encoder(profile, log=log, demo_set=demo_set)
 
 
 def retarget(run_dir: str | pathlib.Path, video: bool = True, log: Log = print) -> pathlib.Path:

@@ -1,8 +1,10 @@
-"""Hand-avatar demo dataset: masks are the avatar's pixels, samples avoid benchmark defaults,
-and the output goes through agent removal into a loadable dataset."""
+"""Hand-avatar demo dataset: masks are the avatar's pixels, the default (out-of-domain) demos
+never show an evaluated family or a benchmark camera, in-domain samples avoid benchmark
+defaults, and the output goes through agent removal into a loadable dataset."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -10,16 +12,19 @@ import pytest
 
 from ag2jax import pipeline
 from ag2jax.config import demo_profile
-from ag2jax.data import demo_render, demos
+from ag2jax.data import demo_cameras, demo_render, demo_tasks, demos
 from ag2jax.data import demo_scenes as S
 from ag2jax.data.decode import read_image
+from ag2jax.tasks import registry
+
+TINY_FAMILY = "lid"  # a demo-only family: the tiny dataset is of the default (out-of-domain) set
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("demos")
     man = demos.make_demos(
-        out, "cpu", clips=2, frames=6, resolution=32, seed=3, families=("drawer",), log=None
+        out, "cpu", clips=2, frames=6, resolution=32, seed=3, families=(TINY_FAMILY,), log=None
     )
     return out, man
 
@@ -39,9 +44,13 @@ def test_frames_and_masks_match_the_avatar(tiny):
         assert sum(m.sum() for m in masks) > 0, f"{cid}: empty masks"
         # the avatar moves: its mask changes between the first and the middle frame
         assert (masks[0] != masks[3]).any()
+        # the scene changes between the first and the last frame outside the avatar too (the
+        # lid turned)
+        still = ~(masks[0] | masks[-1])
+        assert (frames[0][still] != frames[-1][still]).any(), cid
     # exact check on one clip: pixels that change when only the skin/sleeve colours change
     # are exactly the mask pixels
-    samples = demos.sample_demos(2, 3, ("drawer",))
+    samples = demos.sample_demos(2, 3, (TINY_FAMILY,))
     s = samples[0]
     v = demo_render.build_variant(s)
     fn = demo_render.make_clip_fn(v, 32, 32)
@@ -58,9 +67,9 @@ def test_frames_and_masks_match_the_avatar(tiny):
     np.testing.assert_array_equal(disk, mask)
 
 
-def test_samples_never_equal_benchmark_defaults():
+def test_in_domain_samples_never_equal_benchmark_defaults():
     rng = np.random.default_rng(0)
-    for fam in S.FAMILIES:
+    for fam in S.EVALUATED_FAMILIES:
         task = S.family_tasks(fam)[0]
         for _ in range(15):
             s = S.sample_demo(fam, rng, {"wood": (0.5, 0.4, 0.2)})
@@ -77,6 +86,8 @@ def test_manifest_and_overwrite_policy(tiny, tmp_path):
     out, man = tiny
     meta = json.loads((out / demos.MANIFEST).read_text())
     assert [c["id"] for c in meta["clips"]] == [c["id"] for c in man["clips"]]
+    assert meta["demo_set"] == "out_of_domain" and meta["families"] == [TINY_FAMILY]
+    assert meta["excluded_camera_radius"] == demo_cameras.EXCLUDED_CAMERA_RADIUS
     with pytest.raises(FileExistsError):
         demos.make_demos(out, "cpu", clips=1, frames=3, resolution=16, log=None)
     (tmp_path / "user.txt").write_text("keep me")
@@ -119,15 +130,23 @@ def test_cli_registers_commands():
 
     args = build_parser().parse_args(["make-demos", "--out", "x", "--clips", "3"])
     assert args.clips == 3 and args.profile == "cpu"
+    assert args.demo_set == "out_of_domain"
     args = build_parser().parse_args(["pretrain", "--profile", "cpu", "--steps", "5"])
-    assert args.steps == 5 and args.resume
+    assert args.steps == 5 and args.resume and args.demo_set == "out_of_domain"
+    args = build_parser().parse_args(["pretrain", "--demo-set", "in_domain"])
+    assert args.demo_set == "in_domain"
+    args = build_parser().parse_args(["make-demos", "--out", "x", "--demo-set", "in_domain"])
+    assert args.demo_set == "in_domain"
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["pretrain", "--demo-set", "epic"])
+    assert pipeline.DEMO_SETS == tuple(S.DEMO_SETS)  # the CLI's choices are the real sets
 
 
 def test_twin_tasks_share_one_model_structure():
     """open/close twins must not recompile the clip renderer (MJX keeps model names static)."""
     import jax
 
-    samples = demos.sample_demos(12, 0, ("drawer", "door"))
+    samples = demos.sample_demos(44, 0, ("drawer", "door") + S.OOD_FAMILIES)
     templates, structures, tasks = {}, {}, {}
     for s in samples:
         v = demo_render.build_variant(s)
@@ -136,8 +155,9 @@ def test_twin_tasks_share_one_model_structure():
             jax.tree.structure(demo_render.same_structure(v.mx, tmpl))
         )
         tasks.setdefault(s.family, set()).add(s.task)
-    assert all(len(t) == 2 for t in tasks.values()), tasks  # both twins were sampled
-    assert all(len(r) == 1 for r in structures.values())
+    # every task of the family (both twins) was sampled, all in one model structure
+    assert all(len(t) == len(S.family_tasks(f)) for f, t in tasks.items()), tasks
+    assert all(len(r) == 1 for r in structures.values()), structures
 
 
 def test_workers_give_the_same_dataset(tmp_path):
@@ -194,26 +214,49 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
     removed = pipeline.prepare_data("cpu", root, variant="ours", log=None)
     assert removed == root / "agent_removed" and read_manifest(removed)["agent_removed"] is True
+    # the dataset records its demos' set; the other set's chain refuses both folders
+    rec = read_manifest(removed)
+    assert rec["demo_set"] == "out_of_domain" and rec["families"] == [TINY_FAMILY]
+    with pytest.raises(ValueError, match="holds out_of_domain demos, not in_domain"):
+        pipeline.prepare_data("cpu", root, demo_set="in_domain", log=None)
+    in_dom = tmp_path / "in_domain_demos"
+    shutil.copytree(out, in_dom)
+    meta = json.loads((in_dom / "demos.json").read_text())
+    (in_dom / "demos.json").write_text(json.dumps(dict(meta, demo_set="in_domain")))
+    with pytest.raises(ValueError, match="agent_removed holds out_of_domain demos, not in_domain"):
+        pipeline.remove_agent("cpu", in_dom, removed, log=None)
 
 
 def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
-    """``pretrain --exclude-families``: the demos hold no clip of an excluded family, the chain
-    lives in its own folders, and a folder holding an excluded family is never reused."""
-    from ag2jax import pipeline
-    from ag2jax.data import demos
-    from ag2jax.data.demo_scenes import FAMILIES
-
-    kept = pipeline.demo_families(("drawer", "door"))
-    assert {s.family for s in demos.sample_demos(12, 0, kept)} == set(FAMILIES) - {"drawer", "door"}
+    """``pretrain --exclude-families`` over the default (out-of-domain) set and the in-domain
+    set: the demos hold no clip of an excluded family, the chain lives in its own folders, and
+    a folder holding an excluded family or the other demo set is never reused."""
+    kept = pipeline.demo_families(("lid", "carry"))
+    assert kept == tuple(f for f in S.OOD_FAMILIES if f not in ("lid", "carry"))
+    assert {s.family for s in demos.sample_demos(12, 0, kept)} == set(kept)
+    assert pipeline.demo_families() == S.OOD_FAMILIES  # the default set
+    assert pipeline.demo_families(("door",), "in_domain") == tuple(
+        f for f in S.EVALUATED_FAMILIES if f != "door"
+    )
     monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
-    p = pipeline.default_paths("cpu", exclude=("door", "drawer"))
-    assert p["demos"].name == "demos-cpu-without-door-drawer"
-    assert p["encoder"].parent.name == "pretrain-cpu-without-door-drawer"
+    p = pipeline.default_paths("cpu", exclude=("sash", "knob"))
+    assert p["demos"].name == "demos-cpu-without-knob-sash"
+    assert p["encoder"].parent.name == "pretrain-cpu-without-knob-sash"
     assert pipeline.default_paths("cpu")["demos"].name == "demos-cpu"
-    with pytest.raises(ValueError, match=r"unknown demo families \['lid'\]; valid: drawer"):
-        pipeline.demo_families(("lid",))
+    q = pipeline.default_paths("cpu", "vip", ("door", "drawer"), "in_domain")
+    assert q["demos"].name == "demos-cpu-in-domain-without-door-drawer"
+    assert q["encoder"].parent.name == "pretrain-cpu-in-domain-without-door-drawer-vip"
+    assert (
+        pipeline.default_paths("gpu", demo_set="in_domain")["run"].name == "pretrain-gpu-in-domain"
+    )
+    with pytest.raises(ValueError, match=r"unknown demo families \['drawer'\] in demo set "):
+        pipeline.demo_families(("drawer",))
+    with pytest.raises(ValueError, match=r"unknown demo families \['lid'\] in demo set 'in_"):
+        pipeline.demo_families(("lid",), "in_domain")
+    with pytest.raises(ValueError, match="valid: out_of_domain, in_domain"):
+        pipeline.default_paths("cpu", demo_set="epic")
     with pytest.raises(ValueError, match="leaves no demo family"):
-        pipeline.demo_families(FAMILIES)
+        pipeline.demo_families(S.OOD_FAMILIES)
     seen = {}
 
     def fake_make_demos(out, profile, seed, log, workers, families):
@@ -222,9 +265,122 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
         (out / "demos.json").write_text(json.dumps({"families": list(families)}))
 
     monkeypatch.setattr(demos, "make_demos", fake_make_demos)
-    d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("cube",), log=None)
-    assert "cube" not in seen["families"] and len(seen["families"]) == len(FAMILIES) - 1
-    assert pipeline.make_demos("cpu", d, exclude=("cube",), log=None) == d  # skipped: same set
+    d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("knob",), log=None)
+    assert set(seen["families"]) == set(S.OOD_FAMILIES) - {"knob"}
+    assert pipeline.make_demos("cpu", d, exclude=("knob",), log=None) == d  # skipped: same set
     assert pipeline.make_demos("cpu", d, log=None) == d  # a user's subset folder is reused
-    with pytest.raises(ValueError, match=r"holds demos of \['door'\], which this chain leaves out"):
-        pipeline.make_demos("cpu", d, exclude=("door",), log=None)
+    with pytest.raises(ValueError, match=r"holds demos of \['lid'\], which this chain leaves out"):
+        pipeline.make_demos("cpu", d, exclude=("lid",), log=None)
+    with pytest.raises(ValueError, match="holds out_of_domain demos, not in_domain"):
+        pipeline.make_demos("cpu", d, demo_set="in_domain", log=None)
+    # a folder from before demo sets (families only, all evaluated) counts as in-domain
+    old = pipeline.make_demos("cpu", tmp_path / "old", demo_set="in_domain", log=None)
+    assert seen["families"] == S.EVALUATED_FAMILIES
+    with pytest.raises(ValueError, match="holds in_domain demos, not out_of_domain"):
+        pipeline.make_demos("cpu", old, log=None)
+
+
+def test_folder_demo_set_records_and_infers(tmp_path):
+    from ag2jax.data.manifest import folder_demo_set, folder_families
+
+    def folder(name, **manifest):
+        (tmp_path / name).mkdir()
+        file = "demos.json" if "families" in manifest else "manifest.json"
+        (tmp_path / name / file).write_text(json.dumps(manifest))
+        return tmp_path / name
+
+    assert folder_demo_set(tmp_path / "missing") is None
+    assert folder_demo_set(folder("a", families=["lid"], demo_set="in_domain")) == "in_domain"
+    assert folder_demo_set(folder("b", families=["door", "cube"])) == "in_domain"
+    assert folder_demo_set(folder("c", families=["door", "lid"])) is None  # a mix: unknown
+    ids = [{"id": "0000_pull_drawer"}, {"id": "0001_press_button"}]
+    assert folder_demo_set(folder("d", clips=ids)) == "in_domain"  # legacy dataset manifest
+    assert folder_families(tmp_path / "d") == ["button", "drawer"]
+    ids = [{"id": "0000_open_lid"}, {"id": "0001_carry_canister"}]
+    assert folder_demo_set(folder("e", clips=ids)) == "out_of_domain"
+    assert folder_demo_set(folder("f", clips=[{"id": "P01_101"}])) is None  # EPIC: unknown
+
+
+def test_default_demos_never_show_an_evaluated_family_or_a_benchmark_camera(monkeypatch):
+    samples = demos.sample_demos(300, 0)
+    evaluated = {registry.get(n).family for n in registry.names()}
+    assert evaluated == set(S.EVALUATED_FAMILIES) and not evaluated & set(S.OOD_FAMILIES)
+    assert {s.family for s in samples} == set(S.OOD_FAMILIES)
+    assert not {s.task for s in samples} & set(registry.names())
+    cams = np.array([c.pos for n in registry.names() for c in registry.get(n).cameras])
+    pos = np.array([s.cam_pos for s in samples])
+    dist = np.linalg.norm(pos[:, None] - cams[None], axis=-1).min(1)
+    assert dist.min() >= demo_cameras.EXCLUDED_CAMERA_RADIUS == 0.25
+    # the cameras really are wide: both sides, near and far, narrow and wide lenses
+    rel = pos - np.array([s.cam_lookat for s in samples])
+    r = np.linalg.norm(rel, axis=-1)
+    az = np.degrees(np.arctan2(rel[:, 0], -rel[:, 1]))
+    assert 0.5 - 1e-9 <= r.min() < 0.7 and 1.4 < r.max() <= 1.6 + 1e-9
+    assert az.min() < -60 and az.max() > 60 and np.abs(az).max() <= 80 + 1e-6
+    fovy = np.array([s.fovy for s in samples])
+    assert 45 <= fovy.min() < 50 and 90 < fovy.max() <= 95
+    for s in samples:  # inside the room, outside the furniture
+        lo, hi = s.params.bounds()
+        assert not np.all((np.array(s.cam_pos) > lo) & (np.array(s.cam_pos) < hi))
+        assert s.cam_pos[1] < s.params.room.back_y and s.cam_pos[2] > 0
+    # a ball that swallows every camera cannot be sampled around
+    monkeypatch.setattr(demo_cameras, "EXCLUDED_CAMERA_RADIUS", 100.0)
+    with pytest.raises(RuntimeError, match="EXCLUDED_CAMERA_RADIUS=100.0"):
+        S.sample_demo("knob", np.random.default_rng(0), {})
+
+
+def test_new_families_build_compile_and_move():
+    import mujoco
+    from mujoco import mjx
+
+    from ag2jax.tasks.model import compile_task
+
+    rng = np.random.default_rng(1)
+    for name in demo_tasks.names():
+        task = demo_tasks.TASKS[name]
+        assert task.family in S.OOD_FAMILIES and name not in registry.names()
+        for params in (task.params, demo_tasks.sample_params(task, rng)):
+            q0, q1, _ = demo_tasks.trajectory(task, params, rng)
+            t = dataclasses.replace(task, init=q0, goal=q1)
+            m, tm = compile_task(t, params=params)
+            mjx.put_model(m, impl="jax")
+            hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
+            d = mujoco.MjData(m)
+            ends = []
+            for q in (q0, q1):
+                d.qpos[:] = tm.qpos0
+                d.qpos[tm.object_qadr : tm.object_qadr + len(q)] = q
+                mujoco.mj_kinematics(m, d)
+                # a corner of the handle (a knob's centre stays on its axis)
+                corner = d.geom_xmat[hid].reshape(3, 3) @ m.geom_size[hid]
+                ends.append(d.geom_xpos[hid] + corner)
+            assert np.linalg.norm(ends[1] - ends[0]) > 0.02, (name, params)
+
+
+def test_in_domain_set_still_draws_the_same_samples():
+    """The ablation set is today's sampler, draw for draw (values recorded before the
+    out-of-domain set existed)."""
+    s = demos.sample_demos(6, 0, S.DEMO_SETS["in_domain"])
+    assert [x.task for x in s] == [
+        "push_drawer",
+        "close_door",
+        "close_slide_cabinet",
+        "turn_off_switch",
+        "pick_up_cube",
+        "press_button",
+    ]
+    assert [x.seed for x in s] == [
+        1826701615,
+        2074602521,
+        1390493183,
+        1935114895,
+        1711780690,
+        270078281,
+    ]
+    np.testing.assert_allclose(
+        s[0].cam_pos, (1.0964606305209164, -1.2569507310227857, 1.5385314441058422)
+    )
+    np.testing.assert_allclose(
+        s[0].params.center, (0.09398107176008172, 0.08255111545554436, 1.0016589439417949)
+    )
+    assert all(x.lift == 0.0 for x in s)

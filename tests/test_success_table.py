@@ -148,8 +148,13 @@ def test_leave_family_out_encoders_per_task(tmp_path):
     _run(runs, "open_door", "partmanip", 0, "front", 0.0, encoder=lfo["door"])
     seen_door = _encoder(tmp_path / "seen-door", "door", "lid")
     _run(runs, "open_door", "partmanip", 1, "front", 1.0, encoder=seen_door)
+    _run(runs, "open_door", "partmanip", 2, "front", 1.0, encoder=lfo["door"], goal="image")
     g = tables.groups(tables.collect(runs))
-    assert sorted(g) == ["Ours (Proxy)", "Ours (Proxy), in-domain demos"]
+    assert sorted(g) == [
+        "Ours (Proxy)",
+        "Ours (Proxy), in-domain demos",
+        "Ours (Proxy), own goal image",
+    ]
     assert [r["demos"] for r in g["Ours (Proxy)"]] == ["leave-family-out"] * 2
 
 

@@ -6,6 +6,11 @@
 (agent removal with the rendered masks) -> encoder pretraining
 (:func:`ag2jax.vision.pretrain.pretrain`). Profiles: 'gpu' (ResNet50,
 128 px, a few hundred clips) and 'cpu' (ResNet18, 32 px: a smoke-test encoder only).
+
+Demo sets (``--demo-set``): 'out_of_domain' (default: demo-only household objects in sampled
+rooms, cameras kept >= 0.25 m from every benchmark camera: the encoder never sees an evaluated
+scene) and 'in_domain' (the six evaluated object families jittered around the benchmark: the
+ablation "in-domain demos", its chain in folders suffixed -in-domain).
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--frames", type=int, default=None, help="frames per clip (profile default)")
     p.add_argument("--resolution", type=int, default=None, help="square frame size in px")
     p.add_argument("--seed", type=int, default=0)
+    _add_demo_set(p)
     p.add_argument(
         "--workers",
         type=int,
@@ -62,6 +68,16 @@ def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_make_demos)
 
 
+def _add_demo_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--demo-set",
+        choices=pipeline.DEMO_SETS,
+        default=pipeline.DEFAULT_DEMO_SET,
+        help="out_of_domain: demo-only objects and cameras (default); in_domain: the evaluated "
+        "families (ablation)",
+    )
+
+
 def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
     q = _parser(subparsers, "pretrain", "make-demos -> preprocess -> pretrain the encoder")
     q.add_argument("--profile", choices=sorted(PROFILES), default="gpu")
@@ -69,7 +85,8 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         "--out",
         default=None,
         metavar="DIR",
-        help="run folder (default: $AG2JAX_HOME or ~/.cache/ag2jax, pretrain-<profile>)",
+        help="run folder (default: $AG2JAX_HOME or ~/.cache/ag2jax, pretrain-<profile>, "
+        "-in-domain for --demo-set in_domain)",
     )
     q.add_argument("--steps", type=int, default=None, help="pretraining updates (profile default)")
     q.add_argument(
@@ -79,6 +96,7 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         help="continue an interrupted run in --out (default on)",
     )
     q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
+    _add_demo_set(q)
     q.add_argument(
         "--variant",
         choices=pipeline.VARIANTS,
@@ -97,8 +115,8 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         "--exclude-families",
         default="",
         metavar="F,...",
-        help="leave these demo object families out (leave-family-out; its own folders, "
-        "suffixed -without-F)",
+        help="leave these object families of --demo-set out (leave-family-out; its own "
+        "folders, suffixed -without-F)",
     )
     q.add_argument(
         "--data-only",
@@ -125,6 +143,7 @@ def _make_demos(args: argparse.Namespace) -> int:
         args.seed,
         args.overwrite,
         workers=args.workers,
+        families=pipeline.demo_families((), args.demo_set),
     )
     return 0
 
@@ -134,7 +153,7 @@ def _pretrain(args: argparse.Namespace) -> int:
         raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
     exclude = tuple(f for f in args.exclude_families.split(",") if f)
     try:
-        pipeline.demo_families(exclude)
+        pipeline.demo_families(exclude, args.demo_set)
     except ValueError as e:
         raise SystemExit(f"--exclude-families: {e}") from None
     if args.data_only:
@@ -145,6 +164,7 @@ def _pretrain(args: argparse.Namespace) -> int:
             variant=args.variant,
             workers=args.workers,
             exclude=exclude,
+            demo_set=args.demo_set,
         )
         print(f"dataset: {data}")
         return 0
@@ -159,6 +179,7 @@ def _pretrain(args: argparse.Namespace) -> int:
         max_seconds=budget,
         workers=args.workers,
         exclude=exclude,
+        demo_set=args.demo_set,
     )
     print(f"encoder: {enc}")
     return 0

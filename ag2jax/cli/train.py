@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import pathlib
 import sys
 import tempfile
@@ -21,6 +22,8 @@ _RESUME_EXCLUSIVE = (
     "out",
     "profile",
     "set",
+    "goal_image",
+    "goal_state",
 )
 
 
@@ -68,6 +71,26 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "--out", default=None, help="parent directory of run directories (default: runs)"
     )
     p.add_argument(
+        "--goal-image",
+        default=None,
+        metavar="PATH",
+        help="your own goal: a PNG/JPG of the goal state seen from --camera (agent out of "
+        "view). Read as RGB, resized to the run's image_size (INTER_AREA when shrinking, "
+        "INTER_LINEAR when enlarging; a non-square image is stretched, saying so); a missing, "
+        "empty, truncated or unreadable file stops here in one line. The reward's goal "
+        "embedding comes from it; success is still evaluated on the task's own success band. "
+        "Kept as RUN_DIR/goal.png (path and sha256 in config.json; --resume uses it)",
+    )
+    p.add_argument(
+        "--goal-state",
+        default=None,
+        metavar="Q1,Q2,...",
+        help="your own goal as an object state: the task rendered with its object there "
+        "gives the reward's goal image (1 value, the joint position, for joint tasks; x,y,z "
+        "for the cube), checked against the joint range / workspace. Success is still the "
+        "task's band. Negative first value: --goal-state=-0.5",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -99,6 +122,19 @@ def parse_sets(items: list[str]) -> dict:
         except json.JSONDecodeError:
             out[key.strip()] = raw
     return out
+
+
+def parse_goal_state(text: str) -> tuple[float, ...]:
+    """``'0.3'`` -> ``(0.3,)``, ``'0,0,1.4'`` -> ``(0.0, 0.0, 1.4)`` (finite numbers only)."""
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if not values or not all(math.isfinite(v) for v in values):
+        raise ValueError(
+            f"--goal-state expects comma-separated numbers (e.g. 0.3, or 0,0,1.4), got {text!r}"
+        )
+    return values
 
 
 def auto_profile() -> tuple[str, str]:
@@ -134,45 +170,75 @@ class _Progress:
     def checkpoint(self, step: int, path: pathlib.Path) -> None:
         self.step = step
 
-    def kept(self) -> str:
+    def kept(self, interrupted: bool) -> str:
+        """What is kept and the command that continues (an interrupted run without a
+        checkpoint restarts from step 0; a failed one cannot be resumed)."""
         if self.run_dir is None:
             return "no run directory was created"
-        if self.step is None:
-            return f"no new checkpoint was written in {self.run_dir}"
+        step = self.step if self.step is not None else self._newest_checkpoint()
+        resume = f"python -m ag2jax train --resume {self.run_dir}"
+        if step is not None:
+            where = f"checkpoints up to step {step} are kept in {self.run_dir}"
+            return f"{where}; continue with: {resume}"
+        if interrupted:
+            where = f"no checkpoint was written yet in {self.run_dir}"
+            return f"{where}; restart it from step 0 with: {resume}"
         return (
-            f"checkpoints up to step {self.step} are kept in {self.run_dir}; continue with: "
-            f"python -m ag2jax train --resume {self.run_dir}"
+            f"no checkpoint was written in {self.run_dir} (marked failed in its status.json); "
+            "start a new run"
         )
+
+    def _newest_checkpoint(self) -> int | None:
+        """The newest checkpoint of the run directory (one of an earlier session)."""
+        from ag2jax.run_status import checkpoint_steps
+
+        steps = checkpoint_steps(self.run_dir) if self.run_dir.is_dir() else []
+        return steps[-1] if steps else None
 
 
 def _train_reporting(progress: _Progress, **kw) -> int:
-    """``api.train(**kw)``; Ctrl-C or an OS error (disk full, ...) ends in one message that
-    says what was kept and how to resume (exit 130 / 1)."""
+    """``api.train(**kw)``, then the end-of-run block (success, files, next commands); Ctrl-C
+    or an OS error (disk full, ...) ends in one message that says what was kept and how to
+    resume (exit 130 / 1)."""
     from ag2jax.api import train
+    from ag2jax.run_status import format_run_summary
 
     try:
-        train(on_start=progress.started, on_checkpoint=progress.checkpoint, **kw)
+        result = train(on_start=progress.started, on_checkpoint=progress.checkpoint, **kw)
     except KeyboardInterrupt:
-        print(f"\ninterrupted: {progress.kept()}", file=sys.stderr)
+        print(f"\ninterrupted: {progress.kept(interrupted=True)}", file=sys.stderr)
         return 130
     except (FileNotFoundError, FileExistsError):
         raise  # bad input (a missing encoder, a finished run): one line from the CLI, exit 2
     except OSError as e:
-        print(f"error: {e}; {progress.kept()}", file=sys.stderr)
+        print(f"error: {e}; {progress.kept(interrupted=False)}", file=sys.stderr)
         return 1
+    print(format_run_summary(result.run_dir, result.summary))
     return 0
 
 
+def check_resume_task(run_dir: pathlib.Path, task_name: str) -> None:
+    """A ValueError naming the differing fields unless ``--task task_name`` (given with
+    ``--resume``) is the run's stored task."""
+    from ag2jax import tasks
+    from ag2jax.runs import check_same_task, read_run_config
+
+    stored = read_run_config(run_dir, log=lambda m: None).task
+    check_same_task(stored, tasks.get(task_name), f"--resume {run_dir} --task {task_name}")
+
+
 def run(args: argparse.Namespace) -> int:
-    from ag2jax import pipeline
+    from ag2jax import api, pipeline
     from ag2jax.config import load_config
 
     if args.resume:
+        run_dir = pathlib.Path(args.resume).resolve()
+        if args.task:
+            check_resume_task(run_dir, args.task)
         given = [k for k in _RESUME_EXCLUSIVE if getattr(args, k, None) not in (None, [])]
         if given:
             flags = ", ".join("--" + g.replace("_", "-") for g in given)
-            print(f"note: --resume uses the run's stored config; ignoring {flags}")
-        run_dir = pathlib.Path(args.resume).resolve()
+            print(f"note: --resume uses the run's stored config and goal; ignoring {flags}")
         return _train_reporting(_Progress(run_dir), resume=run_dir)
     if not args.task:
         raise ValueError("--task is required (or --resume RUN_DIR)")
@@ -184,6 +250,8 @@ def run(args: argparse.Namespace) -> int:
         "num_timesteps": args.steps,
         "encoder": args.encoder,
         "out_dir": args.out,
+        "goal_image": args.goal_image,
+        "goal_state": None if args.goal_state is None else parse_goal_state(args.goal_state),
     }
     over = {**{k: v for k, v in over.items() if v is not None}, **parse_sets(args.set)}
     profile = args.profile
@@ -192,6 +260,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"profile {profile}: {why} (--profile / make PROFILE= overrides)")
     cfg = load_config(args.task, profile, over)
     check_writable(cfg.out_dir)
+    api.resolve_goal(cfg, log=lambda m: None)  # a bad goal image/state: fails before compute
     if cfg.profile == "cpu":
         print(
             "CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle "

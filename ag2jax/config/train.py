@@ -163,6 +163,39 @@ class PPOConfig:
         return self.num_checkpoints * self.steps_per_epoch
 
 
+def check_goal_state_size(task: TaskConfig, state: Any) -> tuple[float, ...]:
+    """``state`` as a tuple of floats when it has the size of ``task``'s object state (1: the
+    joint position; 3: a free body's x, y, z), else a ValueError saying which size."""
+    if task.kind == "joint":
+        n, what = 1, f"the position of joint {task.object_joint!r}"
+    else:
+        n, what = 3, f"the x, y, z of free body {task.object_body!r}"
+    if not _type_ok(state, tuple[float, ...]) or len(state) != n:
+        raise ValueError(
+            f"goal_state of task {task.name!r} must be {n} number(s) ({what}), got {state!r}"
+        )
+    return tuple(float(v) for v in state)
+
+
+def check_goal_fields(cfg: TrainConfig) -> None:
+    """A ValueError unless ``cfg``'s own goal is usable: ``goal_image`` or ``goal_state`` (not
+    both), only with a visual reward, ``goal_state`` of the task's object-state size (its
+    range needs the compiled task: ``ag2jax.render.goal.check_goal_state``)."""
+    if cfg.goal_image is None and cfg.goal_state is None:
+        return
+    if cfg.goal_image is not None and cfg.goal_state is not None:
+        raise ValueError("give goal_image or goal_state, not both")
+    if cfg.goal_image is not None and not cfg.goal_image.strip():
+        raise ValueError("goal_image must be the path of a PNG/JPG file, got ''")
+    if cfg.reward == "oracle":
+        raise ValueError(
+            "goal_image / goal_state set the visual reward's goal; reward 'oracle' ignores "
+            "them (valid with: shaped, similarity)"
+        )
+    if cfg.goal_state is not None:
+        object.__setattr__(cfg, "goal_state", check_goal_state_size(cfg.task, cfg.goal_state))
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything one goal-conditioned training run needs (``ag2jax.train(cfg)``).
@@ -173,8 +206,13 @@ class TrainConfig:
     ``ag2jax.pipeline.default_encoder`` builds; unused by ``reward='oracle'``).
     ``encoder_dtype`` overrides the encoder's compute dtype (None keeps the saved one).
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
+    ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
+    runs the R3M / VIP baselines; ours hides it, the default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
     observation (not in the paper or its code; a labelled option, off by default).
+    ``goal_image`` / ``goal_state`` (at most one): the visual reward's goal embedding comes from
+    that PNG/JPG, or from the task rendered with its object at that state, instead of the
+    task's goal; success is still evaluated on the task's own success band.
     """
 
     task: TaskConfig
@@ -194,6 +232,9 @@ class TrainConfig:
     retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
     interact_radius: float | None = None  # None: ProxyEnvConfig's
     attach_hint: bool = False
+    reward_sees_agent: bool = False
+    goal_image: str | None = None  # a user's PNG/JPG goal image instead of the task's render
+    goal_state: tuple[float, ...] | None = None  # a user's goal object state, rendered
     ppo: PPOConfig = PPOConfig()
 
     def __post_init__(self):
@@ -225,6 +266,7 @@ class TrainConfig:
         r = self.interact_radius
         if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
             raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")
+        check_goal_fields(self)
 
     # ------------------------------------------------------------------ (de)serialisation
     def to_dict(self) -> dict[str, Any]:

@@ -1,8 +1,11 @@
 """Training data for the encoder, along the data flow.
 
-* demo synthesis: :mod:`~ag2jax.data.demo_scenes` (sampled scenes), :mod:`~ag2jax.data.avatar`
-  (the hand), :mod:`~ag2jax.data.demo_render` (one clip), :mod:`~ag2jax.data.demos` (the
-  dataset of videos + masks);
+* demo synthesis: :mod:`~ag2jax.data.demo_scenes` (sampled scenes), with
+  :mod:`~ag2jax.data.demo_tasks` (out-of-domain tasks and scene samplers),
+  :mod:`~ag2jax.data.demo_cameras` (their cameras) and :mod:`~ag2jax.data.demo_vary`
+  (in-domain samplers); :mod:`~ag2jax.data.avatar` (the hand),
+  :mod:`~ag2jax.data.demo_render` (one clip), :mod:`~ag2jax.data.demos` (the dataset of
+  videos + masks);
 * reading clips: :mod:`~ag2jax.data.files`, :mod:`~ag2jax.data.decode`,
   :mod:`~ag2jax.data.video_io` (video / frame folders), :mod:`~ag2jax.data.epic`
   (EPIC-KITCHENS), :mod:`~ag2jax.data.readers` (``open_clips``, ``detect_layout``);

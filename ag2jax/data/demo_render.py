@@ -3,7 +3,8 @@ manipulation in a procedurally varied scene, with our MJX ray renderer.
 
 Per clip (``T`` frames, time fraction u = t/(T-1), timing (u_r, u_g, u_m), smoothstep S):
 
-    object:  q(u) = q0 + S((u - u_g)/(u_m - u_g)) (q1 - q0)                  (kinematic)
+    object:  q(u) = q0 + s (q1 - q0) + 4 s (1 - s) h e_z,  s = S((u - u_g)/(u_m - u_g))
+             (kinematic; the lift h > 0 only for carried free bodies)
     grip:    p(u) = handle(q0) - 0.35 a + S(u/u_r) 0.35 a        for u < u_r  (reach along a)
                   = handle(q(u))                                  for u_r <= u <= u_m
                   = handle(q1) - 0.25 S((u - u_m)/(1 - u_m)) a    after      (release)
@@ -11,7 +12,10 @@ Per clip (``T`` frames, time fraction u = t/(T-1), timing (u_r, u_g, u_m), smoot
     hand:    R(u) = hand_rotation(R_obj(u) R_obj(0)^T a, R_obj(u) k),  wrist = p - R g_H
 
 where ``handle(q)`` is the mean attach point of the task (`compile_task`) in world coordinates,
-``a`` the sampled pointing direction and ``k`` the handle's long axis. Frames come from
+``a`` the sampled pointing direction and ``k`` the handle's long axis (or the demo task's
+knuckle axis, `demo_tasks.knuckle_axis`). Joints may be hinges or slides about any axis, or a
+free body (its position moves, its orientation stays). Tasks are benchmark tasks (in-domain
+demos) or demo-only tasks (`demo_tasks.lookup`). Frames come from
 `RayRenderer.render_pose` (jittered camera); per-clip colours and lighting are traced inputs
 (effective ambient A and diffuse D: albedo x A/a0, light x D/((1-a0) A/a0), a0 = renderer
 ambient), so one compile per family serves every clip. Masks = pixels whose geom id is an
@@ -32,8 +36,8 @@ from mujoco import mjx
 
 from ag2jax.data import avatar as A
 from ag2jax.data import demo_scenes as S
+from ag2jax.data import demo_tasks
 from ag2jax.render.raycast import RayRenderer, RenderConfig
-from ag2jax.tasks import registry
 from ag2jax.tasks.model import build_spec, compile_task
 
 BASE_AMBIENT = 0.35
@@ -58,7 +62,7 @@ class SceneVariant:
 
 def build_variant(sample: S.DemoSample) -> SceneVariant:
     """Compiles the task scene with ``sample.params`` plus the avatar."""
-    task = registry.get(sample.task)
+    task = demo_tasks.lookup(sample.task)
     spec = build_spec(task, params=sample.params)
     geo = A.AvatarGeometry(scale=sample.hand_scale)
     joints = A.add_avatar(spec, geo)
@@ -73,9 +77,10 @@ def build_variant(sample: S.DemoSample) -> SceneVariant:
     hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, task.attach[0].geom)
     rot = np.zeros(9)
     mujoco.mju_quat2Mat(rot, m.geom_quat[hid])
+    # a cube's equal half-sizes give its x axis (argmax picks the first)
     axis = rot.reshape(3, 3)[:, int(np.argmax(m.geom_size[hid]))]
-    if task.kind == "free":
-        axis = np.array([1.0, 0.0, 0.0])
+    knuckle = demo_tasks.knuckle_axis(task)
+    axis = axis if knuckle is None else knuckle
     qadr = np.array(
         [m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in joints]
     )
@@ -122,6 +127,7 @@ def clip_inputs(v: SceneVariant, s: S.DemoSample, frames: int) -> dict[str, np.n
     rng = np.random.default_rng(s.seed)
     phase = rng.uniform(0, 2 * np.pi, (3,))
     tremor = s.tremor * np.sin(2 * np.pi * 1.7 * u[:, None] * 3 + phase[None])
+    lift = np.array([0.0, 0.0, s.lift]) if v.kind == "free" else np.zeros(1)
     f = np.float32
     return dict(
         albedo=(albedo * c).astype(f),
@@ -132,6 +138,7 @@ def clip_inputs(v: SceneVariant, s: S.DemoSample, frames: int) -> dict[str, np.n
         fovy=np.asarray(s.fovy, f),
         q_start=np.asarray(s.q_start, f),
         q_end=np.asarray(s.q_end, f),
+        lift=lift.astype(f),
         approach=np.asarray(s.approach, f),
         timing=np.asarray(s.timing, f),
         tremor=tremor.astype(f),
@@ -149,6 +156,7 @@ def _object_qpos(x: dict[str, jax.Array], qadr: int, n: int) -> jax.Array:
     u, (t_g, t_m) = x["u"], (x["timing"][1], x["timing"][2])
     s_obj = _smooth((u - t_g) / (t_m - t_g))
     q = x["q_start"][None] + s_obj[:, None] * (x["q_end"] - x["q_start"])[None]
+    q = q + (4 * s_obj * (1 - s_obj))[:, None] * x["lift"][None]
     qpos = jnp.broadcast_to(x["qpos0"], (u.shape[0], x["qpos0"].shape[0]))
     return qpos.at[:, qadr : qadr + n].set(q)
 

@@ -1,33 +1,59 @@
-"""Procedural demo-scene sampling: family parameters, cameras, lighting, colours, trajectories,
-with rejection of anything too close to a benchmark task instance.
+"""Procedural demo-scene sampling: family parameters, cameras, lighting, colours, trajectories.
 
-Distances used for rejection (``d`` = benchmark default, ``v`` = sample):
+Two demo sets share this code path (:data:`DEMO_SETS`):
+
+* ``out_of_domain`` (the default): the demo-only families of :mod:`ag2jax.data.demo_tasks`
+  (never evaluated), each in a sampled room, seen by wide-ranging cameras;
+* ``in_domain`` (the ablation "in-domain demos"): the six evaluated families, parameters and
+  cameras jittered around the benchmark's, rejected only near them.
+
+Out-of-domain cameras (``a`` = the scene's anchor, front = -y; U uniform, N normal):
+
+    lookat = a + N(0, 0.05^2 I),   r ~ U(0.5, 1.6) m,   az ~ U(-80, 80) deg,  el ~ U(0, 60) deg
+    pos    = lookat + r (sin az cos el, -cos az cos el, sin el),   fovy ~ U(45, 95) deg
+
+A camera is redrawn unless ``min_k |pos - c_k| >= EXCLUDED_CAMERA_RADIUS`` (0.25 m) over every
+camera ``c_k`` of every registered benchmark task, it lies ``CAMERA_CLEARANCE`` (5 cm) inside
+the room (above the floor, in front of the back wall, on the room side of the side wall) and
+outside the furniture's bounds grown by ``CAMERA_CLEARANCE`` (camera constants and sampler:
+:mod:`ag2jax.data.demo_cameras`; scene samplers: :mod:`ag2jax.data.demo_tasks`). No parameter
+is rejected: no benchmark scene has these families.
+
+In-domain distances (``d`` = benchmark default, ``v`` = sample):
 
     params:  D_p(v, d) = max_i |v_i - d_i| / (|d_i| + 0.05)   over every numeric field entry
     camera:  D_c = min over the family's benchmark cameras k of |pos - pos_k|   (m)
 
-A sample is kept only if ``D_p >= MIN_PARAM_DIST`` and ``D_c >= MIN_CAMERA_DIST``; otherwise it
-is redrawn (at most ``MAX_TRIES`` times, then ``RuntimeError``). Scene ranges keep the model's
-structure fixed per family (same geoms), so one compiled renderer serves all variants.
+with params from :mod:`ag2jax.data.demo_vary`'s samplers and cameras = a benchmark camera
+moved with the scene + N(0, 0.06^2 I). A sample is kept only if ``D_p >= MIN_PARAM_DIST`` and
+``D_c >= MIN_CAMERA_DIST``.
+
+Either set redraws a rejected sample at most ``MAX_TRIES`` times, then raises ``RuntimeError``.
+Scene ranges keep the model's structure fixed per family (same geoms), so one compiled
+renderer serves all variants.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from ag2jax.scenes import objects as O
+from ag2jax.data import demo_cameras, demo_tasks, demo_vary
 from ag2jax.tasks import registry
 from ag2jax.tasks.config import TaskConfig
 
 MIN_PARAM_DIST = 0.05
 MIN_CAMERA_DIST = 0.03
 MAX_TRIES = 100
-FAMILIES = ("drawer", "door", "slide_cabinet", "switch", "cube", "button")
-# Where each family's scene sits: the camera follows this point when the scene moves.
+EVALUATED_FAMILIES = ("drawer", "door", "slide_cabinet", "switch", "cube", "button")
+OOD_FAMILIES = ("lid", "flap", "knob", "sash", "push_box", "carry")
+FAMILIES = EVALUATED_FAMILIES + OOD_FAMILIES  # every family a demo can show
+DEMO_SETS = {"out_of_domain": OOD_FAMILIES, "in_domain": EVALUATED_FAMILIES}
+DEFAULT_DEMO_SET = "out_of_domain"
+# Where each evaluated family's scene sits: the camera follows this point when the scene moves.
 _ANCHOR = {
     "drawer": "center",
     "door": "center",
@@ -43,13 +69,30 @@ GRIP_STYLE = {
     "switch": "wrap",
     "cube": "wrap",
     "button": "poke",
+    **demo_tasks.GRIP_STYLE,
+}
+# materials always given a random colour (others are jittered, see `_colors`)
+_RANDOM_MATERIALS = {
+    "in_domain": ("sleeve",),
+    "out_of_domain": ("sleeve", "floor", "room_back", "room_side"),
 }
 
 
+def demo_set_of(families: Sequence[str]) -> str | None:
+    """The demo set holding every one of ``families`` (None if none does)."""
+    for name, fams in DEMO_SETS.items():
+        if families and set(families) <= set(fams):
+            return name
+    return None
+
+
 def family_tasks(family: str) -> list[TaskConfig]:
-    """The benchmark tasks built on ``family`` (their defaults are what demos must avoid)."""
+    """The tasks a demo of ``family`` imitates: the benchmark tasks of an evaluated family
+    (their defaults are what in-domain demos avoid), else its demo-only tasks."""
     if family not in FAMILIES:
         raise ValueError(f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
+    if family in OOD_FAMILIES:
+        return demo_tasks.family_tasks(family)
     return [registry.get(n) for n in registry.names() if registry.get(n).family == family]
 
 
@@ -77,92 +120,13 @@ def camera_distance(pos: np.ndarray, family: str) -> float:
     return float(np.min(np.linalg.norm(cams - np.asarray(pos)[None], axis=-1)))
 
 
-def _shift(v, rng, lo, hi):
-    return tuple(float(x + rng.uniform(a, b)) for x, a, b in zip(v, lo, hi))
-
-
-def _scale(v, rng, lo, hi):
-    return tuple(float(x * rng.uniform(lo, hi)) for x in v)
-
-
-def _vary_drawer(p: O.DrawerParams, rng) -> O.DrawerParams:
-    half = _scale(p.half, rng, 0.85, 1.2)
-    c = _shift(p.center, rng, (-0.15, -0.1, -0.1), (0.15, 0.1, 0.15))
-    c = (c[0], c[1], max(c[2], half[2] + 0.05))  # keep the plinth (fixed geom count)
-    return dataclasses.replace(
-        p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4)
-    )
-
-
-def _vary_door(p: O.DoorParams, rng) -> O.DoorParams:
-    half = _scale(p.half, rng, 0.85, 1.2)
-    c = _shift(p.center, rng, (-0.15, -0.1, -0.15), (0.15, 0.1, 0.1))
-    c = (c[0], c[1], max(c[2], half[2] + 0.05))
-    return dataclasses.replace(
-        p, center=c, half=half, handle_half=_scale(p.handle_half, rng, 0.7, 1.4)
-    )
-
-
-def _vary_slide(p: O.SlideCabinetParams, rng) -> O.SlideCabinetParams:
-    half = _scale(p.half, rng, 0.85, 1.15)
-    return dataclasses.replace(
-        p,
-        center=_shift(p.center, rng, (-0.15, -0.05, -0.15), (0.15, 0.05, 0.1)),
-        half=half,
-        travel=p.travel * half[0] / p.half[0],
-        handle_half=_scale(p.handle_half, rng, 0.7, 1.4),
-    )
-
-
-def _vary_switch(p: O.SwitchParams, rng) -> O.SwitchParams:
-    return dataclasses.replace(
-        p,
-        plate=_shift(p.plate, rng, (-0.12, -0.03, -0.12), (0.12, 0.03, 0.1)),
-        lever_half=_scale(p.lever_half, rng, 0.8, 1.4),
-    )
-
-
-def _vary_cube(p: O.CubeParams, rng) -> O.CubeParams:
-    tc = _shift(p.table_center, rng, (-0.1, -0.08, -0.25), (0.1, 0.08, 0.1))
-    th = _scale(p.table_half, rng, 0.8, 1.2)
-    h = float(rng.uniform(0.015, 0.035))
-    cube = (
-        tc[0] + float(rng.uniform(-0.1, 0.1)),
-        tc[1] - 0.1 + float(rng.uniform(-0.05, 0.05)),
-        tc[2] + 0.01 + h,
-    )
-    return dataclasses.replace(p, table_center=tc, table_half=th, cube_half=h, cube_pos=cube)
-
-
-def _vary_button(p: O.ButtonParams, rng) -> O.ButtonParams:
-    half = _scale(p.body_half, rng, 0.85, 1.15)
-    c = _shift(p.body_center, rng, (-0.15, -0.08, 0.0), (0.15, 0.08, 0.0))
-    return dataclasses.replace(
-        p,
-        body_center=(c[0], c[1], half[2]),
-        body_half=half,
-        button_x=float(rng.uniform(-0.6, 0.6) * half[0]),
-        button_half=_scale(p.button_half, rng, 0.8, 1.5),
-    )
-
-
-_VARY: dict[str, Callable[[Any, np.random.Generator], Any]] = {
-    "drawer": _vary_drawer,
-    "door": _vary_door,
-    "slide_cabinet": _vary_slide,
-    "switch": _vary_switch,
-    "cube": _vary_cube,
-    "button": _vary_button,
-}
-
-
 @dataclasses.dataclass(frozen=True)
 class DemoSample:
     """Everything that defines one demo clip except its length and resolution."""
 
-    task: str  # benchmark task whose family/direction the clip imitates
+    task: str  # benchmark or demo-only task whose family/direction the clip imitates
     family: str
-    params: Any  # family params (procedural, rejected near defaults)
+    params: Any  # family params (procedural; in-domain: rejected near the defaults)
     q_start: tuple[float, ...]  # object state at the start (joint q, or free-body position)
     q_end: tuple[float, ...]
     cam_pos: tuple[float, float, float]
@@ -177,6 +141,7 @@ class DemoSample:
     timing: tuple[float, float, float]  # (reach end, grasp end, move end) as fractions
     tremor: float  # hand jitter amplitude (m)
     seed: int
+    lift: float = 0.0  # free bodies: rise of the carried path at mid-way (m)
 
 
 def _camera(task: TaskConfig, family: str, params: Any, rng) -> tuple[tuple, tuple, float]:
@@ -202,16 +167,19 @@ def _trajectory(task: TaskConfig, family: str, params: Any, rng) -> tuple[tuple,
     return (float(q0),), (float(q0 + frac * (q1 - q0)),)
 
 
-def _colors(material_rgb: dict[str, tuple], rng) -> dict[str, tuple[float, float, float]]:
+def _colors(
+    material_rgb: dict[str, tuple], rng, random_names: tuple[str, ...] = ("sleeve",)
+) -> dict[str, tuple[float, float, float]]:
     """Per material: jitter each channel by a factor U(0.75, 1.25) (+N(0, .03)); with p=0.3
-    replace by a random colour. Skin tones are drawn from a light-to-dark range."""
+    (always for ``random_names``) replace by a random colour U(0.05, 0.95)^3. Skin tones are
+    drawn from a light-to-dark range."""
     out = {}
     for name, rgb in material_rgb.items():
         if name == "skin":
             tone = rng.uniform(0.0, 1.0)
             c = (1 - tone) * np.array([0.95, 0.76, 0.64]) + tone * np.array([0.42, 0.27, 0.18])
             c = c * rng.uniform(0.93, 1.07, 3)
-        elif name == "sleeve" or rng.uniform() < 0.3:
+        elif name in random_names or rng.uniform() < 0.3:
             c = rng.uniform(0.05, 0.95, 3)
         else:
             c = np.asarray(rgb[:3]) * rng.uniform(0.75, 1.25, 3) + rng.normal(0, 0.03, 3)
@@ -237,21 +205,32 @@ def sample_demo(
     seed: int = 0,
     vary: Callable[[Any, np.random.Generator], Any] | None = None,
 ) -> DemoSample:
-    """One rejection-sampled demo of ``family`` (see the module docstring).
+    """One rejection-sampled demo of ``family`` (see the module docstring): in-domain for an
+    evaluated family, out-of-domain for a demo-only one.
 
-    ``vary`` overrides the family's parameter sampler (tests use it to force rejections).
+    ``vary(default_params, rng)`` overrides the family's parameter sampler (tests use it to
+    force rejections).
     """
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
+    ood = family in OOD_FAMILIES
     tasks = family_tasks(family)
-    vary = vary or _VARY[family]
     for _ in range(MAX_TRIES):
         task = tasks[int(rng.integers(len(tasks)))]
-        params = vary(task.params, rng)
-        pos, look, fovy = _camera(task, family, params, rng)
-        if param_distance(params, task.params) < MIN_PARAM_DIST:
-            continue
-        if camera_distance(np.asarray(pos), family) < MIN_CAMERA_DIST:
-            continue
-        q0, q1 = _trajectory(task, family, params, rng)
+        if ood:
+            params = vary(task.params, rng) if vary else demo_tasks.sample_params(task, rng)
+            pos, look, fovy = demo_cameras.wide_camera(params, rng)
+            if not demo_cameras.camera_ok(pos, params):
+                continue
+            q0, q1, lift = demo_tasks.trajectory(task, params, rng)
+        else:
+            params = (vary or demo_vary.VARY[family])(task.params, rng)
+            pos, look, fovy = _camera(task, family, params, rng)
+            if param_distance(params, task.params) < MIN_PARAM_DIST:
+                continue
+            if camera_distance(np.asarray(pos), family) < MIN_CAMERA_DIST:
+                continue
+            (q0, q1), lift = _trajectory(task, family, params, rng), 0.0
         light = np.array([rng.uniform(-0.8, 0.8), rng.uniform(-1.0, -0.2), rng.uniform(0.5, 1.2)])
         t_reach = rng.uniform(0.2, 0.35)
         t_grasp = t_reach + rng.uniform(0.05, 0.1)
@@ -268,15 +247,20 @@ def sample_demo(
             light_dir=tuple(map(float, light / np.linalg.norm(light))),
             ambient=float(rng.uniform(0.2, 0.5)),
             diffuse=float(rng.uniform(0.45, 0.8)),
-            colors=_colors(material_rgb, rng),
-            approach=_approach(family, rng),
+            colors=_colors(material_rgb, rng, _RANDOM_MATERIALS[demo_set_of((family,))]),
+            approach=demo_tasks.approach(task, rng) if ood else _approach(family, rng),
             hand_scale=float(rng.uniform(0.9, 1.15)),
             timing=(t_reach, t_grasp, t_move),
             tremor=float(rng.uniform(0.0, 0.004)),
             seed=seed,
+            lift=lift,
         )
+    rules = (
+        f"EXCLUDED_CAMERA_RADIUS={demo_cameras.EXCLUDED_CAMERA_RADIUS}, room and furniture "
+        f"clearance {demo_cameras.CAMERA_CLEARANCE}"
+        if ood
+        else f"MIN_PARAM_DIST={MIN_PARAM_DIST}, MIN_CAMERA_DIST={MIN_CAMERA_DIST}"
+    )
     raise RuntimeError(
-        f"family {family!r}: no sample far enough from the benchmark defaults in "
-        f"{MAX_TRIES} tries (MIN_PARAM_DIST={MIN_PARAM_DIST}, "
-        f"MIN_CAMERA_DIST={MIN_CAMERA_DIST})"
+        f"family {family!r}: no sample far enough from the benchmark in {MAX_TRIES} tries ({rules})"
     )

@@ -5,7 +5,11 @@ Layout written by :func:`make_demos` (read by ``python -m ag2jax preprocess``)::
 
     OUT/videos/<clip_id>/00000.png ...   RGB frames with the hand visible (agent-aware copy)
     OUT/masks/<clip_id>/00000.png ...    0/255 agent masks, same names
-    OUT/demos.json                       profile + every clip's sampled parameters
+    OUT/demos.json                       profile, demo set, families + every clip's parameters
+
+The default families are the out-of-domain demo set (``demo_scenes.DEMO_SETS``): demo-only
+objects and cameras, never the evaluated scenes; ``demo_scenes.EVALUATED_FAMILIES`` gives the
+in-domain ablation.
 """
 
 from __future__ import annotations
@@ -27,12 +31,14 @@ import numpy as np
 from ag2jax.checks import is_positive_int
 from ag2jax.config import DemoProfile, demo_profile
 from ag2jax.data import avatar as A
+from ag2jax.data import demo_cameras
 from ag2jax.data import demo_scenes as S
 from ag2jax.data.demo_render import build_variant, clip_inputs, make_clip_fn, same_structure
+from ag2jax.data.manifest import DEMO_MANIFEST_NAME
 from ag2jax.io import write_json, write_png
 from ag2jax.tasks.model import build_spec
 
-MANIFEST = "demos.json"
+MANIFEST = DEMO_MANIFEST_NAME
 
 
 def _prepare_out(out: pathlib.Path, overwrite: bool) -> None:
@@ -57,13 +63,16 @@ def _jsonable(s: S.DemoSample) -> dict:
     return d
 
 
+DEFAULT_FAMILIES = S.DEMO_SETS[S.DEFAULT_DEMO_SET]
+
+
 def sample_demos(
-    num_clips: int, seed: int, families: tuple[str, ...] = S.FAMILIES
+    num_clips: int, seed: int, families: tuple[str, ...] = DEFAULT_FAMILIES
 ) -> list[S.DemoSample]:
     """``num_clips`` samples cycling through ``families`` (balanced), deterministic in ``seed``."""
     bad = [f for f in families if f not in S.FAMILIES]
-    if bad:
-        raise ValueError(f"unknown families {bad}; valid: {', '.join(S.FAMILIES)}")
+    if bad or not families:
+        raise ValueError(f"unknown families {bad or '()'}; valid: {', '.join(S.FAMILIES)}")
     rng = np.random.default_rng(seed)
     mats = {}
     out = []
@@ -169,12 +178,14 @@ def make_demos(
     resolution: int | None = None,
     seed: int = 0,
     overwrite: bool = False,
-    families: tuple[str, ...] = S.FAMILIES,
+    families: tuple[str, ...] = DEFAULT_FAMILIES,
     log: Callable[[str], None] | None = print,
     workers: int = 1,
 ) -> dict:
     """Renders and writes the demo dataset (layout in the module docstring); returns the manifest.
 
+    ``families`` defaults to the out-of-domain demo set; the manifest records the demo set
+    that holds them (``demo_set``: 'out_of_domain', 'in_domain', or null for a mix).
     ``workers > 1`` renders the families in that many spawned processes (each compiles only its
     own families' renderers; the output is the same as with one worker, clip for clip).
     """
@@ -196,9 +207,11 @@ def make_demos(
         "profile": profile,
         "config": dataclasses.asdict(prof),
         "seed": seed,
+        "demo_set": S.demo_set_of(families),
         "families": list(families),
         "min_param_dist": S.MIN_PARAM_DIST,
         "min_camera_dist": S.MIN_CAMERA_DIST,
+        "excluded_camera_radius": demo_cameras.EXCLUDED_CAMERA_RADIUS,
         "seconds": time.perf_counter() - t0,
         "clips": records,
     }

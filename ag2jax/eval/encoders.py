@@ -48,6 +48,27 @@ def seen_families(encoder_dir: str | pathlib.Path) -> tuple[str, ...] | None:
     return tuple(fams)
 
 
+def demo_set_of_encoder(encoder_dir: str | pathlib.Path) -> str | None:
+    """The demo set ``encoder_dir`` recorded; None without a provenance file."""
+    path = pathlib.Path(encoder_dir) / PROVENANCE
+    return json.loads(path.read_text()).get("demo_set") if path.is_file() else None
+
+
+def check_default_encoder(path: pathlib.Path, profile: str) -> None:
+    """A ValueError unless the default encoder at ``path`` records the default (out-of-domain)
+    demo set: a folder pretrained before demo sets holds the in-domain encoder."""
+    from ag2jax.data.demo_scenes import DEFAULT_DEMO_SET
+
+    got = demo_set_of_encoder(path)
+    if got != DEFAULT_DEMO_SET:
+        raise ValueError(
+            f"the default '{profile}' encoder {path} records demo set {got!r} (no {PROVENANCE}: "
+            f"made before demo sets, on the evaluated families), not {DEFAULT_DEMO_SET!r}: move "
+            f"its folder {path.parent} aside (rename it with -in-domain to keep it as the "
+            f"ablation) and rerun `python -m ag2jax pretrain --profile {profile}`"
+        )
+
+
 def evaluated_families() -> frozenset[str]:
     """The object families of the registered (evaluated) tasks."""
     from ag2jax.tasks import registry

@@ -88,6 +88,7 @@ def run_row(summary: Mapping[str, Any], run_dir: str | pathlib.Path) -> dict[str
         "reward": s["reward"],
         "encoder": s.get("encoder") or "",
         "demos": _demos(s),
+        "goal": s.get("goal", "task"),
         "success": int(s["success"] > 0.5),
         "success_rate": s["success_rate"],
         "robot_success": "" if "robot_success" not in rt else int(bool(rt["robot_success"])),
@@ -143,13 +144,16 @@ def collect(
 
 def group_label(r: Mapping[str, Any], split_encoders: Mapping[str, bool]) -> str:
     """The row's method, its demos label unless the encoder never saw the task's family
-    ("Ours (Proxy), in-domain demos" is an ablation), plus its encoder where the method's
+    ("Ours (Proxy), in-domain demos" is an ablation), the goal's source unless the task's
+    own ("own goal image" / "own goal state"), plus its encoder where the method's
     runs of one task used more than one encoder (``split_encoders[method]``)."""
     from ag2jax.eval.encoders import CHECKED
 
     label = r["method"]
     if r.get("demos") and r["demos"] not in CHECKED:
         label += f", {r['demos']} demos"
+    if r.get("goal", "task") != "task":  # --goal-image / --goal-state runs: their own row
+        label += f", own goal {r['goal']}"
     if split_encoders[r["method"]]:
         label += f" [encoder {r['encoder'] or 'default'}]"
     return label

@@ -9,6 +9,7 @@ qpos (1 value, or 7 for a free body) and the object body pose (x_t, q_t) in worl
 from __future__ import annotations
 
 import dataclasses
+import os
 import pathlib
 from collections.abc import Callable
 from typing import TYPE_CHECKING
@@ -58,7 +59,10 @@ class ProxyTrajectory:
         if path.is_dir():
             path = path / FILENAME
         arrays = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        np.savez(path, **{k: np.asarray(v) for k, v in arrays.items()})
+        tmp = path.with_name(path.name + ".tmp")
+        with open(tmp, "wb") as f:  # written whole, then renamed: a kill keeps the old file
+            np.savez(f, **{k: np.asarray(v) for k, v in arrays.items()})
+        os.replace(tmp, path)
         return path
 
     @classmethod

@@ -118,6 +118,7 @@ def make_reward(
     image_size: int = 128,
     alpha: float = 3.0,
     goal_rgb: np.ndarray | None = None,
+    show_agent: bool = False,
 ) -> RewardFn | RewardBuilder:
     """The reward of ``mode``, to pass as an env's ``reward`` argument.
 
@@ -125,7 +126,8 @@ def make_reward(
     env under construction calls it, and it renders the goal image with the env's renderer at
     ``image_size`` px from ``camera`` (agent hidden) unless ``goal_rgb`` (uint8 [H, W, 3] at
     that size) is given, embeds it once and returns the :class:`VisualReward`, which keeps
-    the image as ``goal_rgb``.
+    the image as ``goal_rgb``. ``show_agent``: the per-step observation renders show the
+    agent (the R3M / VIP baselines as Ag2Manip's code runs them); the goal image never does.
     """
     check_reward_mode(mode)
     if mode == "oracle":
@@ -138,8 +140,9 @@ def make_reward(
         rcfg = RenderConfig(height=image_size, width=image_size)
         goal = render_goal(env, camera, rcfg) if goal_rgb is None else np.asarray(goal_rgb)
         z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
+        obs_cfg = RenderConfig(height=image_size, width=image_size, show_agent=show_agent)
         rf = VisualReward(
-            env.renderer(rcfg), env.task.camera(camera), variables, enc_cfg, z_goal, mode, alpha
+            env.renderer(obs_cfg), env.task.camera(camera), variables, enc_cfg, z_goal, mode, alpha
         )
         rf.goal_rgb = np.asarray(goal)
         return rf

@@ -137,6 +137,27 @@ def floor(
     return _geom_common(g, "floor", material, collide, SCENE_GROUP, None)
 
 
+def carcass(
+    body: mujoco.MjsBody,
+    name: str,
+    center: Sequence[float],
+    half: Sequence[float],
+    t: float,
+    side_mat: str,
+    back_mat: str,
+) -> None:
+    """Adds an open-front box centred at ``center`` (half extents ``half``): top, bottom,
+    left and right panels of ``side_mat`` and a back panel of ``back_mat``, all of half
+    thickness ``t``, named ``{name}_top``, ``_bottom``, ``_left``, ``_right``, ``_back``."""
+    cx, cy, cz = center
+    hx, hy, hz = half
+    box(body, f"{name}_top", (cx, cy, cz + hz - t), (hx, hy, t), side_mat)
+    box(body, f"{name}_bottom", (cx, cy, cz - hz + t), (hx, hy, t), side_mat)
+    box(body, f"{name}_left", (cx - hx + t, cy, cz), (t, hy, hz), side_mat)
+    box(body, f"{name}_right", (cx + hx - t, cy, cz), (t, hy, hz), side_mat)
+    box(body, f"{name}_back", (cx, cy + hy - t, cz), (hx, t, hz), back_mat)
+
+
 def add_joint(
     body: mujoco.MjsBody,
     name: str,

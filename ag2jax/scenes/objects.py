@@ -10,6 +10,10 @@ same way so tasks can refer to them generically:
   families) or free joint (``cube``);
 - ``handle``: the grasp geom on the object (attach points are derived from it).
 
+The demo-only families of :mod:`ag2jax.scenes.demo_objects` (articulated) and
+:mod:`ag2jax.scenes.demo_free_objects` (free bodies) are collected in :data:`DEMO_FAMILIES`
+and registered in :data:`FAMILIES` too (no benchmark task uses them).
+
 Conventions: world z-up, the object faces -y (towards the cameras); joint ranges, damping
 and friction default to Ag2Manip's values (``shared/facts/ag2manip_tasks.json``).
 """
@@ -22,19 +26,9 @@ from collections.abc import Callable
 import mujoco
 
 from ag2jax.scenes import builder as B
+from ag2jax.scenes import demo_free_objects, demo_objects
 
 Vec3 = tuple[float, float, float]
-
-
-def _carcass(w, center: Vec3, half: Vec3, t: float, side_mat: str, back_mat: str) -> None:
-    """Top, bottom, left, right and back panels (half thickness ``t``) of an open-front box."""
-    cx, cy, cz = center
-    hx, hy, hz = half
-    B.box(w, "carcass_top", (cx, cy, cz + hz - t), (hx, hy, t), side_mat)
-    B.box(w, "carcass_bottom", (cx, cy, cz - hz + t), (hx, hy, t), side_mat)
-    B.box(w, "carcass_left", (cx - hx + t, cy, cz), (t, hy, hz), side_mat)
-    B.box(w, "carcass_right", (cx + hx - t, cy, cz), (t, hy, hz), side_mat)
-    B.box(w, "carcass_back", (cx, cy + hy - t, cz), (hx, t, hz), back_mat)
 
 
 # ----------------------------------------------------------------------------- drawer
@@ -61,7 +55,7 @@ def build_drawer(spec: mujoco.MjSpec, p: DrawerParams) -> None:
     hx, hy, hz = p.half
     t = p.panel
     w = spec.worldbody
-    _carcass(w, p.center, p.half, t, p.carcass_mat, "dark")
+    B.carcass(w, "carcass", p.center, p.half, t, p.carcass_mat, "dark")
     if cz - hz > 0.01:
         B.box(
             w, "plinth", (cx, cy, (cz - hz) / 2), (hx - 0.01, hy - 0.01, (cz - hz) / 2), p.front_mat
@@ -125,7 +119,7 @@ def build_door(spec: mujoco.MjSpec, p: DoorParams) -> None:
     hx, hy, hz = p.half
     t = p.panel
     w = spec.worldbody
-    _carcass(w, p.center, p.half, t, p.carcass_mat, p.interior_mat)
+    B.carcass(w, "carcass", p.center, p.half, t, p.carcass_mat, p.interior_mat)
     B.box(w, "shelf", (cx, cy, cz), (hx - 2 * t, hy - 2 * t, t), p.carcass_mat)
     B.box(w, "item", (cx + 0.3 * hx, cy, cz + t + 0.06), (0.05, 0.05, 0.06), "yellow")
     if cz - hz > 0.01:
@@ -172,7 +166,7 @@ def build_slide_cabinet(spec: mujoco.MjSpec, p: SlideCabinetParams) -> None:
     t = p.panel
     w = spec.worldbody
     B.box(w, "wall", (cx, cy + hy + 0.02, cz), (hx + 0.8, 0.02, hz + 0.7), p.wall_mat)
-    _carcass(w, p.center, p.half, t, p.carcass_mat, p.interior_mat)
+    B.carcass(w, "carcass", p.center, p.half, t, p.carcass_mat, p.interior_mat)
     B.box(w, "carcass_divider", (cx, cy, cz), (t, hy, hz), p.carcass_mat)
     B.box(w, "item", (cx + hx / 2, cy, cz - hz + 2 * t + 0.07), (0.06, 0.06, 0.07), "red")
     front_y = cy - hy
@@ -315,6 +309,11 @@ FAMILIES: dict[str, tuple[type, Callable[[mujoco.MjSpec, object], None]]] = {
     "cube": (CubeParams, build_cube),
     "button": (ButtonParams, build_button),
 }
+# demo-only families (never benchmark tasks), buildable by the same `build_family`
+DEMO_FAMILIES = demo_objects.FAMILIES | demo_free_objects.FAMILIES  # all six
+if set(FAMILIES) & set(DEMO_FAMILIES):
+    raise RuntimeError("a demo-only family reuses a benchmark family name")
+FAMILIES.update(DEMO_FAMILIES)
 
 
 def build_family(spec: mujoco.MjSpec, family: str, params: object | None = None) -> None:

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import types
+import typing
 from typing import Any, Literal
 
 import jax.numpy as jnp
@@ -150,3 +152,105 @@ class TaskConfig:
     def goal_distance(self) -> float:
         """|goal - init| in the task's units (m or rad): the distance the object must travel."""
         return float(math.dist(self.init, self.goal))
+
+
+# ----------------------------------------------------------------------------- JSON
+def task_to_dict(task: TaskConfig) -> dict[str, Any]:
+    """``task`` as JSON data: nested dataclasses (the family's ``params``, attach specs,
+    cameras) as dicts, tuples as lists. :func:`task_from_dict` rebuilds the same task."""
+    return _jsonable(dataclasses.asdict(task))
+
+
+def _jsonable(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    return v
+
+
+def task_from_dict(d: Any, where: str = "task") -> TaskConfig:
+    """The :class:`TaskConfig` of :func:`task_to_dict`'s data. Every field must be present
+    and known (data of another ag2jax version would rebuild another task): a ValueError
+    naming ``where`` and the fields otherwise; ``params`` is the ``*Params`` class of the
+    task's family (``ag2jax.scenes.objects.FAMILIES``)."""
+    from ag2jax.scenes.objects import FAMILIES
+
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} must be a mapping of TaskConfig fields, got {d!r}")
+    family = d.get("family")
+    if family not in FAMILIES:
+        raise ValueError(f"{where}.family: unknown {family!r}; valid: {sorted(FAMILIES)}")
+    return _build(TaskConfig, d, where, {"params": FAMILIES[family][0]})
+
+
+def _build(cls: type, d: Any, where: str, overrides: dict[str, type] | None = None) -> Any:
+    """Dataclass ``cls`` from dict ``d`` (exactly its fields), converting lists back to the
+    annotated tuples; ``overrides``: field -> dataclass type for fields annotated ``Any``."""
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} must be a mapping of {cls.__name__} fields, got {d!r}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    missing, unknown = sorted(set(names) - set(d)), sorted(set(d) - set(names))
+    if missing or unknown:
+        raise ValueError(
+            f"{where}: missing field(s) {missing}, unknown field(s) {unknown} for "
+            f"{cls.__name__} (written by another version of ag2jax?)"
+        )
+    hints = typing.get_type_hints(cls)
+    tps = {**hints, **(overrides or {})}
+    try:
+        return cls(**{n: _from_json(d[n], tps[n], f"{where}.{n}") for n in names})
+    except TypeError as e:
+        raise ValueError(f"{where}: {e}") from None
+
+
+def _from_json(v: Any, tp: Any, where: str) -> Any:
+    """``v`` (JSON data) as annotated type ``tp``: dataclasses and tuples rebuilt, rest as is."""
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, v, where)
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (types.UnionType, typing.Union):
+        if v is None:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _from_json(v, inner[0], where) if len(inner) == 1 else v
+    if origin is tuple:
+        if not isinstance(v, (list, tuple)):
+            raise ValueError(f"{where} must be a list, got {v!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_from_json(x, args[0], f"{where}[{i}]") for i, x in enumerate(v))
+        if len(v) != len(args):
+            raise ValueError(f"{where} must have {len(args)} values, got {v!r}")
+        return tuple(_from_json(x, a, f"{where}[{i}]") for i, (x, a) in enumerate(zip(v, args)))
+    return v
+
+
+def task_differences(a: TaskConfig, b: TaskConfig) -> list[str]:
+    """``'field: a-value != b-value'`` for every leaf field (dotted path, e.g.
+    ``params.travel`` or ``cameras[0].pos``) where tasks ``a`` and ``b`` differ."""
+    return data_differences(task_to_dict(a), task_to_dict(b))
+
+
+def data_differences(a: Any, b: Any) -> list[str]:
+    """:func:`task_differences` of two JSON data trees (e.g. stored and rebuilt tasks)."""
+    fa, fb = _flatten(_jsonable(a)), _flatten(_jsonable(b))
+    return [
+        f"{k}: {fa.get(k, '<absent>')!r} != {fb.get(k, '<absent>')!r}"
+        for k in sorted(set(fa) | set(fb))
+        if fa.get(k, "<absent>") != fb.get(k, "<absent>")
+    ]
+
+
+def _flatten(v: Any, prefix: str = "") -> dict[str, Any]:
+    """Leaves of JSON data by path: dicts by ``.key``, lists of dicts by ``[i]``."""
+    if isinstance(v, dict):
+        out: dict[str, Any] = {}
+        for k, x in v.items():
+            out.update(_flatten(x, f"{prefix}.{k}" if prefix else k))
+        return out
+    if isinstance(v, list) and any(isinstance(x, dict) for x in v):
+        out = {}
+        for i, x in enumerate(v):
+            out.update(_flatten(x, f"{prefix}[{i}]"))
+        return out
+    return {prefix: v}
