@@ -14,7 +14,7 @@ TEST_WORKERS ?= 2
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
 export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
 
-.PHONY: install lint test train benchmark pretrain clean-cache
+.PHONY: install lint test train benchmark pretrain human-venv clean-cache
 
 install: $(STAMP)
 
@@ -34,8 +34,30 @@ test: lint
 train: $(STAMP)
 	$(PY) -m ag2jax train --task $(TASK) --camera $(CAMERA) --seed $(SEED) $(if $(PROFILE),--profile $(PROFILE))
 
+# make pretrain DATA=DIR: your own videos. MediaPipe masks the hands and people (in .venv-human:
+# mediapipe 0.10.21, the last release shipping its models, pins numpy<2, which JAX cannot use),
+# written as mask videos to MASKS, then the agent is inpainted and the encoder pretrained.
+DATA  ?=
+MASKS ?= $(patsubst %/,%,$(DATA))-masks
+HUMAN_VENV  := .venv-human
+HUMAN_STAMP := $(HUMAN_VENV)/.installed
+
 pretrain: $(STAMP)
+ifeq ($(DATA),)
 	$(PY) -m ag2jax pretrain --profile $(or $(PROFILE),gpu)
+else
+	$(MAKE) human-venv
+	$(HUMAN_VENV)/bin/python -m ag2jax.data.mask_videos --videos $(DATA) --out $(MASKS)
+	$(PY) -m ag2jax pretrain --profile $(or $(PROFILE),gpu) --data $(DATA) --masks $(MASKS)
+endif
+
+human-venv: $(HUMAN_STAMP)
+
+$(HUMAN_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(HUMAN_VENV)
+	$(HUMAN_VENV)/bin/pip install -q 'mediapipe==0.10.21' 'numpy<2'
+	$(HUMAN_VENV)/bin/pip install -q --no-deps -e .
+	touch $(HUMAN_STAMP)
 
 benchmark: $(STAMP)
 	$(PY) benchmarks/run_all.py --out benchmarks/results/run_$(shell date +%Y-%m-%d)

@@ -37,7 +37,10 @@ def _import_mjx_quietly() -> None:
     import io
 
     with contextlib.redirect_stdout(io.StringIO()):
-        from mujoco import mjx  # noqa: F401
+        try:
+            from mujoco import mjx  # noqa: F401
+        except ImportError:  # the MediaPipe environment (.venv-human) has no mujoco: nothing
+            pass  # to quieten; modules that need mujoco still fail on their own import
 
 
 _import_mjx_quietly()

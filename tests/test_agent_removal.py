@@ -298,10 +298,10 @@ def test_auto_masks_without_mediapipe_say_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "mediapipe", None)  # makes `import mediapipe` fail
     with pytest.raises(MissingExtraError) as e:
         HumanMaskSource()
-    assert "pip install 'ag2jax[human]'" in str(e.value) and "mediapipe==0.10.21" in str(e.value)
+    assert "make human-venv" in str(e.value) and "mediapipe==0.10.21" in str(e.value)
     (tmp_path / "v").mkdir()
     _write_avi(tmp_path / "v" / "x.avi", moving_square(textured_background())[0])
-    with pytest.raises(MissingExtraError, match="ag2jax\\[human\\]"):
+    with pytest.raises(MissingExtraError, match="make human-venv"):
         preprocess(str(tmp_path / "v"), "auto", str(tmp_path / "out"))
     assert not (tmp_path / "out").exists()
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import pathlib
 
 from ag2jax import pipeline
 from ag2jax.config import PROFILES
@@ -119,6 +120,21 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         "folders, suffixed -without-F)",
     )
     q.add_argument(
+        "--data",
+        default=None,
+        metavar="DIR",
+        help="pretrain on your own videos in DIR instead of the demos (EPIC-KITCHENS-100 or "
+        "any folder of videos; run in pretrain-<profile>-data-<name>); `make pretrain "
+        "DATA=DIR` computes MediaPipe masks first",
+    )
+    q.add_argument(
+        "--masks",
+        default="auto",
+        metavar="DIR|auto|none",
+        help="with --data: agent mask folder (e.g. from python -m ag2jax.data.mask_videos), "
+        "'auto' (MediaPipe in this environment) or 'none' (agent kept; default auto)",
+    )
+    q.add_argument(
         "--data-only",
         action="store_true",
         help="stop after make-demos and preprocess (prepare the dataset, no training)",
@@ -152,6 +168,8 @@ def _pretrain(args: argparse.Namespace) -> int:
     if args.max_minutes is not None and not args.max_minutes > 0:
         raise SystemExit(f"--max-minutes must be > 0, got {args.max_minutes}")
     exclude = tuple(f for f in args.exclude_families.split(",") if f)
+    if args.data:
+        return _pretrain_videos(args, exclude)
     try:
         pipeline.demo_families(exclude, args.demo_set)
     except ValueError as e:
@@ -180,6 +198,32 @@ def _pretrain(args: argparse.Namespace) -> int:
         workers=args.workers,
         exclude=exclude,
         demo_set=args.demo_set,
+    )
+    print(f"encoder: {enc}")
+    return 0
+
+
+def _pretrain_videos(args: argparse.Namespace, exclude: tuple[str, ...]) -> int:
+    """``pretrain --data DIR``: the chain of :mod:`ag2jax.user_videos`."""
+    from ag2jax.user_videos import pretrain_on_videos
+
+    if exclude or args.demo_set != pipeline.DEFAULT_DEMO_SET or args.data_only:
+        raise SystemExit(
+            "--data trains on your videos: --exclude-families, --demo-set and "
+            "--data-only apply to the demos only"
+        )
+    if not pathlib.Path(args.data).is_dir():
+        raise SystemExit(f"--data {args.data}: not a directory of videos")
+    budget = None if args.max_minutes is None else 60.0 * args.max_minutes
+    enc = pretrain_on_videos(
+        args.profile,
+        args.data,
+        args.masks,
+        args.out,
+        args.steps,
+        args.resume,
+        budget,
+        args.variant,
     )
     print(f"encoder: {enc}")
     return 0

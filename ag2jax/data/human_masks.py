@@ -1,7 +1,9 @@
 """Automatic agent masks for human demonstration videos (``--masks auto``).
 
-Needs the optional extra ``mediapipe==0.10.21`` (``pip install 'ag2jax[human]'``), imported
-lazily so the rest of ag2jax works without it.  Per frame the mask is the union of
+Needs ``mediapipe==0.10.21`` (the last release that ships its models), which pins numpy < 2
+and so cannot share JAX's environment: ``make human-venv`` builds ``.venv-human`` for it, and
+:mod:`ag2jax.data.mask_videos` runs there. Imported lazily so the rest of ag2jax works
+without it.  Per frame the mask is the union of
 
 * **hands**: for every detected hand, the filled convex hull of its 21 landmarks plus a forearm
   band: a rectangle starting at the wrist, as wide as the palm (index-MCP to pinky-MCP distance,
@@ -23,7 +25,9 @@ import numpy as np
 
 from ag2jax.data.video_io import Clip
 
-INSTALL_HINT = "pip install 'ag2jax[human]'"
+# mediapipe 0.10.21 (the last release with its models in the wheel) pins numpy < 2, which JAX
+# cannot use: it lives in its own environment (`make human-venv`, see ag2jax.data.mask_videos)
+INSTALL_HINT = "make human-venv, then run ag2jax.data.mask_videos with .venv-human/bin/python"
 MEDIAPIPE_REQUIREMENT = "mediapipe==0.10.21"
 WRIST, INDEX_MCP, MIDDLE_MCP, PINKY_MCP = 0, 5, 9, 17
 NUM_HAND_LANDMARKS = 21

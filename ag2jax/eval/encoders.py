@@ -27,12 +27,13 @@ CHECKED = ("out-of-domain", "leave-family-out")  # labels a leave-family-out tab
 
 
 def write_provenance(
-    encoder_dir: str | pathlib.Path, demo_set: str, families: Iterable[str]
+    encoder_dir: str | pathlib.Path, demo_set: str, families: Iterable[str], **extra: str
 ) -> None:
-    """Records the demo set and families an encoder was pretrained on."""
+    """Records the demo set and families an encoder was pretrained on (``extra``: e.g. the
+    source folder of a user's videos, whose families are none of ours)."""
     from ag2jax.io import atomic_write_text
 
-    d = {"demo_set": demo_set, "families": sorted(families)}
+    d = {"demo_set": demo_set, "families": sorted(families), **extra}
     atomic_write_text(pathlib.Path(encoder_dir) / PROVENANCE, json.dumps(d, indent=1) + "\n")
 
 

@@ -8,9 +8,18 @@ lit (Lambert term of its normal at the hit) on its own and folded into the neare
 whole frame is one elementwise expression per ray with no [rays, geoms] intermediate and no
 second shading pass. The per-primitive math is in `ag2jax.render.shapes`.
 
+Cylinders are cast like the other primitives (``solids.ray_cylinder``: side quadratic + caps).
+Mesh geoms (`ag2jax.render.meshes.MeshCaster`) are cast in the world frame after the
+primitives: static ones (welded to the world) exactly, triangle by triangle (Moller-Trumbore),
+so in a :class:`~ag2jax.render.view.CameraView` they land in the static layer cast once;
+moving ones as their convex hulls (slab method over the hull's planes). Per-type groups
+(and the mesh data) exist only for the types present among the cast geoms, so a scene without
+cylinders or meshes compiles to exactly the ops it did before they were supported.
+
 Geoms are filtered like `mjx.ray` (group mask, transparent geoms skipped). Types other than
-plane/sphere/capsule/box raise here; `ag2jax.render.raycast.RayRenderer` casts a scene with
-such visible geoms (meshes, ellipsoids) with `mjx.ray` instead (which skips cylinders).
+plane/sphere/capsule/box/cylinder/mesh raise here; `ag2jax.render.raycast.RayRenderer` casts a
+scene with such visible geoms (ellipsoids, height fields, SDFs) with `mjx.ray` instead (which
+skips cylinders).
 """
 
 from __future__ import annotations
@@ -19,7 +28,14 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from ag2jax.render.shapes import INTERSECT, NORMALS, SUPPORTED, dot
+from ag2jax.render import shapes
+from ag2jax.render.meshes import MeshCaster
+from ag2jax.render.shapes import dot
+from ag2jax.render.solids import CYLINDER, MESH, cylinder_normal, ray_cylinder
+
+SUPPORTED = (*shapes.SUPPORTED, CYLINDER, MESH)  # MESH last: cast after the primitives
+INTERSECT = {**shapes.INTERSECT, CYLINDER: ray_cylinder}
+NORMALS = {**shapes.NORMALS, CYLINDER: cylinder_normal}
 
 
 def visible_geoms(m: mujoco.MjModel, groups: tuple[int, ...]) -> np.ndarray:
@@ -48,14 +64,27 @@ def static_geoms(m: mujoco.MjModel, ids: np.ndarray) -> np.ndarray:
     return np.array([g for g in ids if fixed(int(m.geom_bodyid[g]))], int)
 
 
+def mesh_caster(m: mujoco.MjModel, ids: np.ndarray) -> MeshCaster | None:
+    """The mesh geoms among ``ids`` as a :class:`MeshCaster` (static ones by their triangles,
+    moving ones by their convex hulls), or None if there are none."""
+    ids = np.asarray(ids, int)
+    mesh = ids[m.geom_type[ids] == MESH]
+    if not len(mesh):
+        return None
+    static = static_geoms(m, mesh)
+    return MeshCaster(m, static, np.setdiff1d(mesh, static))
+
+
 class FusedCaster:
-    """Casts a bundle of rays from one origin against a model's visible primitive geoms."""
+    """Casts a bundle of rays from one origin against a model's visible primitive and mesh geoms."""
 
     def __init__(self, m: mujoco.MjModel, groups: tuple[int, ...], ids: np.ndarray | None = None):
         """``ids``: cast only against these of the visible geoms (default: all visible).
 
-        Each geom type is intersected as one [rays, geoms] expression followed by an argmin;
-        ties go to the lower position in the type-grouped order (in ``cast_lit`` too)."""
+        Each geom type is intersected as one [rays, geoms] expression followed by an argmin
+        (static meshes as one [rays, triangles] expression, moving ones as [rays, geoms, hull
+        planes]; ``meshes``, None without mesh geoms); ties go to the lower position in the
+        type-grouped order, meshes last (in ``cast_lit`` too)."""
         vis = visible_geoms(m, groups)
         ids = vis if ids is None else np.intersect1d(vis, np.asarray(ids, int))
         self.ids = ids
@@ -64,11 +93,25 @@ class FusedCaster:
         )
         if bad:
             raise ValueError(
-                f"the fused ray caster handles plane/sphere/capsule/box geoms, the scene has "
-                f"{bad}; RayRenderer casts such scenes with mjx.ray"
+                f"the fused ray caster handles plane/sphere/capsule/box/cylinder/mesh geoms, the "
+                f"scene has {bad}; RayRenderer casts such scenes with mjx.ray"
             )
         self._groups = [
-            (t, ids[m.geom_type[ids] == t]) for t in SUPPORTED if np.any(m.geom_type[ids] == t)
+            (t, ids[m.geom_type[ids] == t])
+            for t in SUPPORTED
+            if t != MESH and np.any(m.geom_type[ids] == t)
+        ]
+        self.meshes: MeshCaster | None = mesh_caster(m, ids)
+
+    def _mesh_casts(self):
+        """The mesh groups' cast functions, in order: static triangles, then moving hulls."""
+        if self.meshes is None:
+            return []
+        mc = self.meshes
+        return [
+            fn
+            for ids, fn in ((mc.tri_ids, mc.cast_triangles), (mc.hull_ids, mc.cast_hulls))
+            if len(ids)
         ]
 
     def _local(self, groups, geom_xpos, geom_xmat, geom_size, origin, dirs):
@@ -139,6 +182,11 @@ class FusedCaster:
             closer = tk < best_t
             best_t = jnp.where(closer, tk, best_t)
             best_id = jnp.where(closer, gk, best_id)
+        for cast in self._mesh_casts():
+            tk, gk, _ = cast(geom_xpos, geom_xmat, origin, dirs, n)
+            closer = tk < best_t
+            best_t = jnp.where(closer, tk, best_t)
+            best_id = jnp.where(closer, gk, best_id)
         miss = jnp.isinf(best_t)
         return jnp.where(miss, -1.0, best_t), jnp.where(miss, -1, best_id)
 
@@ -184,6 +232,15 @@ class FusedCaster:
             best_t = jnp.where(closer, t, best_t)
             best_id = jnp.where(closer, jnp.int32(gid), best_id)
             best_lam = jnp.where(closer, lam, best_lam)
+        for cast in self._mesh_casts():  # in the world frame: n_w . l
+            dw = tuple(dirs.reshape(-1, 3)[:, i] for i in range(3))
+            t, gk, nrm = cast(geom_xpos, geom_xmat, origin, dirs, n, normals=True)
+            nl = dot(nrm, tuple(light[i] for i in range(3)))
+            lam = jnp.maximum(jnp.where(dot(nrm, dw) > 0, -nl, nl), 0.0)
+            closer = t < best_t
+            best_t = jnp.where(closer, t, best_t)
+            best_id = jnp.where(closer, gk, best_id)
+            best_lam = jnp.where(closer, lam, best_lam)
         miss = jnp.isinf(best_t)
         return (
             jnp.where(miss, -1.0, best_t),
@@ -192,4 +249,12 @@ class FusedCaster:
         )
 
 
-__all__ = ["FusedCaster", "NORMALS", "SUPPORTED", "static_geoms", "visible_geoms"]
+__all__ = [
+    "FusedCaster",
+    "INTERSECT",
+    "NORMALS",
+    "SUPPORTED",
+    "mesh_caster",
+    "static_geoms",
+    "visible_geoms",
+]

@@ -12,14 +12,16 @@ Lighting is one directional light ``l``; albedo is the geom's material colour.
 
 Rays are cast by the fused primitive caster (`ag2jax.render.primitives.FusedCaster`: all rays
 against all geoms of one type in a single fused expression; the same hits as `mjx.ray`)
-whenever every visible geom is a plane, sphere, capsule or box. A scene with another visible
-geom type (mesh, ellipsoid) falls back to vmapping `mjx.ray` over the pixels, and so
-does ``RayRenderer(..., reference=True)``, the reference the fused caster is tested against;
-``RayRenderer.caster`` says which one a renderer uses ('fused' or 'mjx'). With the fused caster
-a fixed camera casts the geoms welded to the world once (:class:`~ag2jax.render.view.CameraView`),
-and without shadows a frame that casts at most ``ONE_PASS_MAX_GEOMS`` geoms is cast and lit in
-one pass (``FusedCaster.cast_lit``: n . l computed per geom in its own frame); the frames are
-the same as casting first and shading second.
+whenever every visible geom is a plane, sphere, capsule, box, cylinder or mesh (static meshes
+exactly, moving ones as their convex hulls; `ag2jax.render.meshes`). A scene with another
+visible geom type (ellipsoid, height field, SDF) falls back to vmapping `mjx.ray` over the
+pixels (which skips cylinders), and so does ``RayRenderer(..., reference=True)``, the reference
+the fused caster is tested against; ``RayRenderer.caster`` says which one a renderer uses
+('fused' or 'mjx'). With the fused caster a fixed camera casts the geoms welded to the world
+once (:class:`~ag2jax.render.view.CameraView`), and without shadows a frame that casts at most
+``ONE_PASS_MAX_GEOMS`` geoms is cast and lit in one pass (``FusedCaster.cast_lit``: n . l
+computed per geom in its own frame); the frames are the same as casting first and shading
+second.
 
 Agent-agnostic by construction: geoms in ``AGENT_GROUP`` are filtered out of every ray
 (primary and shadow) unless ``show_agent`` is set, so frames do not depend on the agent's
@@ -40,7 +42,13 @@ from jax.typing import ArrayLike
 from mujoco import mjx
 
 from ag2jax.render.camera import camera_basis, ray_directions
-from ag2jax.render.primitives import NORMALS, SUPPORTED, FusedCaster, visible_geoms
+from ag2jax.render.primitives import (
+    NORMALS,
+    SUPPORTED,
+    FusedCaster,
+    mesh_caster,
+    visible_geoms,
+)
 from ag2jax.render.view import CameraView
 from ag2jax.scenes.builder import AGENT_GROUP
 from ag2jax.tasks.config import Camera
@@ -90,11 +98,14 @@ def _local_normal(gtype, size, p, types=None):
     """Outward normal [3] in the geom frame at local surface point ``p`` [3] of a geom of
     (traced) type ``gtype`` (``primitives.NORMALS``).
 
-    ``types``: the geom types that can occur (static; default all five). Normals of other
-    types are not computed (the result is the same: ``gtype`` selects one of them)."""
+    ``types``: the geom types that can occur (static; default all of ``NORMALS``). Normals of
+    other types are not computed (the result is the same: ``gtype`` selects one of them).
+    Meshes get +z here; ``MeshCaster.normals`` replaces theirs."""
     s, q = (size[0], size[1], size[2]), (p[0], p[1], p[2])
     cases = [(t, jnp.stack(fn(s, q))) for t, fn in NORMALS.items() if types is None or t in types]
     n_plane = jnp.array([0.0, 0.0, 1.0])
+    if not cases:
+        return n_plane
     return jnp.select([gtype == t for t, _ in cases], [n for _, n in cases], n_plane)
 
 
@@ -125,6 +136,7 @@ class RayRenderer:
         fused = not reference and types <= set(SUPPORTED)
         self.caster: Literal["fused", "mjx"] = "fused" if fused else "mjx"
         self._fused = FusedCaster(m, self.groups) if fused else None
+        self._meshes = self._fused.meshes if fused else mesh_caster(m, self.geom_ids)
         self._types = tuple(sorted(types))
         self._static_layer = fused
         self._albedo = jnp.asarray(geom_albedo(m))
@@ -231,6 +243,8 @@ class RayRenderer:
             self._gtype[g], self._gsize[g], p_local
         )
         n = jnp.einsum("nij,nj->ni", rot, n_local)
+        if self._meshes is not None:  # mesh hits: the hit face's normal
+            n = self._meshes.normals(d.geom_xpos, d.geom_xmat, origin, dirs, p, gid, n)
         n = jnp.where((jnp.sum(n * dirs, -1) > 0)[:, None], -n, n)  # face the camera
         lambert = jnp.maximum(jnp.sum(n * self._light[None], -1), 0.0)
         if self.cfg.shadows:
