@@ -14,6 +14,11 @@ keeps those matching ``--agent/--reward/--encoder`` and tabulates them as
 ``success_table_collected.*``. Runs of different agents, rewards or encoders are separate
 rows of the table ("Ours (Proxy)", "w/o Rew.Shp. (Proxy)", "w/o Act.Repr.", ...), never
 pooled; "Ours" (the Panda) appears for runs trained with ``--set retarget=true``.
+``--variants K`` also evaluates each trained policy (its deterministic episode) on the
+held-out variants 0..K-1 of its task (``ag2jax.tasks.variant``: sizes, placement, colours
+and cameras perturbed): the rows get ``variants`` and ``variant_success`` (solved / K) and
+the markdown a "..., held-out variants" row group counted per variant. Policies are never
+trained on variants.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import argparse
 import pathlib
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from ag2jax.eval import bench, tables
 
@@ -81,8 +87,24 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="DIR",
         help="train nothing: tabulate the finished runs DIR/*/summary.json",
     )
+    ap.add_argument(
+        "--variants",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also evaluate each trained policy on the held-out variants 0..K-1 of its task "
+        "(ag2jax.tasks.variant): a variant_success column and '..., held-out variants' rows "
+        "(proxy agent only; not with --collect)",
+    )
     bench.add_common_args(ap, quick_help="tiny CPU smoke runs (not meaningful numbers)")
-    return ap.parse_args(argv)
+    a = ap.parse_args(argv)
+    if a.variants < 0:
+        ap.error("--variants must be >= 0")
+    if a.variants and a.collect:
+        ap.error("--variants evaluates trained policies: not with --collect (no params kept)")
+    if a.variants and (a.agent or "proxy") != "proxy":
+        ap.error("--variants needs the proxy agent (the Franka's placement is per registered task)")
+    return a
 
 
 def task_encoder(a: argparse.Namespace, task: str) -> str | None:
@@ -98,6 +120,24 @@ def task_encoder(a: argparse.Namespace, task: str) -> str | None:
         return str(encoder_for_task(task, template, a.allow_seen_families or a.quick))
     except ValueError as e:
         raise SystemExit(str(e)) from None
+
+
+def variant_success(cfg: Any, result: Any, k: int) -> float:
+    """The fraction of the held-out variants 0..k-1 of ``cfg.task`` on which the trained
+    policy's deterministic episode succeeds (``result``: `ag2jax.api.TrainResult`)."""
+    from ag2jax.api import build_eval_env
+    from ag2jax.eval.policy import evaluate
+    from ag2jax.tasks import variant
+
+    if cfg.agent != "proxy":
+        raise SystemExit(f"--variants needs the proxy agent, not {cfg.agent!r} (set by --set?)")
+    wins = 0
+    for v in range(k):
+        env = build_eval_env(cfg.replace(task=variant(cfg.task.name, v)))
+        ev, _ = evaluate(env, result.make_policy, result.params, cfg.eval_episodes, cfg.seed + 1)
+        wins += int(ev["deterministic_success"] > 0.5)
+        print(f"   variant {v}: {'success' if ev['deterministic_success'] > 0.5 else 'failure'}")
+    return wins / k
 
 
 def train_runs(
@@ -139,13 +179,18 @@ def train_runs(
                 if a.steps:
                     over["num_timesteps"] = a.steps
                 over.update(parse_sets(a.set))
-                s = train(load_config(t, a.profile, over)).summary
+                cfg = load_config(t, a.profile, over)
+                res = train(cfg)
+                s = res.summary
                 rows.append(tables.run_row(s, s["run_dir"]))
                 print(
                     f"== {t} seed {seed} camera {cam}: "
                     f"{'success' if rows[-1]['success'] else 'failure'} "
                     f"(stochastic success rate {s['success_rate']:.2f})"
                 )
+                if a.variants:
+                    rows[-1]["variants"] = a.variants
+                    rows[-1]["variant_success"] = variant_success(cfg, res, a.variants)
                 done(rows)
     return rows
 

@@ -142,6 +142,23 @@ def collect(
     return rows
 
 
+VARIANTS_TAG = ", held-out variants"
+
+
+def variant_rows(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Each run that was also evaluated on K held-out variants (``variants`` = K and
+    ``variant_success`` = its deterministic successes / K, `ag2jax.tasks.variants`), once
+    per variant: as many rows of success 1 as variants it solved, so that row group counts
+    out of runs x K."""
+    out = []
+    for r in rows:
+        k = int(r.get("variants") or 0)
+        if k > 0 and r.get("variant_success", "") != "":
+            wins = round(float(r["variant_success"]) * k)
+            out += [{**r, "success": int(i < wins)} for i in range(k)]
+    return out
+
+
 def group_label(r: Mapping[str, Any], split_encoders: Mapping[str, bool]) -> str:
     """The row's method, its demos label unless the encoder never saw the task's family
     ("Ours (Proxy), in-domain demos" is an ablation), the goal's source unless the task's
@@ -163,8 +180,8 @@ def groups(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any
     """Rows split into Table I rows (method and demos label, and encoder where one task of a
     method and demos label ran with several), never pooled; per-task encoders
     (leave-family-out) share a row; the "Ours" (retargeted) rows are added beside
-    "Ours (Proxy)"."""
-    rows = [*rows, *robot_rows(rows)]
+    "Ours (Proxy)", and each row's "..., held-out variants" (:func:`variant_rows`) after."""
+    measured, rows = rows, [*rows, *robot_rows(rows)]
     per_task: dict[tuple[str, str, str], set[str]] = {}
     for r in rows:
         per_task.setdefault((r["method"], r.get("demos", ""), r["task"]), set()).add(r["encoder"])
@@ -174,6 +191,8 @@ def groups(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[Mapping[str, Any
     out: dict[str, list[Mapping[str, Any]]] = {}
     for r in rows:
         out.setdefault(group_label(r, split), []).append(r)
+    for r in variant_rows(measured):  # the same runs' policies on perturbed tasks
+        out.setdefault(group_label(r, split) + VARIANTS_TAG, []).append(r)
     return out
 
 
@@ -223,12 +242,20 @@ def success_table(rows: Sequence[Mapping[str, Any]], note: str = "") -> str:
 
     for n in names:
         _, suites, overall = rates[n]
-        lines.append(row(n + tag, suites, overall, str(len(grouped[n]))))
+        runs = str(len(grouped[n]))
+        if n.endswith(VARIANTS_TAG):  # counted per variant: say of how many runs
+            runs += f" (variants of {len({r['run_dir'] for r in grouped[n]})} runs)"
+        lines.append(row(n + tag, suites, overall, runs))
     lines += [row(name, suites, ov, "9 per task") for name, suites, ov in TABLE1]
     lines.append(
         f"\nOurs: {len(rows)} runs over {len(tasks)} task(s); the paper used 3 seeds x 3 "
         "cameras on all 24 tasks, so partial subsets are not directly comparable."
     )
+    if any(n.endswith(VARIANTS_TAG) for n in names):
+        lines.append(
+            f"Rows '...{VARIANTS_TAG}': each run's policy evaluated (deterministic episode) "
+            "on K perturbed copies of its task (ag2jax.tasks.variant), counted per variant."
+        )
     return "\n".join(lines)
 
 

@@ -326,3 +326,5 @@ def build_family(spec: mujoco.MjSpec, family: str, params: object | None = None)
     if not isinstance(params, cls):
         raise TypeError(f"family {family!r} needs {cls.__name__}, got {type(params).__name__}")
     fn(spec, params)
+    for material, *rgba in getattr(params, "colors", ()):  # ag2jax.tasks.variants' tints
+        B.set_material(spec, material, rgba)
