@@ -382,3 +382,23 @@ def test_ctrl_c_on_the_real_cli_exits_130_with_the_resume_command(tmp_path):
     assert f"restart it from step 0 with: python -m ag2jax train --resume {run}" in err
     assert run_status.read_status(run)["state"] == "interrupted"
     assert "Traceback" not in err
+
+
+def test_retargeting_uses_the_runs_own_task(tmp_path):
+    """``retarget RUN_DIR`` rebuilds the task the run stored (a custom camera and travel
+    here), not the registry's task of that name; a plan refuses a task of another name."""
+    from ag2jax.retarget.retarget import as_task, plan
+    from ag2jax.retarget.run import run_task
+
+    custom = _custom_task()
+    cfg = load_config(custom, "cpu", {**ORACLE, "out_dir": str(tmp_path)})
+    run = api.create_run_dir(cfg, None, None)
+    assert run_task(run, lambda m: None) == custom != tasks.get("pull_drawer")
+    assert run_task(tmp_path) is None  # a bare trajectory folder: the registry's task
+    assert as_task("pull_drawer") == tasks.get("pull_drawer") and as_task(custom) is custom
+
+    class Traj:
+        task = "open_door"
+
+    with pytest.raises(ValueError, match="of task 'open_door', not 'pull_drawer'"):
+        plan(Traj(), task=custom)

@@ -29,7 +29,7 @@ def encoder_dir(tmp_path_factory):
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import EncoderConfig, init_encoder
 
-    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="float32")  # bf16 convs are slow on CPU
+    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="bfloat16")
     path = tmp_path_factory.mktemp("enc") / "encoder"
     save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
     return path

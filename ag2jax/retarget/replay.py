@@ -25,7 +25,6 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from ag2jax import tasks as tasks_lib
 from ag2jax.retarget.retarget import RobotPlan, scene_model
 from ag2jax.scenes import panda as R
 
@@ -73,8 +72,8 @@ def replay(
         raise ValueError(f"grasp_mode {grasp_mode!r} unknown; valid: {list(GRASP_MODES)}")
     if p.ik is None:
         raise ValueError("replay needs a solved plan (call retarget.solve first)")
-    task = tasks_lib.get(p.task)
-    m = scene_model(p.task, p.placement)
+    task = p.task
+    m = scene_model(task, p.placement)
     m = copy.copy(m)  # eq_data is edited at closure: never touch the cached model
     ix = R.robot_index(m)
     d = mujoco.MjData(m)
@@ -99,7 +98,9 @@ def replay(
             if collision is None and not success:
                 collision = _first_collision(m, d, robot, static, i)
         if not np.all(np.isfinite(d.qpos)):
-            raise FloatingPointError(f"replay of {p.task!r}: simulation diverged at robot step {i}")
+            raise FloatingPointError(
+                f"replay of {task.name!r}: simulation diverged at robot step {i}"
+            )
         err[i] = np.linalg.norm(d.site_xpos[ix.grasp_site] - p.targets[i, :3, 3])
         if i == p.weld_step:
             gerr = float(err[i])

@@ -86,7 +86,7 @@ class PlacementConfig:
 
 @dataclasses.dataclass
 class RobotPlan:
-    task: str
+    task: TaskConfig  # the run's own task (a custom or perturbed one too)
     placement: R.RobotPlacement
     targets: np.ndarray  # [N, 4, 4] grasp-site poses
     gripper: np.ndarray  # [N] commanded jaw width (m)
@@ -108,10 +108,15 @@ class RobotPlan:
         return np.concatenate([self.ik.q[:, ix.arm_qadr], fingers], axis=1)
 
 
+def as_task(task: TaskConfig | str) -> TaskConfig:
+    """``task`` itself, or the registered task of that name."""
+    return task if isinstance(task, TaskConfig) else tasks_lib.get(task)
+
+
 @functools.lru_cache(maxsize=16)
-def scene_model(task_name: str, placement: R.RobotPlacement) -> mujoco.MjModel:
+def scene_model(task: TaskConfig | str, placement: R.RobotPlacement) -> mujoco.MjModel:
     """The replay scene: primitive colliders, the arm colliding with the whole scene."""
-    task = tasks_lib.get(task_name)
+    task = as_task(task)
     return R.robot_scene_spec(task, placement, visual_meshes=False, arm_collides=True).compile()
 
 
@@ -174,14 +179,14 @@ def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=16)
 def choose_placement(
-    task_name: str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
+    task: TaskConfig | str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
 ) -> R.RobotPlacement:
     """The first candidate placement whose key grasp poses are reachable by IK."""
-    task = tasks_lib.get(task_name)
+    task = as_task(task)
     tried = []
     for reach, drop in cfg.candidates:
         pl = R.placement_for(task, reach=reach, drop=drop)
-        m = scene_model(task_name, pl)
+        m = scene_model(task, pl)
         q0, T0 = _ready_hand(m, task)
         g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp)
         g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp)
@@ -192,7 +197,7 @@ def choose_placement(
             return pl
         tried.append((reach, drop, len(res.failures)))
     raise ValueError(
-        f"task {task_name!r}: no reachable base placement among (reach, drop, "
+        f"task {task.name!r}: no reachable base placement among (reach, drop, "
         f"#unreachable) = {tried}"
     )
 
@@ -201,16 +206,21 @@ def plan(
     traj: ProxyTrajectory,
     cfg: RetargetConfig = RetargetConfig(),
     placement: R.RobotPlacement | None = None,
+    task: TaskConfig | None = None,
 ) -> RobotPlan:
-    """Grasp-site targets, gripper widths and segment labels for a proxy trajectory."""
-    task = tasks_lib.get(traj.task)
+    """Grasp-site targets, gripper widths and segment labels for a proxy trajectory of
+    ``task`` (default: the registered task the trajectory names; a run's own task, e.g. a
+    perturbed camera or a variant, comes from its ``config.json``)."""
+    task = task or as_task(traj.task)
+    if task.name != traj.task:
+        raise ValueError(f"the trajectory is of task {traj.task!r}, not {task.name!r}")
     k = traj.switch_step
     if k is None:
         raise ValueError(
             f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): nothing to retarget"
         )
-    placement = placement or choose_placement(traj.task, pregrasp=cfg.pregrasp)
-    m = scene_model(traj.task, placement)
+    placement = placement or choose_placement(task, pregrasp=cfg.pregrasp)
+    m = scene_model(task, placement)
     _, T_ready = _ready_hand(m, task)
     g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp)
     g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp)
@@ -238,7 +248,7 @@ def plan(
     add(_upsample(inter, cfg.time_scale)[1:], INTERACT, closed)
     add([targets[-1]] * cfg.hold_steps, HOLD, closed)
     return RobotPlan(
-        traj.task,
+        task,
         placement,
         np.stack(targets),
         np.asarray(width),
@@ -252,8 +262,8 @@ def plan(
 
 def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> RobotPlan:
     """Fills ``p.ik`` with the joint trajectory (unreachable targets reported in it)."""
-    task = tasks_lib.get(p.task)
-    m = scene_model(p.task, p.placement)
+    task = as_task(p.task)
+    m = scene_model(task, p.placement)
     q0, _ = _ready_hand(m, task)
     p.ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(
         q0, p.targets, posture=q0, strict=strict
@@ -262,7 +272,10 @@ def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> Rob
 
 
 def retarget(
-    traj: ProxyTrajectory, cfg: RetargetConfig = RetargetConfig(), strict: bool = False
+    traj: ProxyTrajectory,
+    cfg: RetargetConfig = RetargetConfig(),
+    strict: bool = False,
+    task: TaskConfig | None = None,
 ) -> RobotPlan:
     """``plan`` + ``solve``: the robot plan with its joint trajectory."""
-    return solve(plan(traj, cfg), cfg.ik, strict)
+    return solve(plan(traj, cfg, task=task), cfg.ik, strict)

@@ -22,7 +22,7 @@ from ag2jax.retarget.trajectory import FILENAME, ProxyTrajectory
 
 if TYPE_CHECKING:
     from ag2jax.retarget.retarget import RetargetConfig, RobotPlan
-    from ag2jax.tasks.config import Camera
+    from ag2jax.tasks.config import Camera, TaskConfig
 
 
 def robot_camera(p: RobotPlan) -> Camera:
@@ -53,7 +53,6 @@ def render_video(
     import jax.numpy as jnp
     from mujoco import mjx
 
-    from ag2jax import tasks as tasks_lib
     from ag2jax.io import write_video
     from ag2jax.render.raycast import RayRenderer, RenderConfig
     from ag2jax.retarget.retarget import scene_model
@@ -61,7 +60,7 @@ def render_video(
     m = scene_model(p.task, p.placement)
     mx = mjx.put_model(m, impl="jax")
     rr = RayRenderer(m, mx, RenderConfig(size, size, show_agent=True))
-    cam = robot_camera(p) if camera is None else tasks_lib.get(p.task).camera(camera)
+    cam = robot_camera(p) if camera is None else p.task.camera(camera)
     d0 = mjx.make_data(mx, impl="jax")
 
     @jax.jit
@@ -71,6 +70,16 @@ def render_video(
 
     frames = np.stack([np.asarray(frame(jnp.asarray(q, d0.qpos.dtype))) for q in qpos])
     return write_video(path, frames, fps)
+
+
+def run_task(run_dir: pathlib.Path, log: Callable[[str], None] = print) -> TaskConfig | None:
+    """The task a training run stored (its whole TaskConfig, ``ag2jax.runs``), so a custom
+    or perturbed task is retargeted as trained; None for a trajectory outside a run dir."""
+    from ag2jax import runs
+
+    if not (run_dir / runs.CONFIG_FILE).is_file():
+        return None
+    return runs.read_run_config(run_dir, log).task
 
 
 def run_retarget(
@@ -89,10 +98,11 @@ def run_retarget(
     cfg = cfg or RetargetConfig()
     run_dir = pathlib.Path(run_dir)
     traj = ProxyTrajectory.load(run_dir / FILENAME)
+    task = run_task(run_dir, log)
     out = run_dir / "retarget"
     out.mkdir(exist_ok=True)
     t0 = time.perf_counter()
-    p = retarget(traj, cfg)
+    p = retarget(traj, cfg, task=task)
     t_plan = time.perf_counter() - t0
     frames: list[np.ndarray] = []
     r = replay(
@@ -113,7 +123,7 @@ def run_retarget(
         weld_step=p.weld_step,
     )
     res = {
-        "task": p.task,
+        "task": p.task.name,
         "robot_success": r.success,
         "proxy_success": traj.proxy_success,
         "task_success_in_time": r.task_success,
@@ -137,7 +147,7 @@ def run_retarget(
     write_json(out / "result.json", res)
     why = f", arm hit the scene: {r.collision}" if r.collision else ""
     log(
-        f"{p.task}: robot {'success' if r.success else 'failure'} (proxy "
+        f"{p.task.name}: robot {'success' if r.success else 'failure'} (proxy "
         f"{'success' if traj.proxy_success else 'failure'}), {len(p.ik.failures)} unreachable "
         f"target(s){why}, IK {p.ik.seconds:.2f} s -> {out}"
     )
