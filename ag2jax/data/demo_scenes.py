@@ -44,6 +44,7 @@ import numpy as np
 from ag2jax.data import demo_cameras, demo_tasks, demo_vary
 from ag2jax.tasks import registry
 from ag2jax.tasks.config import TaskConfig
+from ag2jax.tasks.variants import POSITION_FIELDS
 
 MIN_PARAM_DIST = 0.05
 MIN_CAMERA_DIST = 0.03
@@ -53,15 +54,9 @@ OOD_FAMILIES = ("lid", "flap", "knob", "sash", "push_box", "carry")
 FAMILIES = EVALUATED_FAMILIES + OOD_FAMILIES  # every family a demo can show
 DEMO_SETS = {"out_of_domain": OOD_FAMILIES, "in_domain": EVALUATED_FAMILIES}
 DEFAULT_DEMO_SET = "out_of_domain"
-# Where each evaluated family's scene sits: the camera follows this point when the scene moves.
-_ANCHOR = {
-    "drawer": "center",
-    "door": "center",
-    "slide_cabinet": "center",
-    "switch": "plate",
-    "cube": "table_center",
-    "button": "body_center",
-}
+# Where each evaluated family's scene sits (its placement field, one table for demos and task
+# variants): the camera follows this point when the scene moves.
+_ANCHOR = POSITION_FIELDS
 GRIP_STYLE = {
     "drawer": "wrap",
     "door": "wrap",
