@@ -135,3 +135,12 @@ def test_proxy_stops_at_a_closed_door():
     assert float(s.info["phase"]) == 0.0
     assert front - PROXY_RADIUS - 0.05 < y < front - PROXY_RADIUS + 0.01, y
     assert abs(float(env.object_state(s.pipeline_state)[0])) < 0.02  # still shut
+
+
+def test_expert_succeeds_on_a_held_out_variant():
+    """A variant (sizes, placement, colours, cameras perturbed; band unchanged) stays solvable:
+    the scripted expert succeeds and doing nothing does not (all 20 variants 0-1 of the 10
+    tasks: benchmarks/results/README.md, tenth session; one here for CI time)."""
+    env = envs.make(tasks.variant("open_door", 1))
+    success, phase, _, _ = map(np.asarray, _expert_vs_idle(env))
+    assert success.tolist() == [1.0, 0.0] and phase[0].max() == 1.0
