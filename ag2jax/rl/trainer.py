@@ -1,0 +1,286 @@
+"""PPO from brax's parts with an explicit training state: ``init`` -> ``TrainState``, then
+``epoch(state) -> (state, metrics)``, a pure function (jit it, vmap it over runs, cache it).
+
+One PPO iteration is brax 0.14.2's ``ppo.train`` ``training_step`` on one device, step by
+step and key by key (brax's ``TrainingState`` plus the env state and the PRNG key is
+:class:`TrainState`): collect ``batch_size * num_minibatches / num_envs`` unrolls of
+``unroll_length`` steps per env with the current policy (``acting.generate_unroll``), update
+the observation normaliser (``running_statistics``), then ``num_updates_per_batch`` passes
+over ``num_minibatches`` shuffled minibatches of brax's ``compute_ppo_loss`` (GAE inside),
+each an optax step of ``clip_by_global_norm(max_grad_norm)`` + Adam. An epoch is
+``cfg.updates_per_epoch`` iterations (``cfg.steps_per_epoch`` env steps), the same as one of
+``ag2jax.rl.ppo.run_ppo``'s epochs. With the same seed, ``init`` builds brax's initial state
+(params, normaliser, env state) and ``epoch`` uses brax's keys.
+
+Unlike ``ppo.train``, nothing leaves the device inside an epoch (no host callback, so XLA's
+persistent compilation cache can store the compiled epoch), the metrics come back as arrays
+(``episode/*``: means over the training episodes that FINISHED in this epoch, NaN when none
+did; ``training/*``: brax's loss metrics averaged over the epoch), and several runs (seeds)
+share one program: ``jax.vmap(epoch)`` over :func:`stack`-ed states (:func:`jit_epoch` with
+``runs=True``). Checkpoints (every field but the env state): ``ag2jax.rl.trainer_checkpoint``.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import flax
+import jax
+import jax.numpy as jnp
+import optax
+from brax.envs.base import Env, State
+from brax.training import acting, gradients, types
+from brax.training.acme import running_statistics, specs
+from brax.training.agents.ppo import losses as ppo_losses
+from brax.training.agents.ppo import networks as ppo_networks
+
+from ag2jax.config import PPOConfig
+from ag2jax.rl.ppo import network_factory
+from ag2jax.rl.wrappers import AutoResetTrainingWrapper, wrap_for_training
+
+Metrics = dict[str, jax.Array]
+EpochFn = Callable[["TrainState"], tuple["TrainState", Metrics]]
+# what the unroll keeps of the wrapper's info (brax's extra_fields without bootstrap_on_timeout)
+_EXTRA_FIELDS = ("truncation", "episode_metrics", "episode_done")
+
+
+@flax.struct.dataclass
+class TrainState:
+    """Everything a PPO run carries from one epoch to the next (a pytree; stack it over runs).
+
+    ``normalizer_params``, ``params``, ``optimizer_state`` and ``env_steps`` are brax's
+    ``TrainingState``; ``env_state`` is the batched env (``AutoResetTrainingWrapper``'s state,
+    ``None`` in a checkpoint); ``key`` is brax's host-side ``local_key``, split once per epoch.
+    """
+
+    normalizer_params: running_statistics.RunningStatisticsState
+    params: ppo_losses.PPONetworkParams
+    optimizer_state: optax.OptState
+    env_state: State | None
+    key: jax.Array
+    env_steps: types.UInt64
+
+    @property
+    def inference_params(self) -> tuple[Any, Any, Any]:
+        """(normalizer, policy, value): brax's params, for ``make_policy`` and checkpoints."""
+        return (self.normalizer_params, self.params.policy, self.params.value)
+
+
+def training_env(env: Env) -> AutoResetTrainingWrapper:
+    """``env`` wrapped for training (vmapped, whole-state auto-reset), as ``run_ppo`` does."""
+    if isinstance(env, AutoResetTrainingWrapper):
+        return env
+    return wrap_for_training(env, episode_length=env.episode_length)
+
+
+def make_network(env: Env, cfg: PPOConfig) -> ppo_networks.PPONetworks:
+    """brax's policy and value MLPs for ``env`` (``ppo.network_factory``, same as ``run_ppo``)."""
+    normalize = running_statistics.normalize if cfg.normalize_observations else _identity
+    return network_factory(cfg)(
+        env.observation_size, env.action_size, preprocess_observations_fn=normalize
+    )
+
+
+def make_optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
+    """Adam at ``cfg.learning_rate`` after global-norm clipping to ``cfg.max_grad_norm``
+    (none when it is None), as brax's ``ppo.train`` builds it."""
+    adam = optax.adam(learning_rate=cfg.learning_rate)
+    if cfg.max_grad_norm is None:
+        return adam
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
+
+
+def init(env: Env, cfg: PPOConfig, seed: int) -> TrainState:
+    """The state before training: brax's ``ppo.train(seed=seed)`` initial state, key by key
+    (one process, one device): params, an empty normaliser, fresh Adam, reset envs."""
+    return _jit_init(env, cfg, runs=False)(jnp.int32(seed))
+
+
+def init_runs(env: Env, cfg: PPOConfig, seeds: Sequence[int]) -> TrainState:
+    """``init`` of every seed, stacked on a leading run axis (one vmapped program), for
+    ``jit_epoch(..., runs=True)``."""
+    return _jit_init(env, cfg, runs=True)(jnp.asarray(seeds, jnp.int32))
+
+
+@functools.lru_cache(maxsize=8)
+def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[[jax.Array], TrainState]:
+    env = training_env(env)
+    net = make_network(env, cfg)
+
+    def init_one(seed: jax.Array) -> TrainState:
+        global_key, local_key = jax.random.split(jax.random.PRNGKey(seed))
+        local_key = jax.random.fold_in(local_key, 0)  # brax: jax.process_index()
+        local_key, key_env, _ = jax.random.split(local_key, 3)  # the third: brax's eval key
+        key_policy, key_value = jax.random.split(global_key)
+        env_state = env.reset(jax.random.split(key_env, cfg.num_envs))
+        params = ppo_losses.PPONetworkParams(
+            policy=net.policy_network.init(key_policy), value=net.value_network.init(key_value)
+        )
+        obs_spec = jax.tree.map(lambda x: specs.Array(x.shape[-1:], jnp.float32), env_state.obs)
+        state = TrainState(
+            normalizer_params=running_statistics.init_state(obs_spec),
+            params=params,
+            optimizer_state=make_optimizer(cfg).init(params),
+            env_state=env_state,
+            key=local_key,
+            env_steps=types.UInt64(hi=0, lo=0),
+        )
+        return _strip_weak_type(state)
+
+    return jax.jit(jax.vmap(init_one) if runs else init_one)
+
+
+def stack(states: Sequence[TrainState]) -> TrainState:
+    """States (same config) stacked on a new leading run axis."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *states)
+
+
+def unstack(state: TrainState, run: int) -> TrainState:
+    """Run ``run`` of a stacked state."""
+    return jax.tree.map(lambda x: x[run], state)
+
+
+def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
+    """``epoch(state) -> (state, metrics)``: ``cfg.updates_per_epoch`` PPO iterations.
+
+    Pure and un-jitted: ``jax.jit(epoch)`` for one run, ``jax.jit(jax.vmap(epoch))`` for
+    stacked runs (:func:`jit_epoch`). ``metrics``: float32 scalars (per run under vmap).
+    """
+    env = training_env(env)
+    net = make_network(env, cfg)
+    make_policy = ppo_networks.make_inference_fn(net)
+    loss_fn = functools.partial(
+        ppo_losses.compute_ppo_loss,
+        ppo_network=net,
+        entropy_cost=cfg.entropy_cost,
+        discounting=cfg.discounting,
+        reward_scaling=cfg.reward_scaling,
+        gae_lambda=cfg.gae_lambda,
+        clipping_epsilon=cfg.clipping_epsilon,
+        normalize_advantage=True,
+    )
+    update = gradients.gradient_update_fn(
+        loss_fn, make_optimizer(cfg), pmap_axis_name=None, has_aux=True
+    )
+    unrolls = cfg.batch_size * cfg.num_minibatches // cfg.num_envs
+
+    def minibatch_step(carry, data: types.Transition, normalizer_params):
+        optimizer_state, params, key = carry
+        key, key_loss = jax.random.split(key)
+        (_, metrics), params, optimizer_state = update(
+            params, normalizer_params, data, key_loss, optimizer_state=optimizer_state
+        )
+        metrics["learning_rate"] = jnp.array(cfg.learning_rate)
+        return (optimizer_state, params, key), metrics
+
+    def sgd_step(carry, _, data: types.Transition, normalizer_params):
+        optimizer_state, params, key = carry
+        key, key_perm, key_grad = jax.random.split(key, 3)
+
+        def shuffle(x):  # the same permutation for every leaf, then num_minibatches slices
+            x = jax.random.permutation(key_perm, x)
+            return jnp.reshape(x, (cfg.num_minibatches, -1) + x.shape[1:])
+
+        (optimizer_state, params, _), metrics = jax.lax.scan(
+            functools.partial(minibatch_step, normalizer_params=normalizer_params),
+            (optimizer_state, params, key_grad),
+            jax.tree.map(shuffle, data),
+            length=cfg.num_minibatches,
+        )
+        return (optimizer_state, params, key), metrics
+
+    def training_step(carry, _):
+        s, key = carry
+        key_sgd, key_generate_unroll, new_key = jax.random.split(key, 3)
+        policy = make_policy(s.inference_params)
+
+        def unroll(c, _):
+            env_state, k = c
+            k, next_k = jax.random.split(k)
+            env_state, data = acting.generate_unroll(
+                env, env_state, policy, k, cfg.unroll_length, extra_fields=_EXTRA_FIELDS
+            )
+            return (env_state, next_k), data
+
+        (env_state, _), data = jax.lax.scan(
+            unroll, (s.env_state, key_generate_unroll), (), length=unrolls
+        )
+        # [unrolls, T, envs, ...] -> [unrolls * envs, T, ...]: brax's leading (batch, time)
+        data = jax.tree.map(lambda x: jnp.swapaxes(x, 1, 2), data)
+        data = jax.tree.map(lambda x: jnp.reshape(x, (-1,) + x.shape[2:]), data)
+        normalizer_params = running_statistics.update(s.normalizer_params, data.observation)
+        (optimizer_state, params, _), loss_metrics = jax.lax.scan(
+            functools.partial(sgd_step, data=data, normalizer_params=normalizer_params),
+            (s.optimizer_state, s.params, key_sgd),
+            (),
+            length=cfg.num_updates_per_batch,
+        )
+        s = s.replace(
+            normalizer_params=normalizer_params,
+            params=params,
+            optimizer_state=optimizer_state,
+            env_state=env_state,
+            env_steps=s.env_steps + cfg.steps_per_update,
+        )
+        return (s, new_key), (loss_metrics, _episode_sums(data.extras["state_extras"]))
+
+    def epoch(state: TrainState) -> tuple[TrainState, Metrics]:
+        epoch_key, next_key = jax.random.split(state.key)
+        key = jax.random.split(epoch_key, 1)[0]  # brax: one key per local device
+        (state, _), (loss_metrics, sums) = jax.lax.scan(
+            training_step, (state, key), (), length=cfg.updates_per_epoch
+        )
+        state = _strip_weak_type(state.replace(key=next_key))
+        return state, {**_episode_means(sums), **_training_means(loss_metrics)}
+
+    return epoch
+
+
+def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = False) -> EpochFn:
+    """:func:`make_epoch` jitted; ``runs=True``: vmapped over a leading run axis of the state
+    (and of the metrics). ``donate=True`` donates the input state (not on CPU: XLA warns)."""
+    epoch = make_epoch(env, cfg)
+    return jax.jit(jax.vmap(epoch) if runs else epoch, donate_argnums=(0,) if donate else ())
+
+
+def make_policy(env: Env, cfg: PPOConfig) -> Callable[..., types.Policy]:
+    """brax's ``make_policy(state.inference_params, deterministic)`` for this network."""
+    return ppo_networks.make_inference_fn(make_network(training_env(env), cfg))
+
+
+# ------------------------------------------------------------------------------ helpers
+def _identity(x, _):
+    return x
+
+
+def _strip_weak_type(tree):
+    """Leaves as arrays of their dtype without weak type (brax's ``_strip_weak_type``): the
+    epoch's output then has its input's types, so it compiles once."""
+    return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), tree)
+
+
+def _episode_sums(extras: dict) -> dict[str, jax.Array]:
+    """Sums of every episode metric over the episodes finished in one unroll batch, and their
+    count (brax's ``EpisodeMetricsLogger``: ``*_per_step`` metrics divided by the length)."""
+    done = extras["episode_done"]
+    em = extras["episode_metrics"]
+    out = {"count": jnp.sum(done)}
+    for name, v in em.items():
+        v = v / (em["length"] + 1e-8) if name.endswith("_per_step") else v
+        out[name] = jnp.sum(v * done)
+    return out
+
+
+def _episode_means(sums: dict[str, jax.Array]) -> Metrics:
+    n = jnp.sum(sums["count"])
+    out = {"episode/count": n.astype(jnp.float32)}
+    for name, v in sums.items():
+        if name != "count":
+            out[f"episode/{name}"] = jnp.where(n > 0, jnp.sum(v) / jnp.maximum(n, 1), jnp.nan)
+    return out
+
+
+def _training_means(loss_metrics: dict[str, jax.Array]) -> Metrics:
+    return {f"training/{k}": jnp.mean(v) for k, v in loss_metrics.items()}

@@ -1,0 +1,152 @@
+"""The explicit-state PPO trainer (ag2jax.rl.trainer): epochs, checkpoint resume with the
+Adam moments, two runs in one vmapped program, no host callback in the compiled epoch.
+
+Tiny: 4 envs, 10-step episodes, unroll 5, 2 PPO iterations (2 episodes per env) an epoch,
+so every epoch ends on an episode boundary (resume is then bit-identical). The proxy env's
+step takes ~20 s to compile on CPU, so only the single-run epoch uses it; the run axis is
+tested on a point-mass env (same info / metrics contract) that compiles in seconds."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from brax.envs.base import Env, State
+
+from ag2jax import tasks
+from ag2jax.config import load_config
+
+SMALL = dict(
+    reward="oracle",
+    attach_hint=True,
+    num_envs=4,
+    unroll_length=5,
+    batch_size=4,
+    num_minibatches=2,
+    num_updates_per_batch=2,
+    num_timesteps=160,
+    num_checkpoints=2,
+    hidden_layers=[16, 16],
+)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    from ag2jax.api import build_env
+    from ag2jax.rl import trainer
+
+    task = dataclasses.replace(tasks.get("pull_drawer"), episode_length=10)
+    cfg = load_config(task, "cpu", SMALL)
+    env = build_env(cfg)
+    ppo = cfg.ppo
+    assert ppo.updates_per_epoch == 2 and ppo.steps_per_epoch == 80
+    s0 = trainer.init(env, ppo, seed=0)
+    epoch = trainer.jit_epoch(env, ppo)
+    s1, m1 = epoch(s0)
+    s2, m2 = epoch(s1)
+    return dict(env=env, cfg=ppo, epoch=epoch, s0=s0, s1=s1, s2=s2, m1=m1, m2=m2)
+
+
+def _assert_same(a, b, atol=0.0):
+    for (kp, x), y in zip(jax.tree_util.tree_leaves_with_path(a), jax.tree.leaves(b), strict=True):
+        np.testing.assert_allclose(
+            np.asarray(x), np.asarray(y), rtol=0, atol=atol, err_msg=jax.tree_util.keystr(kp)
+        )
+
+
+def test_epoch_trains_and_reports(setup):
+    s0, s1, s2, m2 = setup["s0"], setup["s1"], setup["s2"], setup["m2"]
+    assert int(s1.env_steps) == 80 and int(s2.env_steps) == 160
+    assert int(s2.normalizer_params.count) == 160
+    changed = jax.tree.map(lambda a, b: bool(np.any(a != b)), s0.params.policy, s2.params.policy)
+    assert any(jax.tree.leaves(changed))
+    assert int(s2.optimizer_state[1][0].count) == 2 * 2 * 2 * 2  # Adam steps of 2 epochs
+    assert float(m2["episode/count"]) == 8  # 4 envs x 2 episodes of 10 steps
+    assert float(m2["episode/length"]) == 10
+    for k in ("episode/sum_reward", "episode/final_success", "training/total_loss"):
+        assert np.isfinite(float(m2[k])), k
+    assert 0.0 <= float(m2["episode/final_success"]) <= 1.0
+    for x in jax.tree.leaves(s2):  # no weak types: the next epoch reuses the compiled one
+        assert not getattr(x, "weak_type", False)
+
+
+def test_resume_continues_bitwise(setup, tmp_path):
+    from ag2jax.rl import trainer_checkpoint as ckpt
+
+    path = tmp_path / "state.msgpack"
+    ckpt.save(path, setup["s1"], setup["cfg"])
+    assert ckpt.read_meta(path)["env_steps"] == 80
+    restored = ckpt.resume(path, setup["env"], setup["cfg"], seed=5)
+    assert restored.env_state is not None
+    s2, _ = setup["epoch"](restored)
+    _assert_same(s2.replace(env_state=None), setup["s2"].replace(env_state=None))
+
+    bad = setup["s0"].replace(
+        params=jax.tree.map(lambda x: x[..., :1], setup["s0"].params)
+    )  # another network size
+    with pytest.raises(ValueError, match="params.*this config's is"):
+        ckpt.restore(path, bad)
+    (tmp_path / "junk").write_bytes(b"\x80")
+    with pytest.raises(ValueError, match="not an ag2jax.trainer/1 checkpoint"):
+        ckpt.restore(tmp_path / "junk", setup["s0"])
+
+
+class PointMass(Env):
+    """Reach a random 2-D target: the ProxyEnv contract the training wrapper reads
+    (``info['step']`` / ``['truncation']``, ``metrics['success']`` latched, done at T)."""
+
+    episode_length = 10
+
+    @property
+    def observation_size(self) -> int:
+        return 5
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    @property
+    def backend(self) -> str:
+        return "none"
+
+    def _state(self, pos, goal, step, success, reward, done):
+        obs = jnp.concatenate([pos, goal, (step / self.episode_length)[None]]).astype(jnp.float32)
+        info = {"pos": pos, "goal": goal, "step": step, "success": success, "truncation": done}
+        return State(None, obs, reward, done, {"success": success}, info)
+
+    def reset(self, rng):
+        goal = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0)
+        z = jnp.zeros(())
+        return self._state(jnp.zeros(2), goal, jnp.zeros((), jnp.int32), z, z, z)
+
+    def step(self, state, action):
+        i = state.info
+        pos = i["pos"] + 0.2 * action
+        dist = jnp.linalg.norm(pos - i["goal"])
+        success = jnp.maximum(i["success"], (dist < 0.2).astype(jnp.float32))
+        step = i["step"] + 1
+        done = (step >= self.episode_length).astype(jnp.float32)
+        return self._state(pos, i["goal"], step, success, -dist, done)
+
+
+def test_two_runs_share_one_vmapped_program(setup):
+    from ag2jax.rl import trainer
+
+    env, cfg = PointMass(), setup["cfg"]
+    s0 = trainer.init(env, cfg, seed=0)
+    single, _ = trainer.jit_epoch(env, cfg)(s0)
+    runs = trainer.init_runs(env, cfg, [0, 1])
+    out, m = trainer.jit_epoch(env, cfg, runs=True)(runs)
+    assert m["episode/sum_reward"].shape == (2,) and np.all(np.isfinite(m["episode/sum_reward"]))
+    assert np.all(m["episode/count"] == 8)
+    # run 0 is the single-run epoch (vmap may reorder float sums)
+    _assert_same(trainer.unstack(out, 0).params, single.params, atol=1e-5)
+    _assert_same(trainer.unstack(out, 0).env_state.obs, single.env_state.obs, atol=1e-5)
+    a, b = (trainer.unstack(out, i).params.policy for i in (0, 1))
+    assert any(jax.tree.leaves(jax.tree.map(lambda x, y: bool(np.any(x != y)), a, b)))
+
+
+def test_compiled_epoch_has_no_host_callback(setup):
+    text = setup["epoch"].lower(setup["s0"]).as_text()
+    assert "callback" not in text.lower()
