@@ -366,6 +366,9 @@ def test_ctrl_c_on_the_real_cli_exits_130_with_the_resume_command(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # pytest-xdist workers ignore SIGINT and a child inherits that: restore the default so
+        # the child's Python turns SIGINT into KeyboardInterrupt, as in a user's terminal
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.time() + 120
