@@ -353,6 +353,14 @@ def test_run_files_are_replaced_atomically(tmp_path, monkeypatch):
 
 
 # ----------------------------------------------------------------------------- Ctrl-C, real CLI
+# `python -m ag2jax ARGS` with Python's own SIGINT handler: pytest-xdist workers ignore SIGINT
+# and a child inherits that, so the child sets the handler a user's terminal process has.
+_WITH_SIGINT = (
+    "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+    "sys.argv = ['ag2jax', *sys.argv[1:]]; runpy.run_module('ag2jax', run_name='__main__')"
+)
+
+
 def test_ctrl_c_on_the_real_cli_exits_130_with_the_resume_command(tmp_path):
     """``python -m ag2jax train`` in a subprocess, SIGINT once its run directory exists
     (before any compile): exit 130, status 'interrupted', the exact --resume command."""
@@ -360,15 +368,12 @@ def test_ctrl_c_on_the_real_cli_exits_130_with_the_resume_command(tmp_path):
     env = {**os.environ, "JAX_PLATFORMS": "cpu", "AG2JAX_HOME": str(tmp_path / "home")}
     argv = ["train", "--task", "pull_drawer", "--reward", "oracle", "--profile", "cpu"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "ag2jax", *argv, "--out", str(out)],
+        [sys.executable, "-c", _WITH_SIGINT, *argv, "--out", str(out)],
         cwd=ROOT,
         env=env,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        # pytest-xdist workers ignore SIGINT and a child inherits that: restore the default so
-        # the child's Python turns SIGINT into KeyboardInterrupt, as in a user's terminal
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         deadline = time.time() + 120
