@@ -172,3 +172,19 @@ def test_table2_specs_per_task(tmp_path):
         task_specs(f"ours={a}", ["open_door"], False)
     with pytest.raises(ValueError, match="name=path"):
         task_specs(str(b), ["open_door"], False)
+
+
+def test_default_encoder_must_record_the_out_of_domain_set(tmp_path):
+    """A default encoder from before demo sets (no record) or of the in-domain set is refused
+    with the fix; one recording the out-of-domain set is accepted."""
+    from ag2jax.eval.encoders import check_default_encoder, write_provenance
+
+    enc = tmp_path / "pretrain-cpu" / "encoder"
+    enc.mkdir(parents=True)
+    with pytest.raises(ValueError, match="has no demo_families.json .*pretrain --profile cpu"):
+        check_default_encoder(enc, "cpu")
+    write_provenance(enc, "in_domain", ["drawer"])
+    with pytest.raises(ValueError, match="records demo set 'in_domain'"):
+        check_default_encoder(enc, "cpu")
+    write_provenance(enc, "out_of_domain", ["lid"])
+    check_default_encoder(enc, "cpu")

@@ -37,22 +37,29 @@ def write_provenance(
     atomic_write_text(pathlib.Path(encoder_dir) / PROVENANCE, json.dumps(d, indent=1) + "\n")
 
 
-def seen_families(encoder_dir: str | pathlib.Path) -> tuple[str, ...] | None:
-    """The demo families ``encoder_dir`` was pretrained on; None without a provenance file."""
+def read_provenance(encoder_dir: str | pathlib.Path) -> dict | None:
+    """``<encoder_dir>/demo_families.json`` (demo set, families); None without one."""
     path = pathlib.Path(encoder_dir) / PROVENANCE
     if not path.is_file():
         return None
     try:
-        fams = json.loads(path.read_text())["families"]
+        record = json.loads(path.read_text())
+        tuple(record["families"])
     except (ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{path}: not a demo-family record ({e})") from None
-    return tuple(fams)
+    return record
+
+
+def seen_families(encoder_dir: str | pathlib.Path) -> tuple[str, ...] | None:
+    """The demo families ``encoder_dir`` was pretrained on; None without a provenance file."""
+    record = read_provenance(encoder_dir)
+    return None if record is None else tuple(record["families"])
 
 
 def demo_set_of_encoder(encoder_dir: str | pathlib.Path) -> str | None:
     """The demo set ``encoder_dir`` recorded; None without a provenance file."""
-    path = pathlib.Path(encoder_dir) / PROVENANCE
-    return json.loads(path.read_text()).get("demo_set") if path.is_file() else None
+    record = read_provenance(encoder_dir)
+    return None if record is None else record.get("demo_set")
 
 
 def check_default_encoder(path: pathlib.Path, profile: str) -> None:
@@ -62,9 +69,13 @@ def check_default_encoder(path: pathlib.Path, profile: str) -> None:
 
     got = demo_set_of_encoder(path)
     if got != DEFAULT_DEMO_SET:
+        what = (
+            f"has no {PROVENANCE} (made before demo sets, on the evaluated families)"
+            if got is None
+            else f"records demo set {got!r}"
+        )
         raise ValueError(
-            f"the default '{profile}' encoder {path} records demo set {got!r} (no {PROVENANCE}: "
-            f"made before demo sets, on the evaluated families), not {DEFAULT_DEMO_SET!r}: move "
+            f"the default '{profile}' encoder {path} {what}, not {DEFAULT_DEMO_SET!r}: move "
             f"its folder {path.parent} aside (rename it with -in-domain to keep it as the "
             f"ablation) and rerun `python -m ag2jax pretrain --profile {profile}`"
         )
@@ -87,6 +98,13 @@ def demos_label(family: str, seen: Iterable[str] | None) -> str:
     return "leave-family-out" if seen & evaluated_families() else "out-of-domain"
 
 
+def task_demos(task: str, encoder_dir: str | pathlib.Path) -> str:
+    """The :func:`demos_label` of ``encoder_dir`` for the registered task ``task``."""
+    from ag2jax.tasks import registry
+
+    return demos_label(registry.get(task).family, seen_families(encoder_dir))
+
+
 def task_path(template: str, task: str) -> pathlib.Path:
     """``template`` with ``{family}`` replaced by ``task``'s family, as an absolute path."""
     from ag2jax.tasks import registry
@@ -102,7 +120,7 @@ def encoder_for_task(task: str, template: str, allow_seen: bool = False) -> path
 
     family = registry.get(task).family
     path = task_path(template, task)
-    label = demos_label(family, seen_families(path))
+    label = task_demos(task, path)
     if not allow_seen and label not in CHECKED:
         why = (
             f"saw the {family!r} family of {task}"
@@ -131,9 +149,5 @@ def task_specs(spec: str | None, tasks: list[str], allow_seen: bool) -> dict[str
 def spec_demos(spec: str, name: str, task: str) -> str:
     """The :func:`demos_label` of encoder ``name`` of ``spec`` on ``task`` ('' for one not in
     ``spec``, e.g. the random-init baseline)."""
-    from ag2jax.tasks import registry
-
     paths = dict(s.split("=", 1) for s in spec.split(",") if s)
-    if name not in paths:  # 'random': no demos
-        return ""
-    return demos_label(registry.get(task).family, seen_families(paths[name]))
+    return task_demos(task, paths[name]) if name in paths else ""  # 'random': no demos

@@ -99,16 +99,14 @@ def run_row(summary: Mapping[str, Any], run_dir: str | pathlib.Path) -> dict[str
 
 def _demos(s: Mapping[str, Any]) -> str:
     """The run's ``demos`` label (`ag2jax.eval.encoders`); '' for runs without an encoder."""
-    from ag2jax.eval.encoders import demos_label, seen_families
+    from ag2jax.eval.encoders import task_demos
     from ag2jax.tasks import registry
 
     if s["reward"] == "oracle" or not s.get("encoder"):
         return ""
-    try:
-        family = registry.get(s["task"]).family
-    except ValueError:  # a task outside the registry: its family is not known here
+    if s["task"] not in registry.names():  # a task outside the registry: family not known
         return "unknown"
-    return demos_label(family, seen_families(s["encoder"]))
+    return task_demos(s["task"], s["encoder"])
 
 
 def robot_rows(rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
