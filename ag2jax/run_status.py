@@ -59,6 +59,13 @@ def checkpoint_steps(run_dir: pathlib.Path) -> list[int]:
     return [s for s, _ in list_checkpoints(run_dir)]
 
 
+def newest_checkpoint(run_dir: pathlib.Path) -> int | None:
+    """The step of the run's newest complete checkpoint; None without one (or without the
+    directory)."""
+    steps = checkpoint_steps(run_dir) if run_dir.is_dir() else []
+    return steps[-1] if steps else None
+
+
 class RunStatus:
     """``with RunStatus(run_dir, step):`` keeps ``status.json`` up to date around a training
     session: 'running' inside the block, then 'complete' (the block ended), 'interrupted'
@@ -74,20 +81,19 @@ class RunStatus:
 
     def __exit__(self, tp, exc, tb) -> bool:
         if exc is None:
-            write_status(self.run_dir, "complete", last_checkpoint=self._newest())
+            write_status(self.run_dir, "complete", last_checkpoint=newest_checkpoint(self.run_dir))
             return False
         state = "interrupted" if isinstance(exc, (KeyboardInterrupt, SystemExit)) else "failed"
         try:
             write_status(
-                self.run_dir, state, error=exception_line(exc), last_checkpoint=self._newest()
+                self.run_dir,
+                state,
+                error=exception_line(exc),
+                last_checkpoint=newest_checkpoint(self.run_dir),
             )
         except OSError as e:  # e.g. the full disk that failed the run: keep the run's error
             exc.add_note(f"(could not record the failure in {self.run_dir / STATUS_FILE}: {e})")
         return False
-
-    def _newest(self) -> int | None:
-        steps = checkpoint_steps(self.run_dir)
-        return steps[-1] if steps else None
 
 
 def check_resumable(

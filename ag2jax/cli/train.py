@@ -173,9 +173,11 @@ class _Progress:
     def kept(self, interrupted: bool) -> str:
         """What is kept and the command that continues (an interrupted run without a
         checkpoint restarts from step 0; a failed one cannot be resumed)."""
+        from ag2jax.run_status import newest_checkpoint
+
         if self.run_dir is None:
             return "no run directory was created"
-        step = self.step if self.step is not None else self._newest_checkpoint()
+        step = self.step if self.step is not None else newest_checkpoint(self.run_dir)
         resume = f"python -m ag2jax train --resume {self.run_dir}"
         if step is not None:
             where = f"checkpoints up to step {step} are kept in {self.run_dir}"
@@ -187,13 +189,6 @@ class _Progress:
             f"no checkpoint was written in {self.run_dir} (marked failed in its status.json); "
             "start a new run"
         )
-
-    def _newest_checkpoint(self) -> int | None:
-        """The newest checkpoint of the run directory (one of an earlier session)."""
-        from ag2jax.run_status import checkpoint_steps
-
-        steps = checkpoint_steps(self.run_dir) if self.run_dir.is_dir() else []
-        return steps[-1] if steps else None
 
 
 def _train_reporting(progress: _Progress, **kw) -> int:
