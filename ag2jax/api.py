@@ -3,8 +3,9 @@
 ``train`` reads top to bottom as the run's steps: resolve the config (or the stored one of a
 run to resume) and the reward's goal (the task's, a user's image or a user's object state),
 load the encoder, create the run directory, build the training env (with the reward) and the
-evaluation env (oracle reward: success does not depend on it), train with brax PPO while
-logging every epoch, then evaluate, save the video and the proxy episode, and write
+evaluation env (oracle reward: success does not depend on it), train with PPO
+(``ag2jax.rl.loop``: checkpoints hold the whole training state) while logging every epoch,
+then evaluate, save the video and the proxy episode, and write
 ``summary.json``. From the run directory's creation on, ``status.json`` says whether the run
 is running, complete, interrupted or failed (``ag2jax.run_status.RunStatus``). The run directory's
 layout is in ``ag2jax.runs``. ``train`` never pretrains an encoder:
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import pathlib
-import time
 from collections.abc import Callable
 from typing import Any
 
@@ -26,12 +26,13 @@ from ag2jax import run_status, runs
 from ag2jax.config import TrainConfig, load_config
 from ag2jax.envs.base import OracleReward, TaskEnv
 from ag2jax.envs.franka import make_agent_env
-from ag2jax.eval.policy import evaluate, render_frames
-from ag2jax.io import write_json, write_png, write_video
+from ag2jax.io import write_png
 from ag2jax.render.goal import read_goal_image, render_goal
 from ag2jax.render.raycast import RenderConfig
+from ag2jax.rl import loop
 from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.reward import make_reward
+from ag2jax.run_end import TrainResult, finish_run
 from ag2jax.run_goal import Goal, describe_goal, goal_state_reward, resolve_goal
 from ag2jax.tasks.config import TaskConfig
 
@@ -39,25 +40,13 @@ Log = Callable[[str], None]
 
 
 @dataclasses.dataclass(frozen=True)
-class TrainResult:
-    """Final ``params`` = (normalizer, policy, value); ``metrics`` = one dict per evaluation."""
-
-    params: Any
-    metrics: list[dict[str, float]]
-    success_rate: float
-    run_dir: pathlib.Path
-    summary: dict[str, Any]
-    make_policy: Callable
-
-
-@dataclasses.dataclass(frozen=True)
 class _Start:
-    """Where a run starts: a new run (``run_dir`` None, step 0) or a checkpoint to resume."""
+    """Where a run starts: a new run (``run_dir`` None, step 0) or the checkpoint step to
+    resume (``ag2jax.rl.loop`` restores its state)."""
 
     cfg: TrainConfig
     run_dir: pathlib.Path | None = None
     step: int = 0
-    params: Any = None
 
 
 def train(
@@ -88,38 +77,21 @@ def train(
 
         log_run_header(cfg, run_dir, goal, log)
         metrics = runs.MetricsLog(run_dir, cfg, env.episode_length, start.step, log)
-        make_policy, params = ppo_lib.run_ppo(
+        make_policy, params = loop.train_run(
             env,
             cfg.ppo,
             cfg.seed,
             run_dir,
+            eval_env=eval_env,
             start_step=start.step,
-            restore_params=start.params,
             on_eval=metrics.on_eval,
             on_checkpoint=on_checkpoint or (lambda s, p: None),
-            eval_env=eval_env,
+            log=log,
         )
-        metrics.close()
-
-        summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
-        summary["wall_s"] = metrics.wall_s
-        summary["encoder"] = str(encoder_path.resolve()) if encoder_path else None
-        summary["goal"] = goal.record["source"]
-        record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
-        write_json(run_dir / "summary.json", summary)
-        log(
-            f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} "
-            f"episodes (deterministic policy: {'success' if summary['success'] else 'failure'}); "
-            f"{run_dir}"
+        result = finish_run(
+            cfg, env, eval_env, make_policy, params, run_dir, metrics, encoder_path, goal, log
         )
-    return TrainResult(
-        params=params,
-        metrics=metrics.history,
-        success_rate=summary["success_rate"],
-        run_dir=run_dir,
-        summary=summary,
-        make_policy=make_policy,
-    )
+    return result
 
 
 # ----------------------------------------------------------------------------- the steps
@@ -137,13 +109,13 @@ def resolve_start(
     cfg = runs.read_run_config(run_dir, log)
     ckpts = ppo_lib.list_checkpoints(run_dir)
     status = run_status.check_resumable(run_dir, cfg, [s for s, _ in ckpts])
-    step, params = (ckpts[-1][0], ppo_lib.load_params(ckpts[-1][1])) if ckpts else (0, None)
+    step = ckpts[-1][0] if ckpts else 0
     before = ""
     if status and status["state"] in ("failed", "interrupted"):
         before = f"; the previous session was {status['state']}"
         before += f" ({status['error']})" if status.get("error") else ""
     log(f"resuming {run_dir} from step {step} ({len(ckpts)} checkpoint(s)){before}")
-    return _Start(cfg, run_dir, step, params)
+    return _Start(cfg, run_dir, step)
 
 
 def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.Path | None]:
@@ -258,61 +230,3 @@ def log_run_header(cfg: TrainConfig, run_dir: pathlib.Path, goal: Goal, log: Log
     )
     if cfg.reward != "oracle":
         log(f"reward goal: {describe_goal(goal.record)}; success: the task's own success band")
-
-
-def evaluate_run(
-    cfg: TrainConfig,
-    env: TaskEnv,
-    eval_env: TaskEnv,
-    make_policy: Callable,
-    params: Any,
-    run_dir: pathlib.Path,
-    log: Log,
-) -> tuple[dict[str, Any], Any]:
-    """Evaluates the final policy, writes ``eval.mp4`` (a new name if one exists) and returns
-    the summary's evaluation entries and the deterministic episode (stacked ``State``)."""
-    log(f"evaluating {cfg.eval_episodes} episodes ...")
-    ev, episode = evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
-    renderer = env.renderer(RenderConfig(cfg.video_size, cfg.video_size, show_agent=True))
-    frames = render_frames(renderer, env.task.camera(cfg.camera), episode.pipeline_state)
-    video = run_dir / "eval.mp4"
-    if video.exists():
-        video = run_dir / f"eval-{int(time.time())}.mp4"
-    write_video(video, frames)
-    return {
-        "task": cfg.task.name,
-        "suite": cfg.task.suite,
-        "camera": cfg.camera,
-        "seed": cfg.seed,
-        "reward": cfg.reward,
-        "steps": cfg.ppo.total_steps,
-        **ev,
-        "returns_are": "oracle reward (evaluation env)",
-        "success": ev["deterministic_success"],
-        "device": jax.devices()[0].device_kind,
-        "run_dir": str(run_dir),
-        "video": video.name,
-        "agent": cfg.agent,
-    }, episode
-
-
-def record_proxy_episode(
-    cfg: TrainConfig,
-    eval_env: TaskEnv,
-    episode: Any,
-    run_dir: pathlib.Path,
-    summary: dict[str, Any],
-    log: Log,
-) -> None:
-    """Keeps the deterministic proxy episode (so `ag2jax retarget RUN_DIR` works later) and,
-    for ``cfg.retarget``, retargets it to the Panda now (into ``summary['retarget']``)."""
-    if cfg.agent != "proxy":
-        return
-    from ag2jax.retarget.hooks import after_train
-    from ag2jax.retarget.trajectory import trajectory_from_states
-
-    traj = trajectory_from_states(eval_env, episode)
-    rt = after_train(run_dir, traj, retarget=cfg.retarget, log=log)
-    summary["proxy_trajectory"] = "proxy_trajectory.npz"
-    if cfg.retarget:
-        summary["retarget"] = rt

@@ -4,9 +4,10 @@
     python benchmarks/train_throughput.py                 # 2048 and 4096 envs, 128 px, ResNet50
     python benchmarks/train_throughput.py --quick         # tiny CPU smoke run
 
-For each env count: brax PPO (``ag2jax.rl.ppo.run_ppo``, two epochs of ``--updates-per-epoch``
-PPO updates each; the second epoch is timed so compilation is excluded) with the shaped visual
-reward, and the jitted encoder on a
+For each env count: PPO as ``ag2jax.train`` runs it (``--impl trainer``: ``ag2jax.rl.loop``;
+``--impl brax``: brax's ``ppo.train`` through ``ag2jax.rl.ppo.run_ppo``, the former path), two
+epochs of ``--updates-per-epoch`` PPO updates each, the second timed so compilation is
+excluded, with the shaped visual reward, and the jitted encoder on a
 [num_envs, H, W, 3] batch of rendered frames (images/s = env-steps/s if the encoder were the
 only cost); then, for every env count, the same PPO loop with the oracle reward. Prints
 visual/encoder-only and visual/oracle ratios (goal on an H100: visual >= 0.7 x encoder-only)
@@ -31,9 +32,11 @@ from ag2jax.config import PPOConfig, load_config
 from ag2jax.eval import bench
 
 
-def ppo_sps(env, cfg, trace_dir: str | None = None) -> float:
+def ppo_sps(env, cfg, trace_dir: str | None = None, impl: str = "trainer") -> float:
     """env steps/s of the second PPO epoch; ``trace_dir``: profile that epoch there
     (``jax.profiler``, perfetto trace; summarise with ``benchmarks/trace_summary.py``)."""
+    from ag2jax.api import build_eval_env
+    from ag2jax.rl.loop import train_run
     from ag2jax.rl.ppo import run_ppo
 
     got, tracing = [], []
@@ -46,11 +49,15 @@ def ppo_sps(env, cfg, trace_dir: str | None = None) -> float:
 
     with tempfile.TemporaryDirectory() as d:
         try:
-            run_ppo(env, cfg.ppo, cfg.seed, pathlib.Path(d), run_evals=False, on_eval=on_eval)
+            if impl == "brax":
+                run_ppo(env, cfg.ppo, cfg.seed, pathlib.Path(d), run_evals=False, on_eval=on_eval)
+            else:
+                ev = build_eval_env(cfg)
+                train_run(env, cfg.ppo, cfg.seed, pathlib.Path(d), eval_env=ev, on_eval=on_eval)
         finally:
             if tracing:
                 jax.profiler.stop_trace()
-    return float(got[-1])  # second epoch: compiled already
+    return float(got[-1])  # second epoch: compiled already (the trainer's step-0 entry: eval)
 
 
 def encoder_sps(cfg, encoder, num_envs: int, iters: int) -> float:
@@ -106,6 +113,12 @@ def main(argv: list[str] | None = None) -> int:
         help="PPO updates (batch x minibatches x unroll env steps each) per timed epoch",
     )
     ap.add_argument(
+        "--impl",
+        default="trainer",
+        choices=("trainer", "brax"),
+        help="the PPO loop: ag2jax.rl.loop (what train uses) or brax's ppo.train (former)",
+    )
+    ap.add_argument(
         "--no-oracle",
         action="store_true",
         help="skip the oracle-reward PPO run (saves its compile; visual/oracle is then NaN)",
@@ -151,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis_env = build_env(cfg.replace(reward="shaped"), encoder)
         caster = bench.reward_caster(vis_env)
-        vis = ppo_sps(vis_env, cfg, a.trace if not rows else None)
+        vis = ppo_sps(vis_env, cfg, a.trace if not rows else None, a.impl)
         enc = encoder_sps(cfg, encoder, n, 3 if a.quick else 10)
         print(
             f"envs {n:5d} ({caster} caster): "
@@ -166,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
                 "image_size": a.image_size,
                 "depth": encoder[1].depth,
                 "caster": caster,
+                "impl": a.impl,
                 "visual_sps": vis,
                 "oracle_sps": float("nan"),
                 "encoder_only_sps": enc,
@@ -179,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
         # after every measurement: a call cut short keeps what it measured
         write_rows(stem, device, rows)
     for row, cfg in zip(rows, cfgs) if not a.no_oracle else ():
-        ora = ppo_sps(build_env(cfg.replace(reward="oracle")), cfg)
+        ora = ppo_sps(build_env(cfg.replace(reward="oracle")), cfg, impl=a.impl)
         row.update(oracle_sps=ora, visual_over_oracle=row["visual_sps"] / ora)
         write_rows(stem, device, rows)
     print("\n" + markdown(rows) + "\n(goal: visual / encoder >= 0.7 on an H100)")

@@ -112,15 +112,24 @@ def test_oracle_ppo_improves_success(tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_after_kill_reaches_same_steps(tmp_path):
+def test_resume_after_kill_matches_uninterrupted_run(tmp_path):
+    """Killed after its first checkpoint, then resumed: the checkpoints hold the whole training
+    state (Adam moments, keys), so the run ends with the same parameters as an uninterrupted
+    one, bit for bit (each epoch is 3 PPO updates = 300 steps per env = 4 whole episodes, and
+    the env restarts every episode from its fixed start state). The metrics row of the killed
+    epoch, checkpointed but not yet logged, is logged from the checkpoint."""
+    import csv
+
     from ag2jax import api
     from ag2jax.rl.ppo import list_checkpoints
 
-    cfg = load_config(
-        "pull_drawer",
-        "cpu",
-        {**ORACLE, "out_dir": str(tmp_path), "num_timesteps": 24000, "num_checkpoints": 3},
+    over = {**ORACLE, "num_timesteps": 14400, "num_checkpoints": 3}
+    whole = api.train(
+        load_config("pull_drawer", "cpu", {**over, "out_dir": str(tmp_path / "a")}),
+        log=lambda m: None,
     )
+    cfg = load_config("pull_drawer", "cpu", {**over, "out_dir": str(tmp_path / "b")})
+    assert cfg.ppo.steps_per_epoch == 4800
 
     class Killed(RuntimeError):
         pass
@@ -130,17 +139,54 @@ def test_resume_after_kill_reaches_same_steps(tmp_path):
 
     with pytest.raises(Killed):
         api.train(cfg, log=lambda m: None, on_checkpoint=kill)
-    run = tmp_path / "pull_drawer-front-s0-oracle"
-    assert [s for s, _ in list_checkpoints(run)] == [8000]
+    run = tmp_path / "b" / "pull_drawer-front-s0-oracle"
+    assert [s for s, _ in list_checkpoints(run)] == [4800]
     assert not (run / "summary.json").exists()
-    res = api.train(resume=run, log=lambda m: None)
-    assert res.run_dir == run
-    assert [s for s, _ in list_checkpoints(run)] == [8000, 16000, 24000]
-    assert res.summary["steps"] == 24000 and (run / "summary.json").is_file()
-    import csv
+    said = []
+    res = api.train(resume=run, log=said.append)
+    assert res.run_dir == run and any("from step 4800" in m for m in said)
+    assert [s for s, _ in list_checkpoints(run)] == [4800, 9600, 14400]
+    assert res.summary["steps"] == 14400 and (run / "summary.json").is_file()
+    for a, b in zip(jax.tree.leaves(whole.params), jax.tree.leaves(res.params), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    rows = {
+        r: list(csv.DictReader((d / "metrics.csv").open()))
+        for r, d in (("whole", whole.run_dir), ("resumed", run))
+    }
+    assert [int(float(r["step"])) for r in rows["resumed"]] == [0, 4800, 9600, 14400]
+    for key in ("reward", "train_success", "success"):
+        assert [r[key] for r in rows["resumed"]] == [r[key] for r in rows["whole"]], key
 
-    steps = [int(float(r["step"])) for r in csv.DictReader((run / "metrics.csv").open())]
-    assert steps == [0, 8000, 16000, 24000]
+
+@pytest.mark.slow
+def test_train_runs_trains_a_tasks_runs_in_one_program(tmp_path):
+    """Two runs of a task (other seed and camera) in one vmapped program: each gets the run
+    directory ``train`` writes, with checkpoints holding its own whole training state."""
+    from ag2jax import train_runs
+    from ag2jax.rl import loop, trainer_checkpoint
+    from ag2jax.rl.ppo import list_checkpoints
+
+    base = {**TINY, "reward": "oracle", "out_dir": str(tmp_path)}
+    cfgs = [
+        load_config("pull_drawer", "cpu", {**base, "seed": s, "camera": c})
+        for s, c in ((0, "front"), (1, "left"))
+    ]
+    results = train_runs(cfgs, log=lambda m: None)
+    assert [r.run_dir.name for r in results] == [
+        "pull_drawer-front-s0-oracle",
+        "pull_drawer-left-s1-oracle",
+    ]
+    for r in results:
+        _artefacts(r.run_dir)
+        assert [m["step"] for m in r.metrics] == [0, 800, 1600]
+        ckpts = list_checkpoints(r.run_dir)
+        assert [s for s, _ in ckpts] == [800, 1600]
+        meta = trainer_checkpoint.read_meta(loop.state_file(ckpts[-1][1]))
+        assert meta["env_steps"] == 1600 and "eval/episode_final_success" in meta["metrics"]
+    a, b = (jax.tree.leaves(r.params) for r in results)
+    assert any(not np.array_equal(x, y) for x, y in zip(a, b, strict=True))  # other seeds
+    with pytest.raises(ValueError, match="differs from config 0 in 'reward'"):
+        train_runs([cfgs[0], load_config("pull_drawer", "cpu", {**base, "reward": "similarity"})])
 
 
 def test_bad_inputs(tmp_path):

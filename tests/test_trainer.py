@@ -94,9 +94,22 @@ def test_resume_continues_bitwise(setup, tmp_path):
 
 class PointMass(Env):
     """Reach a random 2-D target: the ProxyEnv contract the training wrapper reads
-    (``info['step']`` / ``['truncation']``, ``metrics['success']`` latched, done at T)."""
+    (``info['step']`` / ``['truncation']``, ``metrics['success']`` latched, done at T), and
+    reward inputs as a task env's: a per-run target ``offset`` and a shared reward ``scale``."""
 
     episode_length = 10
+
+    def __init__(self, offset=(0.0, 0.0), scale=1.0):
+        self.offset, self.scale = jnp.asarray(offset, jnp.float32), jnp.asarray(scale, jnp.float32)
+
+    def reward_inputs(self):
+        return {"offset": self.offset}, {"scale": self.scale}
+
+    def bind_reward(self, per_run, shared):
+        return PointMass(per_run["offset"], shared["scale"])
+
+    def structure(self):
+        return ("PointMass",)
 
     @property
     def observation_size(self) -> int:
@@ -116,7 +129,7 @@ class PointMass(Env):
         return State(None, obs, reward, done, {"success": success}, info)
 
     def reset(self, rng):
-        goal = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0)
+        goal = jax.random.uniform(rng, (2,), minval=-1.0, maxval=1.0) + self.offset
         z = jnp.zeros(())
         return self._state(jnp.zeros(2), goal, jnp.zeros((), jnp.int32), z, z, z)
 
@@ -127,7 +140,7 @@ class PointMass(Env):
         success = jnp.maximum(i["success"], (dist < 0.2).astype(jnp.float32))
         step = i["step"] + 1
         done = (step >= self.episode_length).astype(jnp.float32)
-        return self._state(pos, i["goal"], step, success, -dist, done)
+        return self._state(pos, i["goal"], step, success, -self.scale * dist, done)
 
 
 def test_two_runs_share_one_vmapped_program(setup):
@@ -148,5 +161,60 @@ def test_two_runs_share_one_vmapped_program(setup):
 
 
 def test_compiled_epoch_has_no_host_callback(setup):
-    text = setup["epoch"].lower(setup["s0"]).as_text()
+    epoch = setup["epoch"]
+    text = epoch.compiled.lower(setup["s0"], *epoch.own).as_text()
     assert "callback" not in text.lower()
+
+
+def test_runs_with_other_reward_inputs_share_one_program(setup):
+    """Runs that differ only in their reward's inputs (a task's seeds, cameras, goals and
+    encoder weights) run one compiled epoch, as single runs and as a vmapped pair, and each
+    run trains on its own inputs (the template's never leak in)."""
+    from ag2jax.rl import loop, trainer
+
+    cfg = setup["cfg"]
+    envs = [PointMass((0.0, 0.0)), PointMass((0.5, -0.5))]
+    (template, epoch, _), second = (loop.programs(e, e, cfg) for e in envs)
+    assert second[0] is template and second[1] is epoch
+    inputs = [trainer.reward_inputs(e) for e in envs]
+    singles = []
+    for seed, inp in enumerate(inputs):
+        singles.append(epoch(trainer.init(template, cfg, seed, inp), inp))
+    assert epoch.compiled._cache_size() == 1  # two runs, one compile
+    own, _ = trainer.jit_epoch(envs[1], cfg)(trainer.init(envs[1], cfg, 1))
+    _assert_same(singles[1][0].params, own.params)  # = run 1 on a program of its own
+    goals = [s.env_state.info["goal"] for s, _ in singles]
+    assert float(jnp.abs(jnp.mean(goals[1] - goals[0]))) > 0.1  # other inputs, other task
+
+    pair_in = (trainer.stack_inputs([i[0] for i in inputs]), inputs[0][1])
+    pair = trainer.jit_epoch(template, cfg, runs=True)
+    out, m = pair(trainer.init_runs(template, cfg, [0, 1], pair_in), pair_in)
+    for i, (single, ms) in enumerate(singles):
+        _assert_same(trainer.unstack(out, i).params, single.params, atol=1e-5)
+        np.testing.assert_allclose(m["episode/sum_reward"][i], ms["episode/sum_reward"], rtol=1e-5)
+
+
+def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
+    """A visual reward bound to another run's inputs (camera pose, goal embedding, encoder
+    weights) computes that run's start similarity, in one compiled function for both runs;
+    runs of other cameras and goals have one env structure."""
+    from ag2jax.api import build_env
+    from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder
+
+    ecfg = EncoderConfig(depth=18, embed_dim=16, dtype="float32")
+    save_encoder(tmp_path / "enc", init_encoder(ecfg, jax.random.PRNGKey(0), 16), ecfg)
+    encoder = load_encoder(tmp_path / "enc")
+    over = {**SMALL, "reward": "shaped", "encoder": str(tmp_path / "enc"), "image_size": 16}
+    front, left = (
+        load_config("pull_drawer", "cpu", {**over, "camera": c}) for c in ("front", "left")
+    )
+    goal = np.random.default_rng(0).integers(0, 255, (16, 16, 3), dtype=np.uint8)
+    env_f, env_l = build_env(front, encoder), build_env(left, encoder, goal)
+    assert env_f.structure() == env_l.structure()
+    beta = jax.jit(lambda p, s: env_f.bind_reward(p, s)._start_info0["beta"])
+    b_left = float(beta(*env_l.reward_inputs()))
+    b_front = float(beta(*env_f.reward_inputs()))
+    assert beta._cache_size() == 1
+    np.testing.assert_allclose(b_left, float(env_l._start_info0["beta"]), rtol=1e-5)
+    assert abs(b_left - b_front) > 1e-4

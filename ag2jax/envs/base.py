@@ -15,6 +15,7 @@ the env under construction). The default is :class:`OracleReward`.
 from __future__ import annotations
 
 import abc
+import copy
 import functools
 from collections.abc import Callable
 from typing import Protocol
@@ -30,13 +31,25 @@ from ag2jax.render.raycast import RayRenderer, RenderConfig
 
 
 class RewardFn(Protocol):
-    """Pluggable reward. ``reset`` returns extra info entries; ``__call__`` the step reward."""
+    """Pluggable reward. ``reset`` returns extra info entries; ``__call__`` the step reward.
+
+    ``inputs()`` = (per-run, shared) pytrees of the arrays a compiled training program takes
+    as arguments rather than constants (a visual reward's camera pose and goal embedding;
+    its encoder weights), ``bind(per_run, shared)`` the same reward on those (traced) arrays,
+    and ``structure()`` a hashable key: two rewards of equal key give the same program.
+    """
 
     def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]: ...
 
     def __call__(
         self, env: TaskEnv, data: mjx.Data, info: dict[str, jax.Array]
     ) -> tuple[jax.Array, dict[str, jax.Array]]: ...
+
+    def inputs(self) -> tuple[dict, dict]: ...
+
+    def bind(self, per_run: dict, shared: dict) -> RewardFn: ...
+
+    def structure(self) -> tuple: ...
 
 
 class OracleReward:
@@ -54,6 +67,15 @@ class OracleReward:
 
     def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]:
         return {}
+
+    def inputs(self) -> tuple[dict, dict]:
+        return {}, {}
+
+    def bind(self, per_run: dict, shared: dict) -> OracleReward:
+        return self
+
+    def structure(self) -> tuple:
+        return ("oracle", self.reach_weight, self.reach_scale)
 
     def __call__(self, env: TaskEnv, data: mjx.Data, info: dict[str, jax.Array]):
         d = jnp.min(jnp.linalg.norm(env.attach_world(data) - env.proxy_pos(data)[None], axis=-1))
@@ -89,6 +111,26 @@ class TaskEnv(Env):
     @property
     def reward_fn(self) -> RewardFn:
         return self._reward_fn
+
+    def reward_inputs(self) -> tuple[dict, dict]:
+        """The reward's (per-run, shared) input arrays (``RewardFn.inputs``)."""
+        return self._reward_fn.inputs()
+
+    def bind_reward(self, per_run: dict, shared: dict) -> TaskEnv:
+        """This env with its reward on (traced) inputs, e.g. inside a jitted training program;
+        the start state's reward entries are recomputed from them here, at the caller's trace
+        level (once per program call, not per step)."""
+        env = copy.copy(self)
+        env.__dict__.pop("_start_info0", None)
+        env._reward_fn = self._reward_fn.bind(per_run, shared)
+        env._start_info0  # noqa: B018  (computed now, outside the caller's loops)
+        return env
+
+    def structure(self) -> tuple:
+        """Hashable key of what the env's compiled step depends on besides its reward inputs:
+        equal keys (e.g. one task's runs of different seeds, cameras and goals) share one
+        compiled training program."""
+        return (type(self).__name__, self.task, self.config, self._reward_fn.structure())
 
     @property
     def backend(self) -> str:

@@ -48,13 +48,17 @@ def ray_directions(
     return d / jnp.linalg.norm(d, axis=-1, keepdims=True)
 
 
+def pose_rays(
+    pos: ArrayLike, lookat: ArrayLike, fovy_deg: ArrayLike, height: int, width: int
+) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
+    """(origin [3], directions [H*W, 3], forward [3]) of a camera pose; jit-able in the pose
+    (a camera that is an input of a compiled program)."""
+    f, _, _ = camera_basis(pos, lookat)
+    return jnp.asarray(pos, jnp.float32), ray_directions(pos, lookat, fovy_deg, height, width), f
+
+
 def camera_rays(
     cam: Camera, height: int, width: int
 ) -> tuple[jnp.ndarray, jnp.ndarray, jnp.ndarray]:
     """(origin [3], directions [H*W, 3], forward [3]) for a fixed `Camera`."""
-    f, _, _ = camera_basis(cam.pos, cam.lookat)
-    return (
-        jnp.asarray(cam.pos, jnp.float32),
-        ray_directions(cam.pos, cam.lookat, cam.fovy, height, width),
-        f,
-    )
+    return pose_rays(cam.pos, cam.lookat, cam.fovy, height, width)

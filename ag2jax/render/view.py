@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from ag2jax.render.camera import camera_rays
+from ag2jax.render.camera import pose_rays
 from ag2jax.render.primitives import FusedCaster, static_geoms
 from ag2jax.tasks.config import Camera
 
@@ -36,16 +36,29 @@ class CameraView:
     ``num_static`` / ``num_moving``: the geoms cast once per view / every frame. Without a
     static layer (``renderer.static_layer`` off: the ``mjx`` caster, or a scene swapped in by
     ``with_arrays``) ``num_static`` is 0 and every frame casts all geoms. The static layer comes
-    from the MuJoCo model, so a view can be built inside ``jit`` too.
+    from the MuJoCo model, so a view can be built inside ``jit`` too, also of a pose given as
+    traced arrays (``pose=(pos, lookat, fovy)`` instead of ``cam``: a camera that is an input
+    of the compiled program; its static layer is then cast where the view is built, once per
+    call of that program when built outside its loops).
     """
 
-    def __init__(self, renderer: RayRenderer, cam: Camera):
+    def __init__(
+        self,
+        renderer: RayRenderer,
+        cam: Camera | None,
+        pose: tuple[jax.Array, jax.Array, jax.Array] | None = None,
+    ):
+        if (cam is None) == (pose is None):
+            raise ValueError("CameraView needs exactly one of a Camera and a pose")
         self.renderer, self.camera = renderer, cam
         cfg = renderer.cfg
         self.num_static, self.num_moving = 0, len(renderer.geom_ids)
         self._moving: FusedCaster | None = None
+        pos, lookat, fovy = pose if cam is None else (cam.pos, cam.lookat, cam.fovy)
         with jax.ensure_compile_time_eval():
-            self._origin, self._dirs, self._fwd = camera_rays(cam, cfg.height, cfg.width)
+            self._origin, self._dirs, self._fwd = pose_rays(
+                pos, lookat, fovy, cfg.height, cfg.width
+            )
             if renderer.static_layer:
                 self._cast_static_layer(renderer)
 

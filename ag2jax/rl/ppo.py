@@ -1,4 +1,7 @@
-"""brax PPO on the proxy env with the visual reward: training loop glue and checkpoints.
+"""brax PPO glue: the policy/value network factory, checkpoint listing and loading, and
+``run_ppo``, brax's own data-parallel ``ppo.train`` loop. ``ag2jax.train`` trains with
+``ag2jax.rl.loop`` (the explicit-state trainer); ``run_ppo`` serves runs over several local
+devices and the ``--impl brax`` comparison of ``benchmarks/train_throughput.py``.
 
 ``run_ppo`` calls ``brax.training.agents.ppo.train`` with :func:`wrap_for_training` and splits
 training into ``num_checkpoints`` epochs; after each epoch brax's ``policy_params_fn`` hook

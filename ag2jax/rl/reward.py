@@ -27,6 +27,7 @@ and by :func:`make_reward`, the one constructor of rewards.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from typing import Any
 
@@ -39,6 +40,7 @@ from ag2jax.config import check_reward_mode
 from ag2jax.envs.base import OracleReward, RewardBuilder, RewardFn, TaskEnv
 from ag2jax.render.goal import render_goal
 from ag2jax.render.raycast import RenderConfig
+from ag2jax.render.view import CameraView
 from ag2jax.vision.resnet import EncoderConfig, embed
 
 VISUAL_MODES = ("shaped", "similarity")
@@ -91,6 +93,34 @@ class VisualReward:
         self.variables, self.encoder_cfg = variables, encoder_cfg
         self.z_goal = jnp.asarray(z_goal, jnp.float32)
         self.eps = max(_BETA_EPS, _BETA_REL_EPS * float(jnp.linalg.norm(self.z_goal)))
+        self.view = renderer.view(camera)
+
+    def inputs(self) -> tuple[dict, dict]:
+        """Per run: the camera pose, the goal embedding and its |beta| floor; shared: the
+        encoder's variables. A compiled training program takes them as arguments, so every
+        (seed, camera, goal) run of a task and every encoder of one architecture reuse it."""
+        c = self.camera
+        per_run = {
+            "pos": jnp.asarray(c.pos, jnp.float32),
+            "lookat": jnp.asarray(c.lookat, jnp.float32),
+            "fovy": jnp.asarray(c.fovy, jnp.float32),
+            "z_goal": self.z_goal,
+            "eps": jnp.asarray(self.eps, jnp.float32),
+        }
+        return per_run, {"variables": self.variables}
+
+    def bind(self, per_run: dict, shared: dict) -> VisualReward:
+        """This reward on (traced) ``inputs()``-shaped arrays; the camera's view (its static
+        layer) is built here, where the caller binds (once per program call)."""
+        rf = copy.copy(self)
+        rf.variables, rf.z_goal, rf.eps = shared["variables"], per_run["z_goal"], per_run["eps"]
+        pose = (per_run["pos"], per_run["lookat"], per_run["fovy"])
+        rf.view = CameraView(self.renderer, None, pose=pose)
+        return rf
+
+    def structure(self) -> tuple:
+        """What the compiled reward depends on besides ``inputs()``."""
+        return ("visual", self.mode, self.alpha, self.renderer.cfg, self.encoder_cfg)
 
     def embed_frame(self, rgb: jax.Array) -> jax.Array:
         """uint8 [H, W, 3] -> z [K] (``embed`` wants a batch; vmap batches it further)."""
@@ -98,7 +128,7 @@ class VisualReward:
 
     def similarity(self, data: mjx.Data) -> jax.Array:
         """S = -||f(render(data)) - z_g||_2 for one env."""
-        z = self.embed_frame(self.renderer.render(data, self.camera).rgb)
+        z = self.embed_frame(self.view.render(data).rgb)
         return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
 
     def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]:

@@ -18,6 +18,14 @@ persistent compilation cache can store the compiled epoch), the metrics come bac
 did; ``training/*``: brax's loss metrics averaged over the epoch), and several runs (seeds)
 share one program: ``jax.vmap(epoch)`` over :func:`stack`-ed states (:func:`jit_epoch` with
 ``runs=True``). Checkpoints (every field but the env state): ``ag2jax.rl.trainer_checkpoint``.
+
+The reward's arrays are arguments of the compiled programs, not constants: ``init`` and
+``epoch`` take the env's ``reward_inputs()`` = (per_run, shared) (a visual reward's camera
+pose and goal embedding; its encoder weights) and bind them inside (``env.bind_reward``).
+So the program depends only on ``env.structure()`` and the config: one task's runs of any
+seed, camera or goal, with any encoder of one architecture, run one executable (vmapped over
+runs: per-run inputs stacked, shared ones broadcast), and the persistent compilation cache
+serves it to later processes.
 """
 
 from __future__ import annotations
@@ -37,11 +45,13 @@ from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
 
 from ag2jax.config import PPOConfig
+from ag2jax.rl.episode_metrics import episode_means, episode_sums, training_means
 from ag2jax.rl.ppo import network_factory
 from ag2jax.rl.wrappers import AutoResetTrainingWrapper, wrap_for_training
 
 Metrics = dict[str, jax.Array]
-EpochFn = Callable[["TrainState"], tuple["TrainState", Metrics]]
+Inputs = tuple[dict, dict]  # a reward's (per_run, shared) arrays: ``env.reward_inputs()``
+EpochFn = Callable[..., tuple["TrainState", Metrics]]
 # what the unroll keeps of the wrapper's info (brax's extra_fields without bootstrap_on_timeout)
 _EXTRA_FIELDS = ("truncation", "episode_metrics", "episode_done")
 
@@ -92,29 +102,51 @@ def make_optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
     return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
 
 
-def init(env: Env, cfg: PPOConfig, seed: int) -> TrainState:
+def reward_inputs(env: Env) -> Inputs:
+    """``env.reward_inputs()``; an env without reward inputs has none: ({}, {})."""
+    return env.reward_inputs() if hasattr(env, "reward_inputs") else ({}, {})
+
+
+def bind(env: Env, inputs: Inputs) -> Env:
+    """``env`` with its reward on ``inputs`` (``env.bind_reward``; envs without: unchanged)."""
+    return env.bind_reward(*inputs) if hasattr(env, "bind_reward") else env
+
+
+def stack_inputs(per_run: Sequence[dict]) -> dict:
+    """Per-run reward inputs of several runs stacked on a leading run axis."""
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *per_run)
+
+
+def init(env: Env, cfg: PPOConfig, seed: int, inputs: Inputs | None = None) -> TrainState:
     """The state before training: brax's ``ppo.train(seed=seed)`` initial state, key by key
-    (one process, one device): params, an empty normaliser, fresh Adam, reset envs."""
-    return _jit_init(env, cfg, runs=False)(jnp.int32(seed))
+    (one process, one device): params, an empty normaliser, fresh Adam, reset envs.
+    ``inputs``: the reward's inputs (default: ``env``'s own)."""
+    per_run, shared = inputs or reward_inputs(env)
+    return _jit_init(env, cfg, runs=False)(jnp.int32(seed), per_run, shared)
 
 
-def init_runs(env: Env, cfg: PPOConfig, seeds: Sequence[int]) -> TrainState:
+def init_runs(
+    env: Env, cfg: PPOConfig, seeds: Sequence[int], inputs: Inputs | None = None
+) -> TrainState:
     """``init`` of every seed, stacked on a leading run axis (one vmapped program), for
-    ``jit_epoch(..., runs=True)``."""
-    return _jit_init(env, cfg, runs=True)(jnp.asarray(seeds, jnp.int32))
+    ``jit_epoch(..., runs=True)``. ``inputs``: per-run inputs stacked (:func:`stack_inputs`)
+    and the shared ones (default: ``env``'s own for every run)."""
+    seeds = jnp.asarray(seeds, jnp.int32)
+    per_run, shared = inputs or _broadcast(reward_inputs(env), len(seeds))
+    return _jit_init(env, cfg, runs=True)(seeds, per_run, shared)
 
 
 @functools.lru_cache(maxsize=8)
-def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[[jax.Array], TrainState]:
-    env = training_env(env)
-    net = make_network(env, cfg)
+def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[..., TrainState]:
+    net = make_network(training_env(env), cfg)
 
-    def init_one(seed: jax.Array) -> TrainState:
+    def init_one(seed: jax.Array, per_run: dict, shared: dict) -> TrainState:
+        benv = training_env(bind(env, (per_run, shared)))
         global_key, local_key = jax.random.split(jax.random.PRNGKey(seed))
         local_key = jax.random.fold_in(local_key, 0)  # brax: jax.process_index()
         local_key, key_env, _ = jax.random.split(local_key, 3)  # the third: brax's eval key
         key_policy, key_value = jax.random.split(global_key)
-        env_state = env.reset(jax.random.split(key_env, cfg.num_envs))
+        env_state = benv.reset(jax.random.split(key_env, cfg.num_envs))
         params = ppo_losses.PPONetworkParams(
             policy=net.policy_network.init(key_policy), value=net.value_network.init(key_value)
         )
@@ -129,7 +161,7 @@ def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[[jax.Array], Tra
         )
         return _strip_weak_type(state)
 
-    return jax.jit(jax.vmap(init_one) if runs else init_one)
+    return jax.jit(jax.vmap(init_one, in_axes=(0, 0, None)) if runs else init_one)
 
 
 def stack(states: Sequence[TrainState]) -> TrainState:
@@ -143,13 +175,13 @@ def unstack(state: TrainState, run: int) -> TrainState:
 
 
 def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
-    """``epoch(state) -> (state, metrics)``: ``cfg.updates_per_epoch`` PPO iterations.
+    """``epoch(state, per_run, shared) -> (state, metrics)``: ``cfg.updates_per_epoch`` PPO
+    iterations on ``env`` with its reward bound to the given inputs.
 
-    Pure and un-jitted: ``jax.jit(epoch)`` for one run, ``jax.jit(jax.vmap(epoch))`` for
-    stacked runs (:func:`jit_epoch`). ``metrics``: float32 scalars (per run under vmap).
+    Pure and un-jitted: :func:`jit_epoch` jits it (vmapped over runs: ``in_axes=(0, 0,
+    None)``). ``metrics``: float32 scalars (per run under vmap).
     """
-    env = training_env(env)
-    net = make_network(env, cfg)
+    net = make_network(training_env(env), cfg)
     make_policy = ppo_networks.make_inference_fn(net)
     loss_fn = functools.partial(
         ppo_losses.compute_ppo_loss,
@@ -191,7 +223,7 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
         )
         return (optimizer_state, params, key), metrics
 
-    def training_step(carry, _):
+    def training_step(carry, _, benv: Env):
         s, key = carry
         key_sgd, key_generate_unroll, new_key = jax.random.split(key, 3)
         policy = make_policy(s.inference_params)
@@ -200,7 +232,7 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
             env_state, k = c
             k, next_k = jax.random.split(k)
             env_state, data = acting.generate_unroll(
-                env, env_state, policy, k, cfg.unroll_length, extra_fields=_EXTRA_FIELDS
+                benv, env_state, policy, k, cfg.unroll_length, extra_fields=_EXTRA_FIELDS
             )
             return (env_state, next_k), data
 
@@ -224,25 +256,53 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
             env_state=env_state,
             env_steps=s.env_steps + cfg.steps_per_update,
         )
-        return (s, new_key), (loss_metrics, _episode_sums(data.extras["state_extras"]))
+        return (s, new_key), (loss_metrics, episode_sums(data.extras["state_extras"]))
 
-    def epoch(state: TrainState) -> tuple[TrainState, Metrics]:
+    def epoch(state: TrainState, per_run: dict, shared: dict) -> tuple[TrainState, Metrics]:
+        benv = training_env(bind(env, (per_run, shared)))
         epoch_key, next_key = jax.random.split(state.key)
         key = jax.random.split(epoch_key, 1)[0]  # brax: one key per local device
         (state, _), (loss_metrics, sums) = jax.lax.scan(
-            training_step, (state, key), (), length=cfg.updates_per_epoch
+            functools.partial(training_step, benv=benv),
+            (state, key),
+            (),
+            length=cfg.updates_per_epoch,
         )
         state = _strip_weak_type(state.replace(key=next_key))
-        return state, {**_episode_means(sums), **_training_means(loss_metrics)}
+        return state, {**episode_means(sums), **training_means(loss_metrics)}
 
     return epoch
 
 
-def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = False) -> EpochFn:
-    """:func:`make_epoch` jitted; ``runs=True``: vmapped over a leading run axis of the state
-    (and of the metrics). ``donate=True`` donates the input state (not on CPU: XLA warns)."""
-    epoch = make_epoch(env, cfg)
-    return jax.jit(jax.vmap(epoch) if runs else epoch, donate_argnums=(0,) if donate else ())
+class Epoch:
+    """:func:`make_epoch` jitted: ``epoch(state, inputs=None) -> (state, metrics)``.
+
+    ``inputs`` = (per_run, shared) reward inputs, default ``env``'s own (broadcast over the run
+    axis for ``runs=True``, where per-run inputs are otherwise stacked). ``compiled`` is the
+    jitted function (``compiled._cache_size()`` counts its compilations).
+    """
+
+    def __init__(self, env: Env, cfg: PPOConfig, runs: bool, donate: bool):
+        epoch = make_epoch(env, cfg)
+        self.runs, self.own = runs, reward_inputs(env)
+        self.compiled = jax.jit(
+            jax.vmap(epoch, in_axes=(0, 0, None)) if runs else epoch,
+            donate_argnums=(0,) if donate else (),
+        )
+
+    def __call__(
+        self, state: TrainState, inputs: Inputs | None = None
+    ) -> tuple[TrainState, Metrics]:
+        if inputs is None:
+            inputs = _broadcast(self.own, state.key.shape[0]) if self.runs else self.own
+        return self.compiled(state, *inputs)
+
+
+def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = False) -> Epoch:
+    """The jitted epoch (:class:`Epoch`); ``runs=True``: vmapped over a leading run axis of
+    the state (and of the metrics and per-run inputs). ``donate=True`` donates the input
+    state (not on CPU: XLA warns)."""
+    return Epoch(env, cfg, runs, donate)
 
 
 def make_policy(env: Env, cfg: PPOConfig) -> Callable[..., types.Policy]:
@@ -255,32 +315,12 @@ def _identity(x, _):
     return x
 
 
+def _broadcast(inputs: Inputs, runs: int) -> Inputs:
+    per_run, shared = inputs
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *jnp.shape(x))), per_run), shared
+
+
 def _strip_weak_type(tree):
     """Leaves as arrays of their dtype without weak type (brax's ``_strip_weak_type``): the
     epoch's output then has its input's types, so it compiles once."""
     return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), tree)
-
-
-def _episode_sums(extras: dict) -> dict[str, jax.Array]:
-    """Sums of every episode metric over the episodes finished in one unroll batch, and their
-    count (brax's ``EpisodeMetricsLogger``: ``*_per_step`` metrics divided by the length)."""
-    done = extras["episode_done"]
-    em = extras["episode_metrics"]
-    out = {"count": jnp.sum(done)}
-    for name, v in em.items():
-        v = v / (em["length"] + 1e-8) if name.endswith("_per_step") else v
-        out[name] = jnp.sum(v * done)
-    return out
-
-
-def _episode_means(sums: dict[str, jax.Array]) -> Metrics:
-    n = jnp.sum(sums["count"])
-    out = {"episode/count": n.astype(jnp.float32)}
-    for name, v in sums.items():
-        if name != "count":
-            out[f"episode/{name}"] = jnp.where(n > 0, jnp.sum(v) / jnp.maximum(n, 1), jnp.nan)
-    return out
-
-
-def _training_means(loss_metrics: dict[str, jax.Array]) -> Metrics:
-    return {f"training/{k}": jnp.mean(v) for k, v in loss_metrics.items()}

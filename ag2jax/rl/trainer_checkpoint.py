@@ -30,13 +30,20 @@ FORMAT = "ag2jax.trainer/1"
 _FIELDS = ("normalizer_params", "params", "optimizer_state", "key", "env_steps")
 
 
-def save(path: str | pathlib.Path, state: trainer.TrainState, cfg: PPOConfig | None = None) -> None:
+def save(
+    path: str | pathlib.Path,
+    state: trainer.TrainState,
+    cfg: PPOConfig | None = None,
+    metrics: dict[str, float] | None = None,
+) -> None:
     """Writes ``state`` (all but ``env_state``) to ``path`` atomically (a temporary file, then
-    a rename). ``cfg`` is stored alongside for reference (``read_meta``), never checked."""
+    a rename). ``cfg`` and the epoch's ``metrics`` are stored alongside (``read_meta``)."""
     path = pathlib.Path(path)
-    meta = {"format": FORMAT, "env_steps": _env_steps(state.env_steps)}
+    meta: dict[str, Any] = {"format": FORMAT, "env_steps": _env_steps(state.env_steps)}
     if cfg is not None:
         meta["ppo"] = {k: getattr(cfg, k) for k in cfg.__dataclass_fields__}
+    if metrics is not None:
+        meta["metrics"] = {k: float(v) for k, v in metrics.items()}
     blob = {
         "meta": json.dumps(meta),
         "state": {f: serialization.to_state_dict(getattr(state, f)) for f in _FIELDS},
@@ -47,7 +54,8 @@ def save(path: str | pathlib.Path, state: trainer.TrainState, cfg: PPOConfig | N
 
 
 def read_meta(path: str | pathlib.Path) -> dict[str, Any]:
-    """The checkpoint's ``meta`` entry: ``format``, ``env_steps`` (per run) and ``ppo``."""
+    """The checkpoint's ``meta`` entry: ``format``, ``env_steps`` (per run), ``ppo`` and
+    ``metrics`` (when saved with them)."""
     return json.loads(_read(path)["meta"])
 
 
