@@ -1,0 +1,196 @@
+"""The loop that fills Table I's store (`ag2jax.eval.cells`) with the missing cells of the
+rows of `ag2jax.eval.table1_rows`, one ``ag2jax.train`` run per cell (two rows that measure
+the same run share it).
+
+:func:`plan` splits the requested cells into stored ones (each checked to have measured the
+requested config) and runs to make; :func:`run_table` makes them in order within a time
+budget, storing each run's cells as it finishes; :func:`train_run` is the one call of
+``ag2jax.train``. Rows never mix: before a cell is stored, the run's own ``config.json`` must
+measure the planned config (same hash) and its summary must be of the row's method
+(`ag2jax.eval.tables.method_of`), so a Franka or similarity run cannot land in "Ours".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from ag2jax.eval.cells import CellKey, Store, config_hash, config_record, make_cell, run_curve
+from ag2jax.eval.table1_rows import Row, siblings
+
+
+# ----------------------------------------------------------------------------- planning
+@dataclasses.dataclass
+class Run:
+    """One training run to make: the requested cells it measures, its config and hash."""
+
+    keys: list[CellKey]
+    row: Row
+    cfg: Any
+    record: dict[str, Any]
+
+    @property
+    def hash(self) -> str:
+        return config_hash(self.record)
+
+
+def plan(
+    store: Store,
+    rows: Sequence[Row],
+    tasks: Sequence[str],
+    cameras: Sequence[str],
+    seeds: Sequence[int],
+    make_config: Callable[[Row, CellKey], Any],
+    log: Callable[[str], None] = print,
+) -> tuple[list[dict[str, Any]], list[Run]]:
+    """(stored cells, runs to make) of the requested cells, camera-major then seed, task and
+    row (so a budget cut short still covers every row on the first camera). A stored cell of
+    another config is a ValueError (:func:`ag2jax.eval.cells.check_same_config`), raised
+    before anything is trained, saying how many cells differ; stored cells that only lack
+    fields added to the code since (at their neutral value) are accepted, saying so."""
+    from ag2jax.eval.cells import check_same_config
+
+    done, todo, bad, added = [], {}, [], set()
+    for cam in cameras:
+        for seed in seeds:
+            for task in tasks:
+                for row in rows:
+                    key = CellKey(row.key, task, cam, seed)
+                    cfg = make_config(row, key)
+                    record = config_record(cfg, row.encoder)
+                    cell = store.read(key)
+                    if cell is None:
+                        run = todo.setdefault(config_hash(record), Run([], row, cfg, record))
+                        run.keys.append(key)
+                        continue
+                    try:
+                        added.update(check_same_config(cell, record, str(store.path(key))))
+                        done.append(cell)
+                    except ValueError as e:
+                        bad.append(str(e))
+    if bad:
+        more = f" (and {len(bad) - 1} more such cells)" if len(bad) > 1 else ""
+        raise ValueError(bad[0] + more)
+    if added:
+        log(
+            f"[table1] note: stored cells measured before the field(s) {', '.join(sorted(added))} "
+            "existed (requested at their neutral value) are kept as measuring the same config"
+        )
+    return done, list(todo.values())
+
+
+# ----------------------------------------------------------------------------- training
+Trainer = Callable[[Any, pathlib.Path | None, Callable[[pathlib.Path], None]], dict]
+
+
+def train_run(
+    cfg: Any, resume: pathlib.Path | None, on_start: Callable[[pathlib.Path], None]
+) -> dict[str, Any]:
+    """The one call of ``ag2jax.train`` that makes a cell's run (a new run of ``cfg``, or the
+    killed run ``resume`` continued); returns its ``summary.json`` contents."""
+    from ag2jax.api import train
+
+    res = (
+        train(cfg, on_start=on_start) if resume is None else train(resume=resume, on_start=on_start)
+    )
+    return res.summary
+
+
+def _finish_or_resume(store: Store, run: Run) -> tuple[dict | None, pathlib.Path | None]:
+    """(summary, None) of the run's pending run directory if it finished, (None, run dir) if
+    it has a checkpoint to resume from, else (None, None)."""
+    from ag2jax.run_status import newest_checkpoint, read_status
+
+    pending = store.pending(run.hash)
+    if pending is None:
+        return None, None
+    d = pathlib.Path(pending["run_dir"])
+    status = read_status(d) if d.is_dir() else None
+    if status and status["state"] == "complete" and (d / "summary.json").is_file():
+        return json.loads((d / "summary.json").read_text()), None
+    return None, d if newest_checkpoint(d) is not None else None
+
+
+def check_run(run: Run, summary: Mapping[str, Any]) -> None:
+    """A ValueError unless the finished run measured ``run``'s config and row (module
+    docstring: rows never mix)."""
+    from ag2jax.eval.tables import method_of
+    from ag2jax.runs import read_run_config
+
+    run_dir = pathlib.Path(summary["run_dir"])
+    got = config_record(read_run_config(run_dir, log=lambda m: None), run.row.encoder)
+    if config_hash(got) != run.hash:
+        raise ValueError(f"{run_dir}: its config.json is not the planned config of {run.keys[0]}")
+    method = method_of(summary.get("agent", "proxy"), summary["reward"])
+    if method != run.row.method:
+        raise ValueError(f"{run_dir}: a {method!r} run, not one of row {run.row.key!r}")
+
+
+def measure(row: Row, summary: Mapping[str, Any]) -> int:
+    """The row's success (0/1) of a finished run (module docstring)."""
+    if row.measure == "robot":
+        rt = summary.get("retarget")
+        if not rt or "robot_success" not in rt:
+            raise ValueError(f"{summary['run_dir']}: no retargeting result for row {row.key}")
+        return int(bool(rt["robot_success"]))
+    return int(summary["success"] > 0.5)
+
+
+def store_run(store: Store, run: Run, summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Stores the cells of every row measured by the finished run (the requested ones and
+    their sibling rows not yet stored); returns them."""
+    check_run(run, summary)
+    curve = run_curve(pathlib.Path(summary["run_dir"]))
+    out = []
+    for key in run.keys:
+        for row in siblings(run.row):
+            k = dataclasses.replace(key, row=row.key)
+            if store.read(k) is None:
+                cell = make_cell(k, measure(row, summary), summary, run.record, curve)
+                store.write(k, cell)
+                out.append(cell)
+    store.clear_pending(run.hash, run.keys)
+    return out
+
+
+def run_table(
+    store: Store,
+    todo: Sequence[Run],
+    trainer: Trainer | None = None,
+    budget_s: float | None = None,
+    log: Callable[[str], None] = print,
+    started: float | None = None,
+) -> list[dict[str, Any]]:
+    """Makes the runs ``todo`` in order, storing each one's cells as it finishes. With
+    ``budget_s``, a run starts only if the time used since ``started`` (``time.monotonic()``,
+    default now) plus the longest run so far fits in it (a clean stop between cells;
+    ``--resume`` continues). ``trainer``: :func:`train_run` unless given. Returns the new
+    cells."""
+    trainer = trainer or train_run
+    t0, longest, new = time.monotonic() if started is None else started, 0.0, []
+    for i, run in enumerate(todo):
+        used = time.monotonic() - t0
+        if budget_s is not None and used + longest > budget_s:
+            log(
+                f"[table1] budget: stopping after {used / 60:.1f} min with {len(todo) - i} of "
+                f"{len(todo)} runs left (next {run.keys[0]}); continue with --resume"
+            )
+            break
+        start = time.monotonic()
+        summary, resume = _finish_or_resume(store, run)
+        if summary is None:
+            if resume:
+                log(f"[table1] resuming the killed run {resume} of {run.keys[0]}")
+            summary = trainer(
+                run.cfg, resume, lambda d, r=run: store.set_pending(r.hash, d, r.keys)
+            )
+        cells = store_run(store, run, summary)
+        new += cells
+        longest = max(longest, time.monotonic() - start)
+        got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
+        log(f"[table1] {i + 1}/{len(todo)} {run.keys[0]}: {got} ({time.monotonic() - start:.0f} s)")
+    return new

@@ -1,0 +1,314 @@
+"""benchmarks/table1.py: per-cell store, resume after a kill, rows never mix, refused configs,
+the table's files. ``ag2jax.api.train`` is replaced by a fake that writes a run directory as
+the real one does (config.json via ag2jax.runs, metrics.csv, summary.json, a checkpoint), so
+no test trains (the real call is one line, `ag2jax.eval.table1.train_run`)."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import pathlib
+import time
+
+import pytest
+
+from ag2jax.eval import cells as cells_lib
+from ag2jax.eval import table1
+from ag2jax.eval.table1_rows import ROWS, config_maker, encoder_resolver, select_rows
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+SEL = ["--tasks", "pull_drawer,open_door", "--cameras", "front,left", "--seeds", "0"]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("table1_cli", ROOT / "benchmarks/table1.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _encoder(path: pathlib.Path, *families: str) -> None:
+    from ag2jax.eval.encoders import write_provenance
+
+    path.mkdir(parents=True)
+    cfg = {"depth": 18, "embed_dim": 8, "dtype": "float32"}
+    (path / "encoder_config.json").write_text(json.dumps({"format": "x", "config": cfg}))
+    write_provenance(path, "test", families)
+
+
+class FakeTrain:
+    """Stands in for ``ag2jax.api.train``: a run directory as the real train writes it (its
+    config.json through ag2jax.runs), success (seed + len(task)) % 2, the Panda failing,
+    one checkpoint; ``kill_at``: raise KeyboardInterrupt in that call, after the run's start
+    and its checkpoint; ``agent``: pretend every run was of that agent (a mixing bug)."""
+
+    def __init__(self, kill_at: int | None = None, agent: str | None = None):
+        self.calls, self.kill_at, self.agent = [], kill_at, agent
+
+    def __call__(self, cfg=None, *, resume=None, on_start=None, **kw):
+        from ag2jax import runs
+        from ag2jax.rl import ppo
+
+        if resume is not None:
+            run_dir, cfg = pathlib.Path(resume), runs.read_run_config(pathlib.Path(resume))
+        else:
+            if self.agent:
+                cfg = cfg.replace(agent=self.agent, retarget=False)
+            run_dir = runs.new_run_dir(cfg)
+            enc = pathlib.Path(cfg.encoder) if cfg.encoder else None
+            runs.write_run_config(run_dir, cfg, enc, None, "cpu", {"source": "task"})
+        self.calls.append((cfg.task.name, cfg.camera, cfg.seed, cfg.reward, resume))
+        on_start(run_dir)
+        ckpt = run_dir / "checkpoints" / "800"
+        ckpt.mkdir(parents=True, exist_ok=True)
+        (ckpt / ppo.ppo_checkpoint._CONFIG_FNAME).write_text("{}")
+        if len(self.calls) == self.kill_at:
+            raise KeyboardInterrupt
+        (run_dir / "metrics.csv").write_text("step,success\n0,0.0\n800,0.5\n1600,1.0\n")
+        ok = (cfg.seed + len(cfg.task.name)) % 2
+        summary = {
+            "task": cfg.task.name,
+            "suite": cfg.task.suite,
+            "camera": cfg.camera,
+            "seed": cfg.seed,
+            "reward": cfg.reward,
+            "agent": cfg.agent,
+            "steps": cfg.ppo.total_steps,
+            "success": float(ok),
+            "success_rate": 0.5,
+            "device": "cpu",
+            "run_dir": str(run_dir),
+            "encoder": cfg.encoder,
+            "wall_s": 1.0,
+        }
+        if cfg.retarget:
+            summary["retarget"] = {"robot_success": False}
+        (run_dir / "summary.json").write_text(json.dumps(summary))
+        (run_dir / "status.json").write_text(json.dumps({"state": "complete"}))
+        return type("Result", (), {"summary": summary})()
+
+
+@pytest.fixture
+def home(tmp_path, monkeypatch):
+    """$AG2JAX_HOME with stand-ins of every row's encoder source (cpu profile)."""
+    from ag2jax.pipeline import default_paths
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
+    _encoder(default_paths("cpu")["encoder"], "lid", "knob")
+    _encoder(default_paths("cpu", demo_set="in_domain")["encoder"], "drawer", "door")
+    _encoder(default_paths("cpu", "agent_aware")["encoder"], "lid")
+    _encoder(default_paths("cpu", "vip")["encoder"], "lid")
+    _encoder(tmp_path / "home" / "random-init-cpu" / "encoder")
+    return tmp_path
+
+
+@pytest.fixture
+def fake(monkeypatch):
+    import ag2jax.api
+
+    f = FakeTrain()
+    monkeypatch.setattr(ag2jax.api, "train", f)
+    return f
+
+
+def _args(tmp: pathlib.Path, *extra: str) -> list[str]:
+    store, runs = str(tmp / "store"), str(tmp / "runs")
+    return ["--profile", "cpu", "--store", store, "--runs", runs, *SEL, *extra]
+
+
+def test_killed_table_resumes_without_recomputing(home, fake, capsys):
+    """A table killed in its 3rd run keeps its 2 finished runs' cells; --resume makes only the
+    rest (the killed run continued from its checkpoint) and never rewrites a stored cell."""
+    cli = _script()
+    fake.kill_at = 1  # killed in its first run: nothing stored, no table, one unfinished run
+    other = ["--rows", "oracle", "--store", str(home / "other")]
+    assert cli.main(_args(home, *other)) == 130
+    assert cells_lib.Store(home / "other").keys() == [] and "no table" in capsys.readouterr().out
+    fake.calls.clear()
+    fake.kill_at = 3
+    rows = ["--rows", "ours,ours_proxy,oracle"]
+    assert cli.main(_args(home, *rows)) == 130
+    store = cells_lib.Store(home / "store")
+    first = {k: store.path(k).stat().st_mtime_ns for k in store.keys()}
+    # run 1: Ours + Ours (Proxy) of one run; run 2: oracle
+    assert sorted(str(k) for k in first) == [
+        "oracle/pull_drawer/front/s0",
+        "ours/pull_drawer/front/s0",
+        "ours_proxy/pull_drawer/front/s0",
+    ]
+    assert len(store.all_pending()) == 1
+    with pytest.raises(SystemExit, match="pass --resume"):
+        cli.main(_args(home, *rows))
+    fake.kill_at, n = None, len(fake.calls)
+    assert cli.main(_args(home, *rows, "--resume")) == 0
+    made = fake.calls[n:]
+    assert len(made) == 8 - 2  # 2 tasks x 2 cameras x (one Ours run + one oracle run)
+    assert made[0][-1] is not None  # the killed run continued from its checkpoint
+    assert len(store.keys()) == 12 and not store.all_pending()
+    assert all(store.path(k).stat().st_mtime_ns == t for k, t in first.items())
+    assert cli.main(_args(home, *rows, "--resume")) == 0 and len(fake.calls) == n + 6
+    cell = store.read(cells_lib.CellKey("ours", "pull_drawer", "left", 0))
+    assert cell["success"] == 0 and cell["policy_success"] == 1  # the Panda failed
+    assert cell["curve"] == [[0, 0.0], [800, 0.5], [1600, 1.0]] and cell["card"] == "cpu"
+    assert cell["provenance"]["families"] == ["knob", "lid"]
+    assert set(cell) >= {"steps", "encoder", "date", "config_hash", "config", "camera"}
+    capsys.readouterr()
+
+
+def test_rows_are_distinct_configs_and_never_mix(home, fake):
+    """Every row is its own config except Ours / Ours (Proxy), which share one run; a run
+    whose config or agent is not its row's is never stored; --set cannot change a row; an
+    encoder of the wrong demos is refused per row."""
+    from ag2jax.pipeline import default_paths
+
+    make = config_maker("cpu", {}, home / "runs", encoder_resolver("cpu", {}))
+    key = cells_lib.CellKey("", "pull_drawer", "front", 0)
+    hashes = {
+        r.key: cells_lib.config_hash(cells_lib.config_record(make(r, key), r.encoder)) for r in ROWS
+    }
+    assert hashes["ours"] == hashes["ours_proxy"]
+    assert len(set(hashes.values())) == len(ROWS) - 1
+    store = cells_lib.Store(home / "store")
+    done, todo = table1.plan(store, select_rows("ours"), ["pull_drawer"], ["front"], [0], make)
+    assert not done and len(todo) == 1
+    fake.agent = "franka"  # a Franka run where an Ours run was asked for
+    with pytest.raises(ValueError, match="not the planned config"):
+        table1.run_table(store, todo, log=lambda m: None)
+    assert store.keys() == []
+    fake.agent = None
+    good = fake(todo[0].cfg, on_start=lambda d: None).summary
+    table1.check_run(todo[0], good)  # the planned config and row: accepted
+    with pytest.raises(ValueError, match="a 'w/o Act.Repr.' run, not one of row 'ours'"):
+        table1.check_run(todo[0], {**good, "agent": "franka"})
+    with pytest.raises(ValueError, match="a 'w/o Rew.Shp. \\(Proxy\\)' run, not one of row"):
+        table1.check_run(todo[0], {**good, "reward": "similarity"})
+    with pytest.raises(ValueError, match="no retargeting result for row ours"):
+        table1.measure(ROWS[0], {**good, "retarget": None})
+    with pytest.raises(SystemExit, match=r"--set \['agent'\]: set by the rows"):
+        _script().main(_args(home, "--set", "agent=franka"))
+    seen = home / "seen"
+    _encoder(seen, "drawer")  # saw pull_drawer's family: refused for Ours, required in-domain
+    with pytest.raises(SystemExit, match="row ours: encoder .* has 'in-domain' demos for pull_d"):
+        _script().main(_args(home, "--rows", "ours", "--encoder", f"ours={seen}"))
+    lid = str(default_paths("cpu")["encoder"])
+    with pytest.raises(SystemExit, match="row in_domain: .* 'out-of-domain' demos for pull_d"):
+        _script().main(_args(home, "--rows", "in_domain", "--encoder", f"in_domain={lid}"))
+    with pytest.raises(SystemExit, match="unknown row"):
+        _script().main(_args(home, "--rows", "eureka"))
+    with pytest.raises(
+        SystemExit, match="build it with `python -m ag2jax pretrain --profile gpu --variant vip`"
+    ):
+        _script().main(_args(home, "--rows", "vip", "--profile", "gpu"))
+
+
+def test_stored_cell_of_another_config_is_refused(home, fake):
+    """A stored cell measured with other settings is refused in one line naming the field,
+    and stays as it was; a cell moved to another row's place is refused too."""
+    cli = _script()
+    assert cli.main(_args(home, "--rows", "oracle", "--steps", "1600")) == 0
+    store = cells_lib.Store(home / "store")
+    key = cells_lib.CellKey("oracle", "pull_drawer", "front", 0)
+    before = store.path(key).read_bytes()
+    n = len(fake.calls)
+    with pytest.raises(SystemExit) as e:
+        cli.main(_args(home, "--rows", "oracle", "--steps", "3200", "--resume"))
+    msg = str(e.value)
+    assert "\n" not in msg and "ppo.num_timesteps: 1600 -> 3200" in msg and "(and 3 more" in msg
+    assert len(fake.calls) == n and store.path(key).read_bytes() == before
+    # a cell measured before a field existed: accepted (and said) if the field is requested
+    # at its neutral value, refused otherwise
+    cell = json.loads(before)
+    del cell["config"]["goal_image"], cell["config"]["ppo"]["max_devices_per_host"]
+    cell["config_hash"] = cells_lib.config_hash(cell["config"])
+    assert cells_lib.check_same_config(cell, json.loads(before)["config"], "x") == [
+        "goal_image",
+        "ppo.max_devices_per_host",
+    ]
+    del cell["config"]["alpha"]
+    with pytest.raises(ValueError, match=r"\(alpha: \(none\) -> 3.0\)"):
+        cells_lib.check_same_config(cell, json.loads(before)["config"], "x")
+    moved = store.path(cells_lib.CellKey("ours_proxy", "pull_drawer", "front", 0))
+    moved.parent.mkdir(parents=True)
+    moved.write_bytes(before)
+    with pytest.raises(ValueError, match="holds the cell oracle/pull_drawer/front/s0, not ours_"):
+        store.read(cells_lib.CellKey("ours_proxy", "pull_drawer", "front", 0))
+    with pytest.raises(FileExistsError, match="never rewritten"):
+        store.write(key, {})
+
+
+def test_budget_stops_between_cells(home, fake):
+    make = config_maker("cpu", {}, home / "runs", encoder_resolver("cpu", {}))
+    store = cells_lib.Store(home / "store")
+    _, todo = table1.plan(
+        store, select_rows("oracle"), ["pull_drawer"], ["front", "left"], [0, 1], make
+    )
+    said = []
+
+    def slow(cfg, resume, on_start):  # every run takes >= 30 ms
+        time.sleep(0.03)
+        return table1.train_run(cfg, resume, on_start)
+
+    # run 1 starts (nothing measured yet); run 2 would need 30 ms more than the 50 ms left
+    new = table1.run_table(store, todo, slow, budget_s=0.05, log=said.append)
+    assert len(new) == 1 and len(fake.calls) == 1 and "continue with --resume" in said[-1]
+    assert "3 of 4 runs left" in said[-1]
+
+
+def test_report_has_denominators_and_the_papers_numbers(home, fake, capsys):
+    """table1.md: successes/runs per task, suite and overall % with counts beside the paper's;
+    table1.csv / table1_summary.csv well formed; a bar plot per suite and curves per task."""
+    cli = _script()
+    rows = "ours,ours_proxy,wo_act_repr,oracle"
+    assert cli.main(_args(home, "--rows", rows)) == 0
+    capsys.readouterr()
+    assert cli.main(_args(home, "--rows", rows, "--report")) == 0
+    md = (home / "store" / "table1.md").read_text()
+    head = "| Task | Suite | Ours (Panda, retargeted) | Ours (Proxy) | w/o Act.Repr."
+    assert head in md and md == capsys.readouterr().out.split("\nwrote ")[0] + "\n"
+    # success = (seed + len(task)) % 2 with seed 0: open_door (9) 1, pull_drawer (11) 1
+    assert "| pull_drawer | PartManip | 0/2 | 2/2 | 2/2 | 2/2 |" in md
+    ours = "| Ours (Panda, retargeted) | -; paper 88.9 | 0.0 (0/2); paper 65.3 | "
+    assert ours + "0.0 (0/2); paper 79.6 | 0.0 (0/4) | 78.7 (Ours (paper)) | 4 | 2 | 28800 |" in md
+    proxy = "| Ours (Proxy) | - | 100.0 (2/2) | 100.0 (2/2) | 100.0 (4/4) | 85.7 (Ours (Proxy) "
+    assert proxy in md
+    assert "Eureka (paper)" in md and "not the same method" in md
+    with (home / "store" / "table1.csv").open() as f:
+        per_task = list(csv.DictReader(f))
+    assert len(per_task) == 4 * 2 and per_task[0].keys() >= {"row", "task", "successes", "runs"}
+    assert {r["runs"] for r in per_task} == {"2"}
+    with (home / "store" / "table1_summary.csv").open() as f:
+        summary = list(csv.DictReader(f))
+    ours = [r for r in summary if r["row"] == "ours"]
+    assert [(r["scope"], r["successes"], r["runs"], r["paper_percent"]) for r in ours] == [
+        ("maniskill", "0", "2", "65.3"),
+        ("partmanip", "0", "2", "79.6"),
+        ("overall", "0", "4", "78.7"),
+    ]
+    path = home / "store" / "ours_proxy" / "open_door" / "left-s0.json"
+    cell = json.loads(path.read_text())
+    cell["config"]["agent"] = "franka"  # a Franka run put where an Ours (Proxy) cell belongs
+    path.write_text(json.dumps(cell))
+    with pytest.raises(SystemExit, match="has agent 'franka', not row ours_proxy's 'proxy'"):
+        cli.main(_args(home, "--rows", rows, "--report"))
+    for name in ("table1_partmanip.png", "table1_overall.png", "curves/pull_drawer.png"):
+        assert (home / "store" / name).stat().st_size > 1000, name
+
+
+def test_random_init_encoder_records_no_demos(tmp_path, monkeypatch):
+    """The random-init row's encoder: the profile's architecture, made once, its provenance
+    saying it saw no demo family (so it is accepted as never having seen the task)."""
+    from ag2jax.eval.encoders import read_provenance, task_demos
+    from ag2jax.eval.table1_rows import random_encoder
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
+    path = random_encoder("cpu")
+    cfg = json.loads((path / "encoder_config.json").read_text())["config"]
+    assert cfg["depth"] == 18 and read_provenance(path)["families"] == []
+    assert task_demos("pull_drawer", path) == "out-of-domain"
+    stamp = (path / "variables.msgpack").stat().st_mtime_ns
+    assert (
+        random_encoder("cpu") == path and (path / "variables.msgpack").stat().st_mtime_ns == stamp
+    )
+    with pytest.raises(ValueError, match="--encoder expects ROW=PATH with ROW one of ours, "):
+        _script().encoder_templates(["eureka=/x"])
