@@ -191,7 +191,14 @@ def build_env(
     if goal_rgb is None and cfg.goal_state is not None:
         return _agent_env(cfg, goal_state_reward(cfg, encoder))
     reward = make_reward(
-        cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha, goal_rgb, cfg.reward_sees_agent
+        cfg.reward,
+        cfg.camera,
+        encoder,
+        cfg.image_size,
+        cfg.alpha,
+        goal_rgb,
+        cfg.reward_sees_agent,
+        cfg.encoder_impl,
     )
     return _agent_env(cfg, reward)
 

@@ -103,7 +103,14 @@ def goal_state_reward(cfg: TrainConfig, encoder: tuple[Any, Any] | None) -> Call
     def build(env: TaskEnv):
         goal = render_goal(env, cfg.camera, rcfg, cfg.goal_state)
         return make_reward(
-            cfg.reward, cfg.camera, encoder, cfg.image_size, cfg.alpha, goal, cfg.reward_sees_agent
+            cfg.reward,
+            cfg.camera,
+            encoder,
+            cfg.image_size,
+            cfg.alpha,
+            goal,
+            cfg.reward_sees_agent,
+            cfg.encoder_impl,
         )(env)
 
     return build

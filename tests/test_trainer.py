@@ -197,7 +197,8 @@ def test_runs_with_other_reward_inputs_share_one_program(setup):
 def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     """A visual reward bound to another run's inputs (camera pose, goal embedding, encoder
     weights) computes that run's start similarity, in one compiled function for both runs;
-    runs of other cameras and goals have one env structure."""
+    runs of other cameras and goals have one env structure. ``encoder_impl='folded'`` gives
+    the reference encoder's similarity."""
     from ag2jax.api import build_env
     from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
     from ag2jax.vision.resnet import EncoderConfig, init_encoder
@@ -218,3 +219,8 @@ def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     assert beta._cache_size() == 1
     np.testing.assert_allclose(b_left, float(env_l._start_info0["beta"]), rtol=1e-5)
     assert abs(b_left - b_front) > 1e-4
+    # the folded inference encoder (batch norm in the convolutions): same reward, f32 rounding
+    env_fold = build_env(front.replace(encoder_impl="folded"), encoder)
+    assert env_fold.structure() != env_f.structure()
+    z_ref, z_fold = (np.asarray(e.reward_fn.z_goal) for e in (env_f, env_fold))
+    assert np.linalg.norm(z_fold - z_ref) <= 1e-4 * np.linalg.norm(z_ref)  # the goal embedding

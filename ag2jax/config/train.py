@@ -196,6 +196,9 @@ def check_goal_fields(cfg: TrainConfig) -> None:
         object.__setattr__(cfg, "goal_state", check_goal_state_size(cfg.task, cfg.goal_state))
 
 
+ENCODER_IMPLS = ("reference", "folded")
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """Everything one goal-conditioned training run needs (``ag2jax.train(cfg)``).
@@ -205,6 +208,8 @@ class TrainConfig:
     an encoder written by ``save_encoder`` (None: the profile's default encoder, which
     ``ag2jax.pipeline.default_encoder`` builds; unused by ``reward='oracle'``).
     ``encoder_dtype`` overrides the encoder's compute dtype (None keeps the saved one).
+    ``encoder_impl``: the reward's inference encoder, ``reference`` (the Flax ResNet in eval
+    mode) or ``folded`` (batch norm folded into the convolutions, ``ag2jax.vision.infer``).
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
@@ -222,6 +227,7 @@ class TrainConfig:
     alpha: float = 3.0
     encoder: str | None = None
     encoder_dtype: str | None = None
+    encoder_impl: str = "reference"
     image_size: int = 32
     profile: str = "cpu"
     out_dir: str = "runs"
@@ -266,6 +272,10 @@ class TrainConfig:
         r = self.interact_radius
         if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
             raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")
+        if self.encoder_impl not in ENCODER_IMPLS:
+            raise ValueError(
+                f"unknown encoder_impl {self.encoder_impl!r}; valid: {list(ENCODER_IMPLS)}"
+            )
         check_goal_fields(self)
 
     # ------------------------------------------------------------------ (de)serialisation

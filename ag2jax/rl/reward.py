@@ -28,7 +28,7 @@ and by :func:`make_reward`, the one constructor of rewards.
 from __future__ import annotations
 
 import copy
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import jax
@@ -83,14 +83,16 @@ class VisualReward:
         z_goal: jax.Array,
         mode: str = "shaped",
         alpha: float = 3.0,
+        impl: str = "reference",
     ):
         if mode not in VISUAL_MODES:
             raise ValueError(f"VisualReward mode must be one of {list(VISUAL_MODES)}, got {mode!r}")
         if alpha < 0:
             raise ValueError(f"reward alpha must be >= 0, got {alpha}")
         self.name, self.mode, self.alpha = mode, mode, float(alpha)
-        self.renderer, self.camera = renderer, camera
+        self.renderer, self.camera, self.impl = renderer, camera, impl
         self.variables, self.encoder_cfg = variables, encoder_cfg
+        self._embed = encoder_fn(encoder_cfg, impl)
         self.z_goal = jnp.asarray(z_goal, jnp.float32)
         self.eps = max(_BETA_EPS, _BETA_REL_EPS * float(jnp.linalg.norm(self.z_goal)))
         self.view = renderer.view(camera)
@@ -120,11 +122,11 @@ class VisualReward:
 
     def structure(self) -> tuple:
         """What the compiled reward depends on besides ``inputs()``."""
-        return ("visual", self.mode, self.alpha, self.renderer.cfg, self.encoder_cfg)
+        return ("visual", self.mode, self.alpha, self.impl, self.renderer.cfg, self.encoder_cfg)
 
     def embed_frame(self, rgb: jax.Array) -> jax.Array:
         """uint8 [H, W, 3] -> z [K] (``embed`` wants a batch; vmap batches it further)."""
-        return embed(self.variables, rgb[None], self.encoder_cfg)[0]
+        return self._embed(self.variables, rgb[None])[0]
 
     def similarity(self, data: mjx.Data) -> jax.Array:
         """S = -||f(render(data)) - z_g||_2 for one env."""
@@ -141,6 +143,29 @@ class VisualReward:
         return r, {"similarity": s}
 
 
+def encoder_fn(cfg: EncoderConfig, impl: str) -> Callable[[Any, jax.Array], jax.Array]:
+    """``(variables, uint8 images [B, H, W, 3]) -> z [B, K]`` of the inference ``impl``:
+    'reference' (Flax, eval mode) or 'folded' (``ag2jax.vision.infer``; its variables are
+    :func:`encoder_variables`' folded pytree)."""
+    if impl == "folded":
+        from ag2jax.vision.infer import embed_folded, spec_for
+
+        spec = spec_for(cfg)
+        return lambda v, x: embed_folded(v, x, spec)
+    if impl != "reference":
+        raise ValueError(f"unknown encoder impl {impl!r}; valid: ['reference', 'folded']")
+    return lambda v, x: embed(v, x, cfg)
+
+
+def encoder_variables(variables: Mapping[str, Any], cfg: EncoderConfig, impl: str) -> Any:
+    """The variables :func:`encoder_fn` of ``impl`` takes (folded once for 'folded')."""
+    if impl != "folded":
+        return variables
+    from ag2jax.vision.infer import fold_encoder, spec_for
+
+    return fold_encoder(variables, spec_for(cfg))
+
+
 def make_reward(
     mode: str = "shaped",
     camera: str = "front",
@@ -149,6 +174,7 @@ def make_reward(
     alpha: float = 3.0,
     goal_rgb: np.ndarray | None = None,
     show_agent: bool = False,
+    impl: str = "reference",
 ) -> RewardFn | RewardBuilder:
     """The reward of ``mode``, to pass as an env's ``reward`` argument.
 
@@ -158,22 +184,23 @@ def make_reward(
     that size) is given, embeds it once and returns the :class:`VisualReward`, which keeps
     the image as ``goal_rgb``. ``show_agent``: the per-step observation renders show the
     agent (the R3M / VIP baselines as Ag2Manip's code runs them); the goal image never does.
+    ``impl``: the inference encoder (:func:`encoder_fn`); the goal is embedded by the same one.
     """
     check_reward_mode(mode)
     if mode == "oracle":
         return OracleReward()
     if encoder is None:
         raise ValueError(f"reward mode {mode!r} needs an encoder (variables, EncoderConfig)")
-    variables, enc_cfg = encoder
+    enc_cfg = encoder[1]
+    variables = encoder_variables(encoder[0], enc_cfg, impl)
 
     def build(env: TaskEnv) -> VisualReward:
         rcfg = RenderConfig(height=image_size, width=image_size)
         goal = render_goal(env, camera, rcfg) if goal_rgb is None else np.asarray(goal_rgb)
-        z_goal = jax.jit(lambda v, x: embed(v, x, enc_cfg))(variables, jnp.asarray(goal)[None])[0]
+        z_goal = jax.jit(encoder_fn(enc_cfg, impl))(variables, jnp.asarray(goal)[None])[0]
         obs_cfg = RenderConfig(height=image_size, width=image_size, show_agent=show_agent)
-        rf = VisualReward(
-            env.renderer(obs_cfg), env.task.camera(camera), variables, enc_cfg, z_goal, mode, alpha
-        )
+        cam = env.task.camera(camera)
+        rf = VisualReward(env.renderer(obs_cfg), cam, variables, enc_cfg, z_goal, mode, alpha, impl)
         rf.goal_rgb = np.asarray(goal)
         return rf
 
