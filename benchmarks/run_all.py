@@ -14,6 +14,7 @@ Stages, in the order they run (``--stages`` picks some, kept in this order):
     pretrain, pretrain_agent_aware, pretrain_vip     the three Table II encoders
     progress_consistency  Table II over the encoders that exist (progress_consistency.py)
     success_table         Table I runs, --table-tasks x seeds x cameras (success_table.py)
+    table1                the Ours / Ours (Proxy) cells of those runs into a cell store (table1.py)
     retarget_table        the success-table runs retargeted to the Panda (retarget_table.py)
     scaling               data-parallel scaling over the local GPUs (scaling.py)
 
@@ -59,6 +60,7 @@ ESTIMATES = {
     "pretrain_vip": (270, 300),
     "progress_consistency": (150, 300),
     "success_table": (180, 300),
+    "table1": (180, 300),
     "retarget_table": (120, 200),
     "scaling": (200, 300),
 }
@@ -118,6 +120,17 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         args += ["--quick"] if q else ["--steps", a.table_steps, "--set", "num_checkpoints=6"]
         return [script("success_table", *args, *(["--encoder", enc] if enc else []))]
 
+    def table1(d: pathlib.Path) -> list[list[str]]:
+        if not (q or encoder_path(prof).is_dir()):
+            raise Skip("no default encoder: run the pretrain stage")
+        seeds = ",".join(str(a.table_first_seed + i) for i in range(a.table_seeds))
+        args = ["--rows", "ours,ours_proxy", "--tasks", a.table_tasks, "--seeds", seeds]
+        args += ["--cameras", a.table_cameras, "--store", d / "store", "--runs", d / "runs"]
+        args += ["--out", d, "--resume"] if (d / "store").is_dir() else ["--out", d]
+        args += ["--quick"] if q else ["--profile", prof, "--steps", a.table_steps]
+        args += [] if q else ["--set", "num_checkpoints=6"]
+        return [script("table1", *args)]
+
     def retarget(d: pathlib.Path) -> list[list[str]]:
         if q:  # the --quick policies never reach the handle: retarget the scripted expert
             return [script("retarget_table", "--quick", "--out", d)]
@@ -139,6 +152,7 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         *(pretrain(v) for v in VARIANTS),
         stage("progress_consistency", progress),
         stage("success_table", success),
+        stage("table1", table1),
         stage("retarget_table", retarget, cpu),  # mink IK + MuJoCo replay: CPU only
         bench_stage("scaling", "scaling", stage_env=two_cpus if q else {}),
     ]

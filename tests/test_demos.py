@@ -146,7 +146,7 @@ def test_twin_tasks_share_one_model_structure():
     """open/close twins must not recompile the clip renderer (MJX keeps model names static)."""
     import jax
 
-    samples = demos.sample_demos(44, 0, ("drawer", "door") + S.OOD_FAMILIES)
+    samples = demos.sample_demos(56, 0, ("drawer", "door") + S.OOD_FAMILIES)  # every twin drawn
     templates, structures, tasks = {}, {}, {}
     for s in samples:
         v = demo_render.build_variant(s)
@@ -303,8 +303,8 @@ def test_folder_demo_set_records_and_infers(tmp_path):
 
 def test_default_demos_never_show_an_evaluated_family_or_a_benchmark_camera(monkeypatch):
     samples = demos.sample_demos(300, 0)
-    evaluated = {registry.get(n).family for n in registry.names()}
-    assert evaluated == set(S.EVALUATED_FAMILIES) and not evaluated & set(S.OOD_FAMILIES)
+    evaluated = {registry.get(n).family for n in registry.all_names()}
+    assert set(S.EVALUATED_FAMILIES) <= evaluated and not evaluated & set(S.OOD_FAMILIES)
     assert {s.family for s in samples} == set(S.OOD_FAMILIES)
     assert not {s.task for s in samples} & set(registry.names())
     cams = np.array([c.pos for n in registry.names() for c in registry.get(n).cameras])
@@ -364,8 +364,8 @@ def test_in_domain_set_still_draws_the_same_samples():
     assert [x.task for x in s] == [
         "push_drawer",
         "close_door",
-        "close_slide_cabinet",
-        "turn_off_switch",
+        "close_slide_cabinet_primitive",
+        "turn_off_switch_primitive",
         "pick_up_cube",
         "press_button",
     ]

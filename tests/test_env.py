@@ -9,6 +9,7 @@ import pytest
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
 from ag2jax.envs.rollout import rollout
+from ag2jax.scenes import task_families
 
 
 def _expert_vs_idle(env):
@@ -23,7 +24,12 @@ def _expert_vs_idle(env):
     return jax.jit(jax.vmap(run))(jnp.array([True, False]))
 
 
-@pytest.mark.parametrize("name", tasks.names())
+# the first ten primitive scenes; the real kitchen's tasks: tests/test_kitchen.py, the later
+# ManiSkill / PartManip ones: tests/test_new_tasks.py (MuJoCo C replays, no MJX compile each)
+PRIMITIVE = [n for n in tasks.all_names() if tasks.get(n).family not in task_families.FAMILIES]
+
+
+@pytest.mark.parametrize("name", PRIMITIVE)
 def test_expert_succeeds_idle_does_not(name):
     env = envs.make(name)
     success, phase, done, trunc = map(np.asarray, _expert_vs_idle(env))

@@ -9,18 +9,22 @@ from ag2jax import tasks
 from ag2jax.scenes.builder import AGENT_GROUP, PROXY_BIT
 from ag2jax.tasks.model import compile_task, goal_qpos
 
+# the primitive scenes (the first ten tasks; four of them now stand-ins of FrankaKitchen tasks)
 FIRST_SET = {
     "pull_drawer",
     "push_drawer",
     "open_door",
     "close_door",
-    "open_slide_cabinet",
-    "close_slide_cabinet",
+    "open_slide_cabinet_primitive",
+    "close_slide_cabinet_primitive",
     "pick_up_cube",
-    "turn_on_switch",
-    "turn_off_switch",
+    "turn_on_switch_primitive",
+    "turn_off_switch_primitive",
     "press_button",
 }
+# paper ids of the benchmark's 24 tasks (FrankaKitchen a-j on the real kitchen; ManiSkill k-r
+# and PartManip s-x on primitive scenes)
+PAPER_IDS = set("abcdefghijklmnopqrstuvwx")
 ALLOWED_GEOMS = {
     int(g)
     for g in (
@@ -33,13 +37,21 @@ ALLOWED_GEOMS = {
 
 
 def test_registry_lists_first_set_and_twins():
-    assert FIRST_SET <= set(tasks.names())
-    for name in tasks.names():
+    assert FIRST_SET <= set(tasks.all_names())
+    assert {tasks.get(n).paper_id[0] for n in tasks.names()} == PAPER_IDS
+    assert len(tasks.names()) == len(PAPER_IDS)  # one task per paper id
+    stand_ins = sorted(set(tasks.all_names()) - set(tasks.names()))
+    assert stand_ins == sorted(n for n in FIRST_SET if n.endswith("_primitive"))
+    assert all(tasks.get(n).suite == "primitive" for n in stand_ins)
+    for name in tasks.all_names():
         t = tasks.get(name)
         assert t.episode_length == 75 and abs(t.control_dt - 1 / 60) < 1e-12 and t.substeps == 2
-        if t.twin is not None:
+        if t.twin is not None:  # the twin starts where this task succeeds, and vice versa
             twin = tasks.get(t.twin)
-            assert twin.twin == name and twin.init == t.goal and twin.goal == t.init
+            assert twin.twin == name
+            # (Ag2Manip's close hinge cabinet starts on the open band's edge, q = -1.0)
+            edge = t.success_range is not None and twin.init[0] in t.success_range
+            assert bool(t.success(jnp.asarray(twin.init))) or edge, name
 
 
 def test_unknown_task_and_camera_and_override_errors():

@@ -17,10 +17,12 @@ from ag2jax.tasks.model import compile_task
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 UNCHANGED = ("init", "goal", "tol", "attach", "proxy_start", "workspace", "kind", "family")
+# the tasks whose family has a variant rule (the real kitchen has none yet)
+VARIED = [n for n in tasks.names() if tasks.get(n).family in V.SIZE_FIELDS]
 
 
 def test_deterministic_per_seed_and_different_between_seeds():
-    for name in tasks.names():
+    for name in VARIED:
         v0, v1 = tasks.variant(name, 0), tasks.variant(name, 1)
         assert v0 == tasks.variant(name, 0) and v0.name == f"{name}@v0"
         assert v0.params != v1.params and v0.cameras != v1.cameras
@@ -31,7 +33,7 @@ def test_deterministic_per_seed_and_different_between_seeds():
 
 @pytest.mark.parametrize("seed", [0, 7])
 def test_perturbations_stay_within_the_documented_ranges(seed):
-    for name in tasks.names():
+    for name in VARIED:
         base, v = tasks.get(name), tasks.variant(name, seed)
         for f in UNCHANGED + ("episode_length", "control_dt", "substeps", "expert_force"):
             assert getattr(v, f) == getattr(base, f), (name, f)
@@ -63,7 +65,7 @@ def test_perturbations_stay_within_the_documented_ranges(seed):
 
 
 def test_every_variant_compiles_with_the_tasks_model_structure():
-    for name in tasks.names():
+    for name in VARIED:
         m0, tm0 = compile_task(tasks.get(name))
         m, tm = compile_task(tasks.variant(name, 0))
         for f in ("ngeom", "nbody", "njnt", "nq", "nv", "nu", "nmat"):

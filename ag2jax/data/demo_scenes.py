@@ -88,7 +88,7 @@ def family_tasks(family: str) -> list[TaskConfig]:
         raise ValueError(f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
     if family in OOD_FAMILIES:
         return demo_tasks.family_tasks(family)
-    return [registry.get(n) for n in registry.names() if registry.get(n).family == family]
+    return [registry.get(n) for n in registry.all_names() if registry.get(n).family == family]
 
 
 def numeric_vector(params: Any) -> np.ndarray:

@@ -166,10 +166,10 @@ class TaskEnv(Env):
         return d.xpos[b][None] + self._attach_local @ d.xmat[b].T
 
     def object_state(self, d: mjx.Data) -> jax.Array:
-        """(q,) for joint tasks, the body position (3,) for free ones."""
-        n = 1 if self.task.kind == "joint" else 3
+        """(q,) for joint tasks, the body position (3,) for free ones (and its quaternion,
+        (7,), for tasks that succeed on pose: ``task.state_size``)."""
         a = self.tm.object_qadr
-        return d.qpos[a : a + n]
+        return d.qpos[a : a + self.task.state_size]
 
     def object_obs(self, d: mjx.Data) -> jax.Array:
         """Joint (q, q_dot), or free body (position, quaternion, linear + angular velocity)."""

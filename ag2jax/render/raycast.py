@@ -50,7 +50,7 @@ from ag2jax.render.primitives import (
     visible_geoms,
 )
 from ag2jax.render.view import CameraView
-from ag2jax.scenes.builder import AGENT_GROUP
+from ag2jax.scenes.builder import AGENT_GROUP, COLLIDER_GROUP
 from ag2jax.tasks.config import Camera
 
 # cast_lit folds the geoms in one at a time; past a few geoms, one vectorised cast per geom
@@ -128,6 +128,7 @@ class RayRenderer:
             raise ValueError("the model needs at least one material (mjx.ray indexes mat_rgba)")
         self.m, self.mx, self.cfg = m, mx, cfg
         groups = [1] * mujoco.mjNGROUP
+        groups[COLLIDER_GROUP] = 0  # collision-only geoms of loaded MJCF scenes
         if not cfg.show_agent:
             groups[AGENT_GROUP] = 0
         self.groups: tuple[int, ...] = tuple(groups)

@@ -1,9 +1,9 @@
 """Parallel-jaw grasps from the handle's box geometry.
 
 Frames: the handle box has world centre c, rotation R = [r_x r_y r_z] and half-sizes h.
-The outward normal n is the face normal +-r_i most aligned with the scene's front direction
-f = -y (objects face -y by `ag2jax.scenes.objects`' convention). A grasp frame G at point p
-(the attach point) has columns
+The outward normal n is the face normal +-r_i most aligned with the task's front direction
+f (``TaskConfig.front``; -y for `ag2jax.scenes.objects`' scenes, the default here). A grasp
+frame G at point p (the attach point) has columns
 
     z_G = -n                    (approach: out of the palm, into the handle)
     y_G = +-r_j, j != i         (finger closing axis), width w = 2 h_j <= w_max - clearance
@@ -78,9 +78,11 @@ def parallel_grasp(
     clearance: float = 0.01,
     pregrasp: float = 0.08,
     geom: str = "handle",
+    front: np.ndarray = FRONT,
 ) -> ParallelGrasp:
-    """The nearest feasible grasp at ``point`` of a box (rot, half); raises GraspInfeasible."""
-    n, i = outward_normal(rot)
+    """The nearest feasible grasp at ``point`` of a box (rot, half) facing ``front``; raises
+    GraspInfeasible."""
+    n, i = outward_normal(rot, front)
     z = -n
     best, best_angle = None, np.inf
     for j in range(3):
@@ -114,4 +116,4 @@ def handle_frames_at(
     b = tm.object_body
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[0]
     _, rot, _ = handle_box(m, d, task.attach[0].geom)
-    return c, outward_normal(rot)[0]
+    return c, outward_normal(rot, np.asarray(task.front))[0]

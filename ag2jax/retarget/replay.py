@@ -83,7 +83,7 @@ def replay(
     mujoco.mj_forward(m, d)
     sub = max(1, int(round(p.dt / m.opt.timestep)))
     jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
-    qa, n_obj = m.jnt_qposadr[jnt], (1 if task.kind == "joint" else 3)
+    qa, n_obj = m.jnt_qposadr[jnt], task.state_size
     joints = p.joints
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))

@@ -166,7 +166,9 @@ def grasp_at(
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
     _, rot, half = handle_box(m, d, task.attach[0].geom)
-    return parallel_grasp(c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp)
+    return parallel_grasp(
+        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=np.asarray(task.front)
+    )
 
 
 def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:

@@ -11,7 +11,9 @@ proxy sphere collides with every scene geom (:func:`let_proxy_collide`: contype
 per scene geom and no scene-scene pairs: the MJX collision pass stays small.
 
 Geom groups: ``SCENE_GROUP`` (0) is everything a camera sees; ``AGENT_GROUP`` (5) is the
-agent (proxy sphere, later the robot), which the renderer excludes unless asked.
+agent (proxy sphere, later the robot), which the renderer excludes unless asked;
+``COLLIDER_GROUP`` (3) holds collision-only geoms of loaded MJCF scenes (the real kitchen),
+which no camera sees.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import numpy as np
 
 SCENE_GROUP = 0
 AGENT_GROUP = 5
+COLLIDER_GROUP = 3
 PROXY_BIT = 4  # contype of the proxy sphere (the Panda's grasp contacts use bit 2)
 
 # name -> RGBA. Scenes may add their own materials; these are always present.
@@ -227,7 +230,10 @@ def add_proxy(
 def let_proxy_collide(spec: mujoco.MjSpec) -> None:
     """Every scene geom (not the agent's) gets ``PROXY_BIT`` in its conaffinity: the proxy
     sphere then stops at walls, carcasses and closed doors and can push objects, while
-    scene geoms keep their own contacts (contype unchanged)."""
+    scene geoms keep their own contacts (contype unchanged). A scene with collision-only
+    geoms (``COLLIDER_GROUP``) meets the proxy with those alone (its visual geoms never
+    collide)."""
+    colliders = any(g.group == COLLIDER_GROUP for g in spec.geoms)
     for g in spec.geoms:
-        if g.group != AGENT_GROUP:
+        if g.group != AGENT_GROUP and (not colliders or g.group == COLLIDER_GROUP):
             g.conaffinity = g.conaffinity | PROXY_BIT

@@ -10,11 +10,10 @@ same way so tasks can refer to them generically:
   families) or free joint (``cube``);
 - ``handle``: the grasp geom on the object (attach points are derived from it).
 
-The demo-only families of :mod:`ag2jax.scenes.demo_objects` (articulated) and
-:mod:`ag2jax.scenes.demo_free_objects` (free bodies) are collected in :data:`DEMO_FAMILIES`
-and registered in :data:`FAMILIES` too (no benchmark task uses them).
-
-Conventions: world z-up, the object faces -y (towards the cameras); joint ranges, damping
+:data:`FAMILIES` also holds the families of :mod:`ag2jax.scenes.task_families` (the real
+kitchen, ManiSkill/PartManip scenes) and the demo-only ones (:data:`DEMO_FAMILIES`:
+:mod:`ag2jax.scenes.demo_objects`, :mod:`ag2jax.scenes.demo_free_objects`; no task uses them).
+Conventions: world z-up, these objects face -y (a task's ``front``); joint ranges, damping
 and friction default to Ag2Manip's values (``shared/facts/ag2manip_tasks.json``).
 """
 
@@ -26,7 +25,7 @@ from collections.abc import Callable
 import mujoco
 
 from ag2jax.scenes import builder as B
-from ag2jax.scenes import demo_free_objects, demo_objects
+from ag2jax.scenes import demo_free_objects, demo_objects, task_families
 
 Vec3 = tuple[float, float, float]
 
@@ -311,6 +310,7 @@ FAMILIES: dict[str, tuple[type, Callable[[mujoco.MjSpec, object], None]]] = {
 }
 # demo-only families (never benchmark tasks), buildable by the same `build_family`
 DEMO_FAMILIES = demo_objects.FAMILIES | demo_free_objects.FAMILIES  # all six
+FAMILIES.update(task_families.FAMILIES)  # the real kitchen, the later tasks' scenes
 if set(FAMILIES) & set(DEMO_FAMILIES):
     raise RuntimeError("a demo-only family reuses a benchmark family name")
 FAMILIES.update(DEMO_FAMILIES)

@@ -54,16 +54,11 @@ HAND_BODIES = ("panda0_link7", "panda0_leftfinger", "panda0_rightfinger")
 
 
 def franka_asset_dir() -> str:
-    """``.../gymnasium_robotics/envs/assets/kitchen_franka/franka_assets`` (must exist)."""
-    import gymnasium_robotics
+    """``.../gymnasium_robotics/envs/assets/kitchen_franka/franka_assets`` (must exist), found
+    without importing the package (`ag2jax.scenes.kitchen.kitchen_asset_dir`)."""
+    from ag2jax.scenes.kitchen import kitchen_asset_dir
 
-    path = os.path.join(
-        os.path.dirname(gymnasium_robotics.__file__),
-        "envs",
-        "assets",
-        "kitchen_franka",
-        "franka_assets",
-    )
+    path = os.path.join(kitchen_asset_dir(), "franka_assets")
     if not os.path.isfile(os.path.join(path, "chain.xml")):
         raise FileNotFoundError(f"Franka MJCF not found at {path} (gymnasium-robotics 1.4.x)")
     return path

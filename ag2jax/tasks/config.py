@@ -1,16 +1,23 @@
 """`TaskConfig`: everything that defines one benchmark task, as a frozen dataclass.
 
 A task is an object family with parameters (the scene), the object's degree of freedom
-(a slide/hinge joint, or a free body's position), start and goal states, a latched success
-band, attach points derived from grasp geoms, three cameras and the proxy's start.
+(a slide/hinge joint, or a free body's pose), start and goal states, a latched success
+band, attach points derived from grasp geoms, three cameras, the proxy's start and the
+direction the object faces (``front``, world; grasps approach against it).
 
-Progress and success (jit-able, on the object state ``x``: joint position q, or the free
-body's world position p):
+Progress and success (jit-able, on the object state ``x``: joint position q; or the free
+body's world position p, followed by its quaternion u (MuJoCo's w, x, y, z) when the task
+succeeds on pose, i.e. has a ``goal_quat`` u*):
 
-    joint:  progress = clip((q - q0) / (q* - q0), 0, 1),   success = |q - q*| < tol
-    free:   progress = clip(1 - |p - p*| / |p0 - p*|, 0, 1), success = |p - p*| < tol
+    joint:  progress = clip((q - q0) / (q* - q0), 0, 1),
+            success = |q - q*| < tol, or lo < q < hi with ``success_range`` (lo, hi)
+    free:   progress = clip(1 - |p - p*| / |p0 - p*|, 0, 1),
+            success = |p - p*| < tol, or |(p, u) - (p*, u*)| < tol on pose
 
-which reproduces every "score" and "success" of Ag2Manip's code for the tasks here.
+which reproduces every "success" of Ag2Manip's code and its "score" but for the kettle
+moves (whose score is on y alone). The free body starts at ``init`` with quaternion
+``init_quat``; other free bodies of the scene (the peg's hole box, the clutter) start at
+their scene poses and are no part of the object state.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ import jax.numpy as jnp
 import numpy as np
 
 Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 CAMERA_NAMES = ("front", "left", "right")
 
 
@@ -97,9 +105,29 @@ class TaskConfig:
     control_dt: float = 1.0 / 60.0
     substeps: int = 2
     description: str = ""
+    front: Vec3 = (0.0, -1.0, 0.0)  # unit direction the object faces (world)
+    success_range: tuple[float, float] | None = None  # joint: lo < q < hi instead of tol
+    init_quat: Quat = (1.0, 0.0, 0.0, 0.0)  # free: start orientation (w, x, y, z)
+    goal_quat: Quat | None = None  # free: succeed on pose (position and quaternion)
+    # free: positions the scripted expert leads the body through on its way to the goal
+    # (around an obstacle: over the base cube, in front of the hole); no part of the task
+    via: tuple[Vec3, ...] = ()
 
     def __post_init__(self):
         n = 1 if self.kind == "joint" else 3
+        if not np.isclose(np.linalg.norm(self.front), 1.0):
+            raise ValueError(f"task {self.name!r}: front must be a unit vector, got {self.front}")
+        for label, q in (("init_quat", self.init_quat), ("goal_quat", self.goal_quat)):
+            if q is not None and not np.isclose(np.linalg.norm(q), 1.0):
+                raise ValueError(f"task {self.name!r}: {label} must be a unit quaternion")
+        if self.kind == "joint" and (self.goal_quat is not None or self.via):
+            raise ValueError(f"task {self.name!r}: goal_quat and via are for free bodies")
+        if self.success_range is not None and (
+            self.kind != "joint" or not self.success_range[0] < self.goal[0] < self.success_range[1]
+        ):
+            raise ValueError(
+                f"task {self.name!r}: success_range is for joint tasks and must contain the goal"
+            )
         if self.kind not in ("joint", "free"):
             raise ValueError(
                 f"task {self.name!r}: kind must be 'joint' or 'free', got {self.kind!r}"
@@ -133,20 +161,33 @@ class TaskConfig:
             f"unknown camera {name!r} for task {self.name!r}; valid: {list(CAMERA_NAMES)}"
         )
 
+    @property
+    def state_size(self) -> int:
+        """Length of the object state: 1 (joint), 3 (free, position), 7 (free, on pose)."""
+        return 1 if self.kind == "joint" else (3 if self.goal_quat is None else 7)
+
+    @property
+    def goal_state(self) -> tuple[float, ...]:
+        """The goal as an object state (the goal quaternion appended on pose)."""
+        return self.goal + (() if self.goal_quat is None else self.goal_quat)
+
     def progress(self, x: jnp.ndarray) -> jnp.ndarray:
         """Task progress in [0, 1] of object state ``x`` (Ag2Manip's per-task score)."""
         init, goal = jnp.asarray(self.init), jnp.asarray(self.goal)
         if self.kind == "joint":
             return jnp.clip((x[..., 0] - init[0]) / (goal[0] - init[0]), 0.0, 1.0)
         d0 = float(np.linalg.norm(np.subtract(self.init, self.goal)))
-        return jnp.clip(1.0 - jnp.linalg.norm(x - goal, axis=-1) / d0, 0.0, 1.0)
+        return jnp.clip(1.0 - jnp.linalg.norm(x[..., :3] - goal, axis=-1) / d0, 0.0, 1.0)
 
     def success(self, x: jnp.ndarray) -> jnp.ndarray:
         """Whether object state ``x`` is inside the success band (not latched; the env latches)."""
-        goal = jnp.asarray(self.goal)
         if self.kind == "joint":
-            return jnp.abs(x[..., 0] - goal[0]) < self.tol
-        return jnp.linalg.norm(x - goal, axis=-1) < self.tol
+            if self.success_range is not None:
+                lo, hi = self.success_range
+                return (x[..., 0] > lo) & (x[..., 0] < hi)
+            return jnp.abs(x[..., 0] - self.goal[0]) < self.tol
+        goal = jnp.asarray(self.goal_state)
+        return jnp.linalg.norm(x[..., : len(self.goal_state)] - goal, axis=-1) < self.tol
 
     @property
     def goal_distance(self) -> float:
@@ -155,6 +196,10 @@ class TaskConfig:
 
 
 # ----------------------------------------------------------------------------- JSON
+# TaskConfig fields added after tasks were first stored; their defaults are the older tasks'
+ADDED_FIELDS = ("front", "success_range", "init_quat", "goal_quat", "via")
+
+
 def task_to_dict(task: TaskConfig) -> dict[str, Any]:
     """``task`` as JSON data: nested dataclasses (the family's ``params``, attach specs,
     cameras) as dicts, tuples as lists. :func:`task_from_dict` rebuilds the same task."""
@@ -189,7 +234,8 @@ def _build(cls: type, d: Any, where: str, overrides: dict[str, type] | None = No
     annotated tuples; ``overrides``: field -> dataclass type for fields annotated ``Any``."""
     if not isinstance(d, dict):
         raise ValueError(f"{where} must be a mapping of {cls.__name__} fields, got {d!r}")
-    names = [f.name for f in dataclasses.fields(cls)]
+    later = ADDED_FIELDS if cls is TaskConfig else ()  # absent in older data: defaults
+    names = [f.name for f in dataclasses.fields(cls) if f.name in d or f.name not in later]
     missing, unknown = sorted(set(names) - set(d)), sorted(set(d) - set(names))
     if missing or unknown:
         raise ValueError(

@@ -16,6 +16,7 @@ from ag2jax.scenes import objects as O
 from ag2jax.tasks.config import AttachSpec, TaskConfig
 
 PROXY_RADIUS = 0.02  # m, the paper's proxy sphere
+_GEOM = mujoco.mjtGeom
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,17 +72,37 @@ def _geom_local_pose(m: mujoco.MjModel, gid: int, body: int) -> tuple[np.ndarray
     return m.geom_pos[gid].copy(), rot.reshape(3, 3)
 
 
+def geom_box(m: mujoco.MjModel, gid: int) -> tuple[np.ndarray, np.ndarray]:
+    """(centre offset, half-sizes), both in the geom frame, of the box a geom fills: a box
+    itself; a cylinder (r, h) or capsule (r, h): (0, (r, r, h)) / (0, (r, r, h + r)), the
+    axis local z; a sphere r: (0, (r, r, r)); a mesh: its bounding box (``geom_aabb``)."""
+    t, size = mujoco.mjtGeom(int(m.geom_type[gid])), m.geom_size[gid]
+    if t == _GEOM.mjGEOM_BOX:
+        return np.zeros(3), size.copy()
+    if t in (_GEOM.mjGEOM_CYLINDER, _GEOM.mjGEOM_CAPSULE):
+        h = size[1] + (size[0] if t == _GEOM.mjGEOM_CAPSULE else 0.0)
+        return np.zeros(3), np.array([size[0], size[0], h])
+    if t == _GEOM.mjGEOM_SPHERE:
+        return np.zeros(3), np.full(3, size[0])
+    if t == _GEOM.mjGEOM_MESH:
+        return m.geom_aabb[gid, :3].copy(), m.geom_aabb[gid, 3:].copy()
+    raise ValueError(
+        f"attach geom {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, gid)!r} has type "
+        f"{int(t)}; valid: box, cylinder, capsule, sphere, mesh"
+    )
+
+
 def attach_points(m: mujoco.MjModel, body: int, specs: tuple[AttachSpec, ...]) -> np.ndarray:
-    """Attach points [P, 3] in the body frame, derived from each spec's box geom."""
+    """Attach points [P, 3] in the body frame, derived from each spec's geom as the box it
+    fills (:func:`geom_box`; a bar: along its longest axis, a cylinder's or capsule's own)."""
     pts = []
     for spec in specs:
         gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, spec.geom)
         if gid < 0:
             raise ValueError(f"attach geom {spec.geom!r} not found in the scene")
-        if m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
-            raise ValueError(f"attach geom {spec.geom!r} must be a box")
         pos, rot = _geom_local_pose(m, gid, body)
-        half = m.geom_size[gid]
+        offset, half = geom_box(m, gid)
+        pos = pos + rot @ offset
         if spec.mode == "bar":
             axis = int(np.argmax(half))
             pts.append(pos)
@@ -124,7 +145,7 @@ def compile_task(
         qpos0[qadr] = task.init[0]
     else:
         qpos0[qadr : qadr + 3] = task.init
-        qpos0[qadr + 3 : qadr + 7] = (1.0, 0.0, 0.0, 0.0)
+        qpos0[qadr + 3 : qadr + 7] = task.init_quat
     pq = int(m.jnt_qposadr[px])
     qpos0[pq : pq + 3] = task.proxy_start
     tm = TaskModel(
@@ -142,14 +163,14 @@ def compile_task(
 
 
 def object_state_np(task: TaskConfig, tm: TaskModel, qpos: np.ndarray) -> np.ndarray:
-    """The object state used by progress/success: (q,) or the free body's position."""
-    n = 1 if task.kind == "joint" else 3
-    return np.asarray(qpos[tm.object_qadr : tm.object_qadr + n])
+    """The object state used by progress/success: (q,), the free body's position, or its
+    position and quaternion (``task.state_size``)."""
+    return np.asarray(qpos[tm.object_qadr : tm.object_qadr + task.state_size])
 
 
 def goal_qpos(task: TaskConfig, tm: TaskModel) -> np.ndarray:
-    """qpos with the object at its goal state (the proxy where it starts; it is not rendered)."""
+    """qpos with the object at its goal state (the proxy where it starts; it is not rendered);
+    a free body keeps its start orientation unless the task has a goal one."""
     q = tm.qpos0.copy()
-    n = 1 if task.kind == "joint" else 3
-    q[tm.object_qadr : tm.object_qadr + n] = task.goal
+    q[tm.object_qadr : tm.object_qadr + task.state_size] = task.goal_state
     return q

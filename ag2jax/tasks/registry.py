@@ -1,8 +1,14 @@
-"""The task registry: `get(name) -> TaskConfig`, `names()`.
+"""The task registry: `get(name) -> TaskConfig`, `names()` (the benchmark's 24 tasks) and
+`all_names()` (those plus the primitive stand-ins).
 
-The first set mirrors Ag2Manip's tasks (``shared/facts/ag2manip_tasks.json``) with our
-primitive scenes: start/goal states, success bands, 75 control steps at 60 Hz and the three
-camera poses per task (its 'default' camera is our 'front') are the public code's numbers.
+Every task mirrors one of Ag2Manip's (``shared/facts/ag2manip_tasks.json``): start/goal
+states, success bands, 75 control steps at 60 Hz and the three camera poses per task (its
+'default' camera is our 'front') are the public code's numbers. FrankaKitchen a-j run on the
+real kitchen (:mod:`ag2jax.tasks.kitchen_tasks`); the ManiSkill and PartManip tasks on our
+primitive scenes (k, l, m, t, v, w here; n-s, u, x in :mod:`ag2jax.tasks.more_tasks`). The
+first primitive re-creations of four FrankaKitchen tasks stay registered as ``*_primitive``
+stand-ins (suite 'primitive', not in `names()`): cheap CPU-test scenes and the in-domain demo
+families ``slide_cabinet`` and ``switch``.
 """
 
 from __future__ import annotations
@@ -11,6 +17,8 @@ import dataclasses
 
 from ag2jax.scenes import objects as O
 from ag2jax.tasks.config import AttachSpec, Camera, TaskConfig
+from ag2jax.tasks.kitchen_tasks import KITCHEN_TASKS
+from ag2jax.tasks.more_tasks import MORE_TASKS
 
 _BAR = (AttachSpec("handle", "bar"),)
 
@@ -134,8 +142,8 @@ _pair(
 
 _pair(
     TaskConfig(
-        name="open_slide_cabinet",
-        suite="frankakitchen",
+        name="open_slide_cabinet_primitive",
+        suite="primitive",
         paper_id="c_open_slidecabinet",
         family="slide_cabinet",
         params=O.SlideCabinetParams(),
@@ -150,7 +158,7 @@ _pair(
         expert_force=20.0,
         description="Slide the cabinet door 0.44 m to the left.",
     ),
-    "close_slide_cabinet",
+    "close_slide_cabinet_primitive",
     "f_close_slidecabinet",
     (0.0, -0.4, 2.3),
     "Slide the open cabinet door back to the right.",
@@ -158,8 +166,8 @@ _pair(
 
 _pair(
     TaskConfig(
-        name="turn_on_switch",
-        suite="frankakitchen",
+        name="turn_on_switch_primitive",
+        suite="primitive",
         paper_id="i_turnon_switch",
         family="switch",
         params=O.SwitchParams(),
@@ -174,7 +182,7 @@ _pair(
         expert_force=60.0,
         description="Turn the light-switch lever by -0.7 rad.",
     ),
-    "turn_off_switch",
+    "turn_off_switch_primitive",
     "j_turnoff_switch",
     (-0.2, -0.3, 2.2),
     "Turn the light-switch lever back to 0 rad.",
@@ -221,8 +229,17 @@ _register(
 )
 
 
+for _task in KITCHEN_TASKS + MORE_TASKS:
+    _register(_task)
+
+
 def names() -> list[str]:
-    """Names of all registered tasks, sorted."""
+    """Names of the benchmark's tasks (every suite but the primitive stand-ins), sorted."""
+    return sorted(n for n, t in _TASKS.items() if t.suite != "primitive")
+
+
+def all_names() -> list[str]:
+    """Names of every registered task, the primitive stand-ins included, sorted."""
     return sorted(_TASKS)
 
 
@@ -230,7 +247,7 @@ def get(name: str, **overrides) -> TaskConfig:
     """The task called ``name``, optionally with fields replaced
     (``get('pull_drawer', tol=0.1)``)."""
     if name not in _TASKS:
-        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(names())}")
+        raise ValueError(f"unknown task {name!r}; valid tasks: {', '.join(all_names())}")
     task = _TASKS[name]
     if overrides:
         valid = {f.name for f in dataclasses.fields(TaskConfig)}

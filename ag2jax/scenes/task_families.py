@@ -1,0 +1,18 @@
+"""The scene families of the tasks added after the first ten: the real FrankaKitchen
+(:mod:`ag2jax.scenes.kitchen`) and the ManiSkill / PartManip scenes
+(:mod:`ag2jax.scenes.maniskill_objects`, :mod:`ag2jax.scenes.partmanip_objects`),
+registered in :data:`ag2jax.scenes.objects.FAMILIES`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+
+from ag2jax.scenes import kitchen, maniskill_objects, partmanip_objects
+
+FAMILIES: dict[str, tuple[type, Callable[[mujoco.MjSpec, object], None]]] = {
+    "kitchen": (kitchen.KitchenParams, kitchen.build_kitchen),
+    **maniskill_objects.FAMILIES,
+    **partmanip_objects.FAMILIES,
+}

@@ -1,0 +1,106 @@
+"""A MuJoCo-C (CPU) replay of `ProxyEnv.step` for cheap per-task checks in tests.
+
+Same control step as the MJX env (``ag2jax.envs.proxy_env``): the PD target moves with a[0:3]
+while exploring, attaching within ``interact_radius`` of an attach point parks the sphere and
+turns a[3:7] into a force on the object's centre of mass; success is latched. Physics is
+MuJoCo C instead of MJX, so each task costs no XLA compile; the MJX env itself is run once
+per scene family (tests/test_kitchen.py, tests/test_new_tasks.py).
+"""
+
+from __future__ import annotations
+
+import types
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from ag2jax.envs.expert import expert_action
+from ag2jax.envs.proxy_env import PARK_HEIGHT, ProxyEnv, push_force
+from ag2jax.tasks.model import goal_qpos
+
+
+def _as_mjx_like(m: mujoco.MjModel, d: mujoco.MjData) -> types.SimpleNamespace:
+    """The MjData fields the expert and the env's helpers read, shaped as in `mjx.Data`."""
+    return types.SimpleNamespace(
+        qpos=d.qpos.copy(),
+        qvel=d.qvel.copy(),
+        xpos=d.xpos.copy(),
+        xmat=d.xmat.reshape(-1, 3, 3).copy(),
+        xipos=d.xipos.copy(),
+        xaxis=d.xaxis.copy(),
+        xanchor=d.xanchor.copy(),
+    )
+
+
+def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
+    """One episode with the scripted expert (or the do-nothing policy) on MuJoCo C.
+
+    Returns per-step ``success`` (latched), ``phase``, the object ``state`` and ``qpos``."""
+    m, tm, cfg, task = env.mj_model, env.tm, env.config, env.task
+    d = mujoco.MjData(m)
+    d.qpos[:] = tm.qpos0
+    mujoco.mj_forward(m, d)
+    lo, hi = np.asarray(task.workspace[0]), np.asarray(task.workspace[1])
+    target = np.asarray(task.proxy_start, float)
+    park = np.array([target[0], target[1], hi[2] + PARK_HEIGHT])
+    phase, success = 0.0, 0.0
+    att_local = np.asarray(tm.attach_local)
+    pa = tm.proxy_qadr
+    out = {"success": [], "phase": [], "state": [], "qpos": []}
+    for _ in range(task.episode_length):
+        if use_expert:
+            state = types.SimpleNamespace(
+                pipeline_state=_as_mjx_like(m, d), info={"phase": jnp.asarray(phase)}
+            )
+            a = np.clip(np.asarray(expert_action(env, state)), -1.0, 1.0)
+        else:
+            a = np.zeros(7)
+        interacting = phase > 0.5
+        if not interacting:
+            target = np.clip(target + cfg.max_speed * task.control_dt * a[:3], lo, hi)
+        d.xfrc_applied[:] = 0.0
+        if interacting:
+            d.xfrc_applied[tm.object_body, :3] = np.asarray(
+                push_force(jnp.asarray(a), cfg.max_force)
+            )
+        d.ctrl[:3] = park if interacting else target
+        for _ in range(task.substeps):
+            mujoco.mj_step(m, d)
+        b = tm.object_body
+        att = d.xpos[b] + att_local @ d.xmat[b].reshape(3, 3).T
+        dist = np.linalg.norm(att - d.qpos[pa : pa + 3], axis=-1)
+        if not interacting and dist.min() < cfg.interact_radius:
+            phase = 1.0
+        if phase > 0.5:
+            d.qpos[pa : pa + 3] = park
+            d.qvel[tm.proxy_dadr : tm.proxy_dadr + 3] = 0.0
+            mujoco.mj_forward(m, d)
+        x = d.qpos[tm.object_qadr : tm.object_qadr + task.state_size].copy()
+        success = max(success, float(task.success(jnp.asarray(x))))
+        out["success"].append(success)
+        out["phase"].append(phase)
+        out["state"].append(x)
+        out["qpos"].append(d.qpos.copy())
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def check_goal_frames(env: ProxyEnv, views: list) -> None:
+    """Renders the start, the goal and the goal with the proxy moved onto the handle from every
+    view in one compile: the goal differs from the start in every camera, and moving only the
+    proxy (hidden in reward renders) changes no pixel."""
+    goal = goal_qpos(env.task, env.tm)
+    moved = goal.copy()
+    a = env.tm.proxy_qadr
+    moved[a : a + 3] = env.attach_world(env.state_at(goal))[0]  # the sphere on the handle
+    batch = jax.tree.map(
+        lambda *x: jnp.stack(x), *[env.state_at(q) for q in (env.tm.qpos0, goal, moved)]
+    )
+    img = np.asarray(
+        jax.jit(jax.vmap(lambda d: jnp.stack([v.render(d).rgb for v in views])))(batch)
+    )
+    start, goal_img, with_proxy = img
+    assert np.array_equal(goal_img, with_proxy)  # only the proxy moved: the same frames
+    for c in range(3):
+        assert goal_img[c].std() > 5 and not np.array_equal(goal_img[c], start[c]), c
