@@ -2,7 +2,8 @@
 
 Table I: success rate (%) of the trained policy, per suite (only for "Ours") and overall, over
 3 seeds x 3 cameras per task. Table II: overall Spearman task-progress consistency of each
-visual encoder (`ag2jax.eval.progress`).
+visual encoder (`ag2jax.eval.progress`). Table III: real-robot imitation successes out of 10
+(`ag2jax.imitation.table`).
 """
 
 from __future__ import annotations
@@ -33,3 +34,8 @@ TABLE2_OVERALL = {
     "R3M": 0.474,
     "VIP": 0.401,
 }
+
+# Table III (real-robot few-shot imitation by AWR, 20 demonstrations per task): successes out
+# of 10 per task, in the order of TABLE3_TASKS.
+TABLE3_TASKS = ("PushDrawer", "CloseCabinet", "PickBag", "MoveBasket")
+TABLE3 = {"Ours": (7, 8, 8, 8), "VIP": (6, 6, 2, 6), "R3M": (4, 5, 4, 3)}

@@ -1,0 +1,142 @@
+"""Few-shot imitation by advantage-weighted regression (Ag2Manip paper, Table III), simulated.
+
+Per task (simulated analogs of PushDrawer, CloseCabinet, PickBag, MoveBasket:
+`ag2jax.imitation.tasks`): 20 scripted noisy demonstrations on the native Franka (pauses,
+detours, give-ups, misses; fixed dataset seed), then per encoder and seed a policy
+(frozen-encoder features of the robot-camera frame + proprioception -> joint-delta action)
+trained offline by AWR with weights exp(A / tau), A_t = S(z_{t+1}, z_g) - S(z_t, z_g),
+S = -||z - z_g||_2 (`ag2jax.imitation.awr`), and evaluated closed loop: successes out of 10.
+Rows: ours (agent removed), the agent-aware TCN (R3M analog), the VIP loss, a random-init
+ResNet50 (ImageNet analog) and BC (uniform weights) as the floor. Writes
+``table3.{md,csv,json}`` and ``table3.png`` to --out, the demonstrations to --data.
+
+    python -m ag2jax pretrain --profile gpu                 # and --variant agent_aware / vip
+    python benchmarks/table3.py --out results/table3        # default encoder folders
+    python benchmarks/table3.py --quick --out /tmp/t3       # CPU smoke run, tiny encoders
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import pathlib
+import sys
+
+from ag2jax.eval import bench
+
+ROLE_ARGS = {"ours": "ours", "agent_aware": "agent_aware", "vip": "vip"}  # role -> pretrain variant
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    from ag2jax.imitation.tasks import ANALOGS
+
+    p = bench.parser(__doc__)
+    for role in ROLE_ARGS:
+        p.add_argument(
+            f"--{role.replace('_', '-')}",
+            dest=role,
+            default=None,
+            metavar="DIR",
+            help=f"the '{role}' encoder (default: where `pretrain --variant {role}` puts it)",
+        )
+    p.add_argument("--tasks", default=",".join(ANALOGS.values()), help="comma-separated tasks")
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated training/evaluation seeds")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--demos", type=int, default=20)
+    p.add_argument("--demo-seed", type=int, default=0)
+    p.add_argument("--horizon", type=int, default=180, help="control steps per episode")
+    p.add_argument("--image-size", type=int, default=96)
+    p.add_argument("--train-steps", type=int, default=3000)
+    p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
+    p.add_argument("--profile", default="gpu", help="pretrain profile of the default folders")
+    p.add_argument("--data", default=None, metavar="DIR", help="demo datasets (default OUT/demos)")
+    bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 3 demos, 32 px")
+    a = p.parse_args(argv)
+    if a.quick:
+        a.tasks, a.seeds, a.episodes, a.demos = "push_drawer", "0", 3, 3
+        a.horizon, a.image_size, a.train_steps, a.random_depth = 150, 32, 200, 18
+    return a
+
+
+def encoder_paths(a: argparse.Namespace) -> dict[str, pathlib.Path]:
+    """role -> folder: --quick's tiny encoders, else the given or default folders (SystemExit
+    with one line naming the missing folder and the command that makes it)."""
+    from ag2jax.imitation.features import quick_encoders
+    from ag2jax.pipeline import default_paths
+
+    if a.quick:
+        return quick_encoders(a.out, a.image_size)
+    out = {}
+    for role, variant in ROLE_ARGS.items():
+        path = pathlib.Path(
+            getattr(a, role) or default_paths(a.profile, variant)["encoder"]
+        ).expanduser()
+        if not (path / "encoder_config.json").is_file():
+            flag = f"--{role.replace('_', '-')}"
+            raise SystemExit(
+                f"no '{role}' encoder at {path} ({flag}): make it with `python -m ag2jax "
+                f"pretrain --profile {a.profile} --variant {variant}` or pass {flag} DIR"
+            )
+        out[role] = path
+    return out
+
+
+def config(a: argparse.Namespace):
+    """The ``ExperimentConfig`` of the parsed arguments."""
+    from ag2jax.imitation import demos
+    from ag2jax.imitation.experiment import ExperimentConfig
+    from ag2jax.imitation.plan import PlanConfig
+
+    plan = PlanConfig(reach_steps=12, move_steps=25, lead_steps=8) if a.quick else PlanConfig()
+    return ExperimentConfig(
+        demos=demos.DemoConfig(a.demos, a.demo_seed, a.horizon, a.image_size, plan),
+        episodes=a.episodes,
+        seeds=tuple(bench.csv_ints(a.seeds)),
+        train_steps=a.train_steps,
+        hidden=(64, 64) if a.quick else (256, 256),
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ag2jax.imitation import report
+    from ag2jax.imitation.experiment import FIELDS, run_task
+    from ag2jax.imitation.features import load_roles, random_encoder
+    from ag2jax.imitation.tasks import task_config
+
+    a = parse_args(argv)
+    tasks = [t for t in a.tasks.split(",") if t]
+    try:
+        for t in tasks:
+            task_config(t)
+        paths = encoder_paths(a)
+        encoders = load_roles(paths)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(str(e)) from None
+    dim = 1024 if a.random_depth == 50 else 128
+    encoders["random"] = random_encoder(a.random_depth, dim, a.image_size)
+    cfg = config(a)
+    out = pathlib.Path(a.out)
+    meta = {
+        "device": bench.device_card(),
+        "args": vars(a),
+        "encoders": {k: str(v) for k, v in paths.items()},
+        "config": dataclasses.asdict(cfg),
+    }
+    rows: list[dict] = []
+
+    def save(row: dict | None = None) -> None:
+        if row is not None:
+            rows.append(row)
+        md = report.markdown(rows)
+        bench.write_table(out / "table3", rows, fields=FIELDS, markdown=md, meta=meta, indent=1)
+
+    for t in tasks:
+        run_task(t, encoders, cfg, a.data or str(out / "demos"), on_row=save)
+    save()
+    report.plot(rows, out / "table3.png")
+    print(report.markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
