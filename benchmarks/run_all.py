@@ -15,6 +15,7 @@ Stages, in the order they run (``--stages`` picks some, kept in this order):
     progress_consistency  Table II over the encoders that exist (progress_consistency.py)
     success_table         Table I runs, --table-tasks x seeds x cameras (success_table.py)
     table1                the Ours / Ours (Proxy) cells of those runs into a cell store (table1.py)
+    table3                few-shot imitation by AWR weighted by each encoder (table3.py)
     retarget_table        the success-table runs retargeted to the Panda (retarget_table.py)
     scaling               data-parallel scaling over the local GPUs (scaling.py)
 
@@ -61,6 +62,7 @@ ESTIMATES = {
     "progress_consistency": (150, 300),
     "success_table": (180, 300),
     "table1": (180, 300),
+    "table3": (400, 900),
     "retarget_table": (120, 200),
     "scaling": (200, 300),
 }
@@ -131,6 +133,12 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         args += [] if q else ["--set", "num_checkpoints=6"]
         return [script("table1", *args)]
 
+    def table3(d: pathlib.Path) -> list[list[str]]:
+        missing = [v for v in VARIANTS if not encoder_path(prof, v).is_dir()]
+        if missing and not q:
+            raise Skip(f"no {', '.join(missing)} encoder: run the pretrain stages")
+        return [script("table3", *sized("--profile", prof), "--out", d)]
+
     def retarget(d: pathlib.Path) -> list[list[str]]:
         if q:  # the --quick policies never reach the handle: retarget the scripted expert
             return [script("retarget_table", "--quick", "--out", d)]
@@ -153,6 +161,7 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         stage("progress_consistency", progress),
         stage("success_table", success),
         stage("table1", table1),
+        stage("table3", table3),
         stage("retarget_table", retarget, cpu),  # mink IK + MuJoCo replay: CPU only
         bench_stage("scaling", "scaling", stage_env=two_cpus if q else {}),
     ]

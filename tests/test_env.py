@@ -5,6 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from proxy_cpu import cpu_episode
 
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
@@ -25,11 +26,22 @@ def _expert_vs_idle(env):
 
 
 # the first ten primitive scenes; the real kitchen's tasks: tests/test_kitchen.py, the later
-# ManiSkill / PartManip ones: tests/test_new_tasks.py (MuJoCo C replays, no MJX compile each)
+# ManiSkill / PartManip ones: tests/test_new_tasks.py (MuJoCo C replays, no MJX compile each).
+# MJX: one task per family (each task's env compiles on its own); its twin on the C replay.
 PRIMITIVE = [n for n in tasks.all_names() if tasks.get(n).family not in task_families.FAMILIES]
+ONE_PER_FAMILY = list({tasks.get(n).family: n for n in reversed(PRIMITIVE)}.values())
+TWINS = [n for n in PRIMITIVE if n not in ONE_PER_FAMILY]
 
 
-@pytest.mark.parametrize("name", PRIMITIVE)
+@pytest.mark.parametrize("name", TWINS)
+def test_twin_expert_succeeds_idle_does_not_on_the_cpu_replay(name):
+    env = envs.make(name)
+    expert, idle = cpu_episode(env, True), cpu_episode(env, False)
+    assert expert["success"][-1] == 1.0, f"{name}: scripted expert failed"
+    assert idle["success"][-1] == 0.0 and idle["phase"].max() == 0.0
+
+
+@pytest.mark.parametrize("name", ONE_PER_FAMILY)
 def test_expert_succeeds_idle_does_not(name):
     env = envs.make(name)
     success, phase, done, trunc = map(np.asarray, _expert_vs_idle(env))

@@ -158,35 +158,21 @@ def test_resume_after_kill_matches_uninterrupted_run(tmp_path):
         assert [r[key] for r in rows["resumed"]] == [r[key] for r in rows["whole"]], key
 
 
-@pytest.mark.slow
-def test_train_runs_trains_a_tasks_runs_in_one_program(tmp_path):
-    """Two runs of a task (other seed and camera) in one vmapped program: each gets the run
-    directory ``train`` writes, with checkpoints holding its own whole training state."""
+def test_train_runs_refuses_runs_of_other_programs(tmp_path):
+    """Runs of one program may differ only in seed, camera and goal: anything else is refused
+    in one line naming the field, before any directory or compile (the vmapped training
+    itself: tests/test_trainer.py)."""
     from ag2jax import train_runs
-    from ag2jax.rl import loop, trainer_checkpoint
-    from ag2jax.rl.ppo import list_checkpoints
 
     base = {**TINY, "reward": "oracle", "out_dir": str(tmp_path)}
-    cfgs = [
-        load_config("pull_drawer", "cpu", {**base, "seed": s, "camera": c})
-        for s, c in ((0, "front"), (1, "left"))
-    ]
-    results = train_runs(cfgs, log=lambda m: None)
-    assert [r.run_dir.name for r in results] == [
-        "pull_drawer-front-s0-oracle",
-        "pull_drawer-left-s1-oracle",
-    ]
-    for r in results:
-        _artefacts(r.run_dir)
-        assert [m["step"] for m in r.metrics] == [0, 800, 1600]
-        ckpts = list_checkpoints(r.run_dir)
-        assert [s for s, _ in ckpts] == [800, 1600]
-        meta = trainer_checkpoint.read_meta(loop.state_file(ckpts[-1][1]))
-        assert meta["env_steps"] == 1600 and "eval/episode_final_success" in meta["metrics"]
-    a, b = (jax.tree.leaves(r.params) for r in results)
-    assert any(not np.array_equal(x, y) for x, y in zip(a, b, strict=True))  # other seeds
+    a = load_config("pull_drawer", "cpu", base)
+    b = load_config("pull_drawer", "cpu", {**base, "seed": 1, "camera": "left"})
+    c = load_config("pull_drawer", "cpu", {**base, "reward": "similarity"})
     with pytest.raises(ValueError, match="differs from config 0 in 'reward'"):
-        train_runs([cfgs[0], load_config("pull_drawer", "cpu", {**base, "reward": "similarity"})])
+        train_runs([a, b, c])
+    with pytest.raises(ValueError, match="at least one"):
+        train_runs([])
+    assert not any(tmp_path.iterdir())
 
 
 def test_bad_inputs(tmp_path):

@@ -194,6 +194,34 @@ def test_runs_with_other_reward_inputs_share_one_program(setup):
         np.testing.assert_allclose(m["episode/sum_reward"][i], ms["episode/sum_reward"], rtol=1e-5)
 
 
+def test_loop_train_runs_gives_each_run_its_own_checkpoints(setup, tmp_path):
+    """``loop.train_runs``: two runs in one vmapped program; each run's checkpoints hold its
+    own whole state (single-run format, so ``train --resume`` continues it alone) and match
+    the same run trained by itself."""
+    from ag2jax.rl import loop, trainer_checkpoint
+
+    cfg = setup["cfg"]
+    envs = [PointMass((0.0, 0.0)), PointMass((0.5, -0.5))]
+    dirs = [tmp_path / "a", tmp_path / "b"]
+    seen = [[], []]
+    _, params = loop.train_runs(
+        envs,
+        cfg,
+        [0, 1],
+        dirs,
+        eval_env=PointMass(),
+        on_evals=[lambda s, m, i=i: seen[i].append((s, m)) for i in range(2)],
+    )
+    _, alone = loop.train_run(envs[1], cfg, 1, tmp_path / "alone", eval_env=PointMass())
+    _assert_same(params[1], alone, atol=1e-5)
+    for i, d in enumerate(dirs):
+        assert [s for s, _ in seen[i]] == [0, 80, 160]
+        assert 0.0 <= seen[i][-1][1]["eval/episode_success"] <= 1.0
+        meta = trainer_checkpoint.read_meta(loop.state_file(d / "checkpoints" / f"{160:012d}"))
+        assert meta["env_steps"] == 160 and "training/sps" in meta["metrics"]
+    assert seen[0][-1][1]["episode/sum_reward"] != seen[1][-1][1]["episode/sum_reward"]
+
+
 def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     """A visual reward bound to another run's inputs (camera pose, goal embedding, encoder
     weights) computes that run's start similarity, in one compiled function for both runs;
