@@ -36,7 +36,11 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "(default) is sized so `make train TASK=pull_drawer` finishes in <= 15 min on "
         "2 idle cores, default encoder pretraining included; --profile gpu uses 2048 envs.",
     )
-    p.add_argument("--task", help="task name (see ag2jax.tasks.names())")
+    p.add_argument(
+        "--task",
+        help="task name (see ag2jax.tasks.names()), or a task file PATH.json of your own "
+        "(an MJCF scene and its task: experiments/README.md, 'Bring your own task')",
+    )
     p.add_argument(
         "--camera", choices=CAMERA_NAMES, default=None, help="task camera (default: front)"
     )
