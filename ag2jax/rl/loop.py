@@ -38,6 +38,7 @@ not 1 on a multi-GPU host) goes through brax's data-parallel ``ppo.train`` inste
 from __future__ import annotations
 
 import collections
+import dataclasses
 import functools
 import pathlib
 import time
@@ -55,7 +56,7 @@ from ag2jax.config import PPOConfig
 from ag2jax.distributed import data_parallel_device_count
 from ag2jax.rl import compat, trainer
 from ag2jax.rl import trainer_checkpoint as tckpt
-from ag2jax.rl.ppo import CKPT_DIR, list_checkpoints, network_factory, run_ppo
+from ag2jax.rl.ppo import CKPT_DIR, list_checkpoints, load_params, network_config, run_ppo
 
 STATE_SUFFIX = ".state.msgpack"
 OnEval = Callable[[int, dict], None]
@@ -167,16 +168,13 @@ def train_run(
             on_eval(start_step, logged)  # the epoch checkpointed but not logged, if so
     else:
         on_eval(0, evaluate(state.inference_params, jax.random.fold_in(key, 0)))
-    net_cfg = _network_config(env, cfg)
+    end = _EpochEnd(cfg, network_config(env, cfg), evaluate, on_checkpoint)
     for e in range(start_step // cfg.steps_per_epoch, cfg.num_checkpoints):
         t0 = time.perf_counter()
         state, m = epoch(state, inputs)
         m = {k: float(v) for k, v in jax.device_get(m).items()}
         m["training/sps"] = cfg.steps_per_epoch / (time.perf_counter() - t0)
-        step = (e + 1) * cfg.steps_per_epoch
-        m.update(evaluate(state.inference_params, jax.random.fold_in(key, e + 1)))
-        _checkpoint(ckpt_root, step, state, cfg, m, net_cfg, on_checkpoint)
-        on_eval(step, m)
+        end(e, state, m, key, ckpt_root, on_eval)
     return trainer.make_policy(env, cfg), state.inference_params
 
 
@@ -203,28 +201,25 @@ def train_runs(
     for env in envs[1:]:
         if _structure(env) != _structure(envs[0]):
             raise ValueError("train_runs: every env must have the first one's structure()")
-    per_run = trainer.stack_inputs([trainer.reward_inputs(e)[0] for e in envs])
-    inputs = (per_run, trainer.reward_inputs(envs[0])[1])
+    own = [trainer.reward_inputs(e) for e in envs]
+    inputs = (trainer.stack_inputs([per_run for per_run, _ in own]), own[0][1])
     epoch = _runs_program(template, cfg)
     state = trainer.init_runs(template, cfg, seeds, inputs)
     keys = [eval_key(s) for s in seeds]
     roots = [pathlib.Path(d).resolve() / CKPT_DIR for d in run_dirs]
     for i in range(n):
-        on_evals[i](0, evaluate(trainer.unstack(state, i).inference_params, keys[i]))
-    net_cfg = _network_config(envs[0], cfg)
+        params_i = trainer.unstack(state, i).inference_params
+        on_evals[i](0, evaluate(params_i, jax.random.fold_in(keys[i], 0)))
+    end = _EpochEnd(cfg, network_config(envs[0], cfg), evaluate, on_checkpoint)
     for e in range(cfg.num_checkpoints):
         t0 = time.perf_counter()
         state, m = epoch(state, inputs)
         m = jax.device_get(m)
         sps = n * cfg.steps_per_epoch / (time.perf_counter() - t0)
-        step = (e + 1) * cfg.steps_per_epoch
         for i in range(n):
-            s_i = trainer.unstack(state, i)
             m_i = {k: float(v[i]) for k, v in m.items()}
             m_i["training/sps"] = sps  # env steps/s of all the program's runs together
-            m_i.update(evaluate(s_i.inference_params, jax.random.fold_in(keys[i], e + 1)))
-            _checkpoint(roots[i], step, s_i, cfg, m_i, net_cfg, on_checkpoint)
-            on_evals[i](step, m_i)
+            end(e, trainer.unstack(state, i), m_i, keys[i], roots[i], on_evals[i])
     params = [trainer.unstack(state, i).inference_params for i in range(n)]
     return trainer.make_policy(envs[0], cfg), params
 
@@ -234,21 +229,34 @@ def _runs_program(template: Env, cfg: PPOConfig) -> trainer.Epoch:
     return trainer.jit_epoch(template, cfg, runs=True)
 
 
-def _checkpoint(
-    root: pathlib.Path,
-    step: int,
-    state: trainer.TrainState,
-    cfg: PPOConfig,
-    metrics: dict[str, float],
-    net_cfg: Any,
-    on_checkpoint: OnCheckpoint,
-) -> None:
-    """The state file, then brax's params directory (which marks the checkpoint complete)."""
-    path = root / f"{step:012d}"
-    root.mkdir(parents=True, exist_ok=True)
-    tckpt.save(state_file(path), state, cfg, metrics=metrics)
-    ppo_checkpoint.save(str(root), step, state.inference_params, net_cfg)
-    on_checkpoint(step, path)
+@dataclasses.dataclass(frozen=True)
+class _EpochEnd:
+    """After epoch ``e`` of one run: its evaluation (key ``fold_in(key, e + 1)``) joins the
+    epoch's metrics, the checkpoint is written (the state file, then brax's params directory,
+    which marks it complete), then ``on_checkpoint`` and ``on_eval`` are called."""
+
+    cfg: PPOConfig
+    net_cfg: Any
+    evaluate: Evaluator
+    on_checkpoint: OnCheckpoint
+
+    def __call__(
+        self,
+        e: int,
+        state: trainer.TrainState,
+        m: dict[str, float],
+        key: jax.Array,
+        root: pathlib.Path,
+        on_eval: OnEval,
+    ) -> None:
+        m.update(self.evaluate(state.inference_params, jax.random.fold_in(key, e + 1)))
+        step = (e + 1) * self.cfg.steps_per_epoch
+        path = root / f"{step:012d}"
+        root.mkdir(parents=True, exist_ok=True)
+        tckpt.save(state_file(path), state, self.cfg, metrics=m)
+        ppo_checkpoint.save(str(root), step, state.inference_params, self.net_cfg)
+        self.on_checkpoint(step, path)
+        on_eval(step, m)
 
 
 def _restore(
@@ -260,7 +268,7 @@ def _restore(
     if sf.is_file():
         return tckpt.restore(sf, template), tckpt.read_meta(sf).get("metrics")
     log(f"{ckpt.name}: no {STATE_SUFFIX} (older run): params restored, Adam moments restart")
-    normalizer, policy, value = ppo_checkpoint.load(str(ckpt))
+    normalizer, policy, value = load_params(ckpt)
     params = template.params.replace(policy=policy, value=value)
     return template.replace(normalizer_params=normalizer, params=params), None
 
@@ -268,14 +276,4 @@ def _restore(
 def _brax_params(run_dir: pathlib.Path, start_step: int) -> Any:
     if not start_step:
         return None
-    path = dict(list_checkpoints(run_dir))[start_step]
-    return tuple(ppo_checkpoint.load(str(path)))
-
-
-def _network_config(env: Env, cfg: PPOConfig) -> Any:
-    return ppo_checkpoint.network_config(
-        observation_size=env.observation_size,
-        action_size=env.action_size,
-        normalize_observations=cfg.normalize_observations,
-        network_factory=network_factory(cfg),
-    )
+    return load_params(dict(list_checkpoints(run_dir))[start_step])

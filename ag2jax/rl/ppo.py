@@ -69,6 +69,16 @@ def list_checkpoints(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Pat
     return sorted(out)
 
 
+def network_config(env: Env, cfg: PPOConfig) -> Any:
+    """brax's ``ppo_network_config.json`` entry of a checkpoint of ``env`` and ``cfg``."""
+    return ppo_checkpoint.network_config(
+        observation_size=env.observation_size,
+        action_size=env.action_size,
+        normalize_observations=cfg.normalize_observations,
+        network_factory=network_factory(cfg),
+    )
+
+
 def load_params(path: str | pathlib.Path) -> tuple[Any, Any, Any]:
     """(normalizer, policy, value) params of one checkpoint directory."""
     return tuple(ppo_checkpoint.load(str(path)))
@@ -105,12 +115,7 @@ def run_ppo(
     epochs = cfg.num_checkpoints - done_epochs
     factory = network_factory(cfg)
     ckpt_root = pathlib.Path(run_dir).resolve() / CKPT_DIR  # orbax needs absolute paths
-    net_cfg = ppo_checkpoint.network_config(
-        observation_size=env.observation_size,
-        action_size=env.action_size,
-        normalize_observations=cfg.normalize_observations,
-        network_factory=factory,
-    )
+    net_cfg = network_config(env, cfg)
 
     def policy_params_fn(step, make_policy, params):
         if step == 0:

@@ -37,6 +37,7 @@ import numpy as np
 from mujoco import mjx
 
 from ag2jax.config import check_reward_mode
+from ag2jax.config.train import ENCODER_IMPLS
 from ag2jax.envs.base import OracleReward, RewardBuilder, RewardFn, TaskEnv
 from ag2jax.render.goal import render_goal
 from ag2jax.render.raycast import RenderConfig
@@ -148,12 +149,11 @@ def encoder_fn(cfg: EncoderConfig, impl: str) -> Callable[[Any, jax.Array], jax.
     'reference' (Flax, eval mode) or 'folded' (``ag2jax.vision.infer``; its variables are
     :func:`encoder_variables`' folded pytree)."""
     if impl == "folded":
-        from ag2jax.vision.infer import embed_folded, spec_for
+        from ag2jax.vision.infer import embed_fn, spec_for
 
-        spec = spec_for(cfg)
-        return lambda v, x: embed_folded(v, x, spec)
-    if impl != "reference":
-        raise ValueError(f"unknown encoder impl {impl!r}; valid: ['reference', 'folded']")
+        return embed_fn(spec_for(cfg))
+    if impl not in ENCODER_IMPLS:
+        raise ValueError(f"unknown encoder impl {impl!r}; valid: {list(ENCODER_IMPLS)}")
     return lambda v, x: embed(v, x, cfg)
 
 
