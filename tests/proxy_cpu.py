@@ -86,6 +86,15 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
     return {k: np.asarray(v) for k, v in out.items()}
 
 
+def expert_and_idle(env: ProxyEnv) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The expert's and the do-nothing policy's :func:`cpu_episode`, checked: the expert
+    succeeds, do-nothing never attaches nor succeeds."""
+    expert, idle = cpu_episode(env, True), cpu_episode(env, False)
+    assert expert["success"][-1] == 1.0, f"{env.task.name}: scripted expert failed"
+    assert idle["success"][-1] == 0.0 and idle["phase"].max() == 0.0
+    return expert, idle
+
+
 def check_goal_frames(env: ProxyEnv, views: list) -> None:
     """Renders the start, the goal and the goal with the proxy moved onto the handle from every
     view in one compile: the goal differs from the start in every camera, and moving only the

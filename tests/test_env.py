@@ -5,7 +5,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from proxy_cpu import cpu_episode
+from proxy_cpu import expert_and_idle
 
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
@@ -35,10 +35,7 @@ TWINS = [n for n in PRIMITIVE if n not in ONE_PER_FAMILY]
 
 @pytest.mark.parametrize("name", TWINS)
 def test_twin_expert_succeeds_idle_does_not_on_the_cpu_replay(name):
-    env = envs.make(name)
-    expert, idle = cpu_episode(env, True), cpu_episode(env, False)
-    assert expert["success"][-1] == 1.0, f"{name}: scripted expert failed"
-    assert idle["success"][-1] == 0.0 and idle["phase"].max() == 0.0
+    expert_and_idle(envs.make(name))  # asserts the expert succeeds and do-nothing does not
 
 
 @pytest.mark.parametrize("name", ONE_PER_FAMILY)

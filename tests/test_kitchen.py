@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
-from proxy_cpu import check_goal_frames, cpu_episode
+from proxy_cpu import check_goal_frames, expert_and_idle
 
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
@@ -116,9 +116,7 @@ def test_kitchen_scene_is_edited_for_mjx_and_follows_ag2manip(name):
 @pytest.mark.parametrize("name", KITCHEN)
 def test_expert_succeeds_and_idle_fails_on_cpu(name):
     env = envs.make(name)
-    expert, idle = cpu_episode(env, True), cpu_episode(env, False)
-    assert expert["success"][-1] == 1.0, f"{name}: scripted expert failed"
-    assert idle["success"][-1] == 0.0 and idle["phase"].max() == 0.0
+    _, idle = expert_and_idle(env)  # asserts the expert succeeds, do-nothing does not
     # idle: the part stays where it starts (the kettle rests on the stove top)
     assert np.abs(idle["state"][-1][:3] - idle["state"][0][:3]).max() < 0.01
 

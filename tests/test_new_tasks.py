@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
-from proxy_cpu import check_goal_frames, cpu_episode
+from proxy_cpu import check_goal_frames, cpu_episode, expert_and_idle
 
 from ag2jax import envs, tasks
 from ag2jax.render.raycast import RenderConfig
@@ -113,9 +113,7 @@ def test_free_bodies_gravity_and_start_poses():
 @pytest.mark.parametrize("name", NEW)
 def test_expert_succeeds_and_idle_fails_on_cpu(name):
     env = envs.make(name)
-    expert, idle = cpu_episode(env, True), cpu_episode(env, False)
-    assert expert["success"][-1] == 1.0, f"{name}: scripted expert failed"
-    assert idle["success"][-1] == 0.0 and idle["phase"].max() == 0.0
+    _, idle = expert_and_idle(env)  # asserts the expert succeeds, do-nothing does not
     # idle: the whole scene (the other free bodies too) rests where it starts
     rest = np.ones(env.mj_model.nq, bool)
     rest[env.tm.proxy_qadr : env.tm.proxy_qadr + 3] = False

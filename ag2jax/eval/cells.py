@@ -35,6 +35,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from ag2jax.io import file_sha256, read_float_csv, write_json
+from ag2jax.runs import METRICS_FILE
 
 DROPPED = ("out_dir", "run_name")  # where a run is written, not what it measures
 PENDING = "_pending"
@@ -148,7 +149,7 @@ def _weights_sha256(path: str) -> str:
 def run_curve(run_dir: pathlib.Path) -> list[list[float]]:
     """``[[env steps, eval success rate], ...]`` of the run's ``metrics.csv`` (the brax
     evaluation episodes of the stochastic policy after every epoch)."""
-    rows = read_float_csv(pathlib.Path(run_dir) / "metrics.csv")
+    rows = read_float_csv(pathlib.Path(run_dir) / METRICS_FILE)
     return [[int(r["step"]), round(r["success"], 4)] for r in rows]
 
 

@@ -227,6 +227,15 @@ def add_proxy(
     g.contype, g.conaffinity = PROXY_BIT, 0
 
 
+def cylinder_to_capsule(g: mujoco.MjsGeom) -> None:
+    """A cylinder geom (radius r, half-height h) as the capsule of the same radius and total
+    length (half-height h - r, at least 1 mm): MJX has no cylinder-box / cylinder-mesh
+    collisions. Other geoms are left as they are."""
+    if g.type == _GEOM.mjGEOM_CYLINDER:
+        r, h = float(g.size[0]), float(g.size[1])
+        g.type, g.size = _GEOM.mjGEOM_CAPSULE, [r, max(h - r, 1e-3), 0.0]
+
+
 def let_proxy_collide(spec: mujoco.MjSpec) -> None:
     """Every scene geom (not the agent's) gets ``PROXY_BIT`` in its conaffinity: the proxy
     sphere then stops at walls, carcasses and closed doors and can push objects, while

@@ -207,9 +207,7 @@ def build_kitchen(spec: mujoco.MjSpec, p: KitchenParams) -> None:
 def _as_collider(g: mujoco.MjsGeom, contacts: bool) -> None:
     """A kept collision geom: hidden from cameras, a capsule if it was a cylinder, colliding
     with the proxy only (``contacts``: also with each other, for the kettle on the oven)."""
-    if g.type == _G.mjGEOM_CYLINDER:
-        r, h = float(g.size[0]), float(g.size[1])
-        g.type, g.size = _G.mjGEOM_CAPSULE, [r, max(h - r, 1e-3), 0.0]
+    B.cylinder_to_capsule(g)
     g.group = B.COLLIDER_GROUP
     g.contype, g.conaffinity = (1, 1) if contacts else (0, 0)
 

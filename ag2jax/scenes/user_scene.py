@@ -92,9 +92,8 @@ def load_scene(p: MjcfParams) -> mujoco.MjSpec:
                 f"MJCF scene {p.path}: geom {g.name or '(unnamed)'!r} is in group "
                 f"{B.AGENT_GROUP}, the agent's (hidden from the reward's camera); use 0-4"
             )
-        if p.cylinders_as_capsules and g.type == _G.mjGEOM_CYLINDER and _collides(g):
-            r, h = float(g.size[0]), float(g.size[1])
-            g.type, g.size = _G.mjGEOM_CAPSULE, [r, max(h - r, 1e-3), 0.0]
+        if p.cylinders_as_capsules and _collides(g):
+            B.cylinder_to_capsule(g)
     try:
         m = k.compile()
     except ValueError as e:
