@@ -251,8 +251,11 @@ def test_budget_stops_between_cells(home, fake):
 
     # run 1 starts (nothing measured yet); run 2 would need 30 ms more than the 50 ms left
     new = table1.run_table(store, todo, slow, budget_s=0.05, log=said.append)
-    assert len(new) == 1 and len(fake.calls) == 1 and "continue with --resume" in said[-1]
-    assert "3 of 4 runs left" in said[-1]
+    stop = [m for m in said if "continue with --resume" in m]
+    assert len(new) == 1 and len(fake.calls) == 1 and len(stop) == 1
+    assert "3 of 4 runs left" in stop[0]
+    # every run and the table say how many XLA programs they built
+    assert "XLA compile(s)" in said[0] and said[-1].startswith("[table1] compiles for 1 new cell")
 
 
 def test_report_has_denominators_and_the_papers_numbers(home, fake, capsys):

@@ -293,17 +293,17 @@ def test_env_options_and_cli_set(tmp_path):
     )
 
 
-@pytest.mark.slow
-def test_native_franka_agent_trains(tmp_path):
-    """The "w/o Act.Repr." ablation: the training config's ``agent='franka'`` builds the Panda
-    env (joint-delta actions) and brax PPO trains on it (tiny, oracle reward, no evaluator:
-    the rest of ``train()`` is agent-independent and tested on the proxy above)."""
-    from ag2jax.api import build_env, goal_image
+def test_native_franka_agent_fits_the_trainer():
+    """The "w/o Act.Repr." ablation: ``agent='franka'`` builds the Panda env (joint-delta
+    actions) and the programs ``train()`` runs on it (the trainer's init and epoch, the
+    evaluator) trace with its shapes: params, optimizer state and the epoch's metrics come
+    out as for the proxy. Traced, not compiled (MJX compiles the Panda slowly on CPU): the
+    Panda step itself is compiled and stepped in tests/test_retarget.py, and the rest of
+    ``train()`` is agent-independent and run on the proxy above."""
+    from ag2jax.api import build_env, build_eval_env, goal_image
     from ag2jax.envs.franka import FrankaEnv
-    from ag2jax.rl.ppo import list_checkpoints, run_ppo
+    from ag2jax.rl import loop, trainer
 
-    # smaller than TINY (MJX steps the Panda slowly on CPU): 2 envs, 2 epochs of 40 steps per
-    # env, so each env finishes its first 75-step episode in the second epoch
     small = dict(num_envs=2, batch_size=2, unroll_length=10, num_timesteps=160)
     cfg = load_config(
         "pull_drawer", "cpu", {**TINY, **small, "reward": "oracle", "agent": "franka"}
@@ -311,19 +311,19 @@ def test_native_franka_agent_trains(tmp_path):
     assert cfg.ppo.steps_per_epoch == 80
     env = build_env(cfg)
     assert isinstance(env, FrankaEnv) and goal_image(env, cfg).shape == (32, 32, 3)
-    seen = []
-    _, params = run_ppo(
-        env,
-        cfg.ppo,
-        cfg.seed,
-        tmp_path,
-        run_evals=False,
-        on_eval=lambda step, m: seen.append((step, m)),
+    inputs = trainer.reward_inputs(env)
+    state = jax.eval_shape(lambda: trainer.init(env, cfg.ppo, cfg.seed, inputs))
+    after, m = jax.eval_shape(trainer.make_epoch(env, cfg.ppo), state, *inputs)
+    assert jax.tree.map(lambda x: (x.shape, x.dtype), after) == jax.tree.map(
+        lambda x: (x.shape, x.dtype), state
     )
-    assert [step for step, _ in seen] == [80, 160]  # no evaluator: no step-0 entry
-    assert np.isfinite(seen[-1][1]["episode/sum_reward"])
-    assert [step for step, _ in list_checkpoints(tmp_path)] == [80, 160]
-    assert all(np.isfinite(np.asarray(x)).all() for x in jax.tree.leaves(params))
+    assert state.env_state.obs.shape == (cfg.ppo.num_envs, env.observation_size)
+    policy_out = jax.tree.leaves(state.params.policy)[-1].shape[-1]
+    assert policy_out == 2 * env.action_size  # brax's normal tanh: mean and scale per joint
+    assert {"episode/sum_reward", "training/policy_loss"} <= set(m)
+    ev = loop.Evaluator(build_eval_env(cfg), cfg.ppo)
+    out = jax.eval_shape(ev._run, state.inference_params, jax.random.PRNGKey(0))
+    assert "success" in out.episode_metrics
 
 
 def test_train_never_pretrains_silently(tmp_path, monkeypatch):

@@ -19,6 +19,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
+from ag2jax.eval import compiles
 from ag2jax.eval.cells import CellKey, Store, config_hash, config_record, make_cell, run_curve
 from ag2jax.eval.table1_rows import Row, siblings
 
@@ -168,10 +169,12 @@ def run_table(
     """Makes the runs ``todo`` in order, storing each one's cells as it finishes. With
     ``budget_s``, a run starts only if the time used since ``started`` (``time.monotonic()``,
     default now) plus the longest run so far fits in it (a clean stop between cells;
-    ``--resume`` continues). ``trainer``: :func:`train_run` unless given. Returns the new
-    cells."""
+    ``--resume`` continues). ``trainer``: :func:`train_run` unless given. Logs each run's
+    seconds and XLA programs (`ag2jax.eval.compiles`: compiled here or served by the
+    persistent cache) and the table's total. Returns the new cells."""
     trainer = trainer or train_run
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
+    table_start = compiles.counts()
     for i, run in enumerate(todo):
         used = time.monotonic() - t0
         if budget_s is not None and used + longest > budget_s:
@@ -180,7 +183,7 @@ def run_table(
                 f"{len(todo)} runs left (next {run.keys[0]}); continue with --resume"
             )
             break
-        start = time.monotonic()
+        start, run_start = time.monotonic(), compiles.counts()
         summary, resume = _finish_or_resume(store, run)
         if summary is None:
             if resume:
@@ -192,5 +195,8 @@ def run_table(
         new += cells
         longest = max(longest, time.monotonic() - start)
         got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
-        log(f"[table1] {i + 1}/{len(todo)} {run.keys[0]}: {got} ({time.monotonic() - start:.0f} s)")
+        took = f"{time.monotonic() - start:.0f} s; {(compiles.counts() - run_start).describe()}"
+        log(f"[table1] {i + 1}/{len(todo)} {run.keys[0]}: {got} ({took})")
+    total = (compiles.counts() - table_start).describe()
+    log(f"[table1] compiles for {len(new)} new cell(s): {total}")
     return new
