@@ -302,7 +302,7 @@ def test_native_franka_agent_fits_the_trainer():
     ``train()`` is agent-independent and run on the proxy above."""
     from ag2jax.api import build_env, build_eval_env, goal_image
     from ag2jax.envs.franka import FrankaEnv
-    from ag2jax.rl import loop, trainer
+    from ag2jax.rl import hyper, loop, trainer
 
     small = dict(num_envs=2, batch_size=2, unroll_length=10, num_timesteps=160)
     cfg = load_config(
@@ -313,7 +313,8 @@ def test_native_franka_agent_fits_the_trainer():
     assert isinstance(env, FrankaEnv) and goal_image(env, cfg).shape == (32, 32, 3)
     inputs = trainer.reward_inputs(env)
     state = jax.eval_shape(lambda: trainer.init(env, cfg.ppo, cfg.seed, inputs))
-    after, m = jax.eval_shape(trainer.make_epoch(env, cfg.ppo), state, *inputs)
+    epoch = trainer.make_epoch(env, cfg.ppo)
+    after, m = jax.eval_shape(epoch, state, *inputs, hyper.values(cfg.ppo))
     assert jax.tree.map(lambda x: (x.shape, x.dtype), after) == jax.tree.map(
         lambda x: (x.shape, x.dtype), state
     )

@@ -162,7 +162,7 @@ def test_two_runs_share_one_vmapped_program(setup):
 
 def test_compiled_epoch_has_no_host_callback(setup):
     epoch = setup["epoch"]
-    text = epoch.compiled.lower(setup["s0"], *epoch.own).as_text()
+    text = epoch.compiled.lower(setup["s0"], *epoch.own, epoch.hp).as_text()
     assert "callback" not in text.lower()
 
 
@@ -192,6 +192,38 @@ def test_runs_with_other_reward_inputs_share_one_program(setup):
     for i, (single, ms) in enumerate(singles):
         _assert_same(trainer.unstack(out, i).params, single.params, atol=1e-5)
         np.testing.assert_allclose(m["episode/sum_reward"][i], ms["episode/sum_reward"], rtol=1e-5)
+
+
+def test_runs_with_other_hyper_parameters_share_one_program(setup):
+    """Learning rate, discount, GAE lambda, entropy cost, clipping and reward scaling are an
+    argument of the compiled epoch: a config that differs only in them gets the same
+    program, which computes what a program with those values baked in as constants does."""
+    from ag2jax.rl import hyper, loop, trainer
+
+    cfg, env = setup["cfg"], PointMass()
+    other = dataclasses.replace(
+        cfg,
+        learning_rate=3e-4,
+        discounting=0.998,
+        gae_lambda=0.9,
+        entropy_cost=0.0,
+        clipping_epsilon=0.3,
+        reward_scaling=2.0,
+    )
+    (template, epoch, _), second = loop.programs(env, env, cfg), loop.programs(env, env, other)
+    assert second[1] is epoch and hyper.program_config(other) == hyper.program_config(cfg)
+    s0 = trainer.init(template, other, 0)
+    shared, m = epoch(s0, None, hyper.values(other))
+    base, _ = epoch(s0)  # the program's own (cfg's) values
+    assert epoch.compiled._cache_size() == 1
+    hp = hyper.values(other)  # closed over: constants of this program
+    baked = jax.jit(lambda s, a, b: trainer.make_epoch(env, other)(s, a, b, hp))
+    ref, m_ref = baked(s0, *trainer.reward_inputs(env))
+    _assert_same(shared.params, ref.params, atol=1e-6)
+    np.testing.assert_allclose(m["training/total_loss"], m_ref["training/total_loss"], rtol=1e-5)
+    assert float(m["training/learning_rate"]) == pytest.approx(3e-4)
+    a, b = base.params.policy, shared.params.policy
+    assert any(jax.tree.leaves(jax.tree.map(lambda x, y: bool(np.any(x != y)), a, b)))
 
 
 def test_loop_train_runs_gives_each_run_its_own_checkpoints(setup, tmp_path):

@@ -16,10 +16,11 @@ oracle reward: success does not depend on the reward, so the renderer and encode
 once). The evaluation key of epoch e is ``fold_in(brax's eval key of the seed, e)``, so a
 resumed run evaluates as an uninterrupted one.
 
-Compiled programs are kept per ``(env.structure(), cfg)``: a later run of the same task,
-agent, reward mode, image size and encoder architecture in this process (any seed, camera,
-goal or encoder weights: the reward's inputs are arguments, ``ag2jax.rl.trainer``) reuses
-the executables of the first, and other processes find them in the persistent cache.
+Compiled programs are kept per ``(env.structure(), hyper.program_config(cfg))``: a later run
+of the same task, agent, reward mode, image size and encoder architecture in this process
+(any seed, camera, goal, encoder weights or shape-free PPO hyper-parameters: those are
+arguments, ``ag2jax.rl.trainer``) reuses the executables of the first, and other processes
+find them in the persistent cache.
 
 A checkpoint ``checkpoints/<step:012d>/`` is brax's PPO checkpoint (normaliser, policy and
 value params, ``ppo_network_config.json``: what evaluation, retargeting and the tables load),
@@ -54,7 +55,7 @@ from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 
 from ag2jax.config import PPOConfig
 from ag2jax.distributed import data_parallel_device_count
-from ag2jax.rl import compat, trainer
+from ag2jax.rl import compat, hyper, trainer
 from ag2jax.rl import trainer_checkpoint as tckpt
 from ag2jax.rl.ppo import CKPT_DIR, list_checkpoints, load_params, network_config, run_ppo
 
@@ -109,9 +110,10 @@ _MAX_PROGRAMS = 4
 
 def programs(env: Env, eval_env: Env, cfg: PPOConfig) -> tuple[Env, trainer.Epoch, Evaluator]:
     """(template env, jitted epoch, evaluator) for runs of ``env``'s structure and ``cfg``:
-    the first run's, reused by later runs of equal ``structure()`` (least recently used of
-    the last few kept)."""
-    key = (_structure(env), _structure(eval_env), cfg)
+    the first run's, reused by later runs of equal ``structure()`` and
+    ``hyper.program_config(cfg)`` (least recently used of the last few kept). The epoch
+    takes the hyper-parameters as an argument: pass each run's ``hyper.values(cfg)``."""
+    key = (_structure(env), _structure(eval_env), hyper.program_config(cfg))
     if key not in _PROGRAMS:
         _PROGRAMS[key] = (env, trainer.jit_epoch(env, cfg), Evaluator(eval_env, cfg))
         while len(_PROGRAMS) > _MAX_PROGRAMS:
@@ -171,7 +173,7 @@ def train_run(
     end = _EpochEnd(cfg, network_config(env, cfg), evaluate, on_checkpoint)
     for e in range(start_step // cfg.steps_per_epoch, cfg.num_checkpoints):
         t0 = time.perf_counter()
-        state, m = epoch(state, inputs)
+        state, m = epoch(state, inputs, hyper.values(cfg))
         m = {k: float(v) for k, v in jax.device_get(m).items()}
         m["training/sps"] = cfg.steps_per_epoch / (time.perf_counter() - t0)
         end(e, state, m, key, ckpt_root, on_eval)
@@ -203,7 +205,7 @@ def train_runs(
             raise ValueError("train_runs: every env must have the first one's structure()")
     own = [trainer.reward_inputs(e) for e in envs]
     inputs = (trainer.stack_inputs([per_run for per_run, _ in own]), own[0][1])
-    epoch = _runs_program(template, cfg)
+    epoch = _runs_program(template, hyper.program_config(cfg))
     state = trainer.init_runs(template, cfg, seeds, inputs)
     keys = [eval_key(s) for s in seeds]
     roots = [pathlib.Path(d).resolve() / CKPT_DIR for d in run_dirs]
@@ -213,7 +215,7 @@ def train_runs(
     end = _EpochEnd(cfg, network_config(envs[0], cfg), evaluate, on_checkpoint)
     for e in range(cfg.num_checkpoints):
         t0 = time.perf_counter()
-        state, m = epoch(state, inputs)
+        state, m = epoch(state, inputs, hyper.values(cfg))
         m = jax.device_get(m)
         sps = n * cfg.steps_per_epoch / (time.perf_counter() - t0)
         for i in range(n):

@@ -22,10 +22,12 @@ share one program: ``jax.vmap(epoch)`` over :func:`stack`-ed states (:func:`jit_
 The reward's arrays are arguments of the compiled programs, not constants: ``init`` and
 ``epoch`` take the env's ``reward_inputs()`` = (per_run, shared) (a visual reward's camera
 pose and goal embedding; its encoder weights) and bind them inside (``env.bind_reward``).
-So the program depends only on ``env.structure()`` and the config: one task's runs of any
-seed, camera or goal, with any encoder of one architecture, run one executable (vmapped over
-runs: per-run inputs stacked, shared ones broadcast), and the persistent compilation cache
-serves it to later processes.
+The shape-free PPO hyper-parameters (learning rate, entropy cost, discount, GAE lambda,
+clipping, reward scaling) are an argument too (``ag2jax.rl.hyper``). So the program depends
+only on ``env.structure()`` and ``hyper.program_config(cfg)``: one task's runs of any seed,
+camera, goal or such hyper-parameters, with any encoder of one architecture, run one
+executable (vmapped over runs: per-run inputs stacked, shared ones broadcast), and the
+persistent compilation cache serves it to later processes.
 """
 
 from __future__ import annotations
@@ -39,12 +41,13 @@ import jax
 import jax.numpy as jnp
 import optax
 from brax.envs.base import Env, State
-from brax.training import acting, gradients, types
+from brax.training import acting, types
 from brax.training.acme import running_statistics, specs
 from brax.training.agents.ppo import losses as ppo_losses
 from brax.training.agents.ppo import networks as ppo_networks
 
 from ag2jax.config import PPOConfig
+from ag2jax.rl import hyper
 from ag2jax.rl.episode_metrics import episode_means, episode_sums, training_means
 from ag2jax.rl.ppo import network_factory
 from ag2jax.rl.wrappers import AutoResetTrainingWrapper, wrap_for_training
@@ -93,15 +96,6 @@ def make_network(env: Env, cfg: PPOConfig) -> ppo_networks.PPONetworks:
     )
 
 
-def make_optimizer(cfg: PPOConfig) -> optax.GradientTransformation:
-    """Adam at ``cfg.learning_rate`` after global-norm clipping to ``cfg.max_grad_norm``
-    (none when it is None), as brax's ``ppo.train`` builds it."""
-    adam = optax.adam(learning_rate=cfg.learning_rate)
-    if cfg.max_grad_norm is None:
-        return adam
-    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
-
-
 def reward_inputs(env: Env) -> Inputs:
     """``env.reward_inputs()``; an env without reward inputs has none: ({}, {})."""
     return env.reward_inputs() if hasattr(env, "reward_inputs") else ({}, {})
@@ -122,7 +116,7 @@ def init(env: Env, cfg: PPOConfig, seed: int, inputs: Inputs | None = None) -> T
     (one process, one device): params, an empty normaliser, fresh Adam, reset envs.
     ``inputs``: the reward's inputs (default: ``env``'s own)."""
     per_run, shared = inputs or reward_inputs(env)
-    return _jit_init(env, cfg, runs=False)(jnp.int32(seed), per_run, shared)
+    return _jit_init(env, hyper.program_config(cfg), runs=False)(jnp.int32(seed), per_run, shared)
 
 
 def init_runs(
@@ -133,7 +127,7 @@ def init_runs(
     and the shared ones (default: ``env``'s own for every run)."""
     seeds = jnp.asarray(seeds, jnp.int32)
     per_run, shared = inputs or _broadcast(reward_inputs(env), len(seeds))
-    return _jit_init(env, cfg, runs=True)(seeds, per_run, shared)
+    return _jit_init(env, hyper.program_config(cfg), runs=True)(seeds, per_run, shared)
 
 
 @functools.lru_cache(maxsize=8)
@@ -154,7 +148,7 @@ def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[..., TrainState]
         state = TrainState(
             normalizer_params=running_statistics.init_state(obs_spec),
             params=params,
-            optimizer_state=make_optimizer(cfg).init(params),
+            optimizer_state=hyper.make_optimizer(cfg).init(params),
             env_state=env_state,
             key=local_key,
             env_steps=types.UInt64(hi=0, lo=0),
@@ -175,39 +169,28 @@ def unstack(state: TrainState, run: int) -> TrainState:
 
 
 def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
-    """``epoch(state, per_run, shared) -> (state, metrics)``: ``cfg.updates_per_epoch`` PPO
-    iterations on ``env`` with its reward bound to the given inputs.
+    """``epoch(state, per_run, shared, hp) -> (state, metrics)``: ``cfg.updates_per_epoch``
+    PPO iterations on ``env`` with its reward bound to the given inputs, at the
+    hyper-parameters ``hp`` (``ag2jax.rl.hyper.values``; ``cfg``'s own values of those fields
+    are not read).
 
-    Pure and un-jitted: :func:`jit_epoch` jits it (vmapped over runs: ``in_axes=(0, 0,
+    Pure and un-jitted: :func:`jit_epoch` jits it (vmapped over runs: ``in_axes=(0, 0, None,
     None)``). ``metrics``: float32 scalars (per run under vmap).
     """
     net = make_network(training_env(env), cfg)
     make_policy = ppo_networks.make_inference_fn(net)
-    loss_fn = functools.partial(
-        ppo_losses.compute_ppo_loss,
-        ppo_network=net,
-        entropy_cost=cfg.entropy_cost,
-        discounting=cfg.discounting,
-        reward_scaling=cfg.reward_scaling,
-        gae_lambda=cfg.gae_lambda,
-        clipping_epsilon=cfg.clipping_epsilon,
-        normalize_advantage=True,
-    )
-    update = gradients.gradient_update_fn(
-        loss_fn, make_optimizer(cfg), pmap_axis_name=None, has_aux=True
-    )
     unrolls = cfg.batch_size * cfg.num_minibatches // cfg.num_envs
 
-    def minibatch_step(carry, data: types.Transition, normalizer_params):
+    def minibatch_step(carry, data: types.Transition, normalizer_params, hp: hyper.Hyper):
         optimizer_state, params, key = carry
         key, key_loss = jax.random.split(key)
-        (_, metrics), params, optimizer_state = update(
+        (_, metrics), params, optimizer_state = hyper.ppo_update(net, cfg, hp)(
             params, normalizer_params, data, key_loss, optimizer_state=optimizer_state
         )
-        metrics["learning_rate"] = jnp.array(cfg.learning_rate)
+        metrics["learning_rate"] = hp["learning_rate"]
         return (optimizer_state, params, key), metrics
 
-    def sgd_step(carry, _, data: types.Transition, normalizer_params):
+    def sgd_step(carry, _, data: types.Transition, normalizer_params, hp: hyper.Hyper):
         optimizer_state, params, key = carry
         key, key_perm, key_grad = jax.random.split(key, 3)
 
@@ -216,14 +199,14 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
             return jnp.reshape(x, (cfg.num_minibatches, -1) + x.shape[1:])
 
         (optimizer_state, params, _), metrics = jax.lax.scan(
-            functools.partial(minibatch_step, normalizer_params=normalizer_params),
+            functools.partial(minibatch_step, normalizer_params=normalizer_params, hp=hp),
             (optimizer_state, params, key_grad),
             jax.tree.map(shuffle, data),
             length=cfg.num_minibatches,
         )
         return (optimizer_state, params, key), metrics
 
-    def training_step(carry, _, benv: Env):
+    def training_step(carry, _, benv: Env, hp: hyper.Hyper):
         s, key = carry
         key_sgd, key_generate_unroll, new_key = jax.random.split(key, 3)
         policy = make_policy(s.inference_params)
@@ -244,7 +227,7 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
         data = jax.tree.map(lambda x: jnp.reshape(x, (-1,) + x.shape[2:]), data)
         normalizer_params = running_statistics.update(s.normalizer_params, data.observation)
         (optimizer_state, params, _), loss_metrics = jax.lax.scan(
-            functools.partial(sgd_step, data=data, normalizer_params=normalizer_params),
+            functools.partial(sgd_step, data=data, normalizer_params=normalizer_params, hp=hp),
             (s.optimizer_state, s.params, key_sgd),
             (),
             length=cfg.num_updates_per_batch,
@@ -258,12 +241,14 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
         )
         return (s, new_key), (loss_metrics, episode_sums(data.extras["state_extras"]))
 
-    def epoch(state: TrainState, per_run: dict, shared: dict) -> tuple[TrainState, Metrics]:
+    def epoch(
+        state: TrainState, per_run: dict, shared: dict, hp: hyper.Hyper
+    ) -> tuple[TrainState, Metrics]:
         benv = training_env(bind(env, (per_run, shared)))
         epoch_key, next_key = jax.random.split(state.key)
         key = jax.random.split(epoch_key, 1)[0]  # brax: one key per local device
         (state, _), (loss_metrics, sums) = jax.lax.scan(
-            functools.partial(training_step, benv=benv),
+            functools.partial(training_step, benv=benv, hp=hp),
             (state, key),
             (),
             length=cfg.updates_per_epoch,
@@ -275,27 +260,29 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
 
 
 class Epoch:
-    """:func:`make_epoch` jitted: ``epoch(state, inputs=None) -> (state, metrics)``.
+    """:func:`make_epoch` jitted: ``epoch(state, inputs=None, hp=None) -> (state, metrics)``.
 
     ``inputs`` = (per_run, shared) reward inputs, default ``env``'s own (broadcast over the run
-    axis for ``runs=True``, where per-run inputs are otherwise stacked). ``compiled`` is the
-    jitted function (``compiled._cache_size()`` counts its compilations).
+    axis for ``runs=True``, where per-run inputs are otherwise stacked); ``hp``: the
+    hyper-parameters (``ag2jax.rl.hyper.values``), default ``cfg``'s (``self.hp``), shared by
+    the runs of a vmapped epoch. ``compiled`` is the jitted function
+    (``compiled._cache_size()`` counts its compilations).
     """
 
     def __init__(self, env: Env, cfg: PPOConfig, runs: bool, donate: bool):
         epoch = make_epoch(env, cfg)
-        self.runs, self.own = runs, reward_inputs(env)
+        self.runs, self.own, self.hp = runs, reward_inputs(env), hyper.values(cfg)
         self.compiled = jax.jit(
-            jax.vmap(epoch, in_axes=(0, 0, None)) if runs else epoch,
+            jax.vmap(epoch, in_axes=(0, 0, None, None)) if runs else epoch,
             donate_argnums=(0,) if donate else (),
         )
 
     def __call__(
-        self, state: TrainState, inputs: Inputs | None = None
+        self, state: TrainState, inputs: Inputs | None = None, hp: hyper.Hyper | None = None
     ) -> tuple[TrainState, Metrics]:
         if inputs is None:
             inputs = _broadcast(self.own, state.key.shape[0]) if self.runs else self.own
-        return self.compiled(state, *inputs)
+        return self.compiled(state, *inputs, self.hp if hp is None else hp)
 
 
 def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = False) -> Epoch:
