@@ -3,8 +3,10 @@
 Same control step as the MJX env (``ag2jax.envs.proxy_env``): the PD target moves with a[0:3]
 while exploring, attaching within ``interact_radius`` of an attach point parks the sphere and
 turns a[3:7] into a force on the object's centre of mass; success is latched. Physics is
-MuJoCo C instead of MJX, so each task costs no XLA compile; the MJX env itself is run once
-per scene family (tests/test_kitchen.py, tests/test_new_tasks.py).
+MuJoCo C instead of MJX, so each task costs no XLA compile; the MJX env itself is compiled
+for one task per kind of motion (tests/test_env.py: a drawer's slide, a door's hinge;
+tests/test_kitchen.py: the kettle, a free body). :func:`cpu_trajectory` gives retargeting
+tests a proxy trajectory the same way.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 
 from ag2jax.envs.expert import expert_action
 from ag2jax.envs.proxy_env import PARK_HEIGHT, ProxyEnv, push_force
+from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.tasks.model import goal_qpos
 
 
@@ -37,7 +40,9 @@ def _as_mjx_like(m: mujoco.MjModel, d: mujoco.MjData) -> types.SimpleNamespace:
 def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
     """One episode with the scripted expert (or the do-nothing policy) on MuJoCo C.
 
-    Returns per-step ``success`` (latched), ``phase``, the object ``state`` and ``qpos``."""
+    Returns per-step ``success`` (latched), ``phase``, ``attach_idx``, the object ``state``,
+    ``qpos`` and the object body's ``pose`` (xpos, xquat as the env's data holds them after
+    its physics steps: from the forward kinematics at the start of the last one)."""
     m, tm, cfg, task = env.mj_model, env.tm, env.config, env.task
     d = mujoco.MjData(m)
     d.qpos[:] = tm.qpos0
@@ -45,10 +50,10 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
     lo, hi = np.asarray(task.workspace[0]), np.asarray(task.workspace[1])
     target = np.asarray(task.proxy_start, float)
     park = np.array([target[0], target[1], hi[2] + PARK_HEIGHT])
-    phase, success = 0.0, 0.0
+    phase, success, idx = 0.0, 0.0, 0
     att_local = np.asarray(tm.attach_local)
     pa = tm.proxy_qadr
-    out = {"success": [], "phase": [], "state": [], "qpos": []}
+    out = {k: [] for k in ("success", "phase", "attach_idx", "state", "qpos", "pose")}
     for _ in range(task.episode_length):
         if use_expert:
             state = types.SimpleNamespace(
@@ -69,10 +74,11 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
         for _ in range(task.substeps):
             mujoco.mj_step(m, d)
         b = tm.object_body
+        out["pose"].append(np.concatenate([d.xpos[b], d.xquat[b]]))
         att = d.xpos[b] + att_local @ d.xmat[b].reshape(3, 3).T
         dist = np.linalg.norm(att - d.qpos[pa : pa + 3], axis=-1)
         if not interacting and dist.min() < cfg.interact_radius:
-            phase = 1.0
+            phase, idx = 1.0, int(np.argmin(dist))
         if phase > 0.5:
             d.qpos[pa : pa + 3] = park
             d.qvel[tm.proxy_dadr : tm.proxy_dadr + 3] = 0.0
@@ -81,6 +87,7 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
         success = max(success, float(task.success(jnp.asarray(x))))
         out["success"].append(success)
         out["phase"].append(phase)
+        out["attach_idx"].append(idx)
         out["state"].append(x)
         out["qpos"].append(d.qpos.copy())
     return {k: np.asarray(v) for k, v in out.items()}
@@ -95,6 +102,33 @@ def expert_and_idle(env: ProxyEnv) -> tuple[dict[str, np.ndarray], dict[str, np.
     return expert, idle
 
 
+def cpu_trajectory(env: ProxyEnv, use_expert: bool = True) -> ProxyTrajectory:
+    """:func:`cpu_episode` (the scripted expert, or do-nothing) as the `ProxyTrajectory` that
+    ``record_proxy_trajectory`` keeps of the MJX env: row 0 the start state, then one row
+    after each control step."""
+    ep = cpu_episode(env, use_expert)
+    m, tm, task = env.mj_model, env.tm, env.task
+    qpos = np.concatenate([tm.qpos0[None], ep["qpos"]])
+    d = mujoco.MjData(m)
+    d.qpos[:] = tm.qpos0
+    mujoco.mj_kinematics(m, d)
+    pose = np.concatenate(
+        [np.r_[d.xpos[tm.object_body], d.xquat[tm.object_body]][None], ep["pose"]]
+    )
+    a, n, pa = tm.object_qadr, (1 if task.kind == "joint" else 7), tm.proxy_qadr
+    return ProxyTrajectory(
+        task=task.name,
+        control_dt=float(env.dt),
+        proxy_pos=qpos[:, pa : pa + 3],
+        phase=np.r_[0.0, ep["phase"]],
+        attach_idx=np.r_[0, ep["attach_idx"]].astype(np.int32),
+        object_qpos=qpos[:, a : a + n],
+        object_pos=pose[:, :3],
+        object_quat=pose[:, 3:],
+        success=np.r_[0.0, ep["success"]],
+    )
+
+
 def check_goal_frames(env: ProxyEnv, views: list) -> None:
     """Renders the start, the goal and the goal with the proxy moved onto the handle from every
     view in one compile: the goal differs from the start in every camera, and moving only the
@@ -103,8 +137,9 @@ def check_goal_frames(env: ProxyEnv, views: list) -> None:
     moved = goal.copy()
     a = env.tm.proxy_qadr
     moved[a : a + 3] = env.attach_world(env.state_at(goal))[0]  # the sphere on the handle
-    batch = jax.tree.map(
-        lambda *x: jnp.stack(x), *[env.state_at(q) for q in (env.tm.qpos0, goal, moved)]
+    batch = jax.tree.map(  # stacked by numpy: an eager jnp.stack compiles once per leaf shape
+        lambda *x: np.stack([np.asarray(v) for v in x]),
+        *[env.state_at(q) for q in (env.tm.qpos0, goal, moved)],
     )
     img = np.asarray(
         jax.jit(jax.vmap(lambda d: jnp.stack([v.render(d).rgb for v in views])))(batch)

@@ -18,13 +18,24 @@ from ag2jax.data.decode import read_image
 from ag2jax.tasks import registry
 
 TINY_FAMILY = "lid"  # a demo-only family: the tiny dataset is of the default (out-of-domain) set
+# Every rendered clip here has TINY_FRAMES frames at TINY_RES px: one family's renderer is then
+# one program (its clips share it, and the persistent compilation cache serves it to every new
+# renderer of that family, in this process or a spawned worker).
+TINY_FRAMES, TINY_RES = 6, 32
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("demos")
     man = demos.make_demos(
-        out, "cpu", clips=2, frames=6, resolution=32, seed=3, families=(TINY_FAMILY,), log=None
+        out,
+        "cpu",
+        clips=2,
+        frames=TINY_FRAMES,
+        resolution=TINY_RES,
+        seed=3,
+        families=(TINY_FAMILY,),
+        log=None,
     )
     return out, man
 
@@ -161,21 +172,25 @@ def test_twin_tasks_share_one_model_structure():
 
 
 def test_workers_give_the_same_dataset(tmp_path):
+    """Two families in two spawned workers (one each) against one process rendering both:
+    the same clips, pixel for pixel. The tiny set's family and size, so only the second family's
+    renderer is a new compile."""
     kw = dict(
         profile="cpu",
         clips=4,
-        frames=3,
-        resolution=16,
+        frames=TINY_FRAMES,
+        resolution=TINY_RES,
         seed=5,
-        families=("drawer", "button"),
+        families=(TINY_FAMILY, "knob"),
         log=None,
     )
     one = demos.make_demos(tmp_path / "one", **kw)
     two = demos.make_demos(tmp_path / "two", workers=2, **kw)
     assert [c["id"] for c in one["clips"]] == [c["id"] for c in two["clips"]]
+    assert {c["family"] for c in one["clips"]} == {TINY_FAMILY, "knob"}
     for c in one["clips"]:
         for sub in ("videos", "masks"):
-            for t in range(3):
+            for t in range(TINY_FRAMES):
                 np.testing.assert_array_equal(
                     _load(tmp_path / "one", sub, c["id"], t),
                     _load(tmp_path / "two", sub, c["id"], t),

@@ -1,5 +1,14 @@
-"""Multi-process JAX on CPU: two processes form one job (gloo collectives) and pretrain on a
-shared global batch; losses and final parameters must match a single-process run of that batch.
+"""Pretraining beyond one device, against one single-process reference run.
+
+Every pretraining run here uses the CPU profile's config (``pipeline.pretrain_config('cpu', 2)``,
+``distributed_worker.CFG``), so the in-process runs share one compiled init and train step:
+
+* a job of two processes with two CPU devices each (gloo collectives between the processes, the
+  global batch sharded over all four devices, the state replicated on them) pretrains on a shared
+  global batch; its losses and final parameters must match the single-process, single-device
+  reference run of that batch (data parallel over the local devices and across processes);
+* your own videos end to end (``make pretrain DATA=DIR``): agent masks computed from the videos
+  alone, written as mask videos, then agent removal and pretraining through the CLI.
 
 Also checks the ``AG2JAX_*`` environment parsing of :mod:`ag2jax.distributed`.
 """
@@ -11,6 +20,7 @@ import socket
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
@@ -19,6 +29,25 @@ from ag2jax.distributed import DistSpec, initialize_from_env, parse_env
 _HERE = pathlib.Path(__file__).resolve().parent
 WORKER = _HERE / "distributed_worker.py"
 TIMEOUT_S = 300
+LOCAL_DEVICES = 2  # per process of the 2-process job
+
+
+def _worker_module():
+    sys.path.insert(0, str(_HERE))
+    try:
+        import distributed_worker as w
+    finally:
+        sys.path.remove(str(_HERE))
+    return w
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The single-process, single-device run of the worker's config and data."""
+    from ag2jax.vision.pretrain import pretrain
+
+    w = _worker_module()
+    return pretrain(w.CFG, w.make_dataset(), tmp_path_factory.mktemp("single"), progress=False)
 
 
 def test_parse_env():
@@ -86,7 +115,7 @@ def _run_two_process_job(out_dir: pathlib.Path) -> list[dict]:
         }
         env.update(
             JAX_PLATFORMS="cpu",
-            XLA_FLAGS="--xla_force_host_platform_device_count=1",
+            XLA_FLAGS=f"--xla_force_host_platform_device_count={LOCAL_DEVICES}",
             AG2JAX_COORDINATOR=f"127.0.0.1:{port}",
             AG2JAX_NUM_PROCESSES="2",
             AG2JAX_PROCESS_ID=str(pid),
@@ -120,31 +149,31 @@ def _run_two_process_job(out_dir: pathlib.Path) -> list[dict]:
 
 
 @pytest.mark.slow
-def test_two_process_pretraining_matches_single_process(tmp_path):
-    sys.path.insert(0, str(_HERE))
-    try:
-        import distributed_worker as w
-    finally:
-        sys.path.remove(str(_HERE))
+def test_two_process_pretraining_matches_single_process(reference, tmp_path):
     from ag2jax.vision.encoder_artifact import load_encoder
-    from ag2jax.vision.pretrain import pretrain
 
+    w = _worker_module()
+    n_dev = 2 * LOCAL_DEVICES
     multi = _run_two_process_job(tmp_path / "multi")
     for i, r in enumerate(multi):
         assert (
             r["process_index"] == i and r["process_count"] == 2 and r["info_process_count"] == 2
         ), r
-        assert r["device_count"] == 2 and r["final_step"] == w.CFG.num_steps, r
-        assert r["envs_per_device_4"] == 2, r
-        assert "num_envs=3 must be divisible by the 2 devices" in (r["num_envs_error"] or ""), r
+        assert r["device_count"] == n_dev and r["local_device_count"] == LOCAL_DEVICES, r
+        assert r["final_step"] == w.CFG.num_steps, r
+        assert r["envs_per_device_8"] == 8 // n_dev, r
+        assert f"num_envs=3 must be divisible by the {n_dev} devices" in (r["num_envs_error"] or "")
+        # the compiled step keeps the state replicated on every device of the job
+        assert r["state_devices"] == n_dev and r["state_local_shards"] == LOCAL_DEVICES, r
+        assert r["extra_update_loss"] == r["losses"][0], r  # the same update, recomputed
     assert multi[0]["losses"] == multi[1]["losses"] and multi[0]["checksum"] == multi[1]["checksum"]
 
-    single = pretrain(w.CFG, w.make_dataset(), tmp_path / "single", progress=False)
-    ref_losses = [m["loss"] for m in single.metrics]
+    ref_losses = [m["loss"] for m in reference.metrics]
     assert len(ref_losses) == w.CFG.num_steps
-    # Step 1: same forward pass on the sharded batch; step 2 also checks the all-reduced gradient.
+    # Step 1: same forward pass on the sharded batch; step 2 also checks the all-reduced gradient
+    # (and BatchNorm statistics) over the 4 devices of 2 processes.
     np.testing.assert_allclose(multi[0]["losses"], ref_losses, rtol=1e-5)
-    np.testing.assert_allclose(multi[0]["checksum"], w.checksum(single.variables), rtol=1e-5)
+    np.testing.assert_allclose(multi[0]["checksum"], w.checksum(reference.variables), rtol=1e-5)
 
     out = tmp_path / "multi"
     variables, enc_cfg = load_encoder(out / "encoder")
@@ -173,3 +202,59 @@ def test_check_num_envs():
             ValueError, match=f"num_envs={8 * n + 1} must be divisible by the {n} devices"
         ):
             check_num_envs(8 * n + 1)
+
+
+# --------------------------------------------------------------------------- your own videos
+# CI has no MediaPipe (it needs numpy < 2, see ``ag2jax.data.mask_videos``): the detector here is
+# a colour threshold standing in for MediaPipe's ``frame_mask``; everything after it is the
+# code path ``make pretrain DATA=DIR`` runs.
+
+
+def _video(path: pathlib.Path, seed: int, n: int = 24, size: int = 48) -> None:
+    """A textured scene with a red 'hand' sweeping across it (mp4, like a user's clip)."""
+    rng = np.random.default_rng(seed)
+    bg = rng.integers(40, 200, (size, size, 3), dtype=np.uint8)
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 10, (size, size))
+    for t in range(n):
+        f = bg.copy()
+        x = 2 + t
+        f[16:30, x : x + 10] = (255, 0, 0)  # RGB red
+        w.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    w.release()
+
+
+def _red(frame: np.ndarray) -> np.ndarray:
+    r, g, b = (frame[..., i].astype(int) for i in range(3))
+    return (r > 180) & (g < 90) & (b < 90)
+
+
+def test_own_videos_to_encoder(tmp_path, monkeypatch):
+    from ag2jax import pipeline
+    from ag2jax.cli import main
+    from ag2jax.data.mask_videos import mask_folder
+    from ag2jax.eval.encoders import seen_families
+
+    # the CLI trains the reference's config: one compile serves both (module docstring)
+    assert pipeline.pretrain_config("cpu", 2) == _worker_module().CFG
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
+    videos, masks = tmp_path / "my_videos", tmp_path / "my_videos-masks"
+    videos.mkdir()
+    for i in range(9):  # the cpu profile samples 8 distinct clips per batch
+        _video(videos / f"clip{i}.mp4", i)
+    written = mask_folder(videos, masks, _red, log=lambda m: None)
+    assert [p.name for p in written] == [f"clip{i}.mp4" for i in range(9)]
+    cap = cv2.VideoCapture(str(written[0]))
+    frames = []
+    while (got := cap.read())[0]:
+        frames.append(got[1][..., 0] > 127)
+    assert len(frames) == 24 and 100 < frames[0].sum() < 200  # the red patch, 14 x 10 px
+    again = mask_folder(videos, masks, lambda f: np.zeros(f.shape[:2], bool), log=lambda m: None)
+    assert again == written and frames[0].sum() > 0  # an existing mask video is kept
+    argv = ["pretrain", "--profile", "cpu", "--data", str(videos), "--masks", str(masks)]
+    assert main([*argv, "--steps", "2"]) == 0
+    run = tmp_path / "home" / "pretrain-cpu-data-my_videos"
+    manifest = json.loads((run / "agent_removed" / "manifest.json").read_text())
+    assert manifest["agent_removed"] and len(manifest["clips"]) == 9
+    assert seen_families(run / "encoder") == ()  # none of the benchmark's families
+    prov = json.loads((run / "encoder" / "demo_families.json").read_text())
+    assert prov["demo_set"] == "user_videos" and prov["source"] == str(videos.resolve())

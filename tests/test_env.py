@@ -1,5 +1,13 @@
 """Proxy-agent env: scripted expert succeeds on every task, idle policy does not; phases,
-forces, termination/truncation and the NaN guard."""
+forces, termination/truncation, the interaction radius and the NaN guard.
+
+MJX compiles dominate CI time, so the MJX env is compiled once per scene here: one batched
+step (:func:`_program`) for pull_drawer (a slide joint) and one for open_door (a hinge, the
+proxy's contacts with it); the free body on MJX is tests/test_kitchen.py's kettle. Every
+other primitive task's expert check runs on the MuJoCo-C replay (tests/proxy_cpu.py)."""
+
+import copy
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -9,55 +17,121 @@ from proxy_cpu import expert_and_idle
 
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
-from ag2jax.envs.rollout import rollout
+from ag2jax.envs.proxy_env import PARK_HEIGHT
 from ag2jax.scenes import task_families
+from ag2jax.tasks.model import PROXY_RADIUS
+
+NEAR, FAR = 0.2, 0.10  # interaction radius: Ag2Manip's code, the paper's text (the default)
 
 
-def _expert_vs_idle(env):
-    """One compile: a batch of two episodes, [expert, do-nothing]."""
+def _with_radius(env, radius):
+    """``env`` attaching within ``radius`` (may be traced: one compiled step for several radii).
+    ``ProxyEnv.step`` reads ``config.interact_radius`` and nothing else of the env depends on
+    it, so with a float this is ``envs.make(task, interact_radius=radius)`` (checked below)."""
+    cfg = copy.copy(env.config)
+    object.__setattr__(cfg, "interact_radius", radius)  # frozen; its > 0 check is untraceable
+    out = copy.copy(env)
+    out.config = cfg
+    return out
 
-    def run(use_expert):
-        s = env.reset(jax.random.PRNGKey(0))
-        pol = lambda st: jnp.where(use_expert, expert_action(env, st), 0.0)  # noqa: E731
-        s, tr = rollout(env, pol, s)
-        return s.info["success"], tr["metrics"]["phase"], tr["done"], s.info["truncation"]
 
-    return jax.jit(jax.vmap(run))(jnp.array([True, False]))
+def _program(name):
+    """(env, step): one jitted step of a batch, row i taking the expert's action where
+    ``use_expert[i]`` (else ``a[i]``) and attaching within ``radius[i]``."""
+    env = envs.make(name)
+
+    def step(s, a, use_expert, radius):
+        a = jnp.where(use_expert, expert_action(env, s), a)
+        return _with_radius(env, radius).step(s, a)
+
+    compiled = jax.jit(jax.vmap(step))
+
+    def call(s, a, use_expert, radius):  # fixed dtypes (no weak types): one compile
+        f32 = functools.partial(jnp.asarray, dtype=jnp.float32)
+        return compiled(s, f32(a), jnp.asarray(use_expert, bool), f32(radius))
+
+    return env, call
+
+
+def _reset(env, n):
+    """n start states, committed to the device as the step's outputs are (else the step's
+    second call, on its own output, traces it again)."""
+    s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), n))
+    return jax.device_put(s, jax.devices()[0])
+
+
+# the rows of each MJX episode: (action, use_expert, radius); row 0 the expert, row 1 idle
+_ZERO, _INTO_DOOR = np.zeros(7), np.eye(7)[1]  # the door: pushed along +y, into it
+_ROWS = {
+    "pull_drawer": [(_ZERO, True, FAR), (_ZERO, False, FAR), (_ZERO, True, NEAR)],
+    "open_door": [(_ZERO, True, FAR), (_ZERO, False, FAR), (_INTO_DOOR, False, FAR)],
+}
+
+
+def _episode(env, step, rows):
+    """One episode of the batch ``rows`` ((action, use_expert, radius) each): per step
+    [T, rows, ...] success, phase, done, truncation, obs, the servo target, the proxy's position
+    and the object's q."""
+    a, use, radius = (np.array(c) for c in zip(*rows))
+    s = _reset(env, len(rows))
+    pa, out = env.tm.proxy_qadr, []
+    for _ in range(env.episode_length):
+        s = step(s, a, use, radius)
+        out.append(
+            {
+                "success": s.info["success"],
+                "phase": s.info["phase"],
+                "done": s.done,
+                "truncation": s.info["truncation"],
+                "obs": s.obs,
+                "target": s.info["target"],
+                "proxy": s.pipeline_state.qpos[:, pa : pa + 3],
+                "q": s.pipeline_state.qpos[:, env.tm.object_qadr],
+            }
+        )
+    return {k: np.stack([np.asarray(r[k]) for r in out]) for k in out[0]}
+
+
+@pytest.fixture(scope="module")
+def program():
+    """name -> (env, step), compiled on first use, shared by this module's tests."""
+    return functools.cache(_program)
+
+
+@pytest.fixture(scope="module")
+def episode(program):
+    """name -> the episode of its ``_ROWS`` (row 0 the expert, row 1 do-nothing), run once."""
+    return functools.cache(lambda name: _episode(*program(name), _ROWS[name]))
 
 
 # the first ten primitive scenes; the real kitchen's tasks: tests/test_kitchen.py, the later
 # ManiSkill / PartManip ones: tests/test_new_tasks.py (MuJoCo C replays, no MJX compile each).
-# MJX: one task per family (each task's env compiles on its own); its twin on the C replay.
 PRIMITIVE = [n for n in tasks.all_names() if tasks.get(n).family not in task_families.FAMILIES]
-ONE_PER_FAMILY = list({tasks.get(n).family: n for n in reversed(PRIMITIVE)}.values())
-TWINS = [n for n in PRIMITIVE if n not in ONE_PER_FAMILY]
+MJX = ["pull_drawer", "open_door"]
+CPU = [n for n in PRIMITIVE if n not in MJX]
 
 
-@pytest.mark.parametrize("name", TWINS)
-def test_twin_expert_succeeds_idle_does_not_on_the_cpu_replay(name):
-    expert_and_idle(envs.make(name))  # asserts the expert succeeds and do-nothing does not
+@pytest.mark.parametrize("name", CPU)
+def test_expert_succeeds_idle_does_not_on_the_cpu_replay(name):
+    expert, _ = expert_and_idle(envs.make(name))  # the expert succeeds, do-nothing does not
+    assert expert["phase"].max() == 1.0
 
 
-@pytest.mark.parametrize("name", ONE_PER_FAMILY)
-def test_expert_succeeds_idle_does_not(name):
-    env = envs.make(name)
-    success, phase, done, trunc = map(np.asarray, _expert_vs_idle(env))
-    assert success[0] == 1.0, f"{name}: scripted expert failed"
-    assert success[1] == 0.0, f"{name}: do-nothing policy succeeded"
-    assert phase[0].max() == 1.0 and phase[1].max() == 0.0  # only the expert attaches
+@pytest.mark.parametrize("name", MJX)
+def test_expert_succeeds_idle_does_not(episode, name):
+    ep = episode(name)
+    success, phase, done, trunc = (ep[k][:, :2] for k in ("success", "phase", "done", "truncation"))
+    assert success[-1, 0] == 1.0, f"{name}: scripted expert failed"
+    assert success[:, 1].max() == 0.0, f"{name}: do-nothing policy succeeded"
+    assert phase[:, 0].max() == 1.0 and phase[:, 1].max() == 0.0  # only the expert attaches
     # done only at the horizon, and it is a truncation (bootstrap), not a failure
-    assert done[0, :-1].sum() == 0 and done[0, -1] == 1.0 and trunc[0] == 1.0
+    assert done[:-1].sum() == 0 and np.all(done[-1] == 1.0) and np.all(trunc[-1] == 1.0)
+    assert trunc[:-1].sum() == 0
 
 
-@pytest.fixture(scope="module")
-def drawer():
-    env = envs.make("pull_drawer")
-    return env, jax.jit(env.step), jax.jit(env.reset)
-
-
-def test_observation_layout_and_time_feature(drawer):
-    env, step, reset = drawer
-    s = reset(jax.random.PRNGKey(0))
+def test_observation_layout_and_time_feature(program, episode):
+    env, _ = program("pull_drawer")
+    s = env.reset(jax.random.PRNGKey(0))
     assert s.obs.shape == (env.observation_size,) and s.obs.dtype == jnp.float32
     # the code's observation: proxy position, velocity, attached flag, object q and q_dot, t/T;
     # no vector to the attach point (privileged)
@@ -65,10 +139,14 @@ def test_observation_layout_and_time_feature(drawer):
     np.testing.assert_allclose(s.obs[:3], env.task.proxy_start, atol=1e-6)
     np.testing.assert_allclose(s.obs[7], env.task.init[0], atol=1e-6)  # object joint q
     assert float(s.obs[-1]) == 0.0
-    for _ in range(env.episode_length):
-        s = step(s, jnp.zeros(env.action_size))
-    assert float(s.obs[-1]) == pytest.approx(1.0)  # t/T keeps growing to the end
-    assert bool(jnp.all(jnp.isfinite(s.obs)))
+    obs = episode("pull_drawer")["obs"]  # [T, 3, obs]: every row, do-nothing included
+    assert obs.dtype == np.float32 and obs.shape[2] == env.observation_size
+    t = np.arange(1, env.episode_length + 1) / env.episode_length
+    np.testing.assert_allclose(obs[:, 1, -1], t, rtol=1e-6)  # t/T keeps growing to the end
+    np.testing.assert_allclose(obs[:, :, 6], episode("pull_drawer")["phase"])  # attached flag
+    np.testing.assert_allclose(obs[:, :, :3], episode("pull_drawer")["proxy"], atol=1e-6)
+    np.testing.assert_allclose(obs[:, :, 7], episode("pull_drawer")["q"], atol=1e-6)
+    assert np.isfinite(obs).all()
 
 
 def test_attach_hint_is_an_option():
@@ -78,54 +156,58 @@ def test_attach_hint_is_an_option():
     np.testing.assert_allclose(s.obs[6:9], env.nearest_attach(s.pipeline_state) - s.obs[:3])
 
 
-def test_exploration_moves_target_and_force_is_limited(drawer):
-    env, step, reset = drawer
-    s = reset(jax.random.PRNGKey(0))
-    s1 = step(s, jnp.zeros(7).at[2].set(1.0))
-    dz = float(s1.info["target"][2] - s.info["target"][2])
+def test_exploration_moves_target_and_force_is_limited(program):
+    env, step = program("pull_drawer")
+    n, radius = 3, np.full(3, FAR)
+    expert, own = np.ones(n, bool), np.zeros(n, bool)
+    s = _reset(env, n)
+    up = np.zeros((n, 7))
+    up[0, 2] = 1.0
+    s1 = step(s, up, own, radius)
+    dz = float(s1.info["target"][0, 2] - s.info["target"][0, 2])
     assert dz == pytest.approx(env.config.max_speed * env.dt, rel=1e-5)
     # Drive the expert until attached, then push with a huge action: one force rule, capped
     # at max_force sigmoid(1) (actions are clipped to [-1, 1]), along a[3:6], at the COM.
     for _ in range(40):
-        s = step(s, expert_action(env, s))
-        if float(s.info["phase"]) == 1.0:
+        s = step(s, np.zeros((n, 7)), expert, radius)
+        if float(s.info["phase"][0]) == 1.0:
             break
-    assert float(s.info["phase"]) == 1.0
-    s2 = step(s, jnp.array([0.0, 0.0, 0.0, 5.0, -7.0, 3.0, 9.0]))
+    assert float(s.info["phase"][0]) == 1.0
+    huge = np.tile([0.0, 0.0, 0.0, 5.0, -7.0, 3.0, 9.0], (n, 1))
+    s2 = jax.tree.map(lambda x: x[0], step(s, huge, own, radius))  # row 0
     f = s2.pipeline_state.xfrc_applied[env.tm.object_body]
     cap = env.config.max_force * float(jax.nn.sigmoid(1.0))
     np.testing.assert_allclose(float(jnp.linalg.norm(f[:3])), cap, rtol=1e-5)
     np.testing.assert_allclose(f[:3] / cap, np.array([1.0, -1.0, 1.0]) / np.sqrt(3), rtol=1e-5)
     assert float(jnp.abs(f[3:]).max()) == 0.0  # no torque: applied at the centre of mass
     # The attached proxy is parked out of the scene; the target reports the attach point.
-    from ag2jax.envs.proxy_env import PARK_HEIGHT
-
     park_z = env.task.workspace[1][2] + PARK_HEIGHT
     assert float(env.proxy_pos(s2.pipeline_state)[2]) == pytest.approx(park_z)
     c = env.attach_world(s2.pipeline_state)[s2.info["attach_idx"]]
     np.testing.assert_allclose(s2.info["target"], c, atol=1e-5)
 
 
-def test_interactable_radius_is_configurable():
-    near = envs.make("pull_drawer", interact_radius=0.2)  # Ag2Manip's code
-    far = envs.make("pull_drawer")  # the default: the paper's text, 0.10 m
-
-    def attach_step(env):
-        s = env.reset(jax.random.PRNGKey(0))
-        _, tr = rollout(env, lambda st: expert_action(env, st), s, steps=30)
-        return int(np.argmax(np.asarray(tr["metrics"]["phase"]) > 0.5))
-
-    assert attach_step(near) < attach_step(far)
+def test_interactable_radius_is_configurable(program, episode):
+    """The expert attaches earlier at Ag2Manip's code's 0.2 m than at the default 0.10 m: rows
+    2 and 0 of one pull_drawer episode (the same compiled step, the radius an input)."""
+    env, _ = program("pull_drawer")
+    near = envs.make("pull_drawer", interact_radius=NEAR)
+    assert env.config.interact_radius == FAR and near.config.interact_radius == NEAR
+    assert _with_radius(env, NEAR).config == near.config  # the only difference make() makes
+    phase = episode("pull_drawer")["phase"]
+    assert phase[:, 0].max() == 1.0 and phase[:, 2].max() == 1.0
+    first = np.argmax(phase > 0.5, axis=0)
+    assert first[2] < first[0], first
     with pytest.raises(ValueError, match="unknown ProxyEnvConfig field"):
         envs.make("pull_drawer", radius=0.2)
 
 
-def test_nan_resets_only_that_env(drawer):
-    env, _, _ = drawer
-    s = jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(0), 3))
+def test_nan_resets_only_that_env(program):
+    env, step = program("pull_drawer")
+    s = _reset(env, 3)
     bad_qvel = s.pipeline_state.qvel.at[1, env.tm.object_dadr].set(jnp.nan)
     s = s.replace(pipeline_state=s.pipeline_state.replace(qvel=bad_qvel))
-    s2 = jax.jit(jax.vmap(env.step))(s, jnp.ones((3, env.action_size)))
+    s2 = step(s, np.ones((3, env.action_size)), np.zeros(3, bool), np.full(3, FAR))
     np.testing.assert_array_equal(np.asarray(s2.metrics["nan_reset"]), [0.0, 1.0, 0.0])
     np.testing.assert_array_equal(np.asarray(s2.done), [0.0, 1.0, 0.0])
     assert bool(jnp.all(jnp.isfinite(s2.obs))) and bool(
@@ -134,28 +216,26 @@ def test_nan_resets_only_that_env(drawer):
     assert int(s2.info["step"][1]) == 0 and int(s2.info["step"][0]) == 1
 
 
-def test_proxy_stops_at_a_closed_door():
+def test_proxy_stops_at_a_closed_door(program, episode):
     """The 2 cm sphere collides with the scene: pushed into the closed cabinet door for 40
     steps (its target ends behind the door), it stays in front of the door's surface and the
     door, at its joint limit, stays shut. It does not attach (the handle is > 0.1 m away)."""
-    from ag2jax.tasks.model import PROXY_RADIUS
-
-    env = envs.make("open_door")
+    env, _ = program("open_door")
     p = env.task.params
     front = p.center[1] - p.half[1] - 2 * p.panel  # world y of the door's outer face
-    s0 = env.reset(jax.random.PRNGKey(0))
-    s, _ = jax.jit(lambda s: rollout(env, lambda st: jnp.zeros(7).at[1].set(1.0), s, steps=40))(s0)
-    y = float(env.proxy_pos(s.pipeline_state)[1])
-    assert float(s.info["target"][1]) > front + 0.3  # the servo target is behind the door
-    assert float(s.info["phase"]) == 0.0
+    ep = {k: v[:40, 2] for k, v in episode("open_door").items()}  # row 2, the first 40 steps
+    y = float(ep["proxy"][-1, 1])  # the proxy's world y after 40 steps
+    assert float(ep["target"][-1, 1]) > front + 0.3  # the servo target is behind the door
+    assert ep["phase"].max() == 0.0
     assert front - PROXY_RADIUS - 0.05 < y < front - PROXY_RADIUS + 0.01, y
-    assert abs(float(env.object_state(s.pipeline_state)[0])) < 0.02  # still shut
+    assert abs(float(ep["q"][-1])) < 0.02  # still shut
 
 
 def test_expert_succeeds_on_a_held_out_variant():
     """A variant (sizes, placement, colours, cameras perturbed; band unchanged) stays solvable:
     the scripted expert succeeds and doing nothing does not (all 20 variants 0-1 of the 10
-    tasks: benchmarks/results/README.md, tenth session; one here for CI time)."""
+    tasks: benchmarks/results/README.md, tenth session; one here for CI time, on the C replay)."""
     env = envs.make(tasks.variant("open_door", 1))
-    success, phase, _, _ = map(np.asarray, _expert_vs_idle(env))
-    assert success.tolist() == [1.0, 0.0] and phase[0].max() == 1.0
+    assert env.task != tasks.get("open_door")
+    expert, _ = expert_and_idle(env)
+    assert expert["phase"].max() == 1.0

@@ -122,19 +122,24 @@ def test_expert_succeeds_and_idle_fails_on_cpu(name):
 
 
 def test_kitchen_env_runs_on_mjx_with_contacts():
-    """One MJX compile for the family: the kettle on the stove (gravity, real contacts)."""
+    """One MJX compile for the family: the kettle on the stove (gravity, real contacts); the
+    MJX env's free-body check (tests/test_env.py runs a slide and a hinge on MJX)."""
     env = envs.make("move_kettle")
 
     def run(use_expert):
         s = env.reset(jax.random.PRNGKey(0))
         pol = lambda st: jnp.where(use_expert, expert_action(env, st), 0.0)  # noqa: E731
         s, tr = rollout(env, pol, s)
-        return s.info["success"], tr["metrics"]["phase"], env.object_state(s.pipeline_state)
+        x = env.object_state(s.pipeline_state)
+        return s.info["success"], tr["metrics"]["phase"], tr["done"], s.info["truncation"], x
 
-    success, phase, x = map(np.asarray, jax.jit(jax.vmap(run))(jnp.array([True, False])))
+    out = jax.jit(jax.vmap(run))(jnp.array([True, False]))
+    success, phase, done, trunc, x = map(np.asarray, out)
     assert success[0] == 1.0 and success[1] == 0.0
     assert phase[0].max() == 1.0 and phase[1].max() == 0.0
     assert np.abs(x[1, :3] - KETTLE_START).max() < 0.01  # idle: it stays on the stove
+    # done only at the horizon, a truncation (bootstrap), not a failure
+    assert done[:, :-1].sum() == 0 and np.all(done[:, -1] == 1.0) and np.all(trunc == 1.0)
 
 
 def test_goal_images_render_and_hide_the_agent():

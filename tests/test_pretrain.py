@@ -2,27 +2,24 @@
 overwrite.
 
 ResNet18 at 32 px on 8 moving-bar clips, 4 clips per batch, 3 negatives.  All runs share one
-``PretrainConfig`` so they share one compiled train step.
+``PretrainConfig`` so they share one compiled init and train step (losses are evaluated with that
+step too).  Data parallel and multi-process pretraining: ``tests/test_distributed.py``.
 """
 
 import csv
 import dataclasses
-import os
-import pathlib
-import subprocess
-import sys
 
 import jax
 import numpy as np
 import pytest
+from jax.sharding import NamedSharding, PartitionSpec
 
 from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
 from ag2jax.vision.encoder_artifact import load_encoder
-from ag2jax.vision.losses import sample_negative_indices
 from ag2jax.vision.pretrain import pretrain
 from ag2jax.vision.pretrain_config import PretrainConfig
 from ag2jax.vision.pretrain_data import make_batch, sample_batch_indices
-from ag2jax.vision.pretrain_step import batch_loss, init_state, make_train_step
+from ag2jax.vision.pretrain_step import DATA_AXIS, init_state, make_mesh, make_train_step
 from ag2jax.vision.resnet import EncoderConfig
 
 CFG = PretrainConfig(
@@ -89,14 +86,28 @@ def test_batches_are_pure_in_seed_and_step(dataset):
     assert make_batch(CFG, dataset, 5).shape == (4, 3, 32, 32, 3)
 
 
+def _fixed_loss(variables, frames) -> float:
+    """Mean TCN loss (training-mode BatchNorm) of the fixed frames [8, 3, R, R, 3] under
+    ``variables`` (None: the initial encoder), as two batches of 4 clips with the negatives of
+    update 1: by the shared compiled train step, whose loss is that of the state it is given
+    (before its update). Inputs are placed as :func:`pretrain` places them (same executable)."""
+    mesh = make_mesh()
+    repl, data = NamedSharding(mesh, PartitionSpec()), NamedSharding(mesh, PartitionSpec(DATA_AXIS))
+    losses = []
+    for half in (frames[:4], frames[4:]):
+        state = init_state(CFG)  # fresh buffers (the step donates its input state), same rng
+        if variables is not None:
+            state = state.replace(**jax.device_put(variables, repl))
+        metrics = make_train_step(CFG)(state, {"frames": jax.device_put(half, data)})[1]
+        losses.append(float(metrics["loss"]))
+    return float(np.mean(losses))
+
+
 def test_loss_decreases(full_run, dataset):
     result, out = full_run
     frames = gather_frames(dataset, np.arange(8), np.tile([[1, 5, 10]], (8, 1)), 32)
-    neg = sample_negative_indices(jax.random.PRNGKey(5), 8, 3)
-    evaluate = jax.jit(lambda v, f: batch_loss(v, f, neg, CFG)[0])
-    state0 = init_state(CFG)
-    before = float(evaluate({"params": state0.params, "batch_stats": state0.batch_stats}, frames))
-    after = float(evaluate(result.variables, frames))
+    before = _fixed_loss(None, frames)
+    after = _fixed_loss(result.variables, frames)
     assert after < 0.9 * before, (before, after)
     assert [int(m["step"]) for m in result.metrics] == list(range(1, 7))
     assert all(np.isfinite(m["loss"]) for m in result.metrics)
@@ -167,51 +178,10 @@ def test_config_validation():
     assert PretrainConfig.from_dict(CFG.to_dict()) == CFG
 
 
-_TWO_DEVICE_SCRIPT = """
-import numpy as np, jax
-from ag2jax.data.clips import InMemoryClips, moving_bar_clips
-from ag2jax.vision.pretrain_config import PretrainConfig
-from ag2jax.vision.pretrain_data import make_batch
-from ag2jax.vision.pretrain_step import init_state, make_mesh, make_train_step
-from ag2jax.vision.resnet import EncoderConfig
-assert jax.local_device_count() == 2, jax.devices()
-cfg = PretrainConfig(encoder=EncoderConfig(depth=18, embed_dim=32, dtype="float32"),
-                     batch_clips=4, lr=3e-4, resolution=32, num_negatives=3)
-ds = InMemoryClips(moving_bar_clips(8, 12, 32))
-losses = []
-for devices in (jax.local_devices()[:1], jax.local_devices()):
-    mesh = make_mesh(devices)
-    state, step = init_state(cfg, mesh), make_train_step(cfg, mesh)
-    for s in range(2):
-        state, m = step(state, {"frames": make_batch(cfg, ds, s)})
-    losses.append(float(m["loss"]))
-    assert len(state.params["head"]["kernel"].sharding.device_set) == len(devices)
-np.testing.assert_allclose(losses[0], losses[1], rtol=1e-4)
-print("OK", losses)
-"""
-
-
-def test_data_parallel_matches_single_device():
-    """Two forced host devices: sharded batch + replicated state give the single-device losses."""
-    flags = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2").strip()
-    env = dict(
-        os.environ, XLA_FLAGS=flags, JAX_PLATFORMS="cpu"
-    )  # inherits the compilation-cache settings
-    root = pathlib.Path(__file__).resolve().parents[1]
-    proc = subprocess.run(
-        [sys.executable, "-c", _TWO_DEVICE_SCRIPT],
-        cwd=root,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert proc.returncode == 0 and "OK" in proc.stdout, proc.stdout + proc.stderr
-
-
 def test_vip_objective_step(dataset):
     cfg = dataclasses.replace(CFG, loss="vip")
-    state, step = init_state(cfg), make_train_step(cfg)
+    # the initial state does not depend on the objective: CFG's (compiled) init serves
+    state, step = init_state(CFG), make_train_step(cfg)
     batch = make_batch(cfg, dataset, 0)
     assert batch.shape == (4, 4, 32, 32, 3)  # (o_0, o_t, o_t+1, goal) per clip
     head0 = np.asarray(state.params["head"]["kernel"]).copy()

@@ -8,8 +8,9 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from proxy_cpu import cpu_trajectory
 
-from ag2jax import tasks
+from ag2jax import envs, tasks
 from ag2jax.retarget import grasp as G
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
@@ -123,7 +124,24 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
 
 @pytest.fixture(scope="module")
 def expert_trajs():
-    return {name: expert_trajectory(name) for name in ("pull_drawer", "open_door")}
+    """pull_drawer recorded on the MJX env (``expert_trajectory``: the recording is tested
+    here); open_door from the MuJoCo-C replay of the same env step (tests/proxy_cpu.py: no
+    second MJX compile)."""
+    return {
+        "pull_drawer": expert_trajectory("pull_drawer"),
+        "open_door": cpu_trajectory(envs.make("open_door")),
+    }
+
+
+def test_cpu_replay_trajectory_is_the_mjx_recording(expert_trajs):
+    """open_door's trajectory above comes from the MuJoCo-C replay; on pull_drawer the replay's
+    trajectory is the MJX env's recording: the same rows, attach step and index, success."""
+    rec = expert_trajs["pull_drawer"]
+    cpu = cpu_trajectory(envs.make("pull_drawer"))
+    assert cpu.task == rec.task and cpu.control_dt == rec.control_dt
+    assert cpu.switch_step == rec.switch_step and cpu.proxy_success
+    for f in dataclasses.fields(ProxyTrajectory)[2:]:
+        np.testing.assert_allclose(getattr(cpu, f.name), getattr(rec, f.name), atol=1e-3)
 
 
 @pytest.mark.parametrize("name", ["pull_drawer", "open_door"])
@@ -227,15 +245,15 @@ def test_franka_env_jits_on_cpu_with_two_envs():
 
 
 def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
-    """A policy that never attaches: the trajectory is saved, retargeting reports why not."""
-    from ag2jax import envs
+    """A policy that never attaches (do-nothing, on the MuJoCo-C replay of the env step): the
+    trajectory is saved, retargeting reports why not."""
     from ag2jax.retarget.hooks import after_train
-    from ag2jax.retarget.trajectory import record_proxy_trajectory
 
-    env = envs.make("pull_drawer")
-    idle = record_proxy_trajectory(env, lambda s: jnp.zeros(env.action_size))
+    idle = cpu_trajectory(envs.make("pull_drawer"), use_expert=False)
+    assert len(idle.phase) == tasks.get("pull_drawer").episode_length + 1
     res = after_train(tmp_path, idle, retarget=True, video=False, log=lambda m: None)
     traj = ProxyTrajectory.load(tmp_path)
+    assert np.array_equal(traj.proxy_pos, idle.proxy_pos)  # saved whole
     assert traj.switch_step is None and not traj.proxy_success
     assert res["robot_success"] is False and "never attaches" in res["error"]
 

@@ -1,5 +1,10 @@
 """ResNet encoder: shapes/dtypes, normalisation, BN modes, input validation, jit/scan, artifact
-I/O."""
+I/O.
+
+The variables are drawn by NumPy (``infer_check.random_variables``) in the tree ``init_encoder``
+returns (checked without running it: its compile costs more than the encoder's), and every
+inference embedding is of a batch of 4, so ``embed`` compiles once per image size.
+"""
 
 import json
 
@@ -9,6 +14,7 @@ import numpy as np
 import pytest
 
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
+from ag2jax.vision.infer_check import random_variables
 from ag2jax.vision.resnet import (
     IMAGENET_MEAN,
     IMAGENET_STD,
@@ -25,7 +31,7 @@ CFG = EncoderConfig(depth=18, embed_dim=16)
 
 @pytest.fixture(scope="module")
 def variables():
-    return init_encoder(CFG, jax.random.PRNGKey(0), 32)
+    return random_variables(CFG, seed=0)
 
 
 @pytest.fixture(scope="module")
@@ -48,14 +54,24 @@ def test_default_config_is_resnet50_bf16():
     assert "conv3" in shapes["params"]["stage1_block1"]  # bottleneck blocks
 
 
+def test_init_encoder_tree(variables):
+    """``init_encoder``'s output (shapes and dtypes, traced not run): float32 params and BN
+    statistics of basic blocks; the module's variables have exactly that tree."""
+    init = jax.eval_shape(lambda key: init_encoder(CFG, key, 32), jax.random.PRNGKey(0))
+    assert set(init) == {"params", "batch_stats"}
+    assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(init))
+    assert "conv3" not in init["params"]["stage1_block1"]  # basic blocks for depth 18
+    assert jax.tree.structure(init) == jax.tree.structure(variables)
+    assert [(a.shape, a.dtype) for a in jax.tree.leaves(init)] == [
+        (a.shape, a.dtype) for a in jax.tree.leaves(variables)
+    ]
+
+
 @pytest.mark.parametrize("size", [32, 64])
 def test_shapes_and_dtypes(variables, embed_jit, size):
-    z = embed_jit(variables, _images(3, size))
-    assert z.shape == (3, CFG.embed_dim) and z.dtype == jnp.float32
+    z = embed_jit(variables, _images(4, size))
+    assert z.shape == (4, CFG.embed_dim) and z.dtype == jnp.float32
     assert np.all(np.isfinite(np.asarray(z)))
-    assert all(leaf.dtype == jnp.float32 for leaf in jax.tree.leaves(variables))
-    assert set(variables) == {"params", "batch_stats"}
-    assert "conv3" not in variables["params"]["stage1_block1"]  # basic blocks for depth 18
 
 
 def test_compute_dtype_is_bf16(variables):
@@ -71,7 +87,8 @@ def test_compute_dtype_is_bf16(variables):
 def test_imagenet_normalisation_inside_module(variables):
     gray = np.full((1, 32, 32, 3), 128, np.uint8)
     capture = lambda mdl, name: isinstance(mdl, ImageNetNormalize)  # noqa: E731
-    _, inter = jax.jit(lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=capture))(
+    # only the captured normaliser output is returned: the rest of the network is dead code
+    inter = jax.jit(lambda v, x: build_encoder(CFG).apply(v, x, capture_intermediates=capture)[1])(
         variables, gray
     )
     normed = np.asarray(inter["intermediates"]["normalize"]["__call__"][0])
@@ -147,7 +164,7 @@ def test_save_load_round_trip_and_refuse_overwrite(variables, embed_jit, tmp_pat
     assert jax.tree.structure(loaded) == jax.tree.structure(variables)
     for a, b in zip(jax.tree.leaves(loaded), jax.tree.leaves(variables)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
-    x = _images(2, 32, seed=3)
+    x = _images(4, 32, seed=3)
     np.testing.assert_array_equal(
         np.asarray(embed_jit(loaded, x)), np.asarray(embed_jit(variables, x))
     )
