@@ -1,0 +1,52 @@
+"""The shaped visual-reward run end to end (tiny CPU config): every file a run writes. Its own
+file, so ``make test`` can run it on one worker while ``test_train.py`` runs on the other."""
+
+import json
+import pathlib
+
+import jax
+import numpy as np
+import pytest
+from test_train import TINY
+
+from ag2jax.config import TrainConfig, load_config
+
+
+@pytest.fixture(scope="module")
+def encoder_dir(tmp_path_factory):
+    from ag2jax.vision.encoder_artifact import save_encoder
+    from ag2jax.vision.resnet import EncoderConfig, init_encoder
+
+    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="bfloat16")
+    path = tmp_path_factory.mktemp("enc") / "encoder"
+    save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
+    return path
+
+
+def _artefacts(run: pathlib.Path):
+    for name in ("config.json", "goal.png", "metrics.csv", "curve.png", "eval.mp4", "summary.json"):
+        assert (run / name).is_file() and (run / name).stat().st_size > 0, name
+    assert any((run / "tb").iterdir())
+    assert any((run / "checkpoints").iterdir())
+
+
+@pytest.mark.slow
+def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
+    from ag2jax.api import train
+
+    cfg = load_config(
+        "pull_drawer", "cpu", {**TINY, "encoder": str(encoder_dir), "out_dir": str(tmp_path)}
+    )
+    res = train(cfg, log=lambda m: None)
+    _artefacts(res.run_dir)
+    s = json.loads((res.run_dir / "summary.json").read_text())
+    assert s["episodes"] == 16 and 0.0 <= s["success_rate"] <= 1.0 and s["reward"] == "shaped"
+    # the proxy episode is always kept (for `ag2jax retarget RUN_DIR`); no retargeting was asked for
+    assert (res.run_dir / "proxy_trajectory.npz").is_file() and "retarget" not in s
+    assert [m["step"] for m in res.metrics] == [0, 800, 1600]
+    assert np.isfinite(res.metrics[-1]["episode/sum_reward"])  # training episodes, visual reward
+    assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0
+    stored = json.loads((res.run_dir / "config.json").read_text())
+    assert TrainConfig.from_dict(stored).ppo == cfg.ppo
+    # a second run with the same config gets a new directory (nothing is overwritten)
+    assert res.run_dir.name == "pull_drawer-front-s0-shaped"
