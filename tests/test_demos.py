@@ -172,22 +172,22 @@ def test_twin_tasks_share_one_model_structure():
 
 
 def test_workers_give_the_same_dataset(tmp_path):
-    """Two families in two spawned workers (one each) against one process rendering both:
-    the same clips, pixel for pixel. The tiny set's family and size, so only the second family's
-    renderer is a new compile."""
+    """Two families (two clips each) in two spawned workers, one family each, against one
+    process rendering all four: the same clips, pixel for pixel. A demo-only family (the tiny
+    set's, at its size: no new compile) and a benchmark one with the poke grip (button)."""
     kw = dict(
         profile="cpu",
         clips=4,
         frames=TINY_FRAMES,
         resolution=TINY_RES,
         seed=5,
-        families=(TINY_FAMILY, "knob"),
+        families=(TINY_FAMILY, "button"),
         log=None,
     )
     one = demos.make_demos(tmp_path / "one", **kw)
     two = demos.make_demos(tmp_path / "two", workers=2, **kw)
     assert [c["id"] for c in one["clips"]] == [c["id"] for c in two["clips"]]
-    assert {c["family"] for c in one["clips"]} == {TINY_FAMILY, "knob"}
+    assert sorted(c["family"] for c in one["clips"]) == sorted(2 * [TINY_FAMILY, "button"])
     for c in one["clips"]:
         for sub in ("videos", "masks"):
             for t in range(TINY_FRAMES):

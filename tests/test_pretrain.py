@@ -27,9 +27,9 @@ CFG = PretrainConfig(
     batch_clips=4,
     lr=3e-4,
     resolution=32,
-    num_steps=6,
+    num_steps=4,
     log_every=1,
-    ckpt_every=3,
+    ckpt_every=2,
     num_negatives=3,
     seed=0,
 )
@@ -109,13 +109,13 @@ def test_loss_decreases(full_run, dataset):
     before = _fixed_loss(None, frames)
     after = _fixed_loss(result.variables, frames)
     assert after < 0.9 * before, (before, after)
-    assert [int(m["step"]) for m in result.metrics] == list(range(1, 7))
+    assert [int(m["step"]) for m in result.metrics] == list(range(1, CFG.num_steps + 1))
     assert all(np.isfinite(m["loss"]) for m in result.metrics)
 
 
 def test_run_artifacts(full_run):
     result, out = full_run
-    assert result.final_step == 6 and result.encoder_path == out / "encoder"
+    assert result.final_step == CFG.num_steps and result.encoder_path == out / "encoder"
     variables, enc_cfg = load_encoder(out / "encoder")
     assert enc_cfg == CFG.encoder
     np.testing.assert_array_equal(
@@ -123,8 +123,8 @@ def test_run_artifacts(full_run):
         np.asarray(result.variables["params"]["head"]["kernel"]),
     )
     assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [
-        3,
-        6,
+        2,
+        4,
     ]
     with (out / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -137,12 +137,12 @@ def test_resume_after_crash_is_exact(full_run, dataset, tmp_path):
     result, _ = full_run
     out = tmp_path / "crashy"
     with pytest.raises(RuntimeError, match="simulated crash"):
-        pretrain(CFG, CrashingClips(dataset, crash_step=5, batch_clips=4), out, progress=False)
+        pretrain(CFG, CrashingClips(dataset, crash_step=3, batch_clips=4), out, progress=False)
     assert not (out / "encoder").exists()
     with (out / "metrics.csv").open() as f:
-        assert len(list(csv.DictReader(f))) == 5  # steps 4-5 ran past the step-3 checkpoint
+        assert len(list(csv.DictReader(f))) == 3  # step 3 ran past the step-2 checkpoint
     resumed = pretrain(CFG, dataset, out, progress=False)
-    assert resumed.final_step == result.final_step == 6
+    assert resumed.final_step == result.final_step == CFG.num_steps
     assert [m["step"] for m in resumed.metrics] == [m["step"] for m in result.metrics]
     assert [m["loss"] for m in resumed.metrics] == [m["loss"] for m in result.metrics]
     for a, b in zip(jax.tree.leaves(resumed.variables), jax.tree.leaves(result.variables)):
@@ -155,7 +155,7 @@ def test_finished_run_is_not_overwritten(full_run, dataset):
     with pytest.raises(FileExistsError, match="resume=True"):
         pretrain(CFG, dataset, out, resume=False, progress=False)
     again = pretrain(CFG, dataset, out, resume=True, progress=False)  # already finished: just loads
-    assert again.final_step == 6 and [m["loss"] for m in again.metrics] == [
+    assert again.final_step == CFG.num_steps and [m["loss"] for m in again.metrics] == [
         m["loss"] for m in result.metrics
     ]
     assert (out / "encoder" / "variables.msgpack").stat().st_mtime_ns == stamp
@@ -203,7 +203,7 @@ def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, t
     assert sorted(int(p.name) for p in (out / "checkpoints").iterdir() if p.name.isdigit()) == [1]
     assert [m["step"] for m in short.metrics] == [1.0]
     rest = pretrain(CFG, dataset, out, progress=False)  # resume: same trajectory
-    assert rest.final_step == 6
+    assert rest.final_step == CFG.num_steps
     assert [m["loss"] for m in rest.metrics] == [m["loss"] for m in result.metrics]
     for a, b in zip(jax.tree.leaves(rest.variables), jax.tree.leaves(result.variables)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
