@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-from collections.abc import Sequence
+import pathlib
+from collections.abc import Callable, Sequence
 
 from ag2jax import run_status, runs
 from ag2jax.api import (
@@ -48,12 +49,21 @@ def check_batchable(cfgs: Sequence[TrainConfig]) -> None:
                 )
 
 
-def train_runs(cfgs: Sequence[TrainConfig], *, log: Log = print) -> list[TrainResult]:
-    """Trains the runs of ``cfgs`` together (one vmapped program) and evaluates each."""
+def train_runs(
+    cfgs: Sequence[TrainConfig],
+    *,
+    log: Log = print,
+    on_start: Callable[[int, pathlib.Path], None] | None = None,
+) -> list[TrainResult]:
+    """Trains the runs of ``cfgs`` together (one vmapped program) and evaluates each.
+    ``on_start(i, run_dir)`` runs once run ``i``'s directory exists, before training."""
     check_batchable(cfgs)
     encoder, encoder_path = load_run_encoder(cfgs[0])
     goals = [resolve_goal(c, None, log) for c in cfgs]
     run_dirs = [create_run_dir(c, encoder, encoder_path, g) for c, g in zip(cfgs, goals)]
+    if on_start:
+        for i, d in enumerate(run_dirs):
+            on_start(i, d)
     with contextlib.ExitStack() as stack:
         for d in run_dirs:
             stack.enter_context(run_status.RunStatus(d, 0))

@@ -158,13 +158,12 @@ def pretrain_config(
 ) -> PretrainConfig:
     """The ``PretrainConfig`` of a profile's default encoder (``steps`` overrides its count)."""
     from ag2jax.vision.pretrain_config import PretrainConfig
-    from ag2jax.vision.resnet import EncoderConfig
 
     check_variant(variant)
     p = demo_profile(profile)
     n = steps or p.pretrain_steps
     return PretrainConfig(
-        encoder=EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim, dtype=p.dtype),
+        encoder=p.encoder_config(),
         batch_clips=p.batch_clips,
         resolution=p.pretrain_resolution,
         num_steps=n,
@@ -294,6 +293,21 @@ def pretrain_encoder(
     return res.encoder_path
 
 
+def check_profile_architecture(encoder_dir: pathlib.Path, profile: str) -> None:
+    """ValueError (one line) if the encoder at ``encoder_dir`` is not the architecture the
+    profile's default encoder has now (e.g. one built before the profile changed): it is
+    never replaced silently."""
+    from ag2jax.vision.encoder_artifact import read_encoder_config
+
+    have, want = read_encoder_config(encoder_dir), demo_profile(profile).encoder_config()
+    if have != want:
+        raise ValueError(
+            f"the default '{profile}' encoder at {encoder_dir} is {have}, but the profile's "
+            f"default encoder is now {want}: move that directory away to rebuild it, or pass "
+            f"--encoder {encoder_dir} to keep using it"
+        )
+
+
 def default_encoder(
     profile: str = "cpu", log: Log = print, demo_set: str = DEFAULT_DEMO_SET
 ) -> pathlib.Path:
@@ -305,6 +319,7 @@ def default_encoder(
     if (enc / ENCODER_CONFIG).is_file():
         for stage in ("demos", "dataset"):
             _refuse_other_set(paths[stage], demo_set)
+        check_profile_architecture(enc, profile)
         return enc
     _say(
         log,

@@ -16,8 +16,10 @@ benchmarks/results/table1; `ag2jax.eval.cells`) and never recomputed or overwrit
 that already holds requested cells needs ``--resume``, and a stored cell measured with another
 config (steps, PPO sizes, encoder recipe, task definition, ...) is refused in one line.
 ``--budget-minutes`` (the whole command's, encoder building included) starts a run only if
-it fits (by the longest run so far) and stops between cells. A killed table continues with
-``--resume``: stored cells are kept, a killed run continues from its newest checkpoint. The
+it fits (by the longest run so far) and stops between cells. ``--batch-runs K`` trains up to
+K new runs of one row and task (seeds, cameras) in one vmapped program
+(``ag2jax.train_runs``). A killed table continues with ``--resume``: stored cells are kept, a
+killed run continues from its newest checkpoint. The
 table (``table1.md``, ``table1.csv``, ``table1_summary.csv``, ``table1_<suite>.png``,
 ``curves/<task>.png``) is written to --out (default STORE) from the stored cells of the
 selection, each entry with its denominator and the paper's number beside it. Run
@@ -69,6 +71,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--runs", default="runs/table1", help="parent of the run directories")
     ap.add_argument("--resume", action="store_true", help="continue the table in --store")
     ap.add_argument("--budget-minutes", type=float, default=None)
+    ap.add_argument(
+        "--batch-runs",
+        type=int,
+        default=1,
+        metavar="K",
+        help="train up to K new runs that differ only in seed / camera in one vmapped program",
+    )
     ap.add_argument("--report", action="store_true", help="train nothing: tabulate the store")
     ap.add_argument("--list-rows", action="store_true", help="print the rows and exit")
     bench.add_common_args(
@@ -79,6 +88,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     a.out = a.out or a.store
     if a.budget_minutes is not None and a.budget_minutes <= 0:
         ap.error("--budget-minutes must be > 0")
+    if a.batch_runs < 1:
+        ap.error("--batch-runs must be >= 1")
     return a
 
 
@@ -170,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         budget_s = a.budget_minutes and 60 * a.budget_minutes
-        run_table(store, todo, budget_s=budget_s, started=started)
+        run_table(store, todo, budget_s=budget_s, started=started, batch=a.batch_runs)
     except KeyboardInterrupt:
         print("[table1] interrupted: finished cells are stored; continue with --resume")
         report(a, store, sel, required=False)

@@ -153,14 +153,15 @@ def test_fp8_quantization_rounds_to_e4m3():
 
 
 def test_resnet18_nchw_matches_reference():
-    """Basic blocks and the NCHW / OIHW layout against the reference (float32)."""
-    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="float32")
+    """Basic blocks, the CPU profile's narrow width and the NCHW / OIHW layout against the
+    reference (float32)."""
+    cfg = EncoderConfig(depth=18, embed_dim=32, dtype="float32", width=16)
     v = random_variables(cfg, seed=2)
     v = randomize_batch_norm(v, cfg, None, seed=1)  # random statistics: f32 check only
     x = jnp.asarray(_smooth_images(3, seed=7))
     spec = spec_for(cfg, layout="NCHW")
     folded = fold_encoder(v, spec)
-    assert folded["stem"]["w"].shape == (64, 3, 7, 7)
+    assert folded["stem"]["w"].shape == (16, 3, 7, 7)
     z = embed_fn(spec)(folded, x)
     assert relative_error(z, jax.jit(lambda v, x: embed(v, x, cfg))(v, x)) <= 1e-4
 
@@ -170,6 +171,8 @@ def test_flops_match_published_counts():
     assert encoder_flops(50, 1000, 224) / 2e9 == pytest.approx(4.09, rel=0.01)
     assert encoder_flops(18, 1000, 224) / 2e9 == pytest.approx(1.81, rel=0.01)
     assert encoder_flops(50, 1024, 128) < encoder_flops(50, 1024, 224) / 2.5
+    narrow = encoder_flops(18, 128, 32, width=16) / encoder_flops(18, 128, 32)
+    assert 1 / 16 < narrow < 1 / 12  # the convs scale with width^2, the stem with width
 
 
 def test_bad_specs_and_trees_are_refused(setup):

@@ -209,3 +209,27 @@ def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, t
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     with pytest.raises(ValueError, match="max_seconds"):
         pretrain(CFG, dataset, tmp_path / "bad", progress=False, max_seconds=0)
+
+
+def test_default_encoder_of_another_architecture_is_refused(tmp_path, monkeypatch):
+    """A default encoder built before its profile changed architecture (here the standard
+    width 64 where the 'cpu' profile now has its narrow one) is neither used nor rebuilt over:
+    one line says what to do, and the directory is untouched."""
+    from ag2jax import pipeline
+    from ag2jax.config import demo_profile
+    from ag2jax.eval.encoders import write_provenance
+    from ag2jax.vision.encoder_artifact import save_encoder
+    from ag2jax.vision.resnet import init_encoder
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
+    want = demo_profile("cpu").encoder_config()
+    old = dataclasses.replace(want, width=64)
+    assert want.width != 64
+    enc = pipeline.default_paths("cpu")["encoder"]
+    save_encoder(enc, init_encoder(old, jax.random.PRNGKey(0), 16), old)
+    write_provenance(enc, "test", ["lid"])
+    stamp = (enc / "variables.msgpack").stat().st_mtime_ns
+    with pytest.raises(ValueError, match="move that directory away") as e:
+        pipeline.default_encoder("cpu", log=None)
+    assert "\n" not in str(e.value) and "width=64" in str(e.value)
+    assert (enc / "variables.msgpack").stat().st_mtime_ns == stamp

@@ -258,6 +258,47 @@ def test_budget_stops_between_cells(home, fake):
     assert "XLA compile(s)" in said[0] and said[-1].startswith("[table1] compiles for 1 new cell")
 
 
+def test_batched_runs_share_a_program_and_store_the_same_cells(home, fake, monkeypatch):
+    """--batch-runs 3: the new runs of one row and task (seeds x cameras) go to
+    ``ag2jax.train_runs`` in groups of at most 3, never mixing rows or tasks; a killed run
+    with a checkpoint is continued alone; the cells are those the one-by-one table stores."""
+    import ag2jax.api_runs
+
+    groups = []
+
+    def fake_runs(cfgs, *, on_start, log=print):
+        ag2jax.api_runs.check_batchable(cfgs)
+        groups.append([(c.task.name, c.camera, c.seed, c.reward) for c in cfgs])
+        return [fake(c, on_start=lambda d, i=i: on_start(i, d)) for i, c in enumerate(cfgs)]
+
+    monkeypatch.setattr(ag2jax.api_runs, "train_runs", fake_runs)
+    cli = _script()
+    sel = ["--tasks", "pull_drawer,open_door", "--cameras", "front,left", "--seeds", "0,1"]
+    one = ["--profile", "cpu", "--runs", str(home / "runs"), *sel, "--rows", "ours,oracle"]
+    assert cli.main([*one, "--store", str(home / "single")]) == 0
+    singles = len(fake.calls)
+    assert singles == 16 and not groups
+    fake.calls.clear()
+    fake.kill_at = 2  # the first group's second run: killed after its checkpoint
+    batched = [*one, "--store", str(home / "batched"), "--batch-runs", "3"]
+    assert cli.main(batched) == 130
+    assert len(groups) == 1 and len(groups[0]) == 3
+    fake.kill_at = None
+    assert cli.main([*batched, "--resume"]) == 0
+    # the group's finished run is stored without training, the killed one continued alone,
+    # then groups of 2-3 runs of one task and reward (a lone leftover trains alone) make the
+    # other 14
+    resumed = [c[:4] for c in fake.calls[2:] if c[-1] is not None]
+    assert resumed == [("pull_drawer", "front", 1, "shaped")]
+    assert all(len({(t, r) for t, _, _, r in g}) == 1 and 2 <= len(g) <= 3 for g in groups)
+    assert len(fake.calls) == 2 + 1 + 14 and sum(len(g) for g in groups[1:]) >= 10
+    a, b = cells_lib.Store(home / "single"), cells_lib.Store(home / "batched")
+    assert a.keys() == b.keys() and len(a.keys()) == 24
+    for k in a.keys():
+        x, y = a.read(k), b.read(k)
+        assert (x["success"], x["config_hash"]) == (y["success"], y["config_hash"])
+
+
 def test_report_has_denominators_and_the_papers_numbers(home, fake, capsys):
     """table1.md: successes/runs per task, suite and overall % with counts beside the paper's;
     table1.csv / table1_summary.csv well formed; a bar plot per suite and curves per task."""
@@ -271,8 +312,12 @@ def test_report_has_denominators_and_the_papers_numbers(home, fake, capsys):
     assert head in md and md == capsys.readouterr().out.split("\nwrote ")[0] + "\n"
     # success = (seed + len(task)) % 2 with seed 0: open_door (9) 1, pull_drawer (11) 1
     assert "| pull_drawer | PartManip | 0/2 | 2/2 | 2/2 | 2/2 |" in md
+    from ag2jax.config import load_config
+
+    steps = load_config("pull_drawer", "cpu").ppo.total_steps  # the cpu profile's run length
     ours = "| Ours (Panda, retargeted) | -; paper 88.9 | 0.0 (0/2); paper 65.3 | "
-    assert ours + "0.0 (0/2); paper 79.6 | 0.0 (0/4) | 78.7 (Ours (paper)) | 4 | 2 | 28800 |" in md
+    tail = f"| 78.7 (Ours (paper)) | 4 | 2 | {steps / 1e6:.2f}M |"
+    assert ours + "0.0 (0/2); paper 79.6 | 0.0 (0/4) " + tail in md
     proxy = "| Ours (Proxy) | - | 100.0 (2/2) | 100.0 (2/2) | 100.0 (4/4) | 85.7 (Ours (Proxy) "
     assert proxy in md
     assert "Eureka (paper)" in md and "not the same method" in md

@@ -125,6 +125,21 @@ def test_bad_dtype_and_embed_dim():
         EncoderConfig(dtype="float8")
     with pytest.raises(ValueError, match="embed_dim"):
         EncoderConfig(embed_dim=0)
+    with pytest.raises(ValueError, match=r"width=2 must be an integer in \[4, 256\]"):
+        EncoderConfig(width=2)
+
+
+def test_width_scales_the_stages_and_round_trips():
+    """``width`` w: stem and stages w, 2w, 4w, 8w; stored in the config dict, and a dict from
+    before the field (no ``width``) reads as the standard 64."""
+    cfg = EncoderConfig(depth=18, embed_dim=8, dtype="float32", width=16)
+    shapes = jax.eval_shape(lambda k: init_encoder(cfg, k, 32), jax.random.PRNGKey(0))["params"]
+    assert shapes["stem_conv"]["kernel"].shape == (7, 7, 3, 16)
+    assert shapes["stage4_block2"]["conv2"]["kernel"].shape == (3, 3, 128, 128)
+    assert EncoderConfig.from_dict(cfg.to_dict()) == cfg
+    old = {"depth": 18, "embed_dim": 8, "dtype": "float32"}
+    assert EncoderConfig.from_dict(old).width == 64
+    assert EncoderConfig.from_dict(old).to_dict() == old  # stored records keep their hash
 
 
 @pytest.mark.parametrize(

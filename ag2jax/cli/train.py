@@ -262,9 +262,9 @@ def run(args: argparse.Namespace) -> int:
     api.resolve_goal(cfg, log=lambda m: None)  # a bad goal image/state: fails before compute
     if cfg.profile == "cpu":
         print(
-            "CPU profile: small smoke-scale run (16 envs, 32 px), sized for <= 15 min on 2 idle "
-            "cores including the default encoder pretraining; use --profile gpu for paper-scale "
-            "runs."
+            f"CPU profile: {cfg.ppo.num_envs} envs, {cfg.image_size} px, a narrow ResNet18 "
+            "reward encoder; sized for <= 15 min on 2 idle cores including the default "
+            "encoder's pretraining; use --profile gpu for paper-scale runs (ResNet50, 128 px)."
         )
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
         cfg = cfg.replace(encoder=str(pipeline.default_encoder(cfg.profile)))

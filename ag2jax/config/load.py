@@ -7,11 +7,14 @@ import dataclasses
 import json
 import pathlib
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.config.train import TrainConfig, check_profile
 from ag2jax.tasks.config import TaskConfig
+
+if TYPE_CHECKING:
+    from ag2jax.vision.resnet import EncoderConfig
 
 EXPERIMENTS_DIR = pathlib.Path(__file__).resolve().parents[2] / "experiments"
 DEFAULTS_FILE = "defaults.json"
@@ -100,8 +103,9 @@ def load_config(
 class DemoProfile:
     """The default encoder's data and pretraining of one profile (``demos`` + ``pretrain``
     sections of ``experiments/defaults.json``): demo ``clips`` x ``frames`` at
-    ``resolution`` px, then ``pretrain_steps`` updates of a ResNet-``encoder_depth`` ->
-    ``embed_dim`` on ``batch_clips`` clips at ``pretrain_resolution`` px in ``dtype``."""
+    ``resolution`` px, then ``pretrain_steps`` updates of a ResNet-``encoder_depth`` (stem
+    width ``encoder_width``) -> ``embed_dim`` on ``batch_clips`` clips at
+    ``pretrain_resolution`` px in ``dtype``."""
 
     clips: int
     frames: int
@@ -112,6 +116,18 @@ class DemoProfile:
     batch_clips: int
     embed_dim: int
     dtype: str
+    encoder_width: int = 64
+
+    def encoder_config(self) -> EncoderConfig:
+        """The default encoder's ``EncoderConfig``."""
+        from ag2jax.vision.resnet import EncoderConfig
+
+        return EncoderConfig(
+            depth=self.encoder_depth,
+            embed_dim=self.embed_dim,
+            dtype=self.dtype,
+            width=self.encoder_width,
+        )
 
 
 # experiments/defaults.json key -> DemoProfile field, per section
@@ -119,6 +135,7 @@ _DEMO_KEYS = {
     "demos": {"clips": "clips", "frames": "frames", "resolution": "resolution"},
     "pretrain": {
         "encoder_depth": "encoder_depth",
+        "encoder_width": "encoder_width",
         "resolution": "pretrain_resolution",
         "steps": "pretrain_steps",
         "batch_clips": "batch_clips",
@@ -145,7 +162,8 @@ def demo_profile(
                 f"{path}: profiles.{profile}.{section}: unknown key(s) {bad}; valid: {sorted(keys)}"
             )
         values.update({keys[k]: v for k, v in sec.items()})
-    missing = sorted(set(f.name for f in dataclasses.fields(DemoProfile)) - set(values))
+    optional = {"encoder_width"}
+    missing = sorted({f.name for f in dataclasses.fields(DemoProfile)} - set(values) - optional)
     if missing:
         raise ValueError(f"{path}: profiles.{profile} lacks demos/pretrain value(s) {missing}")
     return dataclasses.replace(

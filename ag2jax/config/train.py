@@ -92,13 +92,13 @@ class PPOConfig:
     each epoch ending with an orbax checkpoint and a brax evaluation.
     """
 
-    num_envs: int = 16
-    num_timesteps: int = 28800
+    num_envs: int = 64
+    num_timesteps: int = 307200
     num_checkpoints: int = 6
-    unroll_length: int = 25
-    batch_size: int = 16
-    num_minibatches: int = 4
-    num_updates_per_batch: int = 4
+    unroll_length: int = 10
+    batch_size: int = 64
+    num_minibatches: int = 8
+    num_updates_per_batch: int = 8
     learning_rate: float = 1e-3
     entropy_cost: float = 1e-3
     discounting: float = 0.97

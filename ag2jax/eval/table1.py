@@ -5,9 +5,13 @@ the same run share it).
 :func:`plan` splits the requested cells into stored ones (each checked to have measured the
 requested config) and runs to make; :func:`run_table` makes them in order within a time
 budget, storing each run's cells as it finishes; :func:`train_run` is the one call of
-``ag2jax.train``. Rows never mix: before a cell is stored, the run's own ``config.json`` must
-measure the planned config (same hash) and its summary must be of the row's method
-(`ag2jax.eval.tables.method_of`), so a Franka or similarity run cannot land in "Ours".
+``ag2jax.train``. With ``batch > 1``, new runs that differ only in seed and camera
+(``ag2jax.api_runs.PER_RUN_FIELDS``) are made up to ``batch`` at a time in one vmapped
+program (:func:`train_group`, the one call of ``ag2jax.train_runs``); a killed or finished
+pending run is always continued alone. Rows never mix: before a cell is stored, the run's
+own ``config.json`` must measure the planned config (same hash) and its summary must be of
+the row's method (`ag2jax.eval.tables.method_of`), so a Franka or similarity run cannot land
+in "Ours".
 """
 
 from __future__ import annotations
@@ -101,6 +105,52 @@ def train_run(
     return res.summary
 
 
+GroupTrainer = Callable[[Sequence[Any], Callable[[int, pathlib.Path], None]], list[dict]]
+
+
+def train_group(
+    cfgs: Sequence[Any], on_start: Callable[[int, pathlib.Path], None]
+) -> list[dict[str, Any]]:
+    """The one call of ``ag2jax.train_runs`` that makes several new cells' runs in one vmapped
+    program; returns each run's ``summary.json`` contents."""
+    from ag2jax.api_runs import train_runs
+
+    return [r.summary for r in train_runs(cfgs, on_start=on_start)]
+
+
+def batch_key(cfg: Any) -> str:
+    """Equal for two configs that one vmapped program can train (they differ only in
+    ``ag2jax.api_runs.PER_RUN_FIELDS``)."""
+    from ag2jax.api_runs import PER_RUN_FIELDS
+
+    return repr(
+        [
+            (f.name, getattr(cfg, f.name))
+            for f in dataclasses.fields(cfg)
+            if f.name not in PER_RUN_FIELDS
+        ]
+    )
+
+
+def units(store: Store, todo: Sequence[Run], batch: int) -> list[list[Run]]:
+    """``todo`` as the units :func:`run_table` makes, in order: a run with a pending run
+    directory alone; the others in groups of up to ``batch`` batchable runs (:func:`batch_key`),
+    each group at the place of its first run."""
+    out: list[list[Run]] = []
+    open_: dict[str, list[Run]] = {}
+    for run in todo:
+        if batch <= 1 or store.pending(run.hash) is not None:
+            out.append([run])
+            continue
+        key = batch_key(run.cfg)
+        group = open_.get(key)
+        if group is None or len(group) >= batch:
+            group = open_[key] = []
+            out.append(group)
+        group.append(run)
+    return out
+
+
 def _finish_or_resume(store: Store, run: Run) -> tuple[dict | None, pathlib.Path | None]:
     """(summary, None) of the run's pending run directory if it finished, (None, run dir) if
     it has a checkpoint to resume from, else (None, None)."""
@@ -158,6 +208,29 @@ def store_run(store: Store, run: Run, summary: Mapping[str, Any]) -> list[dict[s
     return out
 
 
+def _make_unit(
+    store: Store,
+    unit: Sequence[Run],
+    trainer: Trainer,
+    group_trainer: GroupTrainer,
+    log: Callable[[str], None],
+) -> list[dict[str, Any]]:
+    """Trains (or finishes / resumes) the unit's runs and stores their cells; the new cells."""
+    if len(unit) > 1:
+        summaries = group_trainer(
+            [r.cfg for r in unit],
+            lambda i, d: store.set_pending(unit[i].hash, d, unit[i].keys),
+        )
+        return [c for r, s in zip(unit, summaries) for c in store_run(store, r, s)]
+    (run,) = unit
+    summary, resume = _finish_or_resume(store, run)
+    if summary is None:
+        if resume:
+            log(f"[table1] resuming the killed run {resume} of {run.keys[0]}")
+        summary = trainer(run.cfg, resume, lambda d: store.set_pending(run.hash, d, run.keys))
+    return store_run(store, run, summary)
+
+
 def run_table(
     store: Store,
     todo: Sequence[Run],
@@ -165,38 +238,40 @@ def run_table(
     budget_s: float | None = None,
     log: Callable[[str], None] = print,
     started: float | None = None,
+    batch: int = 1,
+    group_trainer: GroupTrainer | None = None,
 ) -> list[dict[str, Any]]:
-    """Makes the runs ``todo`` in order, storing each one's cells as it finishes. With
-    ``budget_s``, a run starts only if the time used since ``started`` (``time.monotonic()``,
-    default now) plus the longest run so far fits in it (a clean stop between cells;
-    ``--resume`` continues). ``trainer``: :func:`train_run` unless given. Logs each run's
-    seconds and XLA programs (`ag2jax.eval.compiles`: compiled here or served by the
-    persistent cache) and the table's total. Returns the new cells."""
-    trainer = trainer or train_run
+    """Makes the runs ``todo`` in order (``batch`` > 1: in the :func:`units` of up to that many
+    runs per vmapped program), storing each unit's cells as it finishes. With ``budget_s``, a
+    unit starts only if the time used since ``started`` (``time.monotonic()``, default now)
+    plus the longest unit so far fits in it (a clean stop between cells; ``--resume``
+    continues). ``trainer`` / ``group_trainer``: :func:`train_run` / :func:`train_group`
+    unless given. Logs each unit's seconds (and per run) and XLA programs
+    (`ag2jax.eval.compiles`: compiled here or served by the persistent cache) and the table's
+    total. Returns the new cells."""
+    trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
-    for i, run in enumerate(todo):
+    plan_units = units(store, todo, batch)
+    for i, unit in enumerate(plan_units):
         used = time.monotonic() - t0
         if budget_s is not None and used + longest > budget_s:
+            left = sum(len(u) for u in plan_units[i:])
             log(
-                f"[table1] budget: stopping after {used / 60:.1f} min with {len(todo) - i} of "
-                f"{len(todo)} runs left (next {run.keys[0]}); continue with --resume"
+                f"[table1] budget: stopping after {used / 60:.1f} min with {left} of "
+                f"{len(todo)} runs left (next {unit[0].keys[0]}); continue with --resume"
             )
             break
         start, run_start = time.monotonic(), compiles.counts()
-        summary, resume = _finish_or_resume(store, run)
-        if summary is None:
-            if resume:
-                log(f"[table1] resuming the killed run {resume} of {run.keys[0]}")
-            summary = trainer(
-                run.cfg, resume, lambda d, r=run: store.set_pending(r.hash, d, r.keys)
-            )
-        cells = store_run(store, run, summary)
+        cells = _make_unit(store, unit, trainer, group_trainer, log)
         new += cells
-        longest = max(longest, time.monotonic() - start)
+        took_s = time.monotonic() - start
+        longest = max(longest, took_s)
         got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
-        took = f"{time.monotonic() - start:.0f} s; {(compiles.counts() - run_start).describe()}"
-        log(f"[table1] {i + 1}/{len(todo)} {run.keys[0]}: {got} ({took})")
+        per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
+        took = f"{took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
+        what = " + ".join(str(r.keys[0]) for r in unit)
+        log(f"[table1] {i + 1}/{len(plan_units)} {what}: {got} ({took})")
     total = (compiles.counts() - table_start).describe()
     log(f"[table1] compiles for {len(new)} new cell(s): {total}")
     return new

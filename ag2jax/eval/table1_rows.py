@@ -155,12 +155,12 @@ def random_encoder(profile: str) -> pathlib.Path:
     from ag2jax.eval.encoders import write_provenance
     from ag2jax.pipeline import ag2jax_home
     from ag2jax.vision.encoder_artifact import save_encoder
-    from ag2jax.vision.resnet import EncoderConfig, init_encoder
+    from ag2jax.vision.resnet import init_encoder
 
     path = ag2jax_home() / f"random-init-{profile}" / "encoder"
     if not (path / "encoder_config.json").is_file():
         p = demo_profile(profile)
-        cfg = EncoderConfig(depth=p.encoder_depth, embed_dim=p.embed_dim, dtype=p.dtype)
+        cfg = p.encoder_config()
         save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), p.pretrain_resolution), cfg)
         write_provenance(path, "none (random init)", [], init="PRNGKey(0)")
     return path

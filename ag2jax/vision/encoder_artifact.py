@@ -79,11 +79,8 @@ def save_encoder(
     return path
 
 
-def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
-    """Read an artifact written by :func:`save_encoder`; returns ``(variables, cfg)``.
-
-    The restored tree is checked against the structure and shapes implied by ``cfg``.
-    """
+def read_encoder_config(path: str | os.PathLike) -> EncoderConfig:
+    """The :class:`EncoderConfig` of the artifact at ``path`` (its weights are not read)."""
     path = pathlib.Path(path)
     if not path.exists():
         raise FileNotFoundError(
@@ -105,9 +102,18 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
             f"{path / _CONFIG_FILE}: unknown format {meta.get('format')!r}, expected {_FORMAT!r}"
         )
     try:
-        cfg = EncoderConfig.from_dict(meta["config"])
+        return EncoderConfig.from_dict(meta["config"])
     except (KeyError, TypeError, ValueError) as e:
         raise ValueError(f"{path / _CONFIG_FILE}: no valid encoder config ({e})") from None
+
+
+def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
+    """Read an artifact written by :func:`save_encoder`; returns ``(variables, cfg)``.
+
+    The restored tree is checked against the structure and shapes implied by ``cfg``.
+    """
+    path = pathlib.Path(path)
+    cfg = read_encoder_config(path)
     try:
         restored = serialization.msgpack_restore((path / _WEIGHTS_FILE).read_bytes())
     except Exception as e:  # msgpack raises its own types (e.g. "incomplete input")

@@ -99,12 +99,14 @@ def embed_fn(spec: InferSpec) -> Callable[[Folded, jax.Array], jax.Array]:
     return jax.jit(functools.partial(embed_folded, spec=spec))
 
 
-def encoder_flops(depth: int, embed_dim: int, image_size: int | Sequence[int]) -> int:
+def encoder_flops(
+    depth: int, embed_dim: int, image_size: int | Sequence[int], width: int = 64
+) -> int:
     """Floating-point operations (2 per multiply-add) of one image through the encoder's
     convolutions and head; biases, ReLU, pooling and normalisation are not counted.
 
     Output sizes follow SAME padding (``ceil(n / stride)``), as do the stem's explicit 3-pixel
-    pad and the 3x3/2 max pool.
+    pad and the 3x3/2 max pool. ``width``: the stem's channels (``EncoderConfig.width``).
     """
     h, w = (image_size, image_size) if isinstance(image_size, int) else tuple(image_size)
     counts, kind = _STAGES[depth]
@@ -116,11 +118,11 @@ def encoder_flops(depth: int, embed_dim: int, image_size: int | Sequence[int]) -
         total += 2 * h * w * k * k * cin * cout
         return h, w
 
-    h, w = conv(h, w, 7, 3, 64, 2)
+    h, w = conv(h, w, 7, 3, width, 2)
     h, w = -(-h // 2), -(-w // 2)  # max pool
-    cin = 64
+    cin = width
     for (_, stride), stage in zip(block_layout(depth), _stage_index(counts)):
-        f = 64 * 2**stage
+        f = width * 2**stage
         out = 4 * f if kind == "bottleneck" else f
         if cin != out or stride != 1:
             conv(h, w, 1, cin, out, stride)  # projection shortcut

@@ -8,7 +8,8 @@ Computation, for images ``x`` of shape ``[B, H, W, 3]`` with values in ``[0, 255
     z   = W g + b                             # linear head, float32, [B, embed_dim]
 
 ResNet-18/34 use basic blocks (two 3x3 convs), ResNet-50 bottleneck blocks (1x1, 3x3, 1x1
-with 4x expansion); stage widths 64/128/256/512 and stride 2 at the first block of stages 2-4.
+with 4x expansion); stage widths w, 2w, 4w, 8w (w = ``width``, 64 in the standard ResNets;
+the CPU profile's small encoder uses 16) and stride 2 at the first block of stages 2-4.
 BatchNorm uses batch statistics in training mode (``train=True``, updating running averages
 with momentum 0.9) and the running statistics at inference (``train=False``).  Convolutions and
 BatchNorm compute in ``dtype`` (bfloat16 by default) while all parameters are stored in
@@ -44,11 +45,13 @@ Variables = dict[str, Any]
 
 @dataclasses.dataclass(frozen=True)
 class EncoderConfig:
-    """Encoder architecture: ResNet ``depth`` (18/34/50), embedding size, compute dtype name."""
+    """Encoder architecture: ResNet ``depth`` (18/34/50), embedding size, compute dtype name,
+    ``width`` (channels of the stem and the first stage; 64 is the standard ResNet)."""
 
     depth: int = 50
     embed_dim: int = 1024
     dtype: str = "bfloat16"
+    width: int = 64
 
     def __post_init__(self) -> None:
         if isinstance(self.depth, bool) or self.depth not in VALID_DEPTHS:
@@ -68,20 +71,30 @@ class EncoderConfig:
                 f"EncoderConfig.dtype={self.dtype!r} is not supported; "
                 f"valid choices: {', '.join(VALID_DTYPES)}"
             )
+        if (
+            isinstance(self.width, bool)
+            or not isinstance(self.width, (int, np.integer))
+            or not 4 <= self.width <= 256
+        ):
+            raise ValueError(f"EncoderConfig.width={self.width!r} must be an integer in [4, 256]")
 
     @property
     def compute_dtype(self) -> jnp.dtype:
         return jnp.dtype(self.dtype)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"depth": int(self.depth), "embed_dim": int(self.embed_dim), "dtype": self.dtype}
+        d = {"depth": int(self.depth), "embed_dim": int(self.embed_dim), "dtype": self.dtype}
+        if self.width != 64:  # the standard width stays implicit: records made before the
+            d["width"] = int(self.width)  # field existed keep their meaning (and hashes)
+        return d
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> EncoderConfig:
         unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
             raise ValueError(
-                f"unknown EncoderConfig fields {sorted(unknown)}; valid: depth, embed_dim, dtype"
+                f"unknown EncoderConfig fields {sorted(unknown)}; "
+                "valid: depth, embed_dim, dtype, width"
             )
         return cls(**d)
 
@@ -199,6 +212,7 @@ class ResNetEncoder(nn.Module):
     depth: int = 50
     embed_dim: int = 1024
     dtype: Any = jnp.bfloat16
+    width: int = 64
 
     @nn.compact
     def __call__(self, images: jax.Array, train: bool = False) -> jax.Array:
@@ -207,7 +221,7 @@ class ResNetEncoder(nn.Module):
         block_cls = BasicBlock if kind == "basic" else BottleneckBlock
         x = ImageNetNormalize(name="normalize")(images).astype(self.dtype)
         x = nn.Conv(
-            64,
+            self.width,
             (7, 7),
             (2, 2),
             padding=((3, 3), (3, 3)),
@@ -223,7 +237,11 @@ class ResNetEncoder(nn.Module):
             for b in range(n):
                 strides = 2 if (stage > 0 and b == 0) else 1
                 x = block_cls(
-                    64 * 2**stage, strides, self.dtype, train, name=f"stage{stage + 1}_block{b + 1}"
+                    self.width * 2**stage,
+                    strides,
+                    self.dtype,
+                    train,
+                    name=f"stage{stage + 1}_block{b + 1}",
                 )(x)
         pooled = jnp.mean(x.astype(jnp.float32), axis=(1, 2))
         z = nn.Dense(self.embed_dim, dtype=jnp.float32, param_dtype=jnp.float32, name="head")(
@@ -234,7 +252,9 @@ class ResNetEncoder(nn.Module):
 
 def build_encoder(cfg: EncoderConfig) -> ResNetEncoder:
     """The (stateless) Flax module described by ``cfg``."""
-    return ResNetEncoder(depth=cfg.depth, embed_dim=cfg.embed_dim, dtype=cfg.compute_dtype)
+    return ResNetEncoder(
+        depth=cfg.depth, embed_dim=cfg.embed_dim, dtype=cfg.compute_dtype, width=cfg.width
+    )
 
 
 def _image_hw(image_size: int | Sequence[int]) -> tuple[int, int]:
