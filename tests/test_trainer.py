@@ -284,3 +284,28 @@ def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     assert env_fold.structure() != env_f.structure()
     z_ref, z_fold = (np.asarray(e.reward_fn.z_goal) for e in (env_f, env_fold))
     assert np.linalg.norm(z_fold - z_ref) <= 1e-4 * np.linalg.norm(z_ref)  # the goal embedding
+
+
+def test_policy_init_scale_scales_the_last_policy_layer_only(setup):
+    """``ppo.policy_init_scale`` s: the initial policy's last layer (action mean and std
+    logits) is s x brax's, every other layer and the value net unchanged; at s = 0.01 the
+    deterministic action starts near 0 whatever the observation (no seed-dependent drift)."""
+    from ag2jax.rl import trainer
+
+    env, cfg = setup["env"], setup["cfg"]
+    one, small = (
+        trainer.init(env, dataclasses.replace(cfg, policy_init_scale=s), seed=0).params
+        for s in (1.0, 0.01)
+    )
+    assert set(one.policy["params"]) == {"hidden_0", "hidden_1", "hidden_2"}
+    for name, layer in one.policy["params"].items():
+        f = 0.01 if name == "hidden_2" else 1.0
+        _assert_same(small.policy["params"][name], jax.tree.map(lambda x, f=f: x * f, layer), 1e-7)
+    _assert_same(small.value, one.value)
+    net = trainer.make_network(trainer.training_env(env), cfg)
+    obs = jax.random.normal(jax.random.PRNGKey(3), (64, env.observation_size)) * 3.0
+    logits = net.policy_network.apply(setup["s0"].normalizer_params, small.policy, obs)
+    mean = np.tanh(np.asarray(logits[:, : env.action_size]))
+    big = net.policy_network.apply(setup["s0"].normalizer_params, one.policy, obs)
+    big_mean = np.tanh(np.asarray(big[:, : env.action_size]))
+    assert np.abs(mean).max() < 0.1 and np.abs(big_mean).max() > 0.5

@@ -111,6 +111,10 @@ class PPOConfig:
     activation: str = "elu"
     num_eval_envs: int = 8
     max_devices_per_host: int | None = None  # None: every local device (brax pmaps over them)
+    # the policy's last layer (mean and std logits) at initialisation, times this
+    # (ag2jax.rl.ppo.scale_last_layer); 1 is brax's init, whose random mean action drifts
+    # the proxy one seed-dependent way, so some seeds never reach an attach point
+    policy_init_scale: float = 0.01
 
     def __post_init__(self):
         check_field_types(self, "ppo.")
@@ -141,6 +145,10 @@ class PPOConfig:
         if self.activation not in ACTIVATIONS:
             raise ValueError(
                 f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}"
+            )
+        if not (isinstance(self.policy_init_scale, (int, float)) and self.policy_init_scale > 0):
+            raise ValueError(
+                f"ppo.policy_init_scale must be a number > 0, got {self.policy_init_scale!r}"
             )
         if not 0 < self.discounting <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("ppo.discounting must be in (0, 1] and ppo.gae_lambda in [0, 1]")

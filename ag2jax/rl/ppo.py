@@ -24,11 +24,13 @@ the same step count. Policy evaluation after training lives in ``ag2jax.eval.pol
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import pathlib
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
+import jax
 import numpy as np
 from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 from brax.training.agents.ppo import networks as ppo_networks
@@ -48,14 +50,46 @@ CKPT_DIR = "checkpoints"
 
 
 def network_factory(cfg: PPOConfig) -> Callable[..., Any]:
-    """MLP policy and value nets (``cfg.hidden_layers``, ``cfg.activation``) for brax PPO."""
+    """MLP policy and value nets (``cfg.hidden_layers``, ``cfg.activation``) for brax PPO,
+    the policy's last layer initialised times ``cfg.policy_init_scale``
+    (:func:`scale_last_layer`); both PPO loops (``ag2jax.rl.trainer``, brax's ``ppo.train``)
+    build their networks here."""
     hl = tuple(cfg.hidden_layers)
-    return functools.partial(
+    make = functools.partial(
         ppo_networks.make_ppo_networks,
         policy_hidden_layer_sizes=hl,
         value_hidden_layer_sizes=hl,
         activation=_ACT[cfg.activation],
     )
+    scale = float(cfg.policy_init_scale)
+    if scale == 1.0:
+        return make
+
+    def factory(*args: Any, **kwargs: Any) -> ppo_networks.PPONetworks:
+        nets = make(*args, **kwargs)
+        policy = nets.policy_network
+        init = functools.partial(_scaled_init, policy.init, scale)
+        return nets.replace(policy_network=dataclasses.replace(policy, init=init))
+
+    return factory
+
+
+def _scaled_init(init: Callable[[Any], Any], scale: float, key: Any) -> Any:
+    return scale_last_layer(init(key), scale)
+
+
+def scale_last_layer(params: Any, scale: float) -> Any:
+    """brax MLP params (``hidden_0`` ... ``hidden_L``) with the last layer times ``scale``.
+
+    The tanh-normal policy's last layer gives the action mean and the std logits, so a small
+    ``scale`` starts every seed at mean ~0 and std ~softplus(0): exploration is the policy's
+    noise alone instead of a random, seed-dependent drift of the mean (the last policy layer
+    initialised 100x smaller, as Andrychowicz et al. 2021, "What matters in on-policy RL",
+    recommend). ``scale = 1`` leaves brax's init unchanged."""
+    layers = params["params"]
+    last = max(layers, key=lambda k: int(k.rsplit("_", 1)[-1]))
+    scaled = jax.tree.map(lambda x: x * scale, layers[last])
+    return {**params, "params": {**layers, last: scaled}}
 
 
 def list_checkpoints(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Path]]:
