@@ -144,11 +144,11 @@ def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.
                 f"`python -m ag2jax pretrain --profile {cfg.profile}` (or "
                 "ag2jax.pipeline.default_encoder), or pass an encoder directory"
             )
+        from ag2jax.config import check_default_architecture
         from ag2jax.eval.encoders import check_default_encoder
-        from ag2jax.pipeline import check_profile_architecture
 
         check_default_encoder(path, cfg.profile)
-        check_profile_architecture(path, cfg.profile)
+        check_default_architecture(path, cfg.profile)
     variables, enc_cfg = load_encoder(path)
     if cfg.encoder_dtype is not None:
         enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)

@@ -40,7 +40,7 @@ import pathlib
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
-from ag2jax.config import check_profile, demo_profile
+from ag2jax.config import check_default_architecture, check_profile, demo_profile
 
 if TYPE_CHECKING:
     from ag2jax.vision.pretrain_config import PretrainConfig
@@ -293,21 +293,6 @@ def pretrain_encoder(
     return res.encoder_path
 
 
-def check_profile_architecture(encoder_dir: pathlib.Path, profile: str) -> None:
-    """ValueError (one line) if the encoder at ``encoder_dir`` is not the architecture the
-    profile's default encoder has now (e.g. one built before the profile changed): it is
-    never replaced silently."""
-    from ag2jax.vision.encoder_artifact import read_encoder_config
-
-    have, want = read_encoder_config(encoder_dir), demo_profile(profile).encoder_config()
-    if have != want:
-        raise ValueError(
-            f"the default '{profile}' encoder at {encoder_dir} is {have}, but the profile's "
-            f"default encoder is now {want}: move that directory away to rebuild it, or pass "
-            f"--encoder {encoder_dir} to keep using it"
-        )
-
-
 def default_encoder(
     profile: str = "cpu", log: Log = print, demo_set: str = DEFAULT_DEMO_SET
 ) -> pathlib.Path:
@@ -319,7 +304,7 @@ def default_encoder(
     if (enc / ENCODER_CONFIG).is_file():
         for stage in ("demos", "dataset"):
             _refuse_other_set(paths[stage], demo_set)
-        check_profile_architecture(enc, profile)
+        check_default_architecture(enc, profile)
         return enc
     _say(
         log,

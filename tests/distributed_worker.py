@@ -33,14 +33,15 @@ from ag2jax.vision.pretrain_step import (  # noqa: E402
     make_train_step,
 )
 
-# The CPU profile's config (ResNet-18, float32, 8 clips of 32 px), 2 updates, checkpoint at 2:
+# The CPU profile's config (its narrow ResNet-18, float32, 32 px), 2 updates, checkpoint at 2:
 # shared with the single-process reference and the user-videos run of tests/test_distributed.py,
 # which then compile its init and train step once.
 CFG = pretrain_config("cpu", 2)
 
 
 def make_dataset() -> InMemoryClips:
-    return InMemoryClips(moving_bar_clips(num_clips=8, length=10, size=32, seed=1))
+    # exactly one batch of distinct clips
+    return InMemoryClips(moving_bar_clips(num_clips=CFG.batch_clips, length=10, size=32, seed=1))
 
 
 def checksum(variables) -> float:

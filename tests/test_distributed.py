@@ -239,10 +239,11 @@ def test_own_videos_to_encoder(tmp_path, monkeypatch):
     monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
     videos, masks = tmp_path / "my_videos", tmp_path / "my_videos-masks"
     videos.mkdir()
-    for i in range(9):  # the cpu profile samples 8 distinct clips per batch
+    n = pipeline.pretrain_config("cpu").batch_clips + 1  # a batch samples that many distinct clips
+    for i in range(n):
         _video(videos / f"clip{i}.mp4", i)
     written = mask_folder(videos, masks, _red, log=lambda m: None)
-    assert [p.name for p in written] == [f"clip{i}.mp4" for i in range(9)]
+    assert [p.name for p in written] == [f"clip{i}.mp4" for i in range(n)]
     cap = cv2.VideoCapture(str(written[0]))
     frames = []
     while (got := cap.read())[0]:
@@ -254,7 +255,7 @@ def test_own_videos_to_encoder(tmp_path, monkeypatch):
     assert main([*argv, "--steps", "2"]) == 0
     run = tmp_path / "home" / "pretrain-cpu-data-my_videos"
     manifest = json.loads((run / "agent_removed" / "manifest.json").read_text())
-    assert manifest["agent_removed"] and len(manifest["clips"]) == 9
+    assert manifest["agent_removed"] and len(manifest["clips"]) == n
     assert seen_families(run / "encoder") == ()  # none of the benchmark's families
     prov = json.loads((run / "encoder" / "demo_families.json").read_text())
     assert prov["demo_set"] == "user_videos" and prov["source"] == str(videos.resolve())

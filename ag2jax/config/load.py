@@ -169,3 +169,18 @@ def demo_profile(
     return dataclasses.replace(
         DemoProfile(**values), **{k: v for k, v in overrides.items() if v is not None}
     )
+
+
+def check_default_architecture(encoder_dir: pathlib.Path, profile: str) -> None:
+    """ValueError (one line) if the encoder at ``encoder_dir`` is not the architecture the
+    profile's default encoder has now (e.g. one built before the profile changed): it is
+    never used or replaced silently."""
+    from ag2jax.vision.encoder_artifact import read_encoder_config
+
+    have, want = read_encoder_config(encoder_dir), demo_profile(profile).encoder_config()
+    if have != want:
+        raise ValueError(
+            f"the default '{profile}' encoder at {encoder_dir} is {have}, but the profile's "
+            f"default encoder is now {want}: move that directory away to rebuild it, or pass "
+            f"--encoder {encoder_dir} to keep using it"
+        )
