@@ -29,11 +29,14 @@ def _script():
 
 
 def _encoder(path: pathlib.Path, *families: str) -> None:
+    from ag2jax.config import demo_profile
     from ag2jax.eval.encoders import write_provenance
 
-    path.mkdir(parents=True)
-    cfg = {"depth": 18, "embed_dim": 8, "dtype": "float32"}
-    (path / "encoder_config.json").write_text(json.dumps({"format": "x", "config": cfg}))
+    path.mkdir(parents=True)  # the profile's architecture, no weights (nothing loads them)
+    cfg = demo_profile("cpu").encoder_config().to_dict()
+    meta = {"format": "ag2jax-encoder-v1", "config": cfg}
+    (path / "encoder_config.json").write_text(json.dumps(meta))
+    (path / "variables.msgpack").write_bytes(b"")
     write_provenance(path, "test", families)
 
 
@@ -360,3 +363,24 @@ def test_random_init_encoder_records_no_demos(tmp_path, monkeypatch):
     )
     with pytest.raises(ValueError, match="--encoder expects ROW=PATH with ROW one of ours, "):
         _script().encoder_templates(["eureka=/x"])
+
+
+def test_default_encoder_of_another_architecture_is_refused(tmp_path, monkeypatch):
+    """A row's default-location encoder of an older architecture (the standard width where
+    the profile now has its narrow one) is refused in one line, not used for the row."""
+    import dataclasses
+
+    from ag2jax.config import demo_profile
+    from ag2jax.eval.table1_rows import source_encoder
+    from ag2jax.pipeline import default_paths
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
+    enc = default_paths("cpu")["encoder"]
+    _encoder(enc, "lid")
+    assert source_encoder("default", "cpu", False, print) == enc
+    old = dataclasses.replace(demo_profile("cpu").encoder_config(), width=64).to_dict()
+    (enc / "encoder_config.json").write_text(
+        json.dumps({"format": "ag2jax-encoder-v1", "config": old})
+    )
+    with pytest.raises(ValueError, match="move that directory away"):
+        source_encoder("default", "cpu", False, print)

@@ -151,14 +151,16 @@ def random_encoder(profile: str) -> pathlib.Path:
     its provenance records no demo family."""
     import jax
 
-    from ag2jax.config import demo_profile
+    from ag2jax.config import check_default_architecture, demo_profile
     from ag2jax.eval.encoders import write_provenance
     from ag2jax.pipeline import ag2jax_home
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import init_encoder
 
     path = ag2jax_home() / f"random-init-{profile}" / "encoder"
-    if not (path / "encoder_config.json").is_file():
+    if (path / "encoder_config.json").is_file():
+        check_default_architecture(path, profile)
+    else:
         p = demo_profile(profile)
         cfg = p.encoder_config()
         save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), p.pretrain_resolution), cfg)
@@ -170,12 +172,14 @@ def source_encoder(source: str, profile: str, build: bool, log: Callable) -> pat
     """The encoder directory of ``source`` for ``profile``; pretrained first if missing and
     ``build``, else a ValueError naming the command that builds it."""
     from ag2jax import pipeline
+    from ag2jax.config import check_default_architecture
 
     if source == "random":
         return random_encoder(profile)
     variant, demo_set, flags = SOURCES[source]
     path = pipeline.default_paths(profile, variant, demo_set=demo_set)["encoder"]
     if (path / pipeline.ENCODER_CONFIG).is_file():
+        check_default_architecture(path, profile)
         return path
     if not build:
         raise ValueError(
