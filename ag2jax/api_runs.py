@@ -34,17 +34,26 @@ from ag2jax.run_goal import resolve_goal
 PER_RUN_FIELDS = ("seed", "camera", "goal_image", "goal_state", "run_name")
 
 
+def shared_fields(cfg: TrainConfig) -> dict[str, object]:
+    """The fields (all but :data:`PER_RUN_FIELDS`) that the runs of one program share."""
+    return {
+        f.name: getattr(cfg, f.name)
+        for f in dataclasses.fields(TrainConfig)
+        if f.name not in PER_RUN_FIELDS
+    }
+
+
 def check_batchable(cfgs: Sequence[TrainConfig]) -> None:
     """ValueError naming the first field (other than :data:`PER_RUN_FIELDS`) in which a
     config differs from the first one."""
     if not cfgs:
         raise ValueError("train_runs needs at least one TrainConfig")
-    first = cfgs[0]
+    first = shared_fields(cfgs[0])
     for i, c in enumerate(cfgs[1:], 1):
-        for f in dataclasses.fields(TrainConfig):
-            if f.name not in PER_RUN_FIELDS and getattr(c, f.name) != getattr(first, f.name):
+        for name, value in shared_fields(c).items():
+            if value != first[name]:
                 raise ValueError(
-                    f"train_runs: config {i} differs from config 0 in {f.name!r}; runs of one "
+                    f"train_runs: config {i} differs from config 0 in {name!r}; runs of one "
                     f"program may differ only in {', '.join(PER_RUN_FIELDS)}"
                 )
 

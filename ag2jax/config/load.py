@@ -162,8 +162,8 @@ def demo_profile(
                 f"{path}: profiles.{profile}.{section}: unknown key(s) {bad}; valid: {sorted(keys)}"
             )
         values.update({keys[k]: v for k, v in sec.items()})
-    optional = {"encoder_width"}
-    missing = sorted({f.name for f in dataclasses.fields(DemoProfile)} - set(values) - optional)
+    required = {f.name for f in dataclasses.fields(DemoProfile) if f.default is dataclasses.MISSING}
+    missing = sorted(required - set(values))
     if missing:
         raise ValueError(f"{path}: profiles.{profile} lacks demos/pretrain value(s) {missing}")
     return dataclasses.replace(

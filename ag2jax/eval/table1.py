@@ -119,17 +119,11 @@ def train_group(
 
 
 def batch_key(cfg: Any) -> str:
-    """Equal for two configs that one vmapped program can train (they differ only in
-    ``ag2jax.api_runs.PER_RUN_FIELDS``)."""
-    from ag2jax.api_runs import PER_RUN_FIELDS
+    """Equal for two configs that one vmapped program can train (their
+    ``ag2jax.api_runs.shared_fields`` are equal)."""
+    from ag2jax.api_runs import shared_fields
 
-    return repr(
-        [
-            (f.name, getattr(cfg, f.name))
-            for f in dataclasses.fields(cfg)
-            if f.name not in PER_RUN_FIELDS
-        ]
-    )
+    return repr(sorted(shared_fields(cfg).items()))
 
 
 def units(store: Store, todo: Sequence[Run], batch: int) -> list[list[Run]]:
