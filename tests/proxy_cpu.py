@@ -40,9 +40,8 @@ def _as_mjx_like(m: mujoco.MjModel, d: mujoco.MjData) -> types.SimpleNamespace:
 def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
     """One episode with the scripted expert (or the do-nothing policy) on MuJoCo C.
 
-    Returns per-step ``success`` (latched), ``phase``, ``attach_idx``, the object ``state``,
-    ``qpos`` and the object body's ``pose`` (xpos, xquat as the env's data holds them after
-    its physics steps: from the forward kinematics at the start of the last one)."""
+    Returns per-step ``success`` (latched), ``phase``, ``attach_idx``, the object ``state``
+    and ``qpos``."""
     m, tm, cfg, task = env.mj_model, env.tm, env.config, env.task
     d = mujoco.MjData(m)
     d.qpos[:] = tm.qpos0
@@ -53,7 +52,7 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
     phase, success, idx = 0.0, 0.0, 0
     att_local = np.asarray(tm.attach_local)
     pa = tm.proxy_qadr
-    out = {k: [] for k in ("success", "phase", "attach_idx", "state", "qpos", "pose")}
+    out = {k: [] for k in ("success", "phase", "attach_idx", "state", "qpos")}
     for _ in range(task.episode_length):
         if use_expert:
             state = types.SimpleNamespace(
@@ -74,7 +73,6 @@ def cpu_episode(env: ProxyEnv, use_expert: bool) -> dict[str, np.ndarray]:
         for _ in range(task.substeps):
             mujoco.mj_step(m, d)
         b = tm.object_body
-        out["pose"].append(np.concatenate([d.xpos[b], d.xquat[b]]))
         att = d.xpos[b] + att_local @ d.xmat[b].reshape(3, 3).T
         dist = np.linalg.norm(att - d.qpos[pa : pa + 3], axis=-1)
         if not interacting and dist.min() < cfg.interact_radius:
@@ -102,6 +100,17 @@ def expert_and_idle(env: ProxyEnv) -> tuple[dict[str, np.ndarray], dict[str, np.
     return expert, idle
 
 
+def object_pose_fk(m: mujoco.MjModel, body: int, qpos: np.ndarray) -> np.ndarray:
+    """[T, 7]: body ``body``'s (xpos, xquat) by forward kinematics of each row of ``qpos``."""
+    d = mujoco.MjData(m)
+    rows = []
+    for q in qpos:
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        rows.append(np.r_[d.xpos[body], d.xquat[body]])
+    return np.asarray(rows)
+
+
 def cpu_trajectory(env: ProxyEnv, use_expert: bool = True) -> ProxyTrajectory:
     """:func:`cpu_episode` (the scripted expert, or do-nothing) as the `ProxyTrajectory` that
     ``record_proxy_trajectory`` keeps of the MJX env: row 0 the start state, then one row
@@ -109,12 +118,7 @@ def cpu_trajectory(env: ProxyEnv, use_expert: bool = True) -> ProxyTrajectory:
     ep = cpu_episode(env, use_expert)
     m, tm, task = env.mj_model, env.tm, env.task
     qpos = np.concatenate([tm.qpos0[None], ep["qpos"]])
-    d = mujoco.MjData(m)
-    d.qpos[:] = tm.qpos0
-    mujoco.mj_kinematics(m, d)
-    pose = np.concatenate(
-        [np.r_[d.xpos[tm.object_body], d.xquat[tm.object_body]][None], ep["pose"]]
-    )
+    pose = object_pose_fk(m, tm.object_body, qpos)
     a, n, pa = tm.object_qadr, (1 if task.kind == "joint" else 7), tm.proxy_qadr
     return ProxyTrajectory(
         task=task.name,

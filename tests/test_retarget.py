@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
-from proxy_cpu import cpu_trajectory
+from proxy_cpu import cpu_trajectory, object_pose_fk
 
 from ag2jax import envs, tasks
 from ag2jax.retarget import grasp as G
@@ -142,6 +142,14 @@ def test_cpu_replay_trajectory_is_the_mjx_recording(expert_trajs):
     assert cpu.switch_step == rec.switch_step and cpu.proxy_success
     for f in dataclasses.fields(ProxyTrajectory)[2:]:
         np.testing.assert_allclose(getattr(cpu, f.name), getattr(rec, f.name), atol=1e-3)
+    # the recorded body pose is the kinematics of the row's qpos (not one substep behind it)
+    env = envs.make("pull_drawer")
+    q = np.repeat(env.tm.qpos0[None], len(rec.object_qpos), axis=0)
+    q[:, env.tm.object_qadr] = rec.object_qpos[:, 0]
+    fk = object_pose_fk(env.mj_model, env.tm.object_body, q)
+    assert np.ptp(rec.object_pos[:, 1]) > 0.1  # the drawer moved
+    np.testing.assert_allclose(rec.object_pos, fk[:, :3], atol=2e-5)
+    np.testing.assert_allclose(rec.object_quat, fk[:, 3:], atol=2e-5)
 
 
 @pytest.mark.parametrize("name", ["pull_drawer", "open_door"])

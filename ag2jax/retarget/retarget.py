@@ -13,7 +13,9 @@ approach and closing segments have no proxy counterpart. Segments, in order:
    grasp at the initial state (so the hand reaches the pre-grasp pose as the proxy reaches
    the attach point);
 3. pre-grasp: to T_pre = (R_G, c + d_pre n) at the attach point c of the switch step k;
-4. approach: T_pre -> T_G = (R_G, c); 5. close: the gripper closes to ``w - squeeze``;
+4. approach: T_pre -> T_G = (R_G, c); 5. close: the finger servos' target closes to
+   ``max(w - squeeze, 0)`` (default 0: a force grasp, each finger pressing with its position
+   servo's kp * w / 2, about 6 N on a 2.4 cm handle, within the actuator's 70 N range);
 6. interaction: the object's recorded motion drives the grasp frame rigidly,
    T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
 
@@ -59,7 +61,7 @@ class RetargetConfig:
     close_steps: int = 20
     hold_steps: int = 40
     pregrasp: float = 0.08  # m back along the outward normal
-    squeeze: float = 0.004  # m narrower than the handle when closed
+    squeeze: float = R.GRIPPER_MAX_WIDTH  # m the closed target is narrower than the handle
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):

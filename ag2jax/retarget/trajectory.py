@@ -4,6 +4,10 @@ Row 0 is the reset state, rows 1..T the states after each control step. Per row:
 proxy position p_t (world), phase (0 explore / 1 attached), attach index, the object's joint
 qpos (1 value, or 7 for a free body) and the object body pose (x_t, q_t) in world
 (quaternion w, x, y, z), and the latched success flag. Saved as ``proxy_trajectory.npz``.
+
+The body pose of a row is the forward kinematics of that row's qpos. (``mjx.step`` computes
+``xpos``/``xquat`` from the qpos *before* it integrates, so the data after a control step holds
+the pose of one physics substep earlier; the recording recomputes it with ``mjx.kinematics``.)
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from typing import TYPE_CHECKING
 import jax
 import jax.numpy as jnp
 import numpy as np
+from mujoco import mjx
 
 if TYPE_CHECKING:
     from brax.envs.base import State
@@ -80,6 +85,7 @@ class ProxyTrajectory:
 
 def _row(env, state) -> dict:
     d = state.pipeline_state
+    k = mjx.kinematics(env.mjx_model, d)  # the pose of this qpos, not of the substep before
     b = env.tm.object_body
     n = 1 if env.task.kind == "joint" else 7
     a = env.tm.object_qadr
@@ -88,8 +94,8 @@ def _row(env, state) -> dict:
         "phase": state.info["phase"],
         "attach_idx": state.info["attach_idx"],
         "object_qpos": d.qpos[a : a + n],
-        "object_pos": d.xpos[b],
-        "object_quat": d.xquat[b],
+        "object_pos": k.xpos[b],
+        "object_quat": k.xquat[b],
         "success": state.info["success"],
     }
 
