@@ -133,22 +133,34 @@ def cpu_trajectory(env: ProxyEnv, use_expert: bool = True) -> ProxyTrajectory:
     )
 
 
-def check_goal_frames(env: ProxyEnv, views: list) -> None:
-    """Renders the start, the goal and the goal with the proxy moved onto the handle from every
-    view in one compile: the goal differs from the start in every camera, and moving only the
-    proxy (hidden in reward renders) changes no pixel."""
-    goal = goal_qpos(env.task, env.tm)
-    moved = goal.copy()
-    a = env.tm.proxy_qadr
-    moved[a : a + 3] = env.attach_world(env.state_at(goal))[0]  # the sphere on the handle
+def check_goal_frames(
+    env: ProxyEnv, views: list, others: tuple = (), every_camera: bool = True
+) -> np.ndarray:
+    """Renders, for ``env`` and each env of ``others`` (tasks of the same scene: the same
+    model, another start or goal), the start, the goal and the goal with the proxy moved onto
+    the handle, from every view of ``env``, in one compile. Checks: each goal frame is a real
+    image (pixel std > 5), moving only the proxy (hidden in reward renders) changes no pixel,
+    and the goal differs from the start in every camera (or, ``every_camera=False``, in one
+    camera at least). Returns the changed pixels per (task, camera) [len(others) + 1, C]."""
+    states = []
+    for e in (env, *others):
+        goal = goal_qpos(e.task, e.tm)
+        moved = goal.copy()
+        a = e.tm.proxy_qadr
+        moved[a : a + 3] = e.attach_world(e.state_at(goal))[0]  # the sphere on the handle
+        states += [e.state_at(q) for q in (e.tm.qpos0, goal, moved)]
     batch = jax.tree.map(  # stacked by numpy: an eager jnp.stack compiles once per leaf shape
-        lambda *x: np.stack([np.asarray(v) for v in x]),
-        *[env.state_at(q) for q in (env.tm.qpos0, goal, moved)],
+        lambda *x: np.stack([np.asarray(v) for v in x]), *states
     )
     img = np.asarray(
         jax.jit(jax.vmap(lambda d: jnp.stack([v.render(d).rgb for v in views])))(batch)
     )
-    start, goal_img, with_proxy = img
-    assert np.array_equal(goal_img, with_proxy)  # only the proxy moved: the same frames
-    for c in range(3):
-        assert goal_img[c].std() > 5 and not np.array_equal(goal_img[c], start[c]), c
+    changed = []
+    for k, e in enumerate((env, *others)):
+        start, goal_img, with_proxy = img[3 * k : 3 * k + 3]
+        name = e.task.name
+        assert np.array_equal(goal_img, with_proxy), name  # only the proxy moved: same frames
+        assert all(goal_img[c].std() > 5 for c in range(len(views))), name
+        changed.append([int((goal_img[c] != start[c]).any(-1).sum()) for c in range(len(views))])
+        assert (min if every_camera else max)(changed[-1]) > 0, (name, changed[-1])
+    return np.asarray(changed)

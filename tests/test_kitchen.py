@@ -149,7 +149,7 @@ def test_goal_images_render_and_hide_the_agent():
     r = env.renderer(RenderConfig(height=16, width=16))
     views = [r.view(c) for c in env.task.cameras]
     assert all(v.num_static > 60 and v.num_moving >= 2 for v in views)  # meshes: static exact
-    check_goal_frames(env, views)
+    check_goal_frames(env, views, others=(envs.make("close_microwave"),))  # the same scene
 
 
 def test_tasks_stored_before_the_new_fields_still_load():
