@@ -31,6 +31,7 @@ Edits for MJX, per task part (``KitchenParams.part``):
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib.util
 import os
 
@@ -50,6 +51,7 @@ PLACEMENT: dict[str, tuple[Vec3, float]] = {
     "slidecabinet": ((0.098, 0.28, 2.61), 0.0),
 }
 KETTLE_HOME: Vec3 = (-0.169, 0.0, 1.626)
+PREFIX = "kitchen/"  # of every kitchen element's name in the task's scene
 # plain colours for the textured materials
 _TEXTURED_RGBA = {"wood": (0.62, 0.42, 0.24, 1.0), "metal": (0.70, 0.72, 0.75, 1.0)}
 
@@ -80,12 +82,14 @@ PARTS: dict[str, KitchenPart] = {
 
 @dataclasses.dataclass(frozen=True)
 class KitchenParams:
-    """The kitchen with one manipulable part (``PARTS``); the kettle's resting position."""
+    """The kitchen with one manipulable part (``PARTS``); the kettle's resting position; the
+    whole kitchen's shift ``offset`` (world, m; held-out variants move it, tasks keep 0)."""
 
     part: str = "hinge_cabinet"
     kettle_pos: Vec3 = KETTLE_HOME
     damping: float = 1.0  # Ag2Manip's object joint properties
     friction: float = 0.05
+    offset: Vec3 = (0.0, 0.0, 0.0)
 
     def __post_init__(self):
         if self.part not in PARTS:
@@ -198,7 +202,7 @@ def build_kitchen(spec: mujoco.MjSpec, p: KitchenParams) -> None:
         joint.damping, joint.frictionloss = [p.damping, 0.0, 0.0], p.friction
     k.option.timestep = spec.option.timestep  # the parent's options hold
     k.compiler.fusestatic = spec.compiler.fusestatic = True
-    spec.attach(k, frame=spec.worldbody.add_frame(), prefix="kitchen/")
+    spec.attach(k, frame=spec.worldbody.add_frame(pos=list(p.offset)), prefix=PREFIX)
     spec.body("kitchen/object").name = "object"
     spec.joint("kitchen/object_joint").name = "object_joint"
     spec.geom("kitchen/handle").name = "handle"
@@ -210,6 +214,14 @@ def _as_collider(g: mujoco.MjsGeom, contacts: bool) -> None:
     B.cylinder_to_capsule(g)
     g.group = B.COLLIDER_GROUP
     g.contype, g.conaffinity = (1, 1) if contacts else (0, 0)
+
+
+@functools.cache
+def kitchen_materials() -> dict[str, tuple[float, float, float, float]]:
+    """The kitchen's own materials as the task's scene names them (``PREFIX`` + name) -> RGBA
+    (the textured ones: their plain colour)."""
+    k = _load(kitchen_asset_dir())
+    return {PREFIX + m.name: tuple(float(x) for x in m.rgba) for m in k.materials}
 
 
 def kitchen_front(part: str) -> Vec3:

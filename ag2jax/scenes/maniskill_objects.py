@@ -193,7 +193,9 @@ def build_peg(spec: mujoco.MjSpec, p: PegParams) -> None:
         B.box(hole, f"hole_wall_{k}", (0, y, 0), (hx, (hy - s) / 2, s), p.box_mat, True, mass=m)
     peg = free_body(w, "object", p.peg_pos, yaw_quat(p.yaw), gravity=False)
     B.box(peg, "handle", (0, 0, 0), p.peg_half, p.peg_mat, collide=True, mass=p.peg_mass)
-    B.box(peg, "peg_tip", (p.peg_half[0] - 0.01, 0, 0), (0.011, 0.024, 0.024), "red")
+    tip = (0.011, p.peg_half[1] + 0.001, p.peg_half[2] + 0.001)  # a red band round the tip
+    # its mass: density 1000 at the task's peg (held-out variants resize the band, not it)
+    B.box(peg, "peg_tip", (p.peg_half[0] - 0.01, 0, 0), tip, "red", mass=1000 * 0.022 * 0.048**2)
 
 
 # ----------------------------------------------------------------------------- faucet (q, r)

@@ -6,14 +6,17 @@ the CRC-32 of ``name``; seed 0 is a perturbation like any other, never the task 
 It never feeds training demos; a policy trained on the task is evaluated on it
 (``benchmarks/success_table.py --variants K``). Distributions (independent draws):
 
-- sizes: every component of the family's size fields (``SIZE_FIELDS``: carcass, panel,
-  handle, lever, button, cube and table half-extents) times ``U(0.85, 1.15)``;
-- placement: the family's position field (``POSITION_FIELDS``) plus ``U(-0.03, 0.03)`` m
-  per axis, except that the dishwasher keeps standing on the floor (its z follows its
-  height) and the cube's table keeps its top under the cube (its z follows the cube's
-  size): the cube itself starts at the task's ``init``, which a variant never changes;
+- sizes: every component of the family's size fields times ``U(0.85, 1.15)``;
+- placement: the family's position field plus ``U(-0.03, 0.03)`` m per axis (the peg's
+  hole box: along the hole's axis only; the kitchen: x and y only);
+- consistency: fields that follow them (a carcass keeps standing on the floor, a table top
+  stays under the object that starts on it, a peg keeps its clearance in the hole), and the
+  kitchen (a mesh MJCF) is shifted as a whole, never scaled: the per-family rules are in
+  :mod:`ag2jax.tasks.variant_rules` (``SIZE_FIELDS``, ``POSITION_FIELDS``, ``DEPENDENT``);
+  a free body starts at the task's ``init``, which a variant never changes;
 - colours: the RGB of every palette material but the agent's
-  (``ag2jax.scenes.builder.PALETTE``) plus ``U(-0.08, 0.08)`` per channel, clipped to
+  (``ag2jax.scenes.builder.PALETTE``; the kitchen: its own materials too,
+  ``variant_rules.base_colors``) plus ``U(-0.08, 0.08)`` per channel, clipped to
   [0, 1], alpha kept; carried by the params' extra ``colors`` field (the family's params
   class with that one field added, applied by ``ag2jax.scenes.objects.build_family``;
   the registered tasks' params have no such field, so their scenes are unchanged);
@@ -36,33 +39,34 @@ import zlib
 
 import numpy as np
 
-from ag2jax.scenes import builder as B
 from ag2jax.scenes.objects import FAMILIES
 from ag2jax.tasks.config import Camera, TaskConfig
 from ag2jax.tasks.registry import get, names
+from ag2jax.tasks.variant_rules import (
+    DEPENDENT,
+    POSITION_FIELDS,
+    SHIFT_M,
+    SIZE_FIELDS,
+    SIZE_SCALE,
+    base_colors,
+    perturb_params,
+)
 
-SIZE_SCALE = (0.85, 1.15)  # factor on every size component
-SHIFT_M = 0.03  # object placement, +- per axis
 COLOR_JITTER = 0.08  # +- per RGB channel
 CAMERA_SHIFT_M = 0.03  # camera position, +- per axis
 CAMERA_TILT_DEG = 3.0  # view direction tilt, at most
-
-SIZE_FIELDS: dict[str, tuple[str, ...]] = {
-    "drawer": ("half", "panel", "handle_half"),
-    "door": ("half", "panel", "handle_half"),
-    "slide_cabinet": ("half", "panel", "handle_half"),
-    "switch": ("lever_half",),
-    "cube": ("cube_half", "table_half"),
-    "button": ("body_half", "button_half"),
-}
-POSITION_FIELDS: dict[str, str] = {
-    "drawer": "center",
-    "door": "center",
-    "slide_cabinet": "center",
-    "switch": "plate",
-    "cube": "table_center",
-    "button": "body_center",
-}
+__all__ = [
+    "CAMERA_SHIFT_M",
+    "CAMERA_TILT_DEG",
+    "COLOR_JITTER",
+    "DEPENDENT",
+    "POSITION_FIELDS",
+    "SHIFT_M",
+    "SIZE_FIELDS",
+    "SIZE_SCALE",
+    "tinted_class",
+    "variant",
+]
 Rgba = tuple[str, float, float, float, float]
 _TINTED: dict[type, type] = {}
 
@@ -98,8 +102,8 @@ def variant(name: str, seed: int) -> TaskConfig:
             f"families with one: {sorted(SIZE_FIELDS)}"
         )
     rng = np.random.default_rng([int(seed), zlib.crc32(name.encode())])
-    params = _perturb_params(task.family, task.params, rng)
-    colors = tuple(_jitter_color(m, B.PALETTE[m], rng) for m in B.PALETTE if m != "agent")
+    params = perturb_params(task.family, task.params, rng)
+    colors = tuple(_jitter_color(m, rgba, rng) for m, rgba in base_colors(task.family).items())
     params = tinted_class(FAMILIES[task.family][0])(**_fields(params), colors=colors)
     cameras = tuple(_jitter_camera(c, rng) for c in task.cameras)
     return dataclasses.replace(
@@ -118,24 +122,6 @@ def _fields(p: object) -> dict[str, object]:
 
 def _floats(v: np.ndarray) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
-
-
-def _perturb_params(family: str, p: object, rng: np.random.Generator) -> object:
-    """Sizes scaled, the object placed anew (module docstring)."""
-    new: dict[str, object] = {}
-    for f in SIZE_FIELDS[family]:
-        v = getattr(p, f)
-        scale = rng.uniform(*SIZE_SCALE, size=np.shape(v))
-        new[f] = float(v * scale) if np.ndim(v) == 0 else _floats(np.asarray(v) * scale)
-    pos_field = POSITION_FIELDS[family]
-    pos = np.asarray(getattr(p, pos_field), dtype=np.float64)
-    pos = pos + rng.uniform(-SHIFT_M, SHIFT_M, size=3)
-    if family == "button":  # the dishwasher stands on the floor: bottom height kept
-        pos[2] = p.body_center[2] - p.body_half[2] + new["body_half"][2]
-    if family == "cube":  # the table top stays where the (resized) cube's bottom is
-        pos[2] = p.table_center[2] + p.cube_half - new["cube_half"]
-    new[pos_field] = _floats(pos)
-    return dataclasses.replace(p, **new)
 
 
 def _jitter_color(
