@@ -179,6 +179,8 @@ def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
     kw: dict[str, Any] = {"attach_hint": cfg.attach_hint}
     if cfg.interact_radius is not None and cfg.agent == "proxy":
         kw["interact_radius"] = float(cfg.interact_radius)
+    if cfg.proxy_speed is not None and cfg.agent == "proxy":
+        kw["max_speed"] = float(cfg.proxy_speed)
     return make_agent_env(cfg.task, cfg.agent, reward, **kw)
 
 

@@ -233,6 +233,12 @@ def test_env_options_and_cli_set(tmp_path):
     assert none.interact_radius is None and build_eval_env(none).config.interact_radius == 0.10
     with pytest.raises(ValueError, match="interact_radius"):
         load_config("pull_drawer", "cpu", {"interact_radius": -1.0})
+    assert build_eval_env(cfg).config.max_speed == ProxyEnvConfig().max_speed
+    fast = load_config("pull_drawer", "cpu", {"proxy_speed": 3.0})
+    assert build_eval_env(fast).config.max_speed == 3.0
+    for bad in (0.0, 25.0, "fast"):
+        with pytest.raises(ValueError, match="proxy_speed"):
+            load_config("pull_drawer", "cpu", {"proxy_speed": bad})
     assert not build_eval_env(cfg).config.attach_hint  # privileged hint: off by default
     hinted = load_config("pull_drawer", "cpu", {"attach_hint": True})
     assert build_eval_env(hinted).config.attach_hint

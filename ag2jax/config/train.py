@@ -219,6 +219,9 @@ class TrainConfig:
     ``encoder_impl``: the reward's inference encoder, ``reference`` (the Flax ResNet in eval
     mode) or ``folded`` (batch norm folded into the convolutions, ``ag2jax.vision.infer``).
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
+    ``proxy_speed``: m/s of the proxy's PD target at |a| = 1 while exploring, None for
+    ``ProxyEnvConfig.max_speed`` (Ag2Manip's code: 20; above about 10 the sphere tunnels
+    through a closed door in MJX, benchmarks/results).
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
@@ -245,6 +248,7 @@ class TrainConfig:
     agent: str = "proxy"  # 'proxy' (Ag2Manip) | 'franka' / 'franka_ee' ("w/o Act.Repr.")
     retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
     interact_radius: float | None = None  # None: ProxyEnvConfig's
+    proxy_speed: float | None = None  # None: ProxyEnvConfig's max_speed
     attach_hint: bool = False
     reward_sees_agent: bool = False
     goal_image: str | None = None  # a user's PNG/JPG goal image instead of the task's render
@@ -280,6 +284,9 @@ class TrainConfig:
         r = self.interact_radius
         if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
             raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")
+        v = self.proxy_speed
+        if v is not None and not (isinstance(v, (int, float)) and 0 < v <= 20):
+            raise ValueError(f"proxy_speed must be a speed in (0, 20] m/s or null, got {v!r}")
         if self.encoder_impl not in ENCODER_IMPLS:
             raise ValueError(
                 f"unknown encoder_impl {self.encoder_impl!r}; valid: {list(ENCODER_IMPLS)}"
