@@ -137,19 +137,15 @@ class PPOConfig:
                 f"ppo.batch_size * ppo.num_minibatches ({self.batch_size * self.num_minibatches}) "
                 f"must be a multiple of ppo.num_envs ({self.num_envs})"
             )
-        if self.max_devices_per_host is not None and not is_positive_int(self.max_devices_per_host):
-            raise ValueError(
-                f"ppo.max_devices_per_host must be a positive int or null, got "
-                f"{self.max_devices_per_host!r}"
-            )
+        m = self.max_devices_per_host
+        if m is not None and not is_positive_int(m):
+            raise ValueError(f"ppo.max_devices_per_host must be a positive int or null, got {m!r}")
         if self.activation not in ACTIVATIONS:
             raise ValueError(
                 f"ppo.activation {self.activation!r} unknown; valid: {list(ACTIVATIONS)}"
             )
-        if not (isinstance(self.policy_init_scale, (int, float)) and self.policy_init_scale > 0):
-            raise ValueError(
-                f"ppo.policy_init_scale must be a number > 0, got {self.policy_init_scale!r}"
-            )
+        if not self.policy_init_scale > 0:  # a number: check_field_types
+            raise ValueError(f"ppo.policy_init_scale must be > 0, got {self.policy_init_scale!r}")
         if not 0 < self.discounting <= 1 or not 0 <= self.gae_lambda <= 1:
             raise ValueError("ppo.discounting must be in (0, 1] and ppo.gae_lambda in [0, 1]")
 
@@ -219,9 +215,8 @@ class TrainConfig:
     ``encoder_impl``: the reward's inference encoder, ``reference`` (the Flax ResNet in eval
     mode) or ``folded`` (batch norm folded into the convolutions, ``ag2jax.vision.infer``).
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
-    ``proxy_speed``: m/s of the proxy's PD target at |a| = 1 while exploring, None for
-    ``ProxyEnvConfig.max_speed`` (Ag2Manip's code: 20; above about 10 the sphere tunnels
-    through a closed door in MJX, benchmarks/results).
+    ``proxy_speed``: m/s of the exploring proxy's PD target at |a| = 1, None for
+    ``ProxyEnvConfig.max_speed`` (the code's 20 tunnels through doors in MJX: README).
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
@@ -281,12 +276,10 @@ class TrainConfig:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
         if not isinstance(self.attach_hint, bool):
             raise ValueError(f"attach_hint must be true or false, got {self.attach_hint!r}")
-        r = self.interact_radius
-        if r is not None and not (isinstance(r, (int, float)) and 0 < r <= 1):
-            raise ValueError(f"interact_radius must be a distance in (0, 1] m or null, got {r!r}")
-        v = self.proxy_speed
-        if v is not None and not (isinstance(v, (int, float)) and 0 < v <= 20):
-            raise ValueError(f"proxy_speed must be a speed in (0, 20] m/s or null, got {v!r}")
+        for k, hi, what in (("interact_radius", 1, "distance"), ("proxy_speed", 20, "speed")):
+            v = getattr(self, k)  # a number or None: check_field_types
+            if v is not None and not 0 < v <= hi:
+                raise ValueError(f"{k} must be a {what} in (0, {hi}] (m, m/s) or null, got {v!r}")
         if self.encoder_impl not in ENCODER_IMPLS:
             raise ValueError(
                 f"unknown encoder_impl {self.encoder_impl!r}; valid: {list(ENCODER_IMPLS)}"
