@@ -133,34 +133,50 @@ def cpu_trajectory(env: ProxyEnv, use_expert: bool = True) -> ProxyTrajectory:
     )
 
 
+FIELDS = ("rgb", "depth", "geom_id")
+
+
 def check_goal_frames(
     env: ProxyEnv, views: list, others: tuple = (), every_camera: bool = True
-) -> np.ndarray:
-    """Renders, for ``env`` and each env of ``others`` (tasks of the same scene: the same
-    model, another start or goal), the start, the goal and the goal with the proxy moved onto
-    the handle, from every view of ``env``, in one compile. Checks: each goal frame is a real
-    image (pixel std > 5), moving only the proxy (hidden in reward renders) changes no pixel,
-    and the goal differs from the start in every camera (or, ``every_camera=False``, in one
-    camera at least). Returns the changed pixels per (task, camera) [len(others) + 1, C]."""
-    states = []
-    for e in (env, *others):
+) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Renders, for ``env`` (from ``views``, its cameras' views) and each env of ``others``
+    (tasks of the same scene: the same model, another start, goal and cameras; from views of
+    its own cameras on the same renderer), the start, the goal and the goal with the proxy
+    moved onto the handle, in one compile. Checks: each goal frame is a real image (pixel std
+    > 5), moving only the proxy (hidden in reward renders) changes no pixel, and the goal
+    differs from the start in every camera (or, ``every_camera=False``, in one camera at
+    least). Returns the changed pixels per (task, camera) [len(others) + 1, C] and the goal
+    frames' (depth, geom id), each [len(others) + 1, C, H, W]."""
+    group = (env, *others)
+    renderer = views[0].renderer
+    all_views = [views] + [[renderer.view(c) for c in e.task.cameras] for e in others]
+    batches = []
+    for e in group:
         goal = goal_qpos(e.task, e.tm)
         moved = goal.copy()
         a = e.tm.proxy_qadr
         moved[a : a + 3] = e.attach_world(e.state_at(goal))[0]  # the sphere on the handle
-        states += [e.state_at(q) for q in (e.tm.qpos0, goal, moved)]
-    batch = jax.tree.map(  # stacked by numpy: an eager jnp.stack compiles once per leaf shape
-        lambda *x: np.stack([np.asarray(v) for v in x]), *states
-    )
-    img = np.asarray(
-        jax.jit(jax.vmap(lambda d: jnp.stack([v.render(d).rgb for v in views])))(batch)
-    )
-    changed = []
-    for k, e in enumerate((env, *others)):
-        start, goal_img, with_proxy = img[3 * k : 3 * k + 3]
+        batches.append(
+            jax.tree.map(  # stacked by numpy: an eager jnp.stack compiles once per leaf shape
+                lambda *x: np.stack([np.asarray(v) for v in x]),
+                *[e.state_at(q) for q in (e.tm.qpos0, goal, moved)],
+            )
+        )
+
+    def render_all(bs):
+        return [
+            jax.vmap(lambda d, vs=vs: [v.render(d) for v in vs])(b) for b, vs in zip(bs, all_views)
+        ]
+
+    changed, depth, gid = [], [], []
+    for e, frames in zip(group, jax.jit(render_all)(batches)):
+        img, dep, ids = (np.stack([np.asarray(getattr(f, k)) for f in frames], 1) for k in FIELDS)
+        start, goal_img, with_proxy = img
         name = e.task.name
         assert np.array_equal(goal_img, with_proxy), name  # only the proxy moved: same frames
-        assert all(goal_img[c].std() > 5 for c in range(len(views))), name
-        changed.append([int((goal_img[c] != start[c]).any(-1).sum()) for c in range(len(views))])
+        assert all(goal_img[c].std() > 5 for c in range(len(goal_img))), name
+        changed.append([int((goal_img[c] != start[c]).any(-1).sum()) for c in range(len(goal_img))])
         assert (min if every_camera else max)(changed[-1]) > 0, (name, changed[-1])
-    return np.asarray(changed)
+        depth.append(dep[1])
+        gid.append(ids[1])
+    return np.asarray(changed), (np.asarray(depth), np.asarray(gid))
