@@ -25,6 +25,20 @@ import sys
 from ag2jax.eval import bench
 
 ROLE_ARGS = {"ours": "ours", "agent_aware": "agent_aware", "vip": "vip"}  # role -> pretrain variant
+# --quick's defaults (flags given explicitly still win): one task, few demos, short training;
+# dataset seed 3: its 4 demos are 2 clean successes (final progress 0.91, 0.82) and 2 give-ups,
+# so the smoke run's AWR weights see both outcomes.
+QUICK = {
+    "tasks": "pick_up_cube",
+    "seeds": "0",
+    "episodes": 2,
+    "demos": 4,
+    "demo_seed": 3,
+    "horizon": 150,
+    "image_size": 32,
+    "train_steps": 100,
+    "random_depth": 18,
+}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
@@ -44,18 +58,16 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--demos", type=int, default=20)
     p.add_argument("--demo-seed", type=int, default=0)
-    p.add_argument("--horizon", type=int, default=180, help="control steps per episode")
+    p.add_argument("--horizon", type=int, default=260, help="control steps per episode")
     p.add_argument("--image-size", type=int, default=96)
     p.add_argument("--train-steps", type=int, default=3000)
     p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
     p.add_argument("--profile", default="gpu", help="pretrain profile of the default folders")
     p.add_argument("--data", default=None, metavar="DIR", help="demo datasets (default OUT/demos)")
-    bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 3 demos, 32 px")
-    a = p.parse_args(argv)
-    if a.quick:
-        a.tasks, a.seeds, a.episodes, a.demos = "push_drawer", "0", 3, 3
-        a.horizon, a.image_size, a.train_steps, a.random_depth = 150, 32, 200, 18
-    return a
+    bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 4 demos, 32 px")
+    if p.parse_args(argv).quick:
+        p.set_defaults(**QUICK)
+    return p.parse_args(argv)
 
 
 def encoder_paths(a: argparse.Namespace) -> dict[str, pathlib.Path]:
@@ -100,7 +112,7 @@ def config(a: argparse.Namespace):
 def main(argv: list[str] | None = None) -> int:
     from ag2jax.imitation import report
     from ag2jax.imitation.experiment import FIELDS, run_task
-    from ag2jax.imitation.features import load_roles, random_encoder
+    from ag2jax.imitation.features import QUICK_WIDTH, load_roles, random_encoder
     from ag2jax.imitation.tasks import task_config
 
     a = parse_args(argv)
@@ -113,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(str(e)) from None
     dim = 1024 if a.random_depth == 50 else 128
-    encoders["random"] = random_encoder(a.random_depth, dim, a.image_size)
+    width = QUICK_WIDTH if a.quick else 64
+    encoders["random"] = random_encoder(a.random_depth, dim, a.image_size, width=width)
     cfg = config(a)
     out = pathlib.Path(a.out)
     meta = {

@@ -1,27 +1,26 @@
 """Table III in simulation (`ag2jax.imitation`): AWR vs BC, the advantage weights, the noisy
-demonstrations and the table script on its --quick config."""
+demonstrations, the nominal script on the cube tasks and the table script on its --quick
+config.
+
+The rollout tests share one robot per (task, horizon) (`ag2jax.imitation.robot.robot_for`):
+the --quick task's demonstrations, their regeneration, the table's evaluations and the
+nominal pick_up_cube demonstration run on one compiled step and observation."""
 
 from __future__ import annotations
 
 import csv
 import importlib.util
 import json
-import os
 import pathlib
 
 import numpy as np
 import pytest
 
+from ag2jax.eval.paper import TABLE3, TABLE3_TASKS
 from ag2jax.imitation import awr, demos, script
 from ag2jax.imitation.policy import Policy
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-# The two rollout tests cost ~600 CPU-s on 2 shared cores (FrankaEnv step/observe compiles and
-# their first slow calls, 5 policies x 3 episodes x 150 steps): over CI's budget, so opt-in.
-ROLLOUTS = pytest.mark.skipif(
-    os.environ.get("AG2JAX_TABLE3_ROLLOUTS") != "1",
-    reason="set AG2JAX_TABLE3_ROLLOUTS=1 (about 10 min of CPU)",
-)
 
 
 def _table3():
@@ -81,53 +80,129 @@ def test_schedule_is_deterministic_per_seed_and_has_failure_modes():
     assert not np.array_equal(a.eps, c.eps)
     modes = {script.schedule(plan, 90, noise, s).fail_mode for s in range(40)}
     assert modes == {"", *script.FAIL_MODES}
+    nominal = script.schedule(plan, 90, script.NO_NOISE, 7)
+    np.testing.assert_array_equal(nominal.q_ref, plan.q[np.minimum(np.arange(90), len(seg) - 1)])
+    assert nominal.fail_mode == "" and not nominal.eps.any() and not nominal.dq0.any()
+
+
+def test_retime_bounds_the_joint_step_and_keeps_the_plan():
+    from ag2jax.imitation.plan import retime
+
+    q = np.array([[0.0] * 7, [0.1] + [0.0] * 6, [0.1] + [0.01] * 6])
+    qr, wr, sr = retime(q, np.array([0.08, 0.0, 0.0]), np.array([0, 4, 5]), 0.04)
+    assert len(qr) == 1 + 3 + 1 and np.abs(np.diff(qr, axis=0)).max() <= 0.04 + 1e-12
+    np.testing.assert_allclose(qr[[0, 3, 4]], q)
+    np.testing.assert_allclose(wr[:4], [0.08, 0.08 * 2 / 3, 0.08 / 3, 0.0])
+    assert list(sr) == [0, 4, 4, 4, 5]
+
+
+def test_cube_grasp_faces_the_front_and_reaches_the_centre():
+    """The cube's front-face attach point (not its +x face), the site pushed half the cube in;
+    a drawer handle's bar centre, not pushed."""
+    from ag2jax.imitation.plan import grasp_depth, scripted_path
+    from ag2jax.imitation.tasks import task_config
+    from ag2jax.retarget.retarget import choose_placement
+    from ag2jax.tasks.model import compile_task
+
+    for name, depth in (("pick_up_cube", 0.02), ("push_drawer", 0.0)):
+        task = task_config(name)
+        i = int(scripted_path(task).attach_idx[0])
+        local = compile_task(task)[1].attach_local[i]
+        front = np.asarray(task.front)
+        assert local @ front == pytest.approx(np.max(compile_task(task)[1].attach_local @ front))
+        assert grasp_depth(task, choose_placement(task)) == pytest.approx(depth, abs=1e-6)
+    assert i == 0  # the drawer's bar centre, the first of its equals
 
 
 @pytest.fixture(scope="module")
-def quick_demos(tmp_path_factory):
-    """The --quick demonstrations of push_drawer, stored where the table test reads them."""
-    from ag2jax.imitation.tasks import task_config
-
+def quick_args(tmp_path_factory):
+    """The table script's --quick arguments and ``ExperimentConfig``, writing to a temp dir."""
     out = tmp_path_factory.mktemp("table3")
     t3 = _table3()
-    cfg = t3.config(t3.parse_args(["--quick", "--out", str(out)])).demos
-    data = demos.cached(task_config("push_drawer"), cfg, out / "demos", log=None)
-    return out, cfg, data
+    a = t3.parse_args(["--quick", "--out", str(out)])
+    return t3, a, t3.config(a), out
 
 
-@ROLLOUTS
-@pytest.mark.slow
-def test_demos_are_deterministic_and_include_failures(quick_demos):
+@pytest.fixture(scope="module")
+def quick_demos(quick_args):
+    """The --quick demonstrations, stored where the table test reads them."""
     from ag2jax.imitation.tasks import task_config
 
-    out, cfg, data = quick_demos
-    n, t = cfg.num_demos, cfg.horizon
-    assert data["rgb"].shape == (n, t + 1, cfg.image_size, cfg.image_size, 3)
+    _, a, cfg, out = quick_args
+    return demos.cached(task_config(a.tasks), cfg.demos, out / "demos", log=None)
+
+
+@pytest.mark.slow
+def test_demos_are_deterministic_and_include_failures(quick_args, quick_demos):
+    from ag2jax.imitation.tasks import task_config
+
+    _, a, cfg, out = quick_args
+    data = quick_demos
+    n, t = cfg.demos.num_demos, cfg.demos.horizon
+    size = cfg.demos.image_size
+    assert data["rgb"].shape == (n, t + 1, size, size, 3)
     assert data["actions"].shape == (n, t, 8) and data["proprio"].shape == (n, t + 1, 18)
     assert (data["success"] == 1).any() and (data["success"] == 0).any()  # failures included
+    assert set(data["fail_mode"]) & set(script.FAIL_MODES)  # intended failures among them
     assert not np.array_equal(data["rgb"], data["rgb_removed"])  # the robot is drawn
-    again = demos.generate(task_config("push_drawer"), cfg)
+    assert data["goal_rgb"].shape == (size, size, 3)
+    again = demos.generate(task_config(a.tasks), cfg.demos)
     for k in demos.FIELDS:
         np.testing.assert_array_equal(again[k], data[k], err_msg=k)
     with pytest.raises(FileExistsError):
         demos.save(next((out / "demos").glob("*.npz")), again)
 
 
-@ROLLOUTS
 @pytest.mark.slow
-def test_table_script_writes_a_well_formed_table(quick_demos, capsys):
-    out, _, _ = quick_demos
-    assert _table3().main(["--quick", "--out", str(out), "--data", str(out / "demos")]) == 0
+def test_table_script_writes_a_well_formed_table(quick_args, quick_demos):
+    from ag2jax.imitation.tasks import paper_task
+
+    t3, a, _, out = quick_args
+    assert t3.main(["--quick", "--out", str(out), "--data", str(out / "demos")]) == 0
     rows = list(csv.DictReader((out / "table3.csv").open()))
     methods = {r["method"] for r in rows}
     assert len(rows) == 5 and len(methods) == 5 and "BC (uniform weights, Ours features)" in methods
-    assert all(0 <= int(r["successes"]) <= int(r["episodes"]) == 3 for r in rows)
+    assert all(0 <= int(r["successes"]) <= int(r["episodes"]) == a.episodes for r in rows)
+    assert all(int(r["demos_succeeded"]) == int(quick_demos["success"].sum()) for r in rows)
     md = (out / "table3.md").read_text()
-    assert "| Ours (paper, real robot) | 7 |" in md and "push_drawer (PushDrawer)" in md
+    col = paper_task(a.tasks)
+    ours = TABLE3["Ours"][TABLE3_TASKS.index(col)]
+    assert f"| Ours (paper, real robot) | {ours} |" in md and f"{a.tasks} ({col})" in md
+    for r in rows:  # our rows: mean ± std over the one seed
+        assert f"| {r['method']} | {float(r['successes']):.1f} ± 0.0 |" in md
     assert json.loads((out / "table3.json").read_text())["device"].startswith("cpu")
     assert (out / "table3.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pick_up_cube", "carry_cube"])
+def test_nominal_demonstration_succeeds_in_the_franka_env(quick_args, name):
+    """The noise-free script, rolled out like every demonstration, grasps the cube and brings
+    it into the goal band (pick_up_cube on the --quick robot; carry_cube needs a longer
+    horizon: its plan is longer)."""
+    from ag2jax.imitation.plan import nominal_plan
+    from ag2jax.imitation.tasks import task_config
+
+    _, _, cfg, _ = quick_args
+    task = task_config(name)
+    plan = nominal_plan(task, cfg.demos.plan)
+    horizon = max(cfg.demos.horizon, len(plan) + 10)
+    one = demos.DemoConfig(1, 0, horizon, cfg.demos.image_size, cfg.demos.plan, script.NO_NOISE)
+    data = demos.generate(task, one, plan)
+    assert data["fail_mode"][0] == "" and plan.unreachable <= 0.25 * len(plan)
+    assert data["success"][0] == 1.0, f"{name}: final progress {data['progress'][0, -1]:.2f}"
+    assert data["progress"][0, -1] > 0.75  # carried into the band, not nudged into its edge
+    width = data["proprio"][0, -1, 14]
+    assert 0.03 < width < 0.05  # the jaw holds the 4 cm cube at the end
 
 
 def test_table_script_refuses_a_missing_encoder(tmp_path):
     with pytest.raises(SystemExit, match="no 'ours' encoder at .*nowhere.*pretrain"):
         _table3().main(["--ours", str(tmp_path / "nowhere"), "--out", str(tmp_path)])
+
+
+def test_quick_defaults_yield_to_explicit_flags(tmp_path):
+    t3 = _table3()
+    a = t3.parse_args(["--quick", "--episodes", "5", "--out", str(tmp_path)])
+    assert a.episodes == 5 and a.demos == t3.QUICK["demos"] and a.tasks == t3.QUICK["tasks"]
+    assert t3.parse_args(["--out", str(tmp_path)]).demos == 20

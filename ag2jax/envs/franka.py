@@ -46,6 +46,7 @@ class FrankaEnvConfig:
     dls_damping: float = 1e-3
     placement: R.RobotPlacement | None = None  # None: searched (retarget.choose_placement)
     attach_hint: bool = False  # privileged: grasp site -> nearest attach point in the obs
+    finger_capsules: bool = False  # fingers' capsules collide too (else only the base pads)
 
     def __post_init__(self):
         if self.action not in ACTIONS:
@@ -68,7 +69,7 @@ def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
     for eq in list(spec.equalities):
         spec.delete(eq)
     for b in spec.bodies:
-        if "finger" in b.name:
+        if "finger" in b.name and not cfg.finger_capsules:
             for g in b.geoms:
                 if g.type != mujoco.mjtGeom.mjGEOM_BOX:
                     g.contype = 0

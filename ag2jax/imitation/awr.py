@@ -27,6 +27,7 @@ out, ``steps`` Adam updates on minibatches drawn uniformly with replacement, one
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import NamedTuple
 
@@ -127,11 +128,26 @@ def fit(
     batch: int = 256,
     lr: float = 1e-3,
 ) -> tuple[dict, np.ndarray]:
-    """A fresh policy trained by :func:`train` (Adam, ``lr``): (params, loss per step)."""
-    opt = optax.adam(lr)
+    """A fresh policy trained by :func:`train` (Adam, ``lr``): (params, loss per step). The
+    input normalisation enters the program as an argument: one compilation serves every
+    policy of a shape (each encoder's and seed's)."""
     k_init, k_train = jax.random.split(jax.random.PRNGKey(seed))
-    run: Callable = jax.jit(lambda s, x, a, w, k: train(policy, opt, s, x, a, w, k, steps, batch))
+    run, opt = _fit_fn(tuple(policy.hidden), steps, batch, lr, w is not None)
     state = init_state(policy, opt, k_init)
     wj = None if w is None else jnp.asarray(w, jnp.float32)
-    state, losses = run(state, jnp.asarray(x), jnp.asarray(a), wj, k_train)
+    norm = (jnp.asarray(policy.mean), jnp.asarray(policy.std))
+    state, losses = run(norm, state, jnp.asarray(x), jnp.asarray(a), wj, k_train)
     return state.params, np.asarray(losses)
+
+
+@functools.cache
+def _fit_fn(
+    hidden: tuple[int, ...], steps: int, batch: int, lr: float, weighted: bool
+) -> tuple[Callable, optax.GradientTransformation]:
+    opt = optax.adam(lr)
+
+    def run(norm, s, x, a, w, k):
+        policy = Policy(norm[0], norm[1], hidden)
+        return train(policy, opt, s, x, a, w if weighted else None, k, steps, batch)
+
+    return jax.jit(run), opt

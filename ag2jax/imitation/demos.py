@@ -29,7 +29,7 @@ import numpy as np
 from brax.envs.base import State
 
 from ag2jax.imitation.plan import NominalPlan, PlanConfig, nominal_plan
-from ag2jax.imitation.robot import ImitationRobot
+from ag2jax.imitation.robot import ImitationRobot, robot_for
 from ag2jax.imitation.script import DemoNoise, demo_action, schedule
 from ag2jax.tasks.config import TaskConfig, task_to_dict
 
@@ -41,7 +41,7 @@ FIELDS = ("proprio", "rgb", "rgb_removed", "actions", "progress", "success", "fa
 class DemoConfig:
     num_demos: int = 20
     seed: int = 0
-    horizon: int = 180
+    horizon: int = 260
     image_size: int = 96
     plan: PlanConfig = PlanConfig()
     noise: DemoNoise = DemoNoise()
@@ -60,8 +60,9 @@ def record(
     """Runs ``steps`` batched control steps from ``states`` with ``policy(t, states, obs)``
     (obs: proprio [N, 18], visible and removed frames [N, H, W, 3]) -> actions [N, 8], and
     returns the final states and, stacked over time, (proprio, visible, removed, progress)
-    [T+1, N, ...] and actions [T, N, 8]. A Python loop over the robot's jitted batched
-    ``observe`` and ``step``: demonstrations and evaluations share those two compilations."""
+    [T+1, N, ...] and actions [T, N, 8]. A Python loop over the robot's batched ``observe``
+    and ``step``: the demonstrations and evaluations of a task share one robot
+    (`ag2jax.imitation.robot.robot_for`) and so those two compilations."""
     cols: list[list[np.ndarray]] = [[], [], [], [], []]
     s = states
     for t in range(steps + 1):
@@ -86,7 +87,7 @@ def generate(
 ) -> dict:
     """The dataset of the module docstring as a dict of numpy arrays (plus ``meta``)."""
     plan = plan or nominal_plan(task, cfg.plan)
-    robot = ImitationRobot(task, plan.placement, cfg.horizon, cfg.image_size)
+    robot = robot_for(task, plan.placement, cfg.horizon, cfg.image_size)
     scheds = [
         schedule(plan, cfg.horizon, cfg.noise, cfg.seed * 1000 + i) for i in range(cfg.num_demos)
     ]

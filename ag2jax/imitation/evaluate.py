@@ -34,8 +34,14 @@ def eval_starts(episodes: int, seed: int, start_std: float) -> np.ndarray:
 
 
 @functools.cache
-def _act_fn(policy: Policy):
-    return jax.jit(lambda p, z, prop: policy.apply(p, jnp.concatenate([z, prop], -1)))
+def _act_fn(hidden: tuple[int, ...]):
+    """The jitted deterministic policy; the normalisation is an argument (one program for
+    every policy of a shape)."""
+
+    def act(norm, params, z, prop):
+        return Policy(norm[0], norm[1], hidden).apply(params, jnp.concatenate([z, prop], -1))
+
+    return jax.jit(act)
 
 
 def evaluate(
@@ -48,11 +54,12 @@ def evaluate(
     start_std: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(latched success [K], final task progress [K]) of ``episodes`` evaluation episodes."""
-    act = _act_fn(policy)
+    act = _act_fn(tuple(policy.hidden))
+    norm = (jnp.asarray(policy.mean), jnp.asarray(policy.std))
 
     def pol(t, s, o):
         prop, vis, _ = o
-        return act(params, jnp.asarray(encoder(np.asarray(vis))), prop)
+        return act(norm, params, jnp.asarray(encoder(np.asarray(vis))), prop)
 
     states = robot.starts(eval_starts(episodes, seed, start_std))
     final, (_, _, _, prog, _) = record(robot, pol, states, robot.horizon)

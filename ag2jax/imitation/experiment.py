@@ -30,7 +30,7 @@ from ag2jax.imitation.evaluate import evaluate
 from ag2jax.imitation.features import BC, BC_LABEL, ROLES, FrozenEncoder
 from ag2jax.imitation.plan import nominal_plan
 from ag2jax.imitation.policy import Policy, inputs
-from ag2jax.imitation.robot import ImitationRobot
+from ag2jax.imitation.robot import robot_for
 from ag2jax.imitation.tasks import paper_task, task_config
 
 FIELDS = (
@@ -91,7 +91,7 @@ def run_task(
     task = task_config(task_name)
     plan = nominal_plan(task, cfg.demos.plan)
     data = demos.cached(task, cfg.demos, data_dir, log)
-    robot = ImitationRobot(task, plan.placement, cfg.demos.horizon, cfg.demos.image_size)
+    robot = robot_for(task, plan.placement, cfg.demos.horizon, cfg.demos.image_size)
     n, t = data["actions"].shape[:2]
     success = np.repeat(data["success"][:, None], t, 1)
     dprog = np.diff(data["progress"], axis=1)

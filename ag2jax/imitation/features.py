@@ -75,9 +75,11 @@ def _embed_fn(cfg: EncoderConfig) -> Callable:
     return jax.jit(lambda v, im: embed(v, im, cfg))
 
 
-def random_encoder(depth: int, embed_dim: int, image_size: int, seed: int = 0) -> FrozenEncoder:
-    """The random-init role (float32, initial BN statistics)."""
-    cfg = EncoderConfig(depth=depth, embed_dim=embed_dim, dtype="float32")
+def random_encoder(
+    depth: int, embed_dim: int, image_size: int, seed: int = 0, width: int = 64
+) -> FrozenEncoder:
+    """The random-init role (float32, initial BN statistics; ``width``: the ResNet's)."""
+    cfg = EncoderConfig(depth=depth, embed_dim=embed_dim, dtype="float32", width=width)
     return FrozenEncoder("random", init_encoder(cfg, jax.random.PRNGKey(seed), image_size), cfg)
 
 
@@ -95,17 +97,20 @@ def load_roles(paths: dict[str, str | pathlib.Path]) -> dict[str, FrozenEncoder]
     return out
 
 
+QUICK_WIDTH = 16  # the --quick encoders' ResNet width (the cpu pretrain profile's)
+
+
 def quick_encoders(out: str | pathlib.Path, image_size: int = 32) -> dict[str, pathlib.Path]:
-    """Random-init ResNet18 artifacts (embedding 128) for the three pretrained roles under
-    ``out/quick_encoders/`` (init keys 1, 2, 3: three different encoders), for --quick runs
-    without pretraining; reused when already there."""
+    """Random-init ResNet18 artifacts (embedding 128, width :data:`QUICK_WIDTH`) for the three
+    pretrained roles under ``out/quick_encoders/`` (init keys 1, 2, 3: three different
+    encoders), for --quick runs without pretraining; reused when already there."""
     from ag2jax.vision.encoder_artifact import save_encoder
 
     paths = {}
     for i, name in enumerate(("ours", "agent_aware", "vip"), start=1):
         path = pathlib.Path(out) / "quick_encoders" / name
         if not (path / "encoder_config.json").is_file():
-            cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32")
+            cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32", width=QUICK_WIDTH)
             save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(i), image_size), cfg)
         paths[name] = path
     return paths

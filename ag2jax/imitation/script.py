@@ -65,6 +65,16 @@ class DemoNoise:
             raise ValueError(f"DemoNoise.pause_steps must be 1 <= lo <= hi, got {self.pause_steps}")
 
 
+NO_NOISE = DemoNoise(
+    speed=(1.0, 1.0),
+    pause_prob=0.0,
+    detour_prob=0.0,
+    fail_prob=0.0,
+    action_std=0.0,
+    start_std=0.0,
+)  # the nominal demonstrator: the plan at its own pace from q_ready, nothing added
+
+
 @dataclasses.dataclass(frozen=True)
 class Schedule:
     """One demonstration's references over the horizon: ``q_ref`` [T, 7] (detour included),
