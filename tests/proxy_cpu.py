@@ -180,3 +180,19 @@ def check_goal_frames(
         depth.append(dep[1])
         gid.append(ids[1])
     return np.asarray(changed), (np.asarray(depth), np.asarray(gid))
+
+
+def mj_ray_frame(m: mujoco.MjModel, d: mujoco.MjData, cam, res: int, groups=None) -> tuple:
+    """(geom id, z-depth) [res, res] by MuJoCo's C `mj_ray` through each pixel of ``cam`` (the
+    renderer's ray directions; ``groups``: the geom-group mask, default every group)."""
+    from ag2jax.render.camera import camera_basis, ray_directions
+
+    dirs = np.asarray(ray_directions(cam.pos, cam.lookat, cam.fovy, res, res), np.float64)
+    fwd = np.asarray(camera_basis(cam.pos, cam.lookat)[0], np.float64)
+    ids, depth, g = np.full(len(dirs), -1), np.full(len(dirs), np.inf), np.zeros(1, np.int32)
+    mask = np.asarray(np.ones(mujoco.mjNGROUP) if groups is None else groups, np.uint8)
+    for i, v in enumerate(dirs):
+        t = mujoco.mj_ray(m, d, np.asarray(cam.pos, np.float64), v, mask, 1, -1, g)
+        if t >= 0:
+            ids[i], depth[i] = g[0], t * (v @ fwd)
+    return ids.reshape(res, res), depth.reshape(res, res)

@@ -15,10 +15,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-from proxy_cpu import check_goal_frames
+from proxy_cpu import check_goal_frames, mj_ray_frame
 
 from ag2jax import envs, tasks
-from ag2jax.render.camera import camera_basis, ray_directions
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.tasks.model import goal_qpos
 
@@ -65,15 +64,7 @@ def _mj_ray(env, groups, cam, res):
     d = mujoco.MjData(m)
     d.qpos[:] = goal_qpos(env.task, env.tm)
     mujoco.mj_kinematics(m, d)
-    dirs = np.asarray(ray_directions(cam.pos, cam.lookat, cam.fovy, res, res), np.float64)
-    fwd = np.asarray(camera_basis(cam.pos, cam.lookat)[0], np.float64)
-    ids, depth, g = np.full(len(dirs), -1), np.full(len(dirs), np.inf), np.zeros(1, np.int32)
-    mask = np.asarray(groups, np.uint8)
-    for i, v in enumerate(dirs):
-        t = mujoco.mj_ray(m, d, np.asarray(cam.pos, np.float64), v, mask, 1, -1, g)
-        if t >= 0:
-            ids[i], depth[i] = g[0], t * (v @ fwd)
-    return ids.reshape(res, res), depth.reshape(res, res)
+    return mj_ray_frame(m, d, cam, res, groups)
 
 
 def _matches_mj_ray(env, renderer, depth, gid):

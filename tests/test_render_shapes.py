@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 from mujoco import mjx
+from proxy_cpu import mj_ray_frame
 
 from ag2jax.render import raycast
 from ag2jax.render.camera import camera_basis, ray_directions
@@ -79,15 +80,7 @@ def _gid(m, name):
 
 def _mj_ray(m, d, cam):
     """(geom id [H, W], z-depth [H, W]) by `mujoco.mj_ray` through each pixel."""
-    dirs = np.asarray(ray_directions(cam.pos, cam.lookat, cam.fovy, RES, RES), np.float64)
-    fwd = np.asarray(camera_basis(cam.pos, cam.lookat)[0], np.float64)
-    ids, depth, gid = np.full(len(dirs), -1), np.full(len(dirs), np.inf), np.zeros(1, np.int32)
-    group = np.ones(mujoco.mjNGROUP, np.uint8)
-    for i, v in enumerate(dirs):
-        t = mujoco.mj_ray(m, d, np.asarray(cam.pos, np.float64), v, group, 1, -1, gid)
-        if t >= 0:
-            ids[i], depth[i] = gid[0], t * (v @ fwd)
-    return ids.reshape(RES, RES), depth.reshape(RES, RES)
+    return mj_ray_frame(m, d, cam, RES)
 
 
 def test_the_scene_is_cast_fused_with_meshes_split_static_and_moving(scene):

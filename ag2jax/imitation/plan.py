@@ -162,8 +162,7 @@ def front_attach(
 ) -> int:
     """Index of the attach point furthest along the handle's outward normal towards
     ``task.front`` (kinematics of ``d`` done; the first within 1e-6 m of the furthest)."""
-    _, rot, _ = handle_box(m, d, task.attach[0].geom)
-    normal, _ = outward_normal(rot, np.asarray(task.front))
+    _, normal = _handle_normal(task, m, d)
     reach = (np.asarray(attach_local) @ d.xmat[body].reshape(3, 3).T) @ normal
     return int(np.flatnonzero(reach >= reach.max() - 1e-6)[0])
 
@@ -202,9 +201,14 @@ def grasp_depth(task: TaskConfig, placement: R.RobotPlacement) -> float:
     local = compile_task(task)[1].attach_local
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
     point = d.xpos[b] + d.xmat[b].reshape(3, 3) @ local[front_attach(task, m, d, local, b)]
-    centre, rot, _ = handle_box(m, d, task.attach[0].geom)
-    normal, _ = outward_normal(rot, np.asarray(task.front))
+    centre, normal = _handle_normal(task, m, d)
     return max(0.0, float((point - centre) @ normal))
+
+
+def _handle_normal(task: TaskConfig, m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
+    """(centre, outward normal n towards ``task.front``) of the handle box (kinematics done)."""
+    centre, rot, _ = handle_box(m, d, task.attach[0].geom)
+    return centre, outward_normal(rot, np.asarray(task.front))[0]
 
 
 def deepen(p: RT.RobotPlan, depth: float) -> np.ndarray:

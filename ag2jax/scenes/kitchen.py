@@ -203,9 +203,9 @@ def build_kitchen(spec: mujoco.MjSpec, p: KitchenParams) -> None:
     k.option.timestep = spec.option.timestep  # the parent's options hold
     k.compiler.fusestatic = spec.compiler.fusestatic = True
     spec.attach(k, frame=spec.worldbody.add_frame(pos=list(p.offset)), prefix=PREFIX)
-    spec.body("kitchen/object").name = "object"
-    spec.joint("kitchen/object_joint").name = "object_joint"
-    spec.geom("kitchen/handle").name = "handle"
+    spec.body(PREFIX + "object").name = "object"
+    spec.joint(PREFIX + "object_joint").name = "object_joint"
+    spec.geom(PREFIX + "handle").name = "handle"
 
 
 def _as_collider(g: mujoco.MjsGeom, contacts: bool) -> None:

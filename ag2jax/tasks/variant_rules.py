@@ -107,7 +107,8 @@ def base_colors(family: str) -> dict[str, tuple[float, float, float, float]]:
     return out | kitchen.kitchen_materials() if family == "kitchen" else out
 
 
-def _floats(v: np.ndarray) -> tuple[float, ...]:
+def as_floats(v: np.ndarray) -> tuple[float, ...]:
+    """``v`` as a tuple of Python floats (the params' field type)."""
     return tuple(float(x) for x in v)
 
 
@@ -117,7 +118,7 @@ def _scaled(family: str, field: str, v: object, rng: np.random.Generator) -> obj
         scale = rng.uniform(*SIZE_SCALE, size=np.shape(v))
     else:
         scale = rng.uniform(*SIZE_SCALE, size=max(shared) + 1)[list(shared)]
-    return float(v * scale) if np.ndim(v) == 0 else _floats(np.asarray(v) * scale)
+    return float(v * scale) if np.ndim(v) == 0 else as_floats(np.asarray(v) * scale)
 
 
 def perturb_params(family: str, p: object, rng: np.random.Generator) -> object:
@@ -143,7 +144,7 @@ def perturb_params(family: str, p: object, rng: np.random.Generator) -> object:
         pos[2] = p.table_center[2] + p.mug_half_h - new["mug_half_h"]
         dz = pos[2] - p.table_center[2]
         for f in _CLUTTER_OTHERS:
-            new[f] = _floats(np.asarray(getattr(p, f)) + (0.0, 0.0, dz))
+            new[f] = as_floats(np.asarray(getattr(p, f)) + (0.0, 0.0, dz))
         dx = new["mug_radius"] - p.mug_radius
         new["fork_pos"] = (new["fork_pos"][0] - dx, *new["fork_pos"][1:])
     elif family == "peg":
@@ -155,5 +156,5 @@ def perturb_params(family: str, p: object, rng: np.random.Generator) -> object:
         new["box_half"] = (*new["box_half"][:2], pos[2] - (table_z + 0.01))
     elif family == "kitchen":  # x, y only (module docstring)
         pos[2] = p.offset[2]
-    new[pos_field] = _floats(pos)
+    new[pos_field] = as_floats(pos)
     return dataclasses.replace(p, **new)

@@ -48,6 +48,7 @@ from ag2jax.tasks.variant_rules import (
     SHIFT_M,
     SIZE_FIELDS,
     SIZE_SCALE,
+    as_floats,
     base_colors,
     perturb_params,
 )
@@ -120,15 +121,11 @@ def _fields(p: object) -> dict[str, object]:
     return {f.name: getattr(p, f.name) for f in dataclasses.fields(p)}
 
 
-def _floats(v: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(x) for x in v)
-
-
 def _jitter_color(
     material: str, rgba: tuple[float, ...], rng: np.random.Generator
 ) -> tuple[str, float, float, float, float]:
     rgb = np.clip(np.asarray(rgba[:3]) + rng.uniform(-COLOR_JITTER, COLOR_JITTER, 3), 0, 1)
-    return (material, *_floats(rgb), float(rgba[3]))
+    return (material, *as_floats(rgb), float(rgba[3]))
 
 
 def _jitter_camera(cam: Camera, rng: np.random.Generator) -> Camera:
@@ -141,4 +138,4 @@ def _jitter_camera(cam: Camera, rng: np.random.Generator) -> Camera:
     u /= np.linalg.norm(u)
     tilt = np.radians(rng.uniform(0.0, CAMERA_TILT_DEG))
     d_new = np.cos(tilt) * d + np.sin(tilt) * np.linalg.norm(d) * u
-    return dataclasses.replace(cam, pos=_floats(pos), lookat=_floats(pos + d_new))
+    return dataclasses.replace(cam, pos=as_floats(pos), lookat=as_floats(pos + d_new))
