@@ -58,7 +58,9 @@ VARIANTS = {
 def bench_physics(env, num_envs: int, steps: int, repeats: int) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
     state = jax.jit(jax.vmap(env.reset))(keys)
-    actions = jax.random.uniform(jax.random.PRNGKey(1), (steps, num_envs, 3), minval=-1, maxval=1)
+    actions = jax.random.uniform(
+        jax.random.PRNGKey(1), (steps, num_envs, env.action_size), minval=-1, maxval=1
+    )
 
     @jax.jit
     def run(s, acts):
@@ -126,7 +128,7 @@ def bench_step_compile(env, num_envs: int) -> float:
     state = jax.jit(jax.vmap(env.reset))(keys)
     step = jax.jit(jax.vmap(env.step))
     t0 = time.perf_counter()
-    step.lower(state, jnp.zeros((num_envs, 3))).compile()
+    step.lower(state, jnp.zeros((num_envs, env.action_size))).compile()
     return time.perf_counter() - t0
 
 
