@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 from proxy_cpu import cpu_trajectory, object_pose_fk
+from scipy.spatial.transform import Rotation
 
 from ag2jax import envs, tasks
 from ag2jax.retarget import grasp as G
@@ -88,6 +89,42 @@ def test_grasp_from_handle_geometry(drawer_model):
         G.parallel_grasp(c, rot, np.array([0.09, 0.05, 0.06]), np.eye(3))
 
 
+@pytest.mark.parametrize("kind", ["cylinder", "capsule"])
+def test_round_bar_is_grasped_across_its_diameter(kind):
+    """A bar of radius 2 cm, half-length 15 cm, its axis tilted 30 degrees about world y and
+    spun about itself: the jaw closes across the diameter (4 cm), perpendicular to the axis,
+    and the outward normal is the bar's side facing the front direction (+x, as the hinge
+    cabinet's), whatever the spin; the half-sizes are the bounding box's."""
+    spec = mujoco.MjSpec()
+    tilt = Rotation.from_euler("y", 30, degrees=True) * Rotation.from_euler("z", 70, degrees=True)
+    q = tilt.as_quat()  # x y z w
+    spec.worldbody.add_geom(
+        name="handle",
+        type=getattr(mujoco.mjtGeom, f"mjGEOM_{kind.upper()}"),
+        size=[0.02, 0.15, 0],
+        pos=[0.1, 0.2, 0.3],
+        quat=[q[3], q[0], q[1], q[2]],
+    )
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    front = np.array([1.0, 0.0, 0.0])
+    c, rot, half = G.handle_box(m, d, "handle", front)
+    axis = tilt.apply([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(c, [0.1, 0.2, 0.3], atol=1e-12)
+    np.testing.assert_allclose(rot[:, 2], axis, atol=1e-9)
+    want_n = front - (front @ axis) * axis
+    np.testing.assert_allclose(G.outward_normal(rot, front)[0], want_n / np.linalg.norm(want_n))
+    np.testing.assert_allclose(half, [0.02, 0.02, 0.17 if kind == "capsule" else 0.15])
+    g = G.parallel_grasp(c, rot, half, np.eye(3), front=front)
+    assert g.width == pytest.approx(0.04)
+    assert abs(g.rot[:, 1] @ axis) < 1e-9 and abs(g.rot[:, 2] @ axis) < 1e-9  # across the bar
+    with pytest.raises(ValueError, match="axis is the front direction"):
+        G.handle_box(m, d, "handle", axis)
+    with pytest.raises(ValueError, match="no such geom"):
+        G.handle_box(m, d, "knob", front)
+
+
 def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
     t, m = drawer_model
     ix = R.robot_index(m)
@@ -154,10 +191,10 @@ def test_cpu_replay_trajectory_is_the_mjx_recording(expert_trajs):
 
 @pytest.mark.parametrize("name", ["pull_drawer", "open_door"])
 def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
-    """The scripted expert's skill on the Panda. Scored as the paper counts it (friction grasp,
-    real time, time limit), the grasp closes on the handle but the friction grasp slips at the
-    proxy's speed (measured; README, Fidelity); with the labelled ``slowdown=4`` option the
-    friction grasp holds and the robot succeeds, within its (4x) time limit."""
+    """The scripted expert's skill on the Panda, scored as the paper counts it: friction grasp
+    (each finger presses with the Hand's rated 70 N, ``panda.GRIP_FORCE``; the kitchen model's
+    6 N slipped here), the proxy's own time within the time limit, no arm-scene contact, no
+    unreachable target. The labelled weld option succeeds too."""
     traj = expert_trajs[name]
     assert traj.proxy_success and traj.switch_step is not None
     p = RT.retarget(traj)
@@ -167,12 +204,10 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
     r = replay(p)
     assert r.grasped, f"{name}: grasp site {r.grasp_error:.3f} m from the grasp at closure"
     assert r.collision is None and r.unreachable == 0
-    slow = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
-    rs = replay(slow)
-    assert rs.success and rs.task_success, f"{name}: robot failed, object {rs.object_state[-1]}"
+    assert r.success and r.task_success, f"{name}: robot failed, object {r.object_state[-1]}"
     # before the grasp closes the object has not moved: the robot, not the script, moved it
-    assert abs(rs.object_state[slow.weld_step] - tasks.get(name).init[0]) < 0.02
-    assert replay(p, grasp_mode="weld").success  # the weld option holds at real time
+    assert abs(r.object_state[p.weld_step] - tasks.get(name).init[0]) < 0.02
+    assert replay(p, grasp_mode="weld").success
 
 
 def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):

@@ -14,8 +14,8 @@ approach and closing segments have no proxy counterpart. Segments, in order:
    the attach point);
 3. pre-grasp: to T_pre = (R_G, c + d_pre n) at the attach point c of the switch step k;
 4. approach: T_pre -> T_G = (R_G, c); 5. close: the finger servos' target closes to
-   ``max(w - squeeze, 0)`` (default 0: a force grasp, each finger pressing with its position
-   servo's kp * w / 2, about 6 N on a 2.4 cm handle, within the actuator's 70 N range);
+   ``max(w - squeeze, 0)`` (default 0: a force grasp, each finger pressing with the Hand's
+   rated 70 N, `ag2jax.scenes.panda.GRIP_FORCE`);
 6. interaction: the object's recorded motion drives the grasp frame rigidly,
    T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
 
@@ -167,9 +167,10 @@ def grasp_at(
     _set_object(m, d, task, np.atleast_1d(object_qpos))
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
-    _, rot, half = handle_box(m, d, task.attach[0].geom)
+    front = np.asarray(task.front)
+    _, rot, half = handle_box(m, d, task.attach[0].geom, front)
     return parallel_grasp(
-        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=np.asarray(task.front)
+        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
     )
 
 

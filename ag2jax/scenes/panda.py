@@ -12,6 +12,7 @@ primitives derived automatically from each mesh's vertices in the link frame:
 
 Meshes stay visual only (contype = conaffinity = 0, group ``VISUAL_GROUP``) and are optional
 (``visual_meshes=False`` gives the primitive-only model used by MJX and the ray renderer).
+The finger servos press with the Hand's rated force (``GRIP_FORCE``, ``FINGER_KP``).
 Colliders live in ``AGENT_GROUP`` so task cameras leave the robot out unless asked.
 Contacts are minimal: only the hand and finger primitives (contype ``GRASP_BIT``) touch the
 task's ``handle`` geom (conaffinity ``GRASP_BIT``).
@@ -51,6 +52,13 @@ GRASP_SITE_Z = 0.1654 + 0.058  # m in the link-7 frame: finger base + pad centre
 # (0.87 / 1.2 rad/s) and makes the servos lag by ~0.5 rad; we use lighter values.
 _ARM_DAMPING = {f"robot:panda0_joint{i}": (20.0 if i <= 4 else 3.0) for i in range(1, 8)}
 HAND_BODIES = ("panda0_link7", "panda0_leftfinger", "panda0_rightfinger")
+# The Franka Hand grasps with up to 70 N of continuous force, the model's finger forcerange. The
+# kitchen model's finger kp 500 presses a 2.4 cm handle closed to width 0 with 500 x 0.012 = 6 N
+# per finger, and the friction grasp slips. FINGER_KP reaches the 70 N limit once a finger is
+# 1 cm from its target: F = min(FINGER_KP (q* - q), GRIP_FORCE).
+GRIP_FORCE = 70.0  # N
+FINGER_KP = GRIP_FORCE / 0.01
+FINGER_ACTUATORS = ("r_gripper_finger_joint", "l_gripper_finger_joint")
 
 
 def franka_asset_dir() -> str:
@@ -127,6 +135,10 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
     """The Panda alone (base ``panda0_link0`` at the origin), primitive colliders only."""
     spec = _load_franka(timestep)
     prims = _mesh_primitives(spec)
+    for a in spec.actuators:
+        if a.name in FINGER_ACTUATORS:
+            a.gainprm[0], a.biasprm[1] = FINGER_KP, -FINGER_KP
+            a.forcerange = [-GRIP_FORCE, GRIP_FORCE]
     for j in spec.joints:
         if j.name in _ARM_DAMPING:
             j.damping = [_ARM_DAMPING[j.name], 0.0, 0.0]
