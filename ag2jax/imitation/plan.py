@@ -43,7 +43,7 @@ import mujoco
 import numpy as np
 
 from ag2jax.retarget import retarget as RT
-from ag2jax.retarget.grasp import handle_box, outward_normal
+from ag2jax.retarget.grasp import handle_normal
 from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
@@ -207,8 +207,7 @@ def grasp_depth(task: TaskConfig, placement: R.RobotPlacement) -> float:
 
 def _handle_normal(task: TaskConfig, m: mujoco.MjModel, d: mujoco.MjData) -> tuple:
     """(centre, outward normal n towards ``task.front``) of the handle box (kinematics done)."""
-    centre, rot, _ = handle_box(m, d, task.attach[0].geom)
-    return centre, outward_normal(rot, np.asarray(task.front))[0]
+    return handle_normal(m, d, task.attach[0].geom, np.asarray(task.front))
 
 
 def deepen(p: RT.RobotPlan, depth: float) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Parallel-jaw grasps from the handle's box geometry.
+"""Parallel-jaw grasps from the handle's box geometry (round bars as their bounding box).
 
 Frames: the handle box has world centre c, rotation R = [r_x r_y r_z] and half-sizes h.
 The outward normal n is the face normal +-r_i most aligned with the task's front direction
@@ -25,6 +25,11 @@ from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import compile_task
 
 FRONT = np.array([0.0, -1.0, 0.0])
+BOX, CYLINDER, CAPSULE = (
+    int(mujoco.mjtGeom.mjGEOM_BOX),
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER),
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+)
 
 
 class GraspInfeasible(ValueError):
@@ -53,13 +58,35 @@ def rotation_angle(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def handle_box(
-    m: mujoco.MjModel, d: mujoco.MjData, geom: str = "handle"
+    m: mujoco.MjModel, d: mujoco.MjData, geom: str = "handle", front: np.ndarray = FRONT
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(centre (3,), rotation (3, 3), half-sizes (3,)) of box geom ``geom`` in world."""
+    """(centre (3,), rotation (3, 3), half-sizes (3,)) in world of the box that geom ``geom``
+    is grasped as.
+
+    A box is itself. A round bar (cylinder of radius r and half-height h, or capsule of
+    half-length h) is its bounding box h = (r, r, h) (capsule: h + r) in the frame
+    R = [x y a]: a the bar's axis, x = the unit projection of ``front`` onto the plane normal
+    to a, y = a x x; so the outward normal is the bar's side facing ``front`` and the jaw
+    closes across its diameter 2r.
+    """
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
-    if gid < 0 or m.geom_type[gid] != mujoco.mjtGeom.mjGEOM_BOX:
-        raise ValueError(f"grasp geom {geom!r} is not a box in the model")
-    return d.geom_xpos[gid].copy(), d.geom_xmat[gid].reshape(3, 3).copy(), m.geom_size[gid].copy()
+    kind = int(m.geom_type[gid]) if gid >= 0 else None
+    if kind not in (BOX, CYLINDER, CAPSULE):
+        raise ValueError(
+            f"grasp geom {geom!r} is not a box, cylinder or capsule in the model"
+            + ("" if gid >= 0 else " (no such geom)")
+        )
+    c, rot, size = d.geom_xpos[gid].copy(), d.geom_xmat[gid].reshape(3, 3).copy(), m.geom_size[gid]
+    if kind == BOX:
+        return c, rot, size.copy()
+    r, h = float(size[0]), float(size[1])
+    a = rot[:, 2]
+    x = np.asarray(front, float) - np.dot(front, a) * a
+    if np.linalg.norm(x) < 1e-6:
+        raise ValueError(f"grasp geom {geom!r}: its axis is the front direction {front}")
+    x /= np.linalg.norm(x)
+    frame = np.stack([x, np.cross(a, x), a], axis=1)
+    return c, frame, np.array([r, r, h + r if kind == CAPSULE else h])
 
 
 def outward_normal(rot: np.ndarray, front: np.ndarray = FRONT) -> tuple[np.ndarray, int]:
@@ -67,6 +94,14 @@ def outward_normal(rot: np.ndarray, front: np.ndarray = FRONT) -> tuple[np.ndarr
     dots = rot.T @ front
     i = int(np.argmax(np.abs(dots)))
     return rot[:, i] * np.sign(dots[i]), i
+
+
+def handle_normal(
+    m: mujoco.MjModel, d: mujoco.MjData, geom: str, front: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, outward normal towards ``front``) of the grasp geom (kinematics done)."""
+    centre, rot, _ = handle_box(m, d, geom, front)
+    return centre, outward_normal(rot, front)[0]
 
 
 def parallel_grasp(
@@ -115,5 +150,4 @@ def handle_frames_at(
     mujoco.mj_kinematics(m, d)
     b = tm.object_body
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[0]
-    _, rot, _ = handle_box(m, d, task.attach[0].geom)
-    return c, outward_normal(rot, np.asarray(task.front))[0]
+    return c, handle_normal(m, d, task.attach[0].geom, np.asarray(task.front))[1]
