@@ -28,7 +28,8 @@ lint: $(STAMP)
 	$(PY) -m ruff check .
 	$(PY) -m ruff format --check .
 
-test: lint
+# human-venv: the own-videos test masks its clips with the real MediaPipe (tests/test_distributed.py)
+test: lint human-venv
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder tests
 
 train: $(STAMP)
@@ -53,9 +54,13 @@ endif
 
 human-venv: $(HUMAN_STAMP)
 
+# mediapipe's own requirements add jax 0.7, sentencepiece, sounddevice and opencv-contrib (1 GB);
+# its hands and selfie-segmentation solutions import only the packages named here (0.4 GB).
 $(HUMAN_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(HUMAN_VENV)
-	$(HUMAN_VENV)/bin/pip install -q 'mediapipe==0.10.21' 'numpy<2'
+	$(HUMAN_VENV)/bin/pip install -q --no-deps 'mediapipe==0.10.21'
+	$(HUMAN_VENV)/bin/pip install -q 'numpy<2' 'protobuf<5' absl-py attrs flatbuffers matplotlib \
+	  'opencv-python-headless<4.12'
 	$(HUMAN_VENV)/bin/pip install -q --no-deps -e .
 	touch $(HUMAN_STAMP)
 

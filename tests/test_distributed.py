@@ -8,7 +8,8 @@ Every pretraining run here uses the CPU profile's config (``pipeline.pretrain_co
   global batch; its losses and final parameters must match the single-process, single-device
   reference run of that batch (data parallel over the local devices and across processes);
 * your own videos end to end (``make pretrain DATA=DIR``): agent masks computed from the videos
-  alone, written as mask videos, then agent removal and pretraining through the CLI.
+  alone by the real MediaPipe (``.venv-human``, built by ``make test``), written as mask videos,
+  then agent removal and pretraining through the CLI.
 
 Also checks the ``AG2JAX_*`` environment parsing of :mod:`ag2jax.distributed`.
 """
@@ -205,9 +206,9 @@ def test_check_num_envs():
 
 
 # --------------------------------------------------------------------------- your own videos
-# CI has no MediaPipe (it needs numpy < 2, see ``ag2jax.data.mask_videos``): the detector here is
-# a colour threshold standing in for MediaPipe's ``frame_mask``; everything after it is the
-# code path ``make pretrain DATA=DIR`` runs.
+# MediaPipe needs numpy < 2, which JAX cannot use: ``make test`` builds ``.venv-human`` (as
+# ``make pretrain DATA=DIR`` does) and the masks come from its python, the documented command.
+HUMAN_PYTHON = _HERE.parent / ".venv-human" / "bin" / "python"
 
 
 def _video(path: pathlib.Path, seed: int, n: int = 24, size: int = 48) -> None:
@@ -228,12 +229,38 @@ def _red(frame: np.ndarray) -> np.ndarray:
     return (r > 180) & (g < 90) & (b < 90)
 
 
-def test_own_videos_to_encoder(tmp_path, monkeypatch):
+def _mask_frames(path: pathlib.Path) -> np.ndarray:
+    cap = cv2.VideoCapture(str(path))
+    frames = []
+    while (got := cap.read())[0]:
+        frames.append(got[1][..., 0] > 127)
+    cap.release()
+    return np.stack(frames)
+
+
+def test_mask_folder_writes_one_mask_video_per_video_and_keeps_existing(tmp_path):
+    from ag2jax.data.mask_videos import mask_folder
+
+    videos, masks = tmp_path / "v", tmp_path / "v-masks"
+    videos.mkdir()
+    for i in range(2):
+        _video(videos / f"clip{i}.mp4", i)
+    written = mask_folder(videos, masks, _red, log=lambda m: None)
+    assert [p.name for p in written] == ["clip0.mp4", "clip1.mp4"]
+    frames = _mask_frames(written[0])
+    assert frames.shape == (24, 48, 48) and 100 < frames[0].sum() < 200  # the 14 x 10 px patch
+    again = mask_folder(videos, masks, lambda f: np.zeros(f.shape[:2], bool), log=lambda m: None)
+    assert again == written and _mask_frames(written[0])[0].sum() > 0  # kept, not recomputed
+
+
+def test_own_videos_to_encoder_with_mediapipe_masks(tmp_path, monkeypatch):
+    """``make pretrain DATA=DIR`` step by step: MediaPipe (in ``.venv-human``) masks the clips,
+    then agent removal and pretraining through the CLI; no simulator mask anywhere."""
     from ag2jax import pipeline
     from ag2jax.cli import main
-    from ag2jax.data.mask_videos import mask_folder
     from ag2jax.eval.encoders import seen_families
 
+    assert HUMAN_PYTHON.is_file(), f"{HUMAN_PYTHON} missing: run `make human-venv` (make test does)"
     # the CLI trains the reference's config: one compile serves both (module docstring)
     assert pipeline.pretrain_config("cpu", 2) == _worker_module().CFG
     monkeypatch.setenv("AG2JAX_HOME", str(tmp_path / "home"))
@@ -242,15 +269,15 @@ def test_own_videos_to_encoder(tmp_path, monkeypatch):
     n = pipeline.pretrain_config("cpu").batch_clips + 1  # a batch samples that many distinct clips
     for i in range(n):
         _video(videos / f"clip{i}.mp4", i)
-    written = mask_folder(videos, masks, _red, log=lambda m: None)
-    assert [p.name for p in written] == [f"clip{i}.mp4" for i in range(n)]
-    cap = cv2.VideoCapture(str(written[0]))
-    frames = []
-    while (got := cap.read())[0]:
-        frames.append(got[1][..., 0] > 127)
-    assert len(frames) == 24 and 100 < frames[0].sum() < 200  # the red patch, 14 x 10 px
-    again = mask_folder(videos, masks, lambda f: np.zeros(f.shape[:2], bool), log=lambda m: None)
-    assert again == written and frames[0].sum() > 0  # an existing mask video is kept
+    cmd = [str(HUMAN_PYTHON), "-m", "ag2jax.data.mask_videos", "--videos", str(videos)]
+    done = subprocess.run(
+        [*cmd, "--out", str(masks)], capture_output=True, text=True, timeout=TIMEOUT_S
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    for i in range(n):
+        m = _mask_frames(masks / f"clip{i}.mp4")
+        # every frame masked at the clip's size; no person in a textured card: little flagged
+        assert m.shape == (24, 48, 48) and m.mean() < 0.2, (i, m.shape, m.mean())
     argv = ["pretrain", "--profile", "cpu", "--data", str(videos), "--masks", str(masks)]
     assert main([*argv, "--steps", "2"]) == 0
     run = tmp_path / "home" / "pretrain-cpu-data-my_videos"
