@@ -16,6 +16,7 @@ from ag2jax.retarget import grasp as G
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
 from ag2jax.retarget.replay import replay
+from ag2jax.retarget.retime import retiming
 from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
 from ag2jax.scenes import panda as R
 
@@ -208,6 +209,38 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
     # before the grasp closes the object has not moved: the robot, not the script, moved it
     assert abs(r.object_state[p.weld_step] - tasks.get(name).init[0]) < 0.02
     assert replay(p, grasp_mode="weld").success
+
+
+def test_retimed_plan_keeps_the_path_within_the_joint_speed_limits(expert_trajs):
+    """Retiming (the default) bounds every arm joint's step by its speed limit x dt, keeps
+    every solved step (so the path, the closure and the end are the same) and the time limit."""
+    p0 = RT.solve(RT.plan(expert_trajs["pull_drawer"]))
+    p = RT.retime_plan(p0)
+    ix = R.robot_index(RT.scene_model(p.task, p.placement))
+    q, q0 = p.ik.q[:, ix.arm_qadr], p0.ik.q[:, ix.arm_qadr]
+    assert np.all(np.abs(np.diff(q, axis=0)) <= R.JOINT_SPEED * p.dt + 1e-12)
+    assert np.abs(np.diff(q0, axis=0)).max() > 2 * R.JOINT_SPEED.max() * p.dt  # it was faster
+    kept = retiming(q0, R.JOINT_SPEED * p.dt).index
+    assert np.all(np.diff(kept) >= 1) and kept[-1] == len(q) - 1
+    np.testing.assert_allclose(q[kept], q0, atol=1e-12)
+    np.testing.assert_allclose(p.targets[kept], p0.targets)
+    assert p.weld_step == kept[p0.weld_step] and p.segment[p.weld_step] == RT.CLOSE
+    assert (p.time_limit, p.dt) == (p0.time_limit, p0.dt)
+    assert RT.RetargetConfig().retime
+
+
+def test_retarget_table_counts_per_task_and_reports_when_the_band_was_reached():
+    from ag2jax.eval import tables
+
+    def row(task, robot, band):
+        r = dict.fromkeys(tables.RETARGET_FIELDS, 0)
+        r.update(task=task, run="r", proxy_success=1, robot_success=robot, robot_success_weld=1)
+        return r | {"band_time_s": band, "time_limit_s": 5.0, "ik_seconds": 0.5}
+
+    rows = [row("open_door", 1, 2.0), row("open_door", 0, 6.0), row("open_door", 0, None)]
+    md = tables.retarget_table([*rows, row("pull_drawer", 0, None)])
+    assert "| open_door | 3 | 3/3 | 1/3 | 3/3 | 0/3 | 0 | 4.00 (2/3 runs; 5.00) | 0.500 |" in md
+    assert "| pull_drawer | 1 | 1/1 | 0/1 | 1/1 | 0/1 | 0 | never (0/1 runs; 5.00) |" in md
 
 
 def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):

@@ -5,8 +5,9 @@ targets [N, 4, 4], gripper, segment, IK residuals), ``result.json`` (robot vs pr
 grasp, IK failures and times) and ``robot.mp4`` (ray-cast render, robot primitives visible).
 Exit status 0 when the robot succeeds, 1 when it does not (`ag2jax.retarget.run`). The
 default scores the robot as the paper counts it (friction grasp, the episode's time limit
-scaled x2 for every task, a collision or an unreachable target fails); ``--slowdown N`` and
-``--grasp weld`` are labelled options, recorded in ``result.json``.
+scaled x4 for every task, the path retimed to the Panda's joint speed limits, a collision or
+an unreachable target fails); ``--slowdown N``, ``--no-retime`` and ``--grasp weld`` are
+labelled options, recorded in ``result.json``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ def _main(args: argparse.Namespace) -> int:
     from ag2jax.retarget.run import run_retarget
 
     try:
-        cfg = RetargetConfig(slowdown=args.slowdown)
+        cfg = RetargetConfig(slowdown=args.slowdown, retime=not args.no_retime)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -45,6 +46,11 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=1,
         help="replay the path N times slower, with an N times longer time limit (option)",
+    )
+    p.add_argument(
+        "--no-retime",
+        action="store_true",
+        help="keep the proxy's timing instead of retiming to the Panda's joint speeds (option)",
     )
     p.add_argument(
         "--grasp",

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+import statistics
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -40,6 +41,8 @@ RETARGET_FIELDS = (
     "ik_steps",
     "max_pos_residual_mm",
     "max_rot_residual_rad",
+    "band_time_s",  # friction replay: first entry into the success band (None: never)
+    "time_limit_s",
 )
 
 
@@ -292,6 +295,8 @@ def retarget_row(traj: Any, run: str) -> dict[str, Any]:
         "ik_steps": len(p.targets),
         "max_pos_residual_mm": round(1e3 * float(p.ik.pos_residual.max()), 3),
         "max_rot_residual_rad": round(float(p.ik.rot_residual.max()), 4),
+        "band_time_s": None if fric.band_time is None else round(fric.band_time, 3),
+        "time_limit_s": round(p.time_limit, 3),
     }
 
 
@@ -301,16 +306,22 @@ def retarget_table(rows: Sequence[Mapping[str, Any]]) -> str:
     the mean IK wall time per trajectory."""
     lines = [
         "| Task | Runs | Ours (Proxy) | Ours (Panda, friction grasp) | Panda, weld grasp "
-        "(option) | Arm hit the scene | Unreachable targets | IK time / trajectory (s) |",
-        "|---" * 8 + "|",
+        "(option) | Arm hit the scene | Unreachable targets | Object in band at (s, median; "
+        "limit) | IK time / trajectory (s) |",
+        "|---" * 9 + "|",
     ]
+    summed = [k for k in RETARGET_FIELDS[2:] if k not in ("band_time_s", "time_limit_s")]
     for t in dict.fromkeys(r["task"] for r in rows):
         rs = [r for r in rows if r["task"] == t]
         n = len(rs)
-        total = {k: sum(r[k] for r in rs) for k in RETARGET_FIELDS[2:]}
+        total = {k: sum(r[k] for r in rs) for k in summed}
+        times = [r["band_time_s"] for r in rs if r.get("band_time_s") is not None]
+        when = f"{statistics.median(times):.2f}" if times else "never"
+        limit = max(r["time_limit_s"] for r in rs)
         lines.append(
             f"| {t} | {n} | {total['proxy_success']}/{n} | {total['robot_success']}/{n} | "
             f"{total['robot_success_weld']}/{n} | {total['collisions']}/{n} | "
-            f"{total['unreachable']} | {total['ik_seconds'] / n:.3f} |"
+            f"{total['unreachable']} | {when} ({len(times)}/{n} runs; {limit:.2f}) | "
+            f"{total['ik_seconds'] / n:.3f} |"
         )
     return "\n".join(lines)

@@ -44,6 +44,7 @@ import numpy as np
 
 from ag2jax.retarget import retarget as RT
 from ag2jax.retarget.grasp import handle_normal
+from ag2jax.retarget.retime import retiming
 from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
@@ -226,13 +227,7 @@ def deepen(p: RT.RobotPlan, depth: float) -> np.ndarray:
 def retime(
     q: np.ndarray, width: np.ndarray, segment: np.ndarray, max_step: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The module docstring's retime: (q [K', 7], width [K'], segment [K']) with at most
-    ``max_step`` rad per step and joint, the original steps kept."""
-    qs, ws, ss = [q[:1]], [width[:1]], [segment[:1]]
-    for i in range(1, len(q)):
-        n = max(1, int(np.ceil(np.abs(q[i] - q[i - 1]).max() / max_step - 1e-9)))
-        a = np.arange(1, n + 1)[:, None] / n
-        qs.append(q[i - 1] + a * (q[i] - q[i - 1]))
-        ws.append(width[i - 1] + a[:, 0] * (width[i] - width[i - 1]))
-        ss.append(np.full(n, segment[i]))
-    return np.concatenate(qs), np.concatenate(ws), np.concatenate(ss)
+    """The module docstring's retime (`ag2jax.retarget.retime`): (q [K', 7], width [K'],
+    segment [K']) with at most ``max_step`` rad per step and joint, the original steps kept."""
+    r = retiming(q, max_step)
+    return r.lerp(q), r.lerp(width), r.take(segment)

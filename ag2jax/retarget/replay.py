@@ -37,6 +37,7 @@ class ReplayResult:
     unreachable: int  # IK targets beyond the bound
     grasped: bool  # grasp site within tolerance at closure (weld engaged if 'weld')
     grasp_error: float  # m, grasp site - grasp target at closure
+    band_time: float | None  # s: when the object first entered the success band (any time)
     object_state: np.ndarray  # [N] object joint position (or [N, 3] free body position)
     tracking_error: np.ndarray  # [N] m, grasp site - target
     qpos: np.ndarray  # [N, nq]
@@ -87,7 +88,7 @@ def replay(
     joints = p.joints
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
-    success, grasped, gerr = False, False, float("nan")
+    success, grasped, gerr, band_time = False, False, float("nan"), None
     robot, static = _geom_roles(m)
     collision = None
     for i in range(N):
@@ -110,8 +111,10 @@ def replay(
                 grasped = True
         x = d.qpos[qa : qa + n_obj].copy()
         obj[i], qs[i] = x, d.qpos
-        in_time = (i + 1) * p.dt <= p.time_limit + 1e-9
-        success = success or (in_time and bool(task.success(x)))
+        in_band = bool(task.success(x))
+        if in_band and band_time is None:
+            band_time = (i + 1) * p.dt
+        success = success or (in_band and (i + 1) * p.dt <= p.time_limit + 1e-9)
         if on_frame is not None and every and i % every == 0:
             on_frame(d)
     d.eq_active[ix.weld] = 0
@@ -123,6 +126,7 @@ def replay(
         unreachable,
         grasped,
         gerr,
+        band_time,
         obj[:, 0] if n_obj == 1 else obj,
         err,
         qs,

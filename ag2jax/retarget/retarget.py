@@ -3,10 +3,13 @@ Action Retargeting").
 
 Robot control steps are ``slowdown * control_dt / time_scale`` long: the robot follows the
 proxy's path ``slowdown`` times slower than the proxy moved (default 1: in the proxy's own
-time; ``slowdown > 1`` is a labelled option). The replay counts a success only within
+time; ``slowdown > 1`` is a labelled option), and the solved joint path is then retimed so
+that no joint moves faster than the Panda's speed limits (`retime_plan`; ``retime=False`` is
+the labelled option of keeping the proxy's timing). The replay counts a success only within
 ``time_limit = horizon_scale * slowdown * episode_length * control_dt``: the proxy's episode
-time, scaled once for every task (``horizon_scale`` = 2) because the lead-in, pre-grasp,
-approach and closing segments have no proxy counterpart. Segments, in order:
+time, scaled once for every task (``horizon_scale`` = 4) because the lead-in, pre-grasp,
+approach and closing segments have no proxy counterpart and the retimed arm is slower than
+the 1.5 m/s sphere. Segments, in order:
 
 1. lead-in: slerp/lerp from the ready-pose hand to the first exploration target;
 2. exploration: p_t^hand = p_t^proxy + d_pre n with the fixed approach rotation R_G of the
@@ -20,8 +23,9 @@ approach and closing segments have no proxy counterpart. Segments, in order:
    T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
 
 Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The base placement is
-searched over ``PlacementConfig`` candidates (reach, drop): the first whose key poses
-(pre-grasp, grasp at init, grasp at the goal state) are all reachable.
+searched over ``PlacementConfig`` candidates (reach, drop) whose key poses (pre-grasp, grasp
+at init, grasp at the goal state) are reachable, in order: the first whose whole path is
+reachable, else the one with the fewest unreachable targets.
 """
 
 from __future__ import annotations
@@ -36,7 +40,8 @@ from scipy.spatial.transform import Rotation, Slerp
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
 from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
-from ag2jax.retarget.ik import FrankaIK, IKConfig, IKResult, pose
+from ag2jax.retarget.ik import FrankaIK, IKConfig, IKError, IKResult, pose
+from ag2jax.retarget.retime import retiming
 from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
@@ -53,7 +58,9 @@ class RetargetConfig:
     # servos lag behind and miss the grasp. ``slowdown=4`` (a labelled option, "slowdown x4")
     # replays the same path 4x slower, with a 4x longer time limit.
     slowdown: int = 1
-    horizon_scale: float = 2.0  # time limit = horizon_scale * slowdown * proxy episode time
+    # time limit = horizon_scale * slowdown * the proxy's episode time (1.25 s), every task; the
+    # Panda retimed to its joint speed limits needs more than the 1.5 m/s sphere (README)
+    horizon_scale: float = 4.0
     lead_steps: int = 40
     pre_steps: int = 20
     approach_steps: int = 20
@@ -62,6 +69,9 @@ class RetargetConfig:
     hold_steps: int = 40
     pregrasp: float = 0.08  # m back along the outward normal
     squeeze: float = R.GRIPPER_MAX_WIDTH  # m the closed target is narrower than the handle
+    # The solved joint path is retimed so no joint target moves faster than the Panda's joint
+    # speed limits (`retime_plan`); False (a labelled option) keeps the proxy's timing.
+    retime: bool = True
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):
@@ -83,6 +93,8 @@ class PlacementConfig:
         (0.65, 0.6),
         (0.55, 0.6),
         (0.75, 0.7),
+        (0.55, 0.5),  # low objects (the dishwasher door): the base stays above the floor
+        (0.55, 0.4),
     )
 
 
@@ -183,14 +195,19 @@ def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=16)
-def choose_placement(
+def reachable_placements(
     task: TaskConfig | str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
-) -> R.RobotPlacement:
-    """The first candidate placement whose key grasp poses are reachable by IK."""
+) -> tuple[R.RobotPlacement, ...]:
+    """The candidate placements, in order, whose key grasp poses (pre-grasp, grasp at the
+    init and at the goal state) are reachable by IK; ValueError when none is."""
     task = as_task(task)
-    tried = []
+    ok, tried = [], []
     for reach, drop in cfg.candidates:
-        pl = R.placement_for(task, reach=reach, drop=drop)
+        try:
+            pl = R.placement_for(task, reach=reach, drop=drop)
+        except ValueError as e:  # the base would be below the floor
+            tried.append((reach, drop, str(e)))
+            continue
         m = scene_model(task, pl)
         q0, T0 = _ready_hand(m, task)
         g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp)
@@ -199,12 +216,21 @@ def choose_placement(
         keys += _interp(keys[-1], pose(g1.rot, g1.pos), 10)
         res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
         if res.ok:
-            return pl
+            ok.append(pl)
         tried.append((reach, drop, len(res.failures)))
-    raise ValueError(
-        f"task {task.name!r}: no reachable base placement among (reach, drop, "
-        f"#unreachable) = {tried}"
-    )
+    if not ok:
+        raise ValueError(
+            f"task {task.name!r}: no reachable base placement among (reach, drop, "
+            f"#unreachable) = {tried}"
+        )
+    return tuple(ok)
+
+
+def choose_placement(
+    task: TaskConfig | str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
+) -> R.RobotPlacement:
+    """The first candidate placement whose key grasp poses are reachable by IK."""
+    return reachable_placements(task, cfg, pregrasp)[0]
 
 
 def plan(
@@ -282,5 +308,48 @@ def retarget(
     strict: bool = False,
     task: TaskConfig | None = None,
 ) -> RobotPlan:
-    """``plan`` + ``solve``: the robot plan with its joint trajectory."""
-    return solve(plan(traj, cfg, task=task), cfg.ik, strict)
+    """``plan`` + ``solve`` (+ ``retime_plan`` unless ``cfg.retime`` is False): the robot plan
+    with its joint trajectory. The placements of `reachable_placements` are tried in order
+    until the whole path is reachable; otherwise the one with the fewest unreachable targets
+    is kept (``strict``: IKError then)."""
+    task = task or as_task(traj.task)
+    best = None
+    for pl in reachable_placements(task, pregrasp=cfg.pregrasp):
+        p = solve(plan(traj, cfg, pl, task), cfg.ik)
+        if best is None or len(p.ik.failures) < len(best.ik.failures):
+            best = p
+        if p.ik.ok:
+            break
+    if strict and best.ik.failures:
+        raise IKError(best.ik.failures)
+    return retime_plan(best) if cfg.retime else best
+
+
+def retime_plan(p: RobotPlan) -> RobotPlan:
+    """The solved plan retimed (`ag2jax.retarget.retime`) so that no arm joint target moves
+    faster than the Panda's joint speed limits, s_j = ``R.JOINT_SPEED``_j * dt per robot step:
+    targets, gripper widths and joints interpolated, labels and IK residuals of the later
+    step, the closure step and unreachable targets re-indexed. The time limit is unchanged,
+    so a retimed path that outlasts it can still fail on time."""
+    if p.ik is None:
+        raise ValueError("retime_plan needs a solved plan (call solve first)")
+    ix = R.robot_index(scene_model(p.task, p.placement))
+    r = retiming(p.ik.q[:, ix.arm_qadr], R.JOINT_SPEED * p.dt)
+    targets = r.take(p.targets).copy()
+    targets[:, :3, 3] = r.lerp(p.targets[:, :3, 3])
+    ik = dataclasses.replace(
+        p.ik,
+        q=r.lerp(p.ik.q),
+        pos_residual=r.take(p.ik.pos_residual),
+        rot_residual=r.take(p.ik.rot_residual),
+        iterations=r.take(p.ik.iterations),
+        failures=[dataclasses.replace(f, step=int(r.index[f.step])) for f in p.ik.failures],
+    )
+    return dataclasses.replace(
+        p,
+        targets=targets,
+        gripper=r.lerp(p.gripper),
+        segment=r.take(p.segment),
+        weld_step=int(r.index[p.weld_step]),
+        ik=ik,
+    )

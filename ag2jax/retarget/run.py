@@ -132,6 +132,8 @@ def run_retarget(
         "grasped": r.grasped,
         "grasp_mode": grasp_mode,
         "slowdown": cfg.slowdown,
+        "retime": cfg.retime,
+        "band_time_s": r.band_time,
         "grasp_error_m": r.grasp_error,
         "final_object_state": np.asarray(r.object_state[-1]).tolist(),
         "ik_seconds": p.ik.seconds,

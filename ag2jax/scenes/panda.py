@@ -58,6 +58,8 @@ HAND_BODIES = ("panda0_link7", "panda0_leftfinger", "panda0_rightfinger")
 # 1 cm from its target: F = min(FINGER_KP (q* - q), GRIP_FORCE).
 GRIP_FORCE = 70.0  # N
 FINGER_KP = GRIP_FORCE / 0.01
+# Franka's joint speed limits (rad/s, datasheet): the retargeted path is retimed to them.
+JOINT_SPEED = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
 FINGER_ACTUATORS = ("r_gripper_finger_joint", "l_gripper_finger_joint")
 
 

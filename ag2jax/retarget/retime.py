@@ -1,0 +1,53 @@
+"""Retiming a joint path to the arm's joint speed.
+
+Between consecutive steps k-1, k of a joint path q [K, n] the retimed path has
+
+    n_k = max(1, ceil(max_j |q_k,j - q_k-1,j| / s_j))     (s_j: the largest step of joint j)
+
+steps q_k-1 + (i / n_k) (q_k - q_k-1), i = 1 .. n_k, and step 0 is kept: no joint moves more
+than s_j per step, every original step k is kept (at new step ``index[k]``, the last of its
+group), and anything else carried along the path is interpolated the same way (`lerp`) or
+takes the label of the later step (`take`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class Retiming:
+    """New step t lies between original steps ``lo[t]`` and ``hi[t]`` at ``alpha[t]``."""
+
+    lo: np.ndarray  # [K'] int
+    hi: np.ndarray  # [K'] int
+    alpha: np.ndarray  # [K'] in [0, 1]
+    index: np.ndarray  # [K] int: the new step of each original step
+
+    def lerp(self, x: np.ndarray) -> np.ndarray:
+        """x [K, ...] at the new steps, linear between the original ones."""
+        x = np.asarray(x)
+        a = self.alpha.reshape(-1, *([1] * (x.ndim - 1)))
+        return x[self.lo] + a * (x[self.hi] - x[self.lo])
+
+    def take(self, x: np.ndarray) -> np.ndarray:
+        """x [K, ...] at the new steps, each the value of its later original step."""
+        return np.asarray(x)[self.hi]
+
+
+def retiming(q: np.ndarray, max_step: float | np.ndarray) -> Retiming:
+    """The module docstring's retiming of q [K, n] with per-step bound ``max_step`` (a scalar
+    or [n], > 0)."""
+    q = np.asarray(q, float)
+    s = np.broadcast_to(np.asarray(max_step, float), q.shape[1:])
+    if q.ndim != 2 or len(q) == 0 or not np.all(s > 0):
+        raise ValueError(f"retiming: need q [K>=1, n] and max_step > 0, got {q.shape}, {s}")
+    dq = np.abs(np.diff(q, axis=0)) / s
+    n = np.r_[1, np.maximum(1, np.ceil(dq.max(axis=1) - 1e-9).astype(int))]
+    hi = np.repeat(np.arange(len(q)), n)
+    index = np.cumsum(n) - 1
+    i = np.arange(len(hi)) - (index - n + 1)[hi] + 1  # 1 .. n_k within group k
+    alpha = np.where(hi == 0, 0.0, i / n[hi])
+    return Retiming(np.maximum(hi - 1, 0), hi, alpha, index)
