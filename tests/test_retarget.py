@@ -126,6 +126,29 @@ def test_round_bar_is_grasped_across_its_diameter(kind):
         G.handle_box(m, d, "knob", front)
 
 
+def test_free_body_is_grasped_from_above_with_the_fingertips_clear_of_the_table():
+    """pick_up_cube: the default grasps a free body from above at its centre, raised so the
+    fingertips (``panda.fingertip_depth`` beyond the grasp site) end TIP_CLEARANCE above the
+    cube's bottom, i.e. above the table; the imitation plan's option keeps the front face."""
+    t = tasks.get("pick_up_cube")
+    assert RT.from_above(t, RT.RetargetConfig()) and not RT.from_above(
+        tasks.get("open_door"), RT.RetargetConfig()
+    )
+    pl = RT.choose_placement(t, from_above=True)
+    m = RT.scene_model(t, pl)
+    _, T0 = RT._ready_hand(m, t)
+    g = RT.grasp_at(t, m, t.init, 0, T0[:3, :3], 0.08, from_above=True)
+    np.testing.assert_allclose(g.normal, [0, 0, 1], atol=1e-9)
+    np.testing.assert_allclose(g.rot[:, 2], [0, 0, -1], atol=1e-9)  # approach straight down
+    bottom = t.init[2] - 0.02  # the 4 cm cube rests on the table
+    tips = g.pos[2] - R.fingertip_depth()
+    assert tips == pytest.approx(bottom + RT.TIP_CLEARANCE) and g.width == pytest.approx(0.04)
+    np.testing.assert_allclose(g.pos[:2], t.init[:2], atol=1e-9)
+    front = RT.grasp_at(t, m, t.init, 0, T0[:3, :3], 0.08)  # the option: the task's front
+    np.testing.assert_allclose(front.normal, t.front, atol=1e-9)
+    assert 0.03 < R.fingertip_depth() < 0.05
+
+
 def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
     t, m = drawer_model
     ix = R.robot_index(m)
@@ -354,6 +377,21 @@ def test_unreachable_targets_fail_the_replay():
     assert r.task_success and r.unreachable == len(p.ik.failures) > 0 and not r.success
     with pytest.raises(ValueError, match="slowdown"):
         RT.RetargetConfig(slowdown=0)
+
+
+def test_only_unreachable_targets_before_the_success_fail_the_replay(expert_trajs):
+    """Like a collision, an unreachable target after the latched success does not count; one
+    before it fails the replay."""
+    p = RT.retarget(expert_trajs["pull_drawer"])
+    r = replay(p)
+    assert r.success and r.band_time is not None
+    k = int(round(r.band_time / p.dt)) - 1  # the step at which the object entered its band
+    late = dataclasses.replace(p.ik, failures=[IK.UnreachableTarget(k + 5, 0.1, 0.0)])
+    r_late = replay(dataclasses.replace(p, ik=late))
+    assert r_late.success and r_late.unreachable == 0
+    early = dataclasses.replace(p.ik, failures=[IK.UnreachableTarget(k - 5, 0.1, 0.0)])
+    r_early = replay(dataclasses.replace(p, ik=early))
+    assert not r_early.success and r_early.task_success and r_early.unreachable == 1
 
 
 def test_retarget_modules_do_not_import_the_training_api():

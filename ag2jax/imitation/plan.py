@@ -82,6 +82,7 @@ class PlanConfig:
     def retarget_config(self) -> RT.RetargetConfig:
         return RT.RetargetConfig(
             time_scale=1,
+            free_from_above=False,  # the front-face grasp with depth (module docstring)
             lead_steps=self.lead_steps,
             pre_steps=self.pre_steps,
             approach_steps=self.approach_steps,

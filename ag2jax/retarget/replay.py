@@ -11,9 +11,10 @@ closure (``grasp_weld``, hand <-> object, relative pose = the one at closure, so
 moves nothing), only if the grasp site is within ``weld_tolerance`` of its grasp target.
 
 Scoring, as the paper counts a robot success: the task's success predicate, latched, reached
-within the plan's ``time_limit``; and a replay fails when any IK target was unreachable
-(beyond the IK bound) or when the arm touched the scene anywhere but the object body (a
-collision) before the success.
+within the plan's ``time_limit``; and a replay fails when an IK target was unreachable
+(beyond the IK bound) or the arm touched the scene anywhere but the object body (a
+collision) before the success (what follows a latched success does not count; without a
+success every unreachable target is reported).
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class ReplayResult:
     success: bool  # task_success, no unreachable target, no collision before the success
     task_success: bool  # the object reached the success band within the time limit
     collision: str | None  # the first robot-scene contact: "robot geom ~ scene geom @ step"
-    unreachable: int  # IK targets beyond the bound
+    unreachable: int  # IK targets beyond the bound up to the success (all, without one)
     grasped: bool  # grasp site within tolerance at closure (weld engaged if 'weld')
     grasp_error: float  # m, grasp site - grasp target at closure
     band_time: float | None  # s: when the object first entered the success band (any time)
@@ -88,7 +89,7 @@ def replay(
     joints = p.joints
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
-    success, grasped, gerr, band_time = False, False, float("nan"), None
+    success, grasped, gerr, band_time, success_step = False, False, float("nan"), None, N
     robot, static = _geom_roles(m)
     collision = None
     for i in range(N):
@@ -114,11 +115,13 @@ def replay(
         in_band = bool(task.success(x))
         if in_band and band_time is None:
             band_time = (i + 1) * p.dt
-        success = success or (in_band and (i + 1) * p.dt <= p.time_limit + 1e-9)
+        if not success and in_band and (i + 1) * p.dt <= p.time_limit + 1e-9:
+            success, success_step = True, i
         if on_frame is not None and every and i % every == 0:
             on_frame(d)
     d.eq_active[ix.weld] = 0
-    unreachable = len(p.ik.failures)
+    # as for collisions, only what came before the (latched) success counts
+    unreachable = sum(f.step <= success_step for f in p.ik.failures)
     return ReplayResult(
         success and collision is None and unreachable == 0,
         success,

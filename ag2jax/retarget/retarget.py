@@ -47,6 +47,9 @@ from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import compile_task
 
+UP = np.array([0.0, 0.0, 1.0])
+TIP_CLEARANCE = 0.02  # m: the servos overshoot the end of the approach by up to 1.4 cm
+
 # Segment labels per robot step.
 LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
 
@@ -72,6 +75,7 @@ class RetargetConfig:
     # The solved joint path is retimed so no joint target moves faster than the Panda's joint
     # speed limits (`retime_plan`); False (a labelled option) keeps the proxy's timing.
     retime: bool = True
+    free_from_above: bool = True  # free bodies grasped from above at their centre (grasp_at)
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):
@@ -169,8 +173,13 @@ def grasp_at(
     attach_idx: int,
     ref_rot: np.ndarray,
     pregrasp: float,
+    from_above: bool = False,
 ) -> ParallelGrasp:
-    """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``."""
+    """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``, facing
+    ``task.front``. ``from_above`` (a free body on a table, where a horizontal approach puts
+    a finger or the palm into the table): approached straight down at the handle box's
+    centre c raised by max(0, t + TIP_CLEARANCE - e), with t = `panda.fingertip_depth` and
+    e the box's extent below c, so the fingertips stay TIP_CLEARANCE above its bottom."""
     _, tm = compile_task(task)
     if not 0 <= attach_idx < len(tm.attach_local):
         raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
@@ -179,8 +188,11 @@ def grasp_at(
     _set_object(m, d, task, np.atleast_1d(object_qpos))
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
-    front = np.asarray(task.front)
-    _, rot, half = handle_box(m, d, task.attach[0].geom, front)
+    front = UP if from_above else np.asarray(task.front)
+    centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
+    if from_above:
+        below = float(np.abs(rot.T @ UP) @ half)
+        c = centre + UP * max(0.0, R.fingertip_depth() + TIP_CLEARANCE - below)
     return parallel_grasp(
         c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
     )
@@ -196,7 +208,10 @@ def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
 
 @functools.lru_cache(maxsize=16)
 def reachable_placements(
-    task: TaskConfig | str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
+    task: TaskConfig | str,
+    cfg: PlacementConfig = PlacementConfig(),
+    pregrasp: float = 0.08,
+    from_above: bool = False,
 ) -> tuple[R.RobotPlacement, ...]:
     """The candidate placements, in order, whose key grasp poses (pre-grasp, grasp at the
     init and at the goal state) are reachable by IK; ValueError when none is."""
@@ -210,8 +225,8 @@ def reachable_placements(
             continue
         m = scene_model(task, pl)
         q0, T0 = _ready_hand(m, task)
-        g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp)
-        g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp)
+        g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
+        g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
         keys = _interp(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
         keys += _interp(keys[-1], pose(g1.rot, g1.pos), 10)
         res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
@@ -226,11 +241,20 @@ def reachable_placements(
     return tuple(ok)
 
 
+def from_above(task: TaskConfig, cfg: RetargetConfig) -> bool:
+    """Whether ``grasp_at`` grasps ``task``'s object from above (a free body, unless the
+    config says otherwise)."""
+    return cfg.free_from_above and task.kind == "free"
+
+
 def choose_placement(
-    task: TaskConfig | str, cfg: PlacementConfig = PlacementConfig(), pregrasp: float = 0.08
+    task: TaskConfig | str,
+    cfg: PlacementConfig = PlacementConfig(),
+    pregrasp: float = 0.08,
+    from_above: bool = False,
 ) -> R.RobotPlacement:
     """The first candidate placement whose key grasp poses are reachable by IK."""
-    return reachable_placements(task, cfg, pregrasp)[0]
+    return reachable_placements(task, cfg, pregrasp, from_above)[0]
 
 
 def plan(
@@ -250,11 +274,12 @@ def plan(
         raise ValueError(
             f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): nothing to retarget"
         )
-    placement = placement or choose_placement(task, pregrasp=cfg.pregrasp)
+    above = from_above(task, cfg)
+    placement = placement or choose_placement(task, pregrasp=cfg.pregrasp, from_above=above)
     m = scene_model(task, placement)
     _, T_ready = _ready_hand(m, task)
-    g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp)
-    g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp)
+    g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp, above)
+    g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp, above)
     targets: list[np.ndarray] = []
     seg: list[int] = []
     width: list[float] = []
@@ -314,7 +339,7 @@ def retarget(
     is kept (``strict``: IKError then)."""
     task = task or as_task(traj.task)
     best = None
-    for pl in reachable_placements(task, pregrasp=cfg.pregrasp):
+    for pl in reachable_placements(task, pregrasp=cfg.pregrasp, from_above=from_above(task, cfg)):
         p = solve(plan(traj, cfg, pl, task), cfg.ik)
         if best is None or len(p.ik.failures) < len(best.ik.failures):
             best = p
