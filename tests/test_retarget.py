@@ -194,6 +194,20 @@ def expert_trajs():
     }
 
 
+@pytest.fixture(scope="module")
+def retargeted(expert_trajs):
+    """name -> (the default retarget of the expert, its friction replay), made once."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            p = RT.retarget(expert_trajs[name])
+            cache[name] = (p, replay(p))
+        return cache[name]
+
+    return get
+
+
 def test_cpu_replay_trajectory_is_the_mjx_recording(expert_trajs):
     """open_door's trajectory above comes from the MuJoCo-C replay; on pull_drawer the replay's
     trajectory is the MJX env's recording: the same rows, attach step and index, success."""
@@ -214,18 +228,17 @@ def test_cpu_replay_trajectory_is_the_mjx_recording(expert_trajs):
 
 
 @pytest.mark.parametrize("name", ["pull_drawer", "open_door"])
-def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, name):
+def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, retargeted, name):
     """The scripted expert's skill on the Panda, scored as the paper counts it: friction grasp
     (each finger presses with the Hand's rated 70 N, ``panda.GRIP_FORCE``; the kitchen model's
     6 N slipped here), the proxy's own time within the time limit, no arm-scene contact, no
     unreachable target. The labelled weld option succeeds too."""
     traj = expert_trajs[name]
     assert traj.proxy_success and traj.switch_step is not None
-    p = RT.retarget(traj)
+    p, r = retargeted(name)
     assert p.ik.ok, [str(f) for f in p.ik.failures]
     assert p.joints.shape == (len(p.targets), 9)
     assert len(p.targets) * p.dt <= p.time_limit  # the plan fits the scaled episode time
-    r = replay(p)
     assert r.grasped, f"{name}: grasp site {r.grasp_error:.3f} m from the grasp at closure"
     assert r.collision is None and r.unreachable == 0
     assert r.success and r.task_success, f"{name}: robot failed, object {r.object_state[-1]}"
@@ -258,12 +271,16 @@ def test_retarget_table_counts_per_task_and_reports_when_the_band_was_reached():
     def row(task, robot, band):
         r = dict.fromkeys(tables.RETARGET_FIELDS, 0)
         r.update(task=task, run="r", proxy_success=1, robot_success=robot, robot_success_weld=1)
-        return r | {"band_time_s": band, "time_limit_s": 5.0, "ik_seconds": 0.5}
+        return r | {"band_time_s": band, "time_limit_s": 5.0, "ik_seconds": 0.5, "error": ""}
 
     rows = [row("open_door", 1, 2.0), row("open_door", 0, 6.0), row("open_door", 0, None)]
-    md = tables.retarget_table([*rows, row("pull_drawer", 0, None)])
+    none = row("close_dishwasher", 0, None) | {"robot_success_weld": 0, "ik_seconds": 0}
+    none |= {"time_limit_s": None, "error": "no reachable base placement"}
+    md = tables.retarget_table([*rows, row("pull_drawer", 0, None), none])
     assert "| open_door | 3 | 3/3 | 1/3 | 3/3 | 0/3 | 0 | 4.00 (2/3 runs; 5.00) | 0.500 |" in md
     assert "| pull_drawer | 1 | 1/1 | 0/1 | 1/1 | 0/1 | 0 | never (0/1 runs; 5.00) |" in md
+    want = "| close_dishwasher | 1 | 1/1 | 0/1 | 0/1 | 0/1 | 0 | never (0/1 runs; -) | 0.000 |"
+    assert want + " no plan: no reachable base placement" in md
 
 
 def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):
@@ -379,11 +396,10 @@ def test_unreachable_targets_fail_the_replay():
         RT.RetargetConfig(slowdown=0)
 
 
-def test_only_unreachable_targets_before_the_success_fail_the_replay(expert_trajs):
+def test_only_unreachable_targets_before_the_success_fail_the_replay(retargeted):
     """Like a collision, an unreachable target after the latched success does not count; one
     before it fails the replay."""
-    p = RT.retarget(expert_trajs["pull_drawer"])
-    r = replay(p)
+    p, r = retargeted("pull_drawer")
     assert r.success and r.band_time is not None
     k = int(round(r.band_time / p.dt)) - 1  # the step at which the object entered its band
     late = dataclasses.replace(p.ik, failures=[IK.UnreachableTarget(k + 5, 0.1, 0.0)])

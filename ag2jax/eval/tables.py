@@ -43,6 +43,7 @@ RETARGET_FIELDS = (
     "max_rot_residual_rad",
     "band_time_s",  # friction replay: first entry into the success band (None: never)
     "time_limit_s",
+    "error",  # why no robot plan exists (no reachable base placement, no grasp that fits)
 )
 
 
@@ -281,7 +282,12 @@ def retarget_row(traj: Any, run: str) -> dict[str, Any]:
     from ag2jax.retarget.replay import replay
     from ag2jax.retarget.retarget import retarget
 
-    p = retarget(traj)
+    try:
+        p = retarget(traj)
+    except ValueError as e:  # no reachable base placement or no feasible grasp: a failure
+        row = dict.fromkeys(RETARGET_FIELDS, 0)
+        row.update(task=traj.task, run=run, proxy_success=int(traj.proxy_success))
+        return row | {"band_time_s": None, "time_limit_s": None, "error": str(e)}
     fric, weld = replay(p), replay(p, grasp_mode="weld")
     return {
         "task": traj.task,
@@ -297,6 +303,7 @@ def retarget_row(traj: Any, run: str) -> dict[str, Any]:
         "max_rot_residual_rad": round(float(p.ik.rot_residual.max()), 4),
         "band_time_s": None if fric.band_time is None else round(fric.band_time, 3),
         "time_limit_s": round(p.time_limit, 3),
+        "error": "",
     }
 
 
@@ -310,18 +317,20 @@ def retarget_table(rows: Sequence[Mapping[str, Any]]) -> str:
         "limit) | IK time / trajectory (s) |",
         "|---" * 9 + "|",
     ]
-    summed = [k for k in RETARGET_FIELDS[2:] if k not in ("band_time_s", "time_limit_s")]
+    summed = [k for k in RETARGET_FIELDS[2:] if k not in ("band_time_s", "time_limit_s", "error")]
     for t in dict.fromkeys(r["task"] for r in rows):
         rs = [r for r in rows if r["task"] == t]
         n = len(rs)
         total = {k: sum(r[k] for r in rs) for k in summed}
         times = [r["band_time_s"] for r in rs if r.get("band_time_s") is not None]
         when = f"{statistics.median(times):.2f}" if times else "never"
-        limit = max(r["time_limit_s"] for r in rs)
+        limit = max((r["time_limit_s"] for r in rs if r["time_limit_s"]), default=None)
+        errors = sorted({r["error"] for r in rs if r.get("error")})
         lines.append(
             f"| {t} | {n} | {total['proxy_success']}/{n} | {total['robot_success']}/{n} | "
             f"{total['robot_success_weld']}/{n} | {total['collisions']}/{n} | "
-            f"{total['unreachable']} | {when} ({len(times)}/{n} runs; {limit:.2f}) | "
-            f"{total['ik_seconds'] / n:.3f} |"
+            f"{total['unreachable']} | {when} ({len(times)}/{n} runs; "
+            f"{'-' if limit is None else f'{limit:.2f}'}) | {total['ik_seconds'] / n:.3f} |"
+            + "".join(f" no plan: {e}" for e in errors)
         )
     return "\n".join(lines)
