@@ -58,9 +58,9 @@ human-venv: $(HUMAN_STAMP)
 # its hands and selfie-segmentation solutions import only the packages named here (0.4 GB).
 $(HUMAN_STAMP): pyproject.toml
 	$(PYTHON) -m venv $(HUMAN_VENV)
-	$(HUMAN_VENV)/bin/pip install -q --no-deps 'mediapipe==0.10.21'
 	$(HUMAN_VENV)/bin/pip install -q 'numpy<2' 'protobuf<5' absl-py attrs flatbuffers matplotlib \
 	  'opencv-python-headless<4.12'
+	$(HUMAN_VENV)/bin/pip install -q --no-deps 'mediapipe==0.10.21'
 	$(HUMAN_VENV)/bin/pip install -q --no-deps -e .
 	touch $(HUMAN_STAMP)
 
