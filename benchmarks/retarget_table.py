@@ -18,7 +18,7 @@ import pathlib
 import sys
 import time
 
-from ag2jax.eval import bench, tables
+from ag2jax.eval import bench, robot_table
 
 QUICK_TASKS = ("open_door", "pull_drawer")  # one drawer, one hinged door: both grasp paths
 
@@ -38,14 +38,17 @@ def main(argv: list[str] | None = None) -> int:
     if a.quick:
         trajs = [(expert_trajectory(t), "scripted-expert") for t in sorted(want or QUICK_TASKS)]
     else:
-        trajs = tables.proxy_trajectories(a.runs, want)
-    rows = [tables.retarget_row(traj, run) for traj, run in trajs]
-    md = tables.retarget_table(rows) + (
+        trajs = robot_table.proxy_trajectories(a.runs, want)
+    rows = [robot_table.retarget_row(traj, run) for traj, run in trajs]
+    md = robot_table.retarget_table(rows) + (
         f"\n\nSource: {'scripted expert (--quick)' if a.quick else a.runs}; "
         f"total {time.time() - t0:.1f} s on CPU."
     )
     bench.write_table(
-        pathlib.Path(a.out) / "retarget_table", rows, fields=tables.RETARGET_FIELDS, markdown=md
+        pathlib.Path(a.out) / "retarget_table",
+        rows,
+        fields=robot_table.RETARGET_FIELDS,
+        markdown=md,
     )
     print(md)
     return 0

@@ -13,6 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from ag2jax import envs, tasks
 from ag2jax.retarget import grasp as G
+from ag2jax.retarget import hand as H
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
 from ag2jax.retarget.replay import replay
@@ -128,7 +129,7 @@ def test_round_bar_is_grasped_across_its_diameter(kind):
 
 def test_free_body_is_grasped_from_above_with_the_fingertips_clear_of_the_table():
     """pick_up_cube: the default grasps a free body from above at its centre, raised so the
-    fingertips (``panda.fingertip_depth`` beyond the grasp site) end TIP_CLEARANCE above the
+    fingertips (``hand.fingertip_depth`` beyond the grasp site) end TIP_CLEARANCE above the
     cube's bottom, i.e. above the table; the imitation plan's option keeps the front face."""
     t = tasks.get("pick_up_cube")
     assert RT.from_above(t, RT.RetargetConfig()) and not RT.from_above(
@@ -141,12 +142,12 @@ def test_free_body_is_grasped_from_above_with_the_fingertips_clear_of_the_table(
     np.testing.assert_allclose(g.normal, [0, 0, 1], atol=1e-9)
     np.testing.assert_allclose(g.rot[:, 2], [0, 0, -1], atol=1e-9)  # approach straight down
     bottom = t.init[2] - 0.02  # the 4 cm cube rests on the table
-    tips = g.pos[2] - R.fingertip_depth()
-    assert tips == pytest.approx(bottom + RT.TIP_CLEARANCE) and g.width == pytest.approx(0.04)
+    tips = g.pos[2] - H.fingertip_depth()
+    assert tips == pytest.approx(bottom + H.TIP_CLEARANCE) and g.width == pytest.approx(0.04)
     np.testing.assert_allclose(g.pos[:2], t.init[:2], atol=1e-9)
     front = RT.grasp_at(t, m, t.init, 0, T0[:3, :3], 0.08)  # the option: the task's front
     np.testing.assert_allclose(front.normal, t.front, atol=1e-9)
-    assert 0.03 < R.fingertip_depth() < 0.05
+    assert 0.03 < H.fingertip_depth() < 0.05
 
 
 def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
@@ -266,17 +267,17 @@ def test_retimed_plan_keeps_the_path_within_the_joint_speed_limits(expert_trajs)
 
 
 def test_retarget_table_counts_per_task_and_reports_when_the_band_was_reached():
-    from ag2jax.eval import tables
+    from ag2jax.eval import robot_table
 
     def row(task, robot, band):
-        r = dict.fromkeys(tables.RETARGET_FIELDS, 0)
+        r = dict.fromkeys(robot_table.RETARGET_FIELDS, 0)
         r.update(task=task, run="r", proxy_success=1, robot_success=robot, robot_success_weld=1)
         return r | {"band_time_s": band, "time_limit_s": 5.0, "ik_seconds": 0.5, "error": ""}
 
     rows = [row("open_door", 1, 2.0), row("open_door", 0, 6.0), row("open_door", 0, None)]
     none = row("close_dishwasher", 0, None) | {"robot_success_weld": 0, "ik_seconds": 0}
     none |= {"time_limit_s": None, "error": "no reachable base placement"}
-    md = tables.retarget_table([*rows, row("pull_drawer", 0, None), none])
+    md = robot_table.retarget_table([*rows, row("pull_drawer", 0, None), none])
     assert "| open_door | 3 | 3/3 | 1/3 | 3/3 | 0/3 | 0 | 4.00 (2/3 runs; 5.00) | 0.500 |" in md
     assert "| pull_drawer | 1 | 1/1 | 0/1 | 1/1 | 0/1 | 0 | never (0/1 runs; 5.00) |" in md
     want = "| close_dishwasher | 1 | 1/1 | 0/1 | 0/1 | 0/1 | 0 | never (0/1 runs; -) | 0.000 |"

@@ -1,8 +1,10 @@
 """Retargeting proxy skills to a Franka Panda (paper: "Robot-Specific Action Retargeting").
 
 trajectory  ProxyTrajectory, record_proxy_trajectory, trajectory_from_states (-> npz)
-grasp       parallel grasp from the handle box (approach, closing axis, width, pre-grasp)
+grasp       parallel grasp from the handle box or round bar (approach, closing axis, width)
+hand        the grasp at an object state (from the front, or from above for free bodies)
 ik          FrankaIK (mink FrameTask + PostureTask, limits, DAQP), UnreachableTarget
+retime      a joint path retimed to the joint speed limits (retime_plan)
 retarget    plan (6D grasp-site targets) + solve (joint trajectory) = retarget; base placement
 replay      MuJoCo replay with position servos, weld at closure, latched success
 run         run_retarget(RUN_DIR): retarget + replay + render, files in RUN_DIR/retarget/

@@ -23,6 +23,7 @@ import time
 import mink
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from ag2jax.retarget.grasp import rotation_angle
 
@@ -183,3 +184,19 @@ def pose(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = rot, pos
     return T
+
+
+def interp_poses(T0: np.ndarray, T1: np.ndarray, n: int) -> list[np.ndarray]:
+    """n poses from T0 (excluded) to T1 (included): lerp positions, slerp rotations."""
+    sl = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))
+    return [
+        pose(sl(a).as_matrix(), (1 - a) * T0[:3, 3] + a * T1[:3, 3])
+        for a in np.linspace(0, 1, n + 1)[1:]
+    ]
+
+
+def upsample_poses(Ts: list[np.ndarray], k: int) -> list[np.ndarray]:
+    out = [Ts[0]]
+    for a, b in zip(Ts[:-1], Ts[1:]):
+        out += interp_poses(a, b, k)
+    return out

@@ -35,20 +35,25 @@ import functools
 
 import mujoco
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
-from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
-from ag2jax.retarget.ik import FrankaIK, IKConfig, IKError, IKResult, pose
-from ag2jax.retarget.retime import retiming
+from ag2jax.retarget.grasp import ParallelGrasp
+from ag2jax.retarget.hand import grasp_at
+from ag2jax.retarget.ik import (
+    FrankaIK,
+    IKConfig,
+    IKError,
+    IKResult,
+    interp_poses,
+    pose,
+    upsample_poses,
+)
+from ag2jax.retarget.retime import retime_plan
 from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
-from ag2jax.tasks.model import compile_task
-
-UP = np.array([0.0, 0.0, 1.0])
-TIP_CLEARANCE = 0.02  # m: the servos overshoot the end of the approach by up to 1.4 cm
 
 # Segment labels per robot step.
 LEAD, EXPLORE, PRE, APPROACH, CLOSE, INTERACT, HOLD = range(7)
@@ -138,64 +143,9 @@ def scene_model(task: TaskConfig | str, placement: R.RobotPlacement) -> mujoco.M
     return R.robot_scene_spec(task, placement, visual_meshes=False, arm_collides=True).compile()
 
 
-def _interp(T0: np.ndarray, T1: np.ndarray, n: int) -> list[np.ndarray]:
-    """n poses from T0 (excluded) to T1 (included): lerp positions, slerp rotations."""
-    sl = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))
-    return [
-        pose(sl(a).as_matrix(), (1 - a) * T0[:3, 3] + a * T1[:3, 3])
-        for a in np.linspace(0, 1, n + 1)[1:]
-    ]
-
-
-def _upsample(Ts: list[np.ndarray], k: int) -> list[np.ndarray]:
-    out = [Ts[0]]
-    for a, b in zip(Ts[:-1], Ts[1:]):
-        out += _interp(a, b, k)
-    return out
-
-
 def _object_pose(traj: ProxyTrajectory, t: int) -> np.ndarray:
     q = traj.object_quat[t]
     return pose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), traj.object_pos[t])
-
-
-def _set_object(m, d, task: TaskConfig, x) -> None:
-    jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
-    a = m.jnt_qposadr[jnt]
-    d.qpos[a : a + len(x)] = x
-    mujoco.mj_kinematics(m, d)
-
-
-def grasp_at(
-    task: TaskConfig,
-    m: mujoco.MjModel,
-    object_qpos: np.ndarray | tuple[float, ...],
-    attach_idx: int,
-    ref_rot: np.ndarray,
-    pregrasp: float,
-    from_above: bool = False,
-) -> ParallelGrasp:
-    """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``, facing
-    ``task.front``. ``from_above`` (a free body on a table, where a horizontal approach puts
-    a finger or the palm into the table): approached straight down at the handle box's
-    centre c raised by max(0, t + TIP_CLEARANCE - e), with t = `panda.fingertip_depth` and
-    e the box's extent below c, so the fingertips stay TIP_CLEARANCE above its bottom."""
-    _, tm = compile_task(task)
-    if not 0 <= attach_idx < len(tm.attach_local):
-        raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
-    d = mujoco.MjData(m)
-    d.qpos[:] = R.ready_qpos(m, task)
-    _set_object(m, d, task, np.atleast_1d(object_qpos))
-    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
-    c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
-    front = UP if from_above else np.asarray(task.front)
-    centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
-    if from_above:
-        below = float(np.abs(rot.T @ UP) @ half)
-        c = centre + UP * max(0.0, R.fingertip_depth() + TIP_CLEARANCE - below)
-    return parallel_grasp(
-        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
-    )
 
 
 def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
@@ -227,8 +177,8 @@ def reachable_placements(
         q0, T0 = _ready_hand(m, task)
         g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
         g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
-        keys = _interp(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
-        keys += _interp(keys[-1], pose(g1.rot, g1.pos), 10)
+        keys = interp_poses(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
+        keys += interp_poses(keys[-1], pose(g1.rot, g1.pos), 10)
         res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
         if res.ok:
             ok.append(pl)
@@ -291,17 +241,17 @@ def plan(
 
     wmax = R.GRIPPER_MAX_WIDTH
     explore = [pose(g.rot, traj.proxy_pos[t] + cfg.pregrasp * g.normal) for t in range(k)]
-    add(_interp(T_ready, explore[0], cfg.lead_steps), LEAD, wmax)
-    add(_upsample(explore, cfg.time_scale), EXPLORE, wmax)
+    add(interp_poses(T_ready, explore[0], cfg.lead_steps), LEAD, wmax)
+    add(upsample_poses(explore, cfg.time_scale), EXPLORE, wmax)
     T_pre, T_g = pose(g.rot, g.pregrasp_pos), pose(g.rot, g.pos)
-    add(_interp(targets[-1], T_pre, cfg.pre_steps) + [T_pre] * cfg.settle_steps, PRE, wmax)
-    add(_interp(T_pre, T_g, cfg.approach_steps) + [T_g] * cfg.settle_steps, APPROACH, wmax)
+    add(interp_poses(targets[-1], T_pre, cfg.pre_steps) + [T_pre] * cfg.settle_steps, PRE, wmax)
+    add(interp_poses(T_pre, T_g, cfg.approach_steps) + [T_g] * cfg.settle_steps, APPROACH, wmax)
     closed = max(g.width - cfg.squeeze, 0.0)
     add([T_g] * cfg.close_steps, CLOSE, np.linspace(wmax, closed, cfg.close_steps))
     weld_step = len(targets) - 1
     Tk_inv = np.linalg.inv(_object_pose(traj, k))
     inter = [_object_pose(traj, t) @ Tk_inv @ T_g for t in range(k, len(traj.proxy_pos))]
-    add(_upsample(inter, cfg.time_scale)[1:], INTERACT, closed)
+    add(upsample_poses(inter, cfg.time_scale)[1:], INTERACT, closed)
     add([targets[-1]] * cfg.hold_steps, HOLD, closed)
     return RobotPlan(
         task,
@@ -348,33 +298,3 @@ def retarget(
     if strict and best.ik.failures:
         raise IKError(best.ik.failures)
     return retime_plan(best) if cfg.retime else best
-
-
-def retime_plan(p: RobotPlan) -> RobotPlan:
-    """The solved plan retimed (`ag2jax.retarget.retime`) so that no arm joint target moves
-    faster than the Panda's joint speed limits, s_j = ``R.JOINT_SPEED``_j * dt per robot step:
-    targets, gripper widths and joints interpolated, labels and IK residuals of the later
-    step, the closure step and unreachable targets re-indexed. The time limit is unchanged,
-    so a retimed path that outlasts it can still fail on time."""
-    if p.ik is None:
-        raise ValueError("retime_plan needs a solved plan (call solve first)")
-    ix = R.robot_index(scene_model(p.task, p.placement))
-    r = retiming(p.ik.q[:, ix.arm_qadr], R.JOINT_SPEED * p.dt)
-    targets = r.take(p.targets).copy()
-    targets[:, :3, 3] = r.lerp(p.targets[:, :3, 3])
-    ik = dataclasses.replace(
-        p.ik,
-        q=r.lerp(p.ik.q),
-        pos_residual=r.take(p.ik.pos_residual),
-        rot_residual=r.take(p.ik.rot_residual),
-        iterations=r.take(p.ik.iterations),
-        failures=[dataclasses.replace(f, step=int(r.index[f.step])) for f in p.ik.failures],
-    )
-    return dataclasses.replace(
-        p,
-        targets=targets,
-        gripper=r.lerp(p.gripper),
-        segment=r.take(p.segment),
-        weld_step=int(r.index[p.weld_step]),
-        ik=ik,
-    )

@@ -13,8 +13,14 @@ takes the label of the later step (`take`).
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from ag2jax.scenes import panda as R
+
+if TYPE_CHECKING:
+    from ag2jax.retarget.retarget import RobotPlan
 
 
 @dataclasses.dataclass(frozen=True)
@@ -51,3 +57,32 @@ def retiming(q: np.ndarray, max_step: float | np.ndarray) -> Retiming:
     i = np.arange(len(hi)) - (index - n + 1)[hi] + 1  # 1 .. n_k within group k
     alpha = np.where(hi == 0, 0.0, i / n[hi])
     return Retiming(np.maximum(hi - 1, 0), hi, alpha, index)
+
+
+def retime_plan(p: RobotPlan) -> RobotPlan:
+    """The solved plan retimed (`ag2jax.retarget.retime`) so that no arm joint target moves
+    faster than the Panda's joint speed limits, s_j = ``R.JOINT_SPEED``_j * dt per robot step:
+    targets, gripper widths and joints interpolated, labels and IK residuals of the later
+    step, the closure step and unreachable targets re-indexed. The time limit is unchanged,
+    so a retimed path that outlasts it can still fail on time."""
+    if p.ik is None:
+        raise ValueError("retime_plan needs a solved plan (call solve first)")
+    r = retiming(p.joints[:, :7], R.JOINT_SPEED * p.dt)
+    targets = r.take(p.targets).copy()
+    targets[:, :3, 3] = r.lerp(p.targets[:, :3, 3])
+    ik = dataclasses.replace(
+        p.ik,
+        q=r.lerp(p.ik.q),
+        pos_residual=r.take(p.ik.pos_residual),
+        rot_residual=r.take(p.ik.rot_residual),
+        iterations=r.take(p.ik.iterations),
+        failures=[dataclasses.replace(f, step=int(r.index[f.step])) for f in p.ik.failures],
+    )
+    return dataclasses.replace(
+        p,
+        targets=targets,
+        gripper=r.lerp(p.gripper),
+        segment=r.take(p.segment),
+        weld_step=int(r.index[p.weld_step]),
+        ik=ik,
+    )

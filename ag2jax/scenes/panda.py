@@ -27,7 +27,6 @@ y = finger closing axis, x = y cross z.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import os
 
 import mujoco
@@ -188,33 +187,6 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
         size=[0.01, 0, 0],
     )
     return spec
-
-
-@functools.lru_cache(maxsize=1)
-def fingertip_depth() -> float:
-    """How far (m) the finger colliders reach beyond the grasp site along its approach axis
-    (z), at the ready pose: max over finger geoms of (centre - site) . z + the geom's extent
-    along z."""
-    m = franka_spec(0.002, visual_meshes=False).compile()
-    d = mujoco.MjData(m)
-    d.qpos[: len(READY_Q)] = READY_Q
-    mujoco.mj_kinematics(m, d)
-    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp")
-    z, p = d.site_xmat[sid].reshape(3, 3)[:, 2], d.site_xpos[sid]
-    tips = []
-    for g in range(m.ngeom):
-        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
-        if "finger" not in body or m.geom_contype[g] == 0:
-            continue
-        rot, size = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-            ext = float(np.abs(rot.T @ z) @ size)
-        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            ext = abs(float(rot[:, 2] @ z)) * size[1] + size[0]
-        else:
-            raise ValueError(f"finger geom {g}: unexpected type {m.geom_type[g]}")
-        tips.append(float((d.geom_xpos[g] - p) @ z) + ext)
-    return max(tips)
 
 
 def placement_for(task: TaskConfig, reach: float = 0.55, drop: float = 0.4) -> RobotPlacement:

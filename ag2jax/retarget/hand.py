@@ -1,0 +1,83 @@
+"""Where the Panda's hand grasps a task's handle: the grasp at an object state, and how far
+its fingers reach beyond the grasp site (`ag2jax.retarget.grasp` has the geometry)."""
+
+from __future__ import annotations
+
+import functools
+
+import mujoco
+import numpy as np
+
+from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
+from ag2jax.scenes import panda as R
+from ag2jax.tasks.config import TaskConfig
+from ag2jax.tasks.model import compile_task
+
+UP = np.array([0.0, 0.0, 1.0])
+TIP_CLEARANCE = 0.02  # m: the servos overshoot the end of the approach by up to 1.4 cm
+
+
+@functools.lru_cache(maxsize=1)
+def fingertip_depth() -> float:
+    """How far (m) the Panda's finger colliders reach beyond the grasp site along its approach axis
+    (z), at the ready pose: max over finger geoms of (centre - site) . z + the geom's extent
+    along z."""
+    m = R.franka_spec(0.002, visual_meshes=False).compile()
+    d = mujoco.MjData(m)
+    d.qpos[: len(R.READY_Q)] = R.READY_Q
+    mujoco.mj_kinematics(m, d)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "grasp")
+    z, p = d.site_xmat[sid].reshape(3, 3)[:, 2], d.site_xpos[sid]
+    tips = []
+    for g in range(m.ngeom):
+        body = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g])
+        if "finger" not in body or m.geom_contype[g] == 0:
+            continue
+        rot, size = d.geom_xmat[g].reshape(3, 3), m.geom_size[g]
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+            ext = float(np.abs(rot.T @ z) @ size)
+        elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            ext = abs(float(rot[:, 2] @ z)) * size[1] + size[0]
+        else:
+            raise ValueError(f"finger geom {g}: unexpected type {m.geom_type[g]}")
+        tips.append(float((d.geom_xpos[g] - p) @ z) + ext)
+    return max(tips)
+
+
+def _set_object(m, d, task: TaskConfig, x) -> None:
+    jnt = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
+    a = m.jnt_qposadr[jnt]
+    d.qpos[a : a + len(x)] = x
+    mujoco.mj_kinematics(m, d)
+
+
+def grasp_at(
+    task: TaskConfig,
+    m: mujoco.MjModel,
+    object_qpos: np.ndarray | tuple[float, ...],
+    attach_idx: int,
+    ref_rot: np.ndarray,
+    pregrasp: float,
+    from_above: bool = False,
+) -> ParallelGrasp:
+    """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``, facing
+    ``task.front``. ``from_above`` (a free body on a table, where a horizontal approach puts
+    a finger or the palm into the table): approached straight down at the handle box's
+    centre c raised by max(0, t + TIP_CLEARANCE - e), with t = `hand.fingertip_depth` and
+    e the box's extent below c, so the fingertips stay TIP_CLEARANCE above its bottom."""
+    _, tm = compile_task(task)
+    if not 0 <= attach_idx < len(tm.attach_local):
+        raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, task)
+    _set_object(m, d, task, np.atleast_1d(object_qpos))
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, task.object_body)
+    c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
+    front = UP if from_above else np.asarray(task.front)
+    centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
+    if from_above:
+        below = float(np.abs(rot.T @ UP) @ half)
+        c = centre + UP * max(0.0, fingertip_depth() + TIP_CLEARANCE - below)
+    return parallel_grasp(
+        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
+    )
