@@ -4,12 +4,14 @@
     python benchmarks/retarget_table.py --quick       # scripted expert, pull_drawer + open_door
 
 For each proxy trajectory (a training run's deterministic evaluation episode, 3 seeds x 3
-cameras per task in the paper's protocol) the skill is retargeted to the Panda with mink,
-replayed and scored (`ag2jax.eval.tables`). Columns: proxy successes, robot successes with the
-friction grasp within the time limit (the default; an arm-scene collision or an unreachable IK
-target is a failure), with the labelled weld-at-closure option, replays where the arm hit the
-scene, unreachable IK targets and IK wall time per trajectory. Writes
-``retarget_table.{md,csv,json}`` to --out.
+cameras per task in the paper's protocol; ``--quick --tasks A,B``: the scripted expert of
+those tasks) the skill is retargeted to the Panda with mink, replayed and scored
+(`ag2jax.eval.robot_table`). Columns: proxy successes, robot successes with the friction grasp
+within the time limit (the default; an arm-scene collision or an unreachable IK target before
+the success is a failure), with the labelled weld-at-closure option, replays where the arm hit
+the scene, unreachable IK targets, when the object entered its band (median over the runs
+that got there, and the limit), IK wall time per trajectory, and the reason when a trajectory
+has no robot plan. Writes ``retarget_table.{md,csv,json}`` to --out.
 """
 
 from __future__ import annotations
