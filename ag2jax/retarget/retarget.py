@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+from collections.abc import Iterator
 
 import mujoco
 import numpy as np
@@ -156,39 +157,48 @@ def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
     return d.qpos.copy(), pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=64)
+def _key_poses_reachable(
+    task: TaskConfig, reach: float, drop: float, pregrasp: float, from_above: bool
+) -> tuple[R.RobotPlacement | None, int | str]:
+    """(the placement of candidate (reach, drop), or None, and why: the number of its
+    unreachable key poses, or why it has no base)."""
+    try:
+        pl = R.placement_for(task, reach=reach, drop=drop)
+    except ValueError as e:  # the base would be below the floor
+        return None, str(e)
+    m = scene_model(task, pl)
+    q0, T0 = _ready_hand(m, task)
+    g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
+    g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
+    keys = interp_poses(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
+    keys += interp_poses(keys[-1], pose(g1.rot, g1.pos), 10)
+    res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
+    return (pl if res.ok else None), len(res.failures)
+
+
 def reachable_placements(
     task: TaskConfig | str,
     cfg: PlacementConfig = PlacementConfig(),
     pregrasp: float = 0.08,
     from_above: bool = False,
-) -> tuple[R.RobotPlacement, ...]:
+) -> Iterator[R.RobotPlacement]:
     """The candidate placements, in order, whose key grasp poses (pre-grasp, grasp at the
-    init and at the goal state) are reachable by IK; ValueError when none is."""
+    init and at the goal state) are reachable by IK, checked as they are asked for;
+    ValueError once the candidates are exhausted without one."""
     task = as_task(task)
-    ok, tried = [], []
+    found, tried = False, []
     for reach, drop in cfg.candidates:
-        try:
-            pl = R.placement_for(task, reach=reach, drop=drop)
-        except ValueError as e:  # the base would be below the floor
-            tried.append((reach, drop, str(e)))
-            continue
-        m = scene_model(task, pl)
-        q0, T0 = _ready_hand(m, task)
-        g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
-        g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
-        keys = interp_poses(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
-        keys += interp_poses(keys[-1], pose(g1.rot, g1.pos), 10)
-        res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
-        if res.ok:
-            ok.append(pl)
-        tried.append((reach, drop, len(res.failures)))
-    if not ok:
+        pl, why = _key_poses_reachable(task, reach, drop, pregrasp, from_above)
+        tried.append((reach, drop, why))
+        if pl is not None:
+            found = True
+            yield pl
+    if not found:
         raise ValueError(
             f"task {task.name!r}: no reachable base placement among (reach, drop, "
             f"#unreachable) = {tried}"
         )
-    return tuple(ok)
 
 
 def from_above(task: TaskConfig, cfg: RetargetConfig) -> bool:
@@ -204,7 +214,7 @@ def choose_placement(
     from_above: bool = False,
 ) -> R.RobotPlacement:
     """The first candidate placement whose key grasp poses are reachable by IK."""
-    return reachable_placements(task, cfg, pregrasp, from_above)[0]
+    return next(reachable_placements(task, cfg, pregrasp, from_above))
 
 
 def plan(
