@@ -361,6 +361,43 @@ def test_franka_env_jits_on_cpu_with_two_envs():
     assert env.renderer().cfg.show_agent is False
 
 
+@pytest.mark.slow
+def test_franka_env_grasps_and_opens_the_drawer_with_joint_delta_actions(retargeted):
+    """The native-robot env ("w/o Act.Repr.") can do the task physically: the retargeted
+    scripted plan, fed as joint-delta actions (every third plan step = one env step) through
+    ``FrankaEnv``'s MJX step, closes the fingers on the handle (jaw at the handle's width, not
+    shut) and pulls the drawer into its band by friction. With the finger-base pads alone
+    (``finger_capsules=False``) the fingers close on nothing and the drawer stays shut."""
+    from ag2jax.envs.franka import FrankaEnv, FrankaEnvConfig
+
+    p, _ = retargeted("pull_drawer")
+    task = tasks.get("pull_drawer")
+    k = round(task.control_dt / p.dt)
+    q = p.joints[::k]
+
+    def drive(cfg):
+        env = FrankaEnv(task, cfg)
+        lo, hi, dmax = np.asarray(env._lo), np.asarray(env._hi), cfg.max_joint_delta
+        tgt, acts = np.asarray(R.READY_Q, np.float64), []
+        for qi in q[1:]:  # the env's own target update: u <- clip(u + dmax a)
+            a = np.clip((qi[:7] - tgt) / dmax, -1, 1)
+            tgt = np.clip(tgt + dmax * a, lo, hi)
+            acts.append([*a, 1 - (qi[7] + qi[8]) / (R.GRIPPER_MAX_WIDTH / 2)])
+        def body(s, a):
+            s = env.step(s, a)
+            return s, env._width(s.pipeline_state)
+
+        acts = jnp.asarray(np.clip(np.asarray(acts, np.float32), -1, 1))
+        s, width = jax.jit(lambda a: jax.lax.scan(body, env.reset(jax.random.PRNGKey(0)), a))(acts)
+        return s, np.asarray(width), env._handle_width
+
+    s, width, handle = drive(FrankaEnvConfig(placement=p.placement))
+    assert float(s.metrics["success"]) == 1.0, "the native robot did not open the drawer"
+    assert abs(width[-1] - handle) < 0.004, (width[-1], handle)  # closed on the handle
+    s, width, _ = drive(FrankaEnvConfig(placement=p.placement, finger_capsules=False))
+    assert float(s.metrics["success"]) == 0.0 and width[-1] < 0.005
+
+
 def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
     """A policy that never attaches (do-nothing, on the MuJoCo-C replay of the env step): the
     trajectory is saved, retargeting reports why not."""

@@ -11,8 +11,10 @@ reward and PPO run unchanged. One control step = ``substeps`` MJX steps. Actions
   u = clip(q + dq);
 - the last entry sets the gripper: each finger's target (1 - a) / 2 * 0.04 m (a = 1: closed).
 
-The robot is in ``AGENT_GROUP`` (hidden in reward renders). Contacts: only the two finger
-pad boxes and the hand primitives against the ``handle`` (grasp by friction; no weld).
+The robot is in ``AGENT_GROUP`` (hidden in reward renders). Contacts: only the fingers'
+primitives (capsules and the base pad boxes) and the hand's against the ``handle`` (grasp by
+friction; no weld). The pads sit 4 cm behind the grasp site, so with them alone
+(``finger_capsules=False``) the fingers close on nothing at the site.
 ``info['phase']`` is 1 while the gripper is closed to less than the handle-sized width
 within 3 cm of an attach point (for the oracle reward's reach term).
 """
@@ -46,7 +48,7 @@ class FrankaEnvConfig:
     dls_damping: float = 1e-3
     placement: R.RobotPlacement | None = None  # None: searched (retarget.choose_placement)
     attach_hint: bool = False  # privileged: grasp site -> nearest attach point in the obs
-    finger_capsules: bool = False  # fingers' capsules collide too (else only the base pads)
+    finger_capsules: bool = True  # fingers' capsules collide too (False: only the base pads)
 
     def __post_init__(self):
         if self.action not in ACTIONS:
@@ -58,7 +60,8 @@ class FrankaEnvConfig:
 
 
 def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
-    """The primitive-only robot scene for MJX (no weld; finger capsules do not collide)."""
+    """The primitive-only robot scene for MJX (no weld; ``cfg.finger_capsules``: the fingers'
+    capsules collide)."""
     from ag2jax.retarget.retarget import choose_placement
 
     pl = cfg.placement or choose_placement(task.name)

@@ -2,9 +2,8 @@
 perturbed starts, batched steps.
 
 * Env: ``FrankaEnv`` with joint-delta actions (8-D) on the task with ``episode_length`` set
-  to the imitation horizon, its base at the placement the nominal plan was solved for, the
-  fingers' capsules colliding (``finger_capsules``: with the finger-base pads alone nothing
-  fits between the fingers, the hand's collision sphere reaches past the pads).
+  to the imitation horizon, its base at the placement the nominal plan was solved for (the
+  fingers' capsules collide, as in every FrankaEnv).
 * Camera: the task's ``front`` camera, rendered twice per step: ``visible`` (the robot drawn:
   the policy's frame) and ``removed`` (the robot left out, our analog of agent removal, for
   encoders pretrained on agent-removed frames). The goal image is the object at its goal with
@@ -52,7 +51,7 @@ class ImitationRobot:
     ):
         self.task = dataclasses.replace(task, episode_length=horizon)
         self.horizon = horizon
-        cfg = FrankaEnvConfig("joint_delta", placement=placement, finger_capsules=True)
+        cfg = FrankaEnvConfig("joint_delta", placement=placement)
         self.env = FrankaEnv(self.task, cfg)
         self.max_delta = self.env.config.max_joint_delta
         self.render_config = RenderConfig(image_size, image_size)
