@@ -383,6 +383,7 @@ def test_franka_env_grasps_and_opens_the_drawer_with_joint_delta_actions(retarge
             a = np.clip((qi[:7] - tgt) / dmax, -1, 1)
             tgt = np.clip(tgt + dmax * a, lo, hi)
             acts.append([*a, 1 - (qi[7] + qi[8]) / (R.GRIPPER_MAX_WIDTH / 2)])
+
         def body(s, a):
             s = env.step(s, a)
             return s, env._width(s.pipeline_state)
