@@ -242,7 +242,8 @@ def robot_scene_spec(
     if arm_collides:  # the static scene; the object itself is touched through the grasp
         for g in spec.geoms:
             g.conaffinity = g.conaffinity | ARM_BIT
-        for g in spec.body(task.object_body).geoms:
+        # all of the object's geoms: a kitchen part's sit in frames (``body.geoms`` is empty)
+        for g in spec.body(task.object_body).find_all(mujoco.mjtObj.mjOBJ_GEOM):
             g.conaffinity = g.conaffinity & ~ARM_BIT
     bx, by, bz = placement.pos
     ped = spec.worldbody.add_body(name="pedestal", pos=[bx, by, bz / 2])
