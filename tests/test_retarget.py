@@ -302,6 +302,22 @@ def test_arm_hitting_the_scene_fails_the_replay(expert_trajs):
     assert not r.success
 
 
+@pytest.mark.parametrize("name", ["pick_up_kettle", "pull_drawer"])
+def test_the_object_is_never_the_static_scene(name):
+    """Touching the manipulated object is the grasp, not a collision: none of the object
+    body's geoms is static for the replay, also where they sit in frames (the kitchen's
+    kettle), while the rest of the scene is."""
+    from ag2jax.retarget.replay import _geom_roles
+
+    t = tasks.get(name)
+    m = RT.scene_model(t, RT.choose_placement(t, from_above=RT.from_above(t, RT.RetargetConfig())))
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, t.object_body)
+    robot, static = _geom_roles(m)
+    mine = np.asarray(m.geom_bodyid) == body
+    assert mine.sum() >= 1 and not static[mine].any()
+    assert static[~mine].any()  # the rest of the scene is
+
+
 def test_replay_without_interaction_fails(expert_trajs):
     """A proxy trajectory whose object never moves gives a robot that does not succeed."""
     traj = expert_trajs["pull_drawer"]
