@@ -248,6 +248,26 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, retargeted, n
     assert replay(p, grasp_mode="weld").success
 
 
+def test_a_button_is_pressed_with_the_closed_fingertips():
+    """press_button's button (2.4 cm deep) is shallower than the fingers reach past the grasp
+    site: an open hand straddling it put a finger into the panel behind. The robot presses:
+    jaw closed all along, the fingertips on the button's face at the switch step, and the
+    replay succeeds with no arm-scene contact."""
+    p = RT.retarget(cpu_trajectory(envs.make("press_button")))
+    assert H.presses(p.task) and not H.presses(tasks.get("pull_drawer"))
+    assert np.all(p.gripper == 0.0) and p.grasp.width == 0.0
+    m = RT.scene_model(p.task, p.placement)
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, p.task)
+    mujoco.mj_kinematics(m, d)
+    centre, n = G.handle_normal(m, d, "handle", np.asarray(p.task.front))
+    face = float((p.grasp.pos - centre) @ n) - H.fingertip_depth()  # tips' depth off the centre
+    half = m.geom_size[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")]
+    assert 0 < face < float(np.max(half))  # between the centre and the front face
+    r = replay(p)
+    assert r.collision is None and r.unreachable == 0 and r.success
+
+
 def test_retimed_plan_keeps_the_path_within_the_joint_speed_limits(expert_trajs):
     """Retiming (the default) bounds every arm joint's step by its speed limit x dt, keeps
     every solved step (so the path, the closure and the end are the same) and the time limit."""

@@ -8,13 +8,21 @@ import functools
 import mujoco
 import numpy as np
 
-from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
+from ag2jax.retarget.grasp import ParallelGrasp, handle_box, outward_normal, parallel_grasp
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import compile_task
 
 UP = np.array([0.0, 0.0, 1.0])
 TIP_CLEARANCE = 0.02  # m: the servos overshoot the end of the approach by up to 1.4 cm
+PRESS_PRELOAD = 0.005  # m: a press target puts the closed fingertips this far into the face
+
+
+def presses(task: TaskConfig) -> bool:
+    """Whether the robot presses ``task``'s handle instead of grasping it: a one-dof object
+    the proxy attaches to by a face (a button). The closed fingertips push the face; an open
+    hand straddling a handle shallower than the fingers would put them into what is behind."""
+    return task.kind == "joint" and task.attach[0].mode == "faces"
 
 
 @functools.lru_cache(maxsize=1)
@@ -61,10 +69,12 @@ def grasp_at(
     from_above: bool = False,
 ) -> ParallelGrasp:
     """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``, facing
-    ``task.front``. ``from_above`` (a free body on a table, where a horizontal approach puts
-    a finger or the palm into the table): approached straight down at the handle box's
-    centre c raised by max(0, t + TIP_CLEARANCE - e), with t = `hand.fingertip_depth` and
-    e the box's extent below c, so the fingertips stay TIP_CLEARANCE above its bottom."""
+    ``task.front``, with t = `fingertip_depth`. A task the robot `presses`: the grasp site
+    t - PRESS_PRELOAD out from the face of c (jaw width 0), so the closed fingertips press
+    it. ``from_above`` (a free body on a table, where a horizontal approach puts a finger or
+    the palm into the table): approached straight down at the handle box's centre c raised
+    by max(0, t + TIP_CLEARANCE - e), e the box's extent below c, so the fingertips stay
+    TIP_CLEARANCE above its bottom."""
     _, tm = compile_task(task)
     if not 0 <= attach_idx < len(tm.attach_local):
         raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
@@ -75,6 +85,13 @@ def grasp_at(
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
     front = UP if from_above else np.asarray(task.front)
     centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
+    if presses(task):  # closed fingertips on the face of c, PRESS_PRELOAD into it
+        n = outward_normal(rot, front)[0]
+        face = c + n * (float(np.abs(rot.T @ n) @ half) - float((c - centre) @ n))
+        pos = face + n * (fingertip_depth() - PRESS_PRELOAD)
+        return ParallelGrasp(
+            pos, parallel_grasp(c, rot, half, ref_rot, front=front).rot, 0.0, n, pregrasp
+        )
     if from_above:
         below = float(np.abs(rot.T @ UP) @ half)
         c = centre + UP * max(0.0, fingertip_depth() + TIP_CLEARANCE - below)

@@ -18,7 +18,9 @@ the 1.5 m/s sphere. Segments, in order:
 3. pre-grasp: to T_pre = (R_G, c + d_pre n) at the attach point c of the switch step k;
 4. approach: T_pre -> T_G = (R_G, c); 5. close: the finger servos' target closes to
    ``max(w - squeeze, 0)`` (default 0: a force grasp, each finger pressing with the Hand's
-   rated 70 N, `ag2jax.scenes.panda.GRIP_FORCE`);
+   rated 70 N, `ag2jax.scenes.panda.GRIP_FORCE`); a task the robot presses
+   (`ag2jax.retarget.hand.presses`: a button) keeps the jaw closed from the start, and T_G
+   puts the fingertips on the pressed face;
 6. interaction: the object's recorded motion drives the grasp frame rigidly,
    T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
 
@@ -41,7 +43,7 @@ from scipy.spatial.transform import Rotation
 from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
 from ag2jax.retarget.grasp import ParallelGrasp
-from ag2jax.retarget.hand import grasp_at
+from ag2jax.retarget.hand import grasp_at, presses
 from ag2jax.retarget.ik import (
     FrankaIK,
     IKConfig,
@@ -249,7 +251,7 @@ def plan(
         seg.extend([label] * len(Ts))
         width.extend([w] * len(Ts) if np.isscalar(w) else list(w))
 
-    wmax = R.GRIPPER_MAX_WIDTH
+    wmax = 0.0 if presses(task) else R.GRIPPER_MAX_WIDTH  # a press: closed all along
     explore = [pose(g.rot, traj.proxy_pos[t] + cfg.pregrasp * g.normal) for t in range(k)]
     add(interp_poses(T_ready, explore[0], cfg.lead_steps), LEAD, wmax)
     add(upsample_poses(explore, cfg.time_scale), EXPLORE, wmax)
