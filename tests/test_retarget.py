@@ -16,6 +16,7 @@ from ag2jax.retarget import grasp as G
 from ag2jax.retarget import hand as H
 from ag2jax.retarget import ik as IK
 from ag2jax.retarget import retarget as RT
+from ag2jax.retarget.placement import ready_hand
 from ag2jax.retarget.replay import replay
 from ag2jax.retarget.retime import retiming
 from ag2jax.retarget.trajectory import ProxyTrajectory, expert_trajectory
@@ -137,7 +138,7 @@ def test_free_body_is_grasped_from_above_with_the_fingertips_clear_of_the_table(
     )
     pl = RT.choose_placement(t, from_above=True)
     m = RT.scene_model(t, pl)
-    _, T0 = RT._ready_hand(m, t)
+    _, T0 = ready_hand(m, t)
     g = RT.grasp_at(t, m, t.init, 0, T0[:3, :3], 0.08, from_above=True)
     np.testing.assert_allclose(g.normal, [0, 0, 1], atol=1e-9)
     np.testing.assert_allclose(g.rot[:, 2], [0, 0, -1], atol=1e-9)  # approach straight down
@@ -268,6 +269,26 @@ def test_a_button_is_pressed_with_the_closed_fingertips():
     assert r.collision is None and r.unreachable == 0 and r.success
 
 
+def test_a_front_grasp_whose_path_hits_the_scene_is_planned_from_above():
+    """turn_left_faucet's lever points at the robot with the spout 7 cm under it: from the
+    front the palm hits the spout. The kinematic check of the planned path finds that contact
+    (the replay hits it too), so the planner grasps the lever from above, and that succeeds."""
+    from ag2jax.retarget.collide import path_contact
+
+    traj = cpu_trajectory(envs.make("turn_left_faucet"))
+    cfg = RT.RetargetConfig(above_fallback=False)
+    front = RT.retarget(traj, dataclasses.replace(cfg, retime=False))
+    m = RT.scene_model(front.task, front.placement)
+    qadr = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, front.task.object_joint)]
+    obj = RT._object_path(front, traj, cfg.time_scale)
+    assert "spout" in path_contact(m, front.ik.q, front.gripper, obj, qadr)
+    assert "spout" in replay(RT.retarget(traj, cfg)).collision
+    p = RT.retarget(traj)
+    np.testing.assert_allclose(p.grasp.normal, H.UP, atol=1e-9)
+    r = replay(p)
+    assert r.collision is None and r.unreachable == 0 and r.success
+
+
 def test_retimed_plan_keeps_the_path_within_the_joint_speed_limits(expert_trajs):
     """Retiming (the default) bounds every arm joint's step by its speed limit x dt, keeps
     every solved step (so the path, the closure and the end are the same) and the time limit."""
@@ -327,12 +348,12 @@ def test_the_object_is_never_the_static_scene(name):
     """Touching the manipulated object is the grasp, not a collision: none of the object
     body's geoms is static for the replay, also where they sit in frames (the kitchen's
     kettle), while the rest of the scene is."""
-    from ag2jax.retarget.replay import _geom_roles
+    from ag2jax.retarget.collide import geom_roles
 
     t = tasks.get(name)
     m = RT.scene_model(t, RT.choose_placement(t, from_above=RT.from_above(t, RT.RetargetConfig())))
     body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, t.object_body)
-    robot, static = _geom_roles(m)
+    robot, static = geom_roles(m)
     mine = np.asarray(m.geom_bodyid) == body
     assert mine.sum() >= 1 and not static[mine].any()
     assert static[~mine].any()  # the rest of the scene is

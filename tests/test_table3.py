@@ -101,7 +101,7 @@ def test_cube_grasp_faces_the_front_and_reaches_the_centre():
     a drawer handle's bar centre, not pushed."""
     from ag2jax.imitation.plan import grasp_depth, scripted_path
     from ag2jax.imitation.tasks import task_config
-    from ag2jax.retarget.retarget import choose_placement
+    from ag2jax.retarget.placement import choose_placement
     from ag2jax.tasks.model import compile_task
 
     for name, depth in (("pick_up_cube", 0.02), ("push_drawer", 0.0)):

@@ -46,7 +46,7 @@ class FrankaEnvConfig:
     max_ee_delta: float = 0.02  # m per control step at |a| = 1
     substeps: int = 4
     dls_damping: float = 1e-3
-    placement: R.RobotPlacement | None = None  # None: searched (retarget.choose_placement)
+    placement: R.RobotPlacement | None = None  # None: searched (placement.choose_placement)
     attach_hint: bool = False  # privileged: grasp site -> nearest attach point in the obs
     finger_capsules: bool = True  # fingers' capsules collide too (False: only the base pads)
 
@@ -62,7 +62,7 @@ class FrankaEnvConfig:
 def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
     """The primitive-only robot scene for MJX (no weld; ``cfg.finger_capsules``: the fingers'
     capsules collide)."""
-    from ag2jax.retarget.retarget import choose_placement
+    from ag2jax.retarget.placement import choose_placement
 
     pl = cfg.placement or choose_placement(task.name)
     spec = R.robot_scene_spec(

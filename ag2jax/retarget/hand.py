@@ -72,9 +72,10 @@ def grasp_at(
     ``task.front``, with t = `fingertip_depth`. A task the robot `presses`: the grasp site
     t - PRESS_PRELOAD out from the face of c (jaw width 0), so the closed fingertips press
     it. ``from_above`` (a free body on a table, where a horizontal approach puts a finger or
-    the palm into the table): approached straight down at the handle box's centre c raised
-    by max(0, t + TIP_CLEARANCE - e), e the box's extent below c, so the fingertips stay
-    TIP_CLEARANCE above its bottom."""
+    the palm into the table; a handle whose front approach puts the hand into the scene):
+    approached straight down at the handle box's centre c raised by
+    max(0, t + min(TIP_CLEARANCE, e) - e), e the box's extent below c, so the fingertips stay
+    TIP_CLEARANCE above its bottom, and reach at least its centre."""
     _, tm = compile_task(task)
     if not 0 <= attach_idx < len(tm.attach_local):
         raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
@@ -94,7 +95,7 @@ def grasp_at(
         )
     if from_above:
         below = float(np.abs(rot.T @ UP) @ half)
-        c = centre + UP * max(0.0, fingertip_depth() + TIP_CLEARANCE - below)
+        c = centre + UP * max(0.0, fingertip_depth() + min(TIP_CLEARANCE, below) - below)
     return parallel_grasp(
         c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
     )

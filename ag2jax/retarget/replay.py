@@ -26,6 +26,7 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
+from ag2jax.retarget.collide import first_contact, geom_roles
 from ag2jax.retarget.retarget import RobotPlan, scene_model
 from ag2jax.scenes import panda as R
 
@@ -90,7 +91,7 @@ def replay(
     N = len(joints)
     obj, err, qs = np.zeros((N, n_obj)), np.zeros(N), np.zeros((N, m.nq))
     success, grasped, gerr, band_time, success_step = False, False, float("nan"), None, N
-    robot, static = _geom_roles(m)
+    robot, static = geom_roles(m)
     collision = None
     for i in range(N):
         d.ctrl[ix.arm_act] = joints[i, :7]
@@ -98,7 +99,7 @@ def replay(
         for _ in range(sub):
             mujoco.mj_step(m, d)
             if collision is None and not success:
-                collision = _first_collision(m, d, robot, static, i)
+                collision = first_contact(m, d, robot, static, i)
         if not np.all(np.isfinite(d.qpos)):
             raise FloatingPointError(
                 f"replay of {task.name!r}: simulation diverged at robot step {i}"
@@ -134,25 +135,3 @@ def replay(
         err,
         qs,
     )
-
-
-def _geom_roles(m: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
-    """Masks [ngeom] of the robot's colliders and of the static scene, read from the contact
-    bits ``robot_scene_spec(arm_collides=True)`` set (``ARM_BIT``: robot contype, static
-    scene conaffinity; the object body and the pedestal carry none)."""
-    robot = (np.asarray(m.geom_contype) & R.ARM_BIT) != 0
-    return robot, ((np.asarray(m.geom_conaffinity) & R.ARM_BIT) != 0) & ~robot
-
-
-def _first_collision(m, d, robot, static, step) -> str | None:
-    """The first robot-static contact as "robot geom ~ scene geom @ step", else None."""
-    if d.ncon == 0:
-        return None
-    g1, g2 = np.asarray(d.contact.geom1), np.asarray(d.contact.geom2)
-    hit = (robot[g1] & static[g2]) | (robot[g2] & static[g1])
-    if not hit.any():
-        return None
-    k = int(np.argmax(hit))
-    a, b = (g1[k], g2[k]) if robot[g1[k]] else (g2[k], g1[k])
-    name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"  # noqa: E731
-    return f"{name(a)} ~ {name(b)} @ robot step {step}"

@@ -24,24 +24,25 @@ the 1.5 m/s sphere. Segments, in order:
 6. interaction: the object's recorded motion drives the grasp frame rigidly,
    T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
 
-Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The base placement is
-searched over ``PlacementConfig`` candidates (reach, drop) whose key poses (pre-grasp, grasp
-at init, grasp at the goal state) are reachable, in order: the first whose whole path is
-reachable, else the one with the fewest unreachable targets.
+Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The approach (from the front,
+or from above for a free body) and the base placement (`ag2jax.retarget.placement`: the
+candidates whose key poses are reachable) are searched in order: the first plan whose whole
+path is reachable and, posed kinematically, keeps the arm out of the static scene
+(`ag2jax.retarget.collide.path_contact`); a front approach that fails this is tried again
+from above (``above_fallback``: a lever pointing at the robot over a spout, a lid's handle);
+else the plan with the fewest (contacts, unreachable targets).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
-from collections.abc import Iterator
 
 import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ag2jax import tasks as tasks_lib
 from ag2jax.checks import is_positive_int
+from ag2jax.retarget.collide import path_contact
 from ag2jax.retarget.grasp import ParallelGrasp
 from ag2jax.retarget.hand import grasp_at, presses
 from ag2jax.retarget.ik import (
@@ -52,6 +53,13 @@ from ag2jax.retarget.ik import (
     interp_poses,
     pose,
     upsample_poses,
+)
+from ag2jax.retarget.placement import (
+    as_task,
+    choose_placement,
+    reachable_placements,
+    ready_hand,
+    scene_model,
 )
 from ag2jax.retarget.retime import retime_plan
 from ag2jax.retarget.trajectory import ProxyTrajectory
@@ -84,6 +92,7 @@ class RetargetConfig:
     # speed limits (`retime_plan`); False (a labelled option) keeps the proxy's timing.
     retime: bool = True
     free_from_above: bool = True  # free bodies grasped from above at their centre (grasp_at)
+    above_fallback: bool = True  # a front grasp whose path hits the scene: try from above
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):
@@ -93,21 +102,6 @@ class RetargetConfig:
                 raise ValueError(f"RetargetConfig.{k} must be a positive int, got {v!r}")
         if not self.horizon_scale > 0:
             raise ValueError(f"RetargetConfig.horizon_scale must be > 0, got {self.horizon_scale}")
-
-
-@dataclasses.dataclass(frozen=True)
-class PlacementConfig:
-    """Base placement candidates (`robot.placement_for` reach / drop), tried in order."""
-
-    candidates: tuple[tuple[float, float], ...] = (
-        (0.65, 0.7),
-        (0.55, 0.7),
-        (0.65, 0.6),
-        (0.55, 0.6),
-        (0.75, 0.7),
-        (0.55, 0.5),  # low objects (the dishwasher door): the base stays above the floor
-        (0.55, 0.4),
-    )
 
 
 @dataclasses.dataclass
@@ -134,73 +128,9 @@ class RobotPlan:
         return np.concatenate([self.ik.q[:, ix.arm_qadr], fingers], axis=1)
 
 
-def as_task(task: TaskConfig | str) -> TaskConfig:
-    """``task`` itself, or the registered task of that name."""
-    return task if isinstance(task, TaskConfig) else tasks_lib.get(task)
-
-
-@functools.lru_cache(maxsize=16)
-def scene_model(task: TaskConfig | str, placement: R.RobotPlacement) -> mujoco.MjModel:
-    """The replay scene: primitive colliders, the arm colliding with the whole scene."""
-    task = as_task(task)
-    return R.robot_scene_spec(task, placement, visual_meshes=False, arm_collides=True).compile()
-
-
 def _object_pose(traj: ProxyTrajectory, t: int) -> np.ndarray:
     q = traj.object_quat[t]
     return pose(Rotation.from_quat([q[1], q[2], q[3], q[0]]).as_matrix(), traj.object_pos[t])
-
-
-def _ready_hand(m, task) -> tuple[np.ndarray, np.ndarray]:
-    d = mujoco.MjData(m)
-    d.qpos[:] = R.ready_qpos(m, task)
-    mujoco.mj_kinematics(m, d)
-    ix = R.robot_index(m)
-    return d.qpos.copy(), pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
-
-
-@functools.lru_cache(maxsize=64)
-def _key_poses_reachable(
-    task: TaskConfig, reach: float, drop: float, pregrasp: float, from_above: bool
-) -> tuple[R.RobotPlacement | None, int | str]:
-    """(the placement of candidate (reach, drop), or None, and why: the number of its
-    unreachable key poses, or why it has no base)."""
-    try:
-        pl = R.placement_for(task, reach=reach, drop=drop)
-    except ValueError as e:  # the base would be below the floor
-        return None, str(e)
-    m = scene_model(task, pl)
-    q0, T0 = _ready_hand(m, task)
-    g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
-    g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
-    keys = interp_poses(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
-    keys += interp_poses(keys[-1], pose(g1.rot, g1.pos), 10)
-    res = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS).solve_trajectory(q0, np.stack(keys))
-    return (pl if res.ok else None), len(res.failures)
-
-
-def reachable_placements(
-    task: TaskConfig | str,
-    cfg: PlacementConfig = PlacementConfig(),
-    pregrasp: float = 0.08,
-    from_above: bool = False,
-) -> Iterator[R.RobotPlacement]:
-    """The candidate placements, in order, whose key grasp poses (pre-grasp, grasp at the
-    init and at the goal state) are reachable by IK, checked as they are asked for;
-    ValueError once the candidates are exhausted without one."""
-    task = as_task(task)
-    found, tried = False, []
-    for reach, drop in cfg.candidates:
-        pl, why = _key_poses_reachable(task, reach, drop, pregrasp, from_above)
-        tried.append((reach, drop, why))
-        if pl is not None:
-            found = True
-            yield pl
-    if not found:
-        raise ValueError(
-            f"task {task.name!r}: no reachable base placement among (reach, drop, "
-            f"#unreachable) = {tried}"
-        )
 
 
 def from_above(task: TaskConfig, cfg: RetargetConfig) -> bool:
@@ -209,25 +139,17 @@ def from_above(task: TaskConfig, cfg: RetargetConfig) -> bool:
     return cfg.free_from_above and task.kind == "free"
 
 
-def choose_placement(
-    task: TaskConfig | str,
-    cfg: PlacementConfig = PlacementConfig(),
-    pregrasp: float = 0.08,
-    from_above: bool = False,
-) -> R.RobotPlacement:
-    """The first candidate placement whose key grasp poses are reachable by IK."""
-    return next(reachable_placements(task, cfg, pregrasp, from_above))
-
-
 def plan(
     traj: ProxyTrajectory,
     cfg: RetargetConfig = RetargetConfig(),
     placement: R.RobotPlacement | None = None,
     task: TaskConfig | None = None,
+    above: bool | None = None,
 ) -> RobotPlan:
     """Grasp-site targets, gripper widths and segment labels for a proxy trajectory of
     ``task`` (default: the registered task the trajectory names; a run's own task, e.g. a
-    perturbed camera or a variant, comes from its ``config.json``)."""
+    perturbed camera or a variant, comes from its ``config.json``); ``above``: grasp from
+    above (default `from_above`)."""
     task = task or as_task(traj.task)
     if task.name != traj.task:
         raise ValueError(f"the trajectory is of task {traj.task!r}, not {task.name!r}")
@@ -236,10 +158,10 @@ def plan(
         raise ValueError(
             f"proxy trajectory of {traj.task!r} never attaches (phase stays 0): nothing to retarget"
         )
-    above = from_above(task, cfg)
+    above = from_above(task, cfg) if above is None else above
     placement = placement or choose_placement(task, pregrasp=cfg.pregrasp, from_above=above)
     m = scene_model(task, placement)
-    _, T_ready = _ready_hand(m, task)
+    _, T_ready = ready_hand(m, task)
     g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp, above)
     g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp, above)
     targets: list[np.ndarray] = []
@@ -282,11 +204,22 @@ def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> Rob
     """Fills ``p.ik`` with the joint trajectory (unreachable targets reported in it)."""
     task = as_task(p.task)
     m = scene_model(task, p.placement)
-    q0, _ = _ready_hand(m, task)
+    q0, _ = ready_hand(m, task)
     p.ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(
         q0, p.targets, posture=q0, strict=strict
     )
     return p
+
+
+def _object_path(p: RobotPlan, traj: ProxyTrajectory, time_scale: int) -> np.ndarray:
+    """[N, k] the object's recorded state at each robot step of an unretimed plan (nearest
+    proxy step): the switch step's until the grasp, then the interaction's, then the last."""
+    k, last = traj.switch_step, len(traj.object_qpos) - 1
+    t = np.full(len(p.segment), float(k))
+    inter = np.flatnonzero(p.segment == INTERACT)
+    t[inter] = k + (np.arange(len(inter)) + 1) / time_scale
+    t[p.segment == HOLD] = last
+    return traj.object_qpos[np.clip(np.round(t).astype(int), 0, last)]
 
 
 def retarget(
@@ -296,17 +229,36 @@ def retarget(
     task: TaskConfig | None = None,
 ) -> RobotPlan:
     """``plan`` + ``solve`` (+ ``retime_plan`` unless ``cfg.retime`` is False): the robot plan
-    with its joint trajectory. The placements of `reachable_placements` are tried in order
-    until the whole path is reachable; otherwise the one with the fewest unreachable targets
-    is kept (``strict``: IKError then)."""
+    with its joint trajectory. Approaches (`from_above`, then from above if
+    ``cfg.above_fallback``) and their `reachable_placements` are tried in order until the
+    whole path is reachable and, posed kinematically (`collide.path_contact`), touches no
+    static scene; otherwise the plan with the fewest (contacts, unreachable targets) is kept
+    (``strict``: IKError then)."""
     task = task or as_task(traj.task)
-    best = None
-    for pl in reachable_placements(task, pregrasp=cfg.pregrasp, from_above=from_above(task, cfg)):
-        p = solve(plan(traj, cfg, pl, task), cfg.ik)
-        if best is None or len(p.ik.failures) < len(best.ik.failures):
-            best = p
-        if p.ik.ok:
+    first = from_above(task, cfg)
+    best, key, errors = None, None, []
+    for above in (first,) if first or not cfg.above_fallback else (False, True):
+        try:
+            for pl in reachable_placements(task, pregrasp=cfg.pregrasp, from_above=above):
+                p = solve(plan(traj, cfg, pl, task, above), cfg.ik)
+                m = scene_model(task, pl)
+                qadr = m.jnt_qposadr[
+                    mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
+                ]
+                hit = path_contact(
+                    m, p.ik.q, p.gripper, _object_path(p, traj, cfg.time_scale), qadr
+                )
+                k = (hit is not None, len(p.ik.failures))
+                if best is None or k < key:
+                    best, key = p, k
+                if k == (False, 0):
+                    break
+        except ValueError as e:  # no reachable placement for this approach
+            errors.append(e)
+        if key == (False, 0):
             break
+    if best is None:
+        raise errors[0]
     if strict and best.ik.failures:
         raise IKError(best.ik.failures)
     return retime_plan(best) if cfg.retime else best
