@@ -222,6 +222,15 @@ def _object_path(p: RobotPlan, traj: ProxyTrajectory, time_scale: int) -> np.nda
     return traj.object_qpos[np.clip(np.round(t).astype(int), 0, last)]
 
 
+def _scored_steps(p: RobotPlan, traj: ProxyTrajectory, time_scale: int) -> int:
+    """How many robot steps of an unretimed plan lead to the proxy's latched success (all
+    without one): a contact after it would not count in the replay either."""
+    hits = np.flatnonzero(traj.success > 0.5)
+    if not len(hits) or hits[0] <= traj.switch_step:
+        return len(p.segment)
+    return min(len(p.segment), p.weld_step + (int(hits[0]) - traj.switch_step) * time_scale + 1)
+
+
 def retarget(
     traj: ProxyTrajectory,
     cfg: RetargetConfig = RetargetConfig(),
@@ -231,9 +240,11 @@ def retarget(
     """``plan`` + ``solve`` (+ ``retime_plan`` unless ``cfg.retime`` is False): the robot plan
     with its joint trajectory. Approaches (`from_above`, then from above if
     ``cfg.above_fallback``) and their `reachable_placements` are tried in order until the
-    whole path is reachable and, posed kinematically (`collide.path_contact`), touches no
-    static scene; otherwise the plan with the fewest (contacts, unreachable targets) is kept
-    (``strict``: IKError then)."""
+    whole path is reachable and, posed kinematically (`collide.path_contact`) up to the
+    proxy's success (`_scored_steps`), touches no static scene; otherwise the plan with the
+    fewest unreachable targets, one without a contact first among equals, is kept. The next
+    approach is tried only when every plan of this one puts the arm into the scene
+    (``strict``: IKError if the kept plan has unreachable targets)."""
     task = task or as_task(traj.task)
     first = from_above(task, cfg)
     best, key, errors = None, None, []
@@ -245,17 +256,17 @@ def retarget(
                 qadr = m.jnt_qposadr[
                     mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
                 ]
-                hit = path_contact(
-                    m, p.ik.q, p.gripper, _object_path(p, traj, cfg.time_scale), qadr
-                )
-                k = (hit is not None, len(p.ik.failures))
+                n = _scored_steps(p, traj, cfg.time_scale)
+                obj = _object_path(p, traj, cfg.time_scale)[:n]
+                hit = path_contact(m, p.ik.q[:n], p.gripper[:n], obj, qadr)
+                k = (len(p.ik.failures), hit is not None)
                 if best is None or k < key:
                     best, key = p, k
-                if k == (False, 0):
+                if k == (0, False):
                     break
         except ValueError as e:  # no reachable placement for this approach
             errors.append(e)
-        if key == (False, 0):
+        if key is not None and not key[1]:  # from above only for a path into the scene
             break
     if best is None:
         raise errors[0]
