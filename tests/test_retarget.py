@@ -279,9 +279,8 @@ def test_a_front_grasp_whose_path_hits_the_scene_is_planned_from_above():
     cfg = RT.RetargetConfig(above_fallback=False)
     front = RT.retarget(traj, dataclasses.replace(cfg, retime=False))
     m = RT.scene_model(front.task, front.placement)
-    qadr = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, front.task.object_joint)]
     obj = RT._object_path(front, traj, cfg.time_scale)
-    assert "spout" in path_contact(m, front.ik.q, front.gripper, obj, qadr)
+    assert "spout" in path_contact(m, front.ik.q, front.gripper, obj, front.task.object_joint)
     assert "spout" in replay(RT.retarget(traj, cfg)).collision
     p = RT.retarget(traj)
     np.testing.assert_allclose(p.grasp.normal, H.UP, atol=1e-9)

@@ -41,19 +41,20 @@ def first_contact(
 
 
 def path_contact(
-    m: mujoco.MjModel, q: np.ndarray, width: np.ndarray, object_qpos: np.ndarray, object_qadr: int
+    m: mujoco.MjModel, q: np.ndarray, width: np.ndarray, object_qpos: np.ndarray, object_joint: str
 ) -> str | None:
     """The first robot-static contact along the configurations ``q`` [N, nq] (arm and rest of
     the scene as solved), the jaw at ``width`` [N] and the object at ``object_qpos`` [N, k]
-    (its joint's qpos from ``object_qadr``), as "robot geom ~ scene geom @ robot step", else
+    (the qpos of joint ``object_joint``), as "robot geom ~ scene geom @ robot step", else
     None. Kinematic: positions only, no dynamics."""
     ix = R.robot_index(m)
     robot, static = geom_roles(m)
+    a = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, object_joint)]
     d = mujoco.MjData(m)
     for i in range(len(q)):
         d.qpos[:] = q[i]
         d.qpos[ix.finger_qadr] = width[i] / 2
-        d.qpos[object_qadr : object_qadr + object_qpos.shape[1]] = object_qpos[i]
+        d.qpos[a : a + object_qpos.shape[1]] = object_qpos[i]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_collision(m, d)
         hit = first_contact(m, d, robot, static, i)

@@ -3,12 +3,13 @@ its fingers reach beyond the grasp site (`ag2jax.retarget.grasp` has the geometr
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import mujoco
 import numpy as np
 
-from ag2jax.retarget.grasp import ParallelGrasp, handle_box, outward_normal, parallel_grasp
+from ag2jax.retarget.grasp import ParallelGrasp, handle_box, parallel_grasp
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import compile_task
@@ -86,16 +87,15 @@ def grasp_at(
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
     front = UP if from_above else np.asarray(task.front)
     centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
-    if presses(task):  # closed fingertips on the face of c, PRESS_PRELOAD into it
-        n = outward_normal(rot, front)[0]
-        face = c + n * (float(np.abs(rot.T @ n) @ half) - float((c - centre) @ n))
-        pos = face + n * (fingertip_depth() - PRESS_PRELOAD)
-        return ParallelGrasp(
-            pos, parallel_grasp(c, rot, half, ref_rot, front=front).rot, 0.0, n, pregrasp
-        )
+    point = c
     if from_above:
         below = float(np.abs(rot.T @ UP) @ half)
-        c = centre + UP * max(0.0, fingertip_depth() + min(TIP_CLEARANCE, below) - below)
-    return parallel_grasp(
-        c, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
+        point = centre + UP * max(0.0, fingertip_depth() + min(TIP_CLEARANCE, below) - below)
+    g = parallel_grasp(
+        point, rot, half, ref_rot, R.GRIPPER_MAX_WIDTH, pregrasp=pregrasp, front=front
     )
+    if presses(task):  # closed fingertips on the face of c, PRESS_PRELOAD into it
+        n = g.normal
+        face = c + n * (float(np.abs(rot.T @ n) @ half) - float((c - centre) @ n))
+        g = dataclasses.replace(g, pos=face + n * (fingertip_depth() - PRESS_PRELOAD), width=0.0)
+    return g

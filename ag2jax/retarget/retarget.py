@@ -28,16 +28,16 @@ Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The approach (from
 or from above for a free body) and the base placement (`ag2jax.retarget.placement`: the
 candidates whose key poses are reachable) are searched in order: the first plan whose whole
 path is reachable and, posed kinematically, keeps the arm out of the static scene
-(`ag2jax.retarget.collide.path_contact`); a front approach that fails this is tried again
-from above (``above_fallback``: a lever pointing at the robot over a spout, a lid's handle);
-else the plan with the fewest (contacts, unreachable targets).
+(`ag2jax.retarget.collide.path_contact`, up to the proxy's success); a front approach all of
+whose plans put the arm into the scene is tried again from above (``above_fallback``: a lever
+pointing at the robot over a spout, a lid's handle); else the plan with the fewest
+unreachable targets, one without a contact first among equals.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
-import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -252,13 +252,10 @@ def retarget(
         try:
             for pl in reachable_placements(task, pregrasp=cfg.pregrasp, from_above=above):
                 p = solve(plan(traj, cfg, pl, task, above), cfg.ik)
-                m = scene_model(task, pl)
-                qadr = m.jnt_qposadr[
-                    mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, task.object_joint)
-                ]
                 n = _scored_steps(p, traj, cfg.time_scale)
                 obj = _object_path(p, traj, cfg.time_scale)[:n]
-                hit = path_contact(m, p.ik.q[:n], p.gripper[:n], obj, qadr)
+                m = scene_model(task, pl)
+                hit = path_contact(m, p.ik.q[:n], p.gripper[:n], obj, task.object_joint)
                 k = (len(p.ik.failures), hit is not None)
                 if best is None or k < key:
                     best, key = p, k
