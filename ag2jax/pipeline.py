@@ -48,6 +48,9 @@ if TYPE_CHECKING:
 VARIANTS = ("ours", "agent_aware", "vip")
 DEMO_SETS = ("out_of_domain", "in_domain")  # = ag2jax.data.demo_scenes.DEMO_SETS (checked)
 DEFAULT_DEMO_SET = "out_of_domain"
+# demo rendering and agent removal are CPU-bound (scene compiles, inpainting, PNG writes):
+# half the cores, at most six processes (one per object family) or threads
+DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
 _SET_SUFFIX = {"out_of_domain": "", "in_domain": "-in-domain"}
 DEMO_MANIFEST = "demos.json"  # written by ag2jax.data.demos.make_demos
 DATASET_MANIFEST = "manifest.json"  # written by the agent-removal preprocessing
@@ -178,7 +181,7 @@ def make_demos(
     profile: str,
     out: pathlib.Path,
     seed: int = 0,
-    workers: int = 1,
+    workers: int = DEFAULT_WORKERS,
     log: Log = print,
     exclude: Sequence[str] = (),
     demo_set: str = DEFAULT_DEMO_SET,
@@ -212,6 +215,7 @@ def remove_agent(
     out: pathlib.Path,
     keep_agent: bool = False,
     log: Log = print,
+    workers: int = DEFAULT_WORKERS,
 ) -> pathlib.Path:
     """Stage 2: the clip dataset in ``out``: the agent masked out and inpainted (or kept, for
     ``keep_agent``, the agent-aware baseline), its manifest recording the demos' set and
@@ -235,6 +239,7 @@ def remove_agent(
         str(out),
         resolution=prof.resolution,
         max_frames=prof.frames,
+        workers=workers,
     )
     annotate_manifest(out, {"demo_set": demo_set, "families": folder_families(demos_dir)})
     _say(log, summary.format().splitlines()[0])
@@ -247,7 +252,7 @@ def prepare_data(
     seed: int = 0,
     log: Log = print,
     variant: str = "ours",
-    workers: int = 1,
+    workers: int = DEFAULT_WORKERS,
     exclude: Sequence[str] = (),
     demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:
@@ -255,7 +260,8 @@ def prepare_data(
     returns the dataset directory."""
     paths = chain_paths(profile, out, variant, exclude, demo_set)
     demos_dir = make_demos(profile, paths["demos"], seed, workers, log, exclude, demo_set)
-    return remove_agent(profile, demos_dir, paths["dataset"], variant == "agent_aware", log)
+    keep = variant == "agent_aware"
+    return remove_agent(profile, demos_dir, paths["dataset"], keep, log, workers)
 
 
 def pretrain_encoder(
@@ -267,7 +273,7 @@ def pretrain_encoder(
     log: Log = print,
     variant: str = "ours",
     max_seconds: float | None = None,
-    workers: int = 1,
+    workers: int = DEFAULT_WORKERS,
     exclude: Sequence[str] = (),
     demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:

@@ -39,10 +39,11 @@ def pretrain_on_videos(
     max_seconds: float | None = None,
     variant: str = "ours",
     log: Callable[[str], None] = print,
+    workers: int = 1,
 ) -> pathlib.Path:
     """The encoder pretrained on ``videos`` with the agent removed by ``masks`` (a mask folder,
     'auto' for MediaPipe in this environment, or 'none': agent kept, which the 'agent_aware'
-    variant always uses); returns its directory."""
+    variant always uses) on ``workers`` threads; returns its directory."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.data.preprocess import preprocess
     from ag2jax.eval.encoders import write_provenance
@@ -56,7 +57,7 @@ def pretrain_on_videos(
     else:
         prof = demo_profile(profile)
         log(f"[pipeline] {videos} -> {data} (masks: {masks})")
-        s = preprocess(str(videos), masks, str(data), prof.resolution, prof.frames)
+        s = preprocess(str(videos), masks, str(data), prof.resolution, prof.frames, workers=workers)
         log(s.format().splitlines()[0])
     cfg = pretrain_config(profile, steps, variant)
     res = pretrain(cfg, load_clip_dataset(data, cfg.resolution), run, resume, True, max_seconds)

@@ -10,6 +10,7 @@ import argparse
 import json
 import pathlib
 import sys
+import time
 import types
 
 import cv2
@@ -193,6 +194,49 @@ def test_mapping_masks_remove_agent_and_report_missing(tmp_path):
     assert "directory name" in reasons["../evil"]
     ds = load_clip_dataset(tmp_path / "da")
     assert masked_mae(ds.frames(0, np.arange(T)), bg[None], masks) < 3.0
+
+
+def test_threaded_writer_writes_the_same_dataset_as_one_thread(tmp_path):
+    """Agent removal on several threads: the same clips, order, skips and PNG bytes as one
+    thread, including a clip whose mask is missing and a duplicate id while the first is in
+    flight; a mask source that is not thread_safe runs on one thread."""
+    bg = textured_background()
+    clips = []
+    for i in range(7):
+        frames, masks = moving_square(bg, seed=i)
+        clips.append((Clip(f"c{i % 5}", frames, f"sim{i}"), masks))
+    masks = {c.clip_id: m for c, m in clips if c.clip_id != "c3"}  # c3: no mask
+    outs = {}
+    for w in (1, 3):
+        m = write_dataset([c for c, _ in clips], masks, tmp_path / f"w{w}", S, workers=w)
+        files = sorted((tmp_path / f"w{w}" / "clips").rglob("*.png"))
+        outs[w] = (
+            m["clips"],
+            m["skipped"],
+            [(f.relative_to(tmp_path / f"w{w}"), f.read_bytes()) for f in files],
+        )
+    assert outs[1] == outs[3]
+    assert [c["id"] for c in outs[1][0]] == ["c0", "c1", "c2", "c4"]
+    assert [(s["id"], "duplicate" in s["reason"]) for s in outs[1][1]] == [
+        ("c3", False),
+        ("c0", True),
+        ("c1", True),
+    ]
+
+    class Unsafe:  # records how many calls overlap
+        thread_safe, now, most = False, 0, 0
+
+        def __call__(self, clip):
+            Unsafe.now += 1
+            Unsafe.most = max(Unsafe.most, Unsafe.now)
+            time.sleep(0.01)
+            Unsafe.now -= 1
+            return masks.get(clip.clip_id, masks["c0"])
+
+    write_dataset([c for c, _ in clips[:4]], Unsafe(), tmp_path / "unsafe", S, workers=4)
+    assert Unsafe.most == 1
+    with pytest.raises(ValueError, match="workers must be a positive int"):
+        write_dataset([c for c, _ in clips], masks, tmp_path / "bad", S, workers=0)
 
 
 def test_loader_errors_name_the_problem(tmp_path):

@@ -151,6 +151,33 @@ def test_free_body_is_grasped_from_above_with_the_fingertips_clear_of_the_table(
     assert 0.03 < H.fingertip_depth() < 0.05
 
 
+def test_a_long_free_body_is_held_from_above_near_where_the_proxy_held_it():
+    """insert_peg: the proxy pushes the peg's tail (attach face -x); the grasp from above
+    slides along the 20 cm peg towards it until the fingers are SLIDE_MARGIN from its end
+    (at the centre the hand met the hole's slab as the peg went in); a 4 cm cube has no
+    room to slide, so its grasp stays at the centre."""
+    t = tasks.get("insert_peg")
+    m = RT.scene_model(t, RT.choose_placement(t, from_above=True))
+    _, T0 = ready_hand(m, t)
+    g = RT.grasp_at(t, m, t.init, 0, T0[:3, :3], 0.08, from_above=True)
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, t)
+    mujoco.mj_kinematics(m, d)
+    gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
+    axis, centre = d.geom_xmat[gid].reshape(3, 3)[:, 0], d.geom_xpos[gid]
+    half = m.geom_size[gid][0]
+    along = float((g.pos - centre) @ axis)
+    assert along == pytest.approx(-(half - H.finger_half_width() - H.SLIDE_MARGIN), abs=1e-6)
+    assert abs(float(g.rot[:, 0] @ axis)) == pytest.approx(1.0, abs=1e-9)  # across the fingers
+    assert 0.015 < H.finger_half_width() < 0.03
+    cube = tasks.get("pick_up_cube")
+    mc = RT.scene_model(cube, RT.choose_placement(cube, from_above=True))
+    _, Tc = ready_hand(mc, cube)
+    for face in range(3):
+        gc = RT.grasp_at(cube, mc, cube.init, face, Tc[:3, :3], 0.08, from_above=True)
+        np.testing.assert_allclose(gc.pos[:2], cube.init[:2], atol=1e-9)
+
+
 def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
     t, m = drawer_model
     ix = R.robot_index(m)

@@ -16,15 +16,13 @@ ablation "in-domain demos", its chain in folders suffixed -in-domain).
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
 
 from ag2jax import pipeline
 from ag2jax.config import PROFILES
 from ag2jax.data import demos
 
-# make-demos is CPU-bound (scene compiles, PNG writes): half the cores, at most one per family
-DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
+DEFAULT_WORKERS = pipeline.DEFAULT_WORKERS
 
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
@@ -109,8 +107,8 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         "--workers",
         type=int,
         default=DEFAULT_WORKERS,
-        help=f"make-demos: render the object families in this many processes "
-        f"(default {DEFAULT_WORKERS})",
+        help=f"render the object families in this many processes and remove the agent on "
+        f"as many threads (default {DEFAULT_WORKERS})",
     )
     q.add_argument(
         "--exclude-families",
@@ -224,6 +222,7 @@ def _pretrain_videos(args: argparse.Namespace, exclude: tuple[str, ...]) -> int:
         args.resume,
         budget,
         args.variant,
+        workers=args.workers,
     )
     print(f"encoder: {enc}")
     return 0

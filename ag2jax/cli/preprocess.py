@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from ag2jax import pipeline
 from ag2jax.data import preprocess as pp
 from ag2jax.data.agent_removal import AgentRemovalConfig
 from ag2jax.data.decode import SQUARE_MODES
@@ -62,6 +63,13 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     for flag, type_, field, text in _REMOVAL_FLAGS:
         p.add_argument(flag, type=type_, default=getattr(AgentRemovalConfig, field), help=text)
     p.add_argument(
+        "--workers",
+        type=int,
+        default=pipeline.DEFAULT_WORKERS,
+        help=f"remove the agent of this many clips at once, on threads (default "
+        f"{pipeline.DEFAULT_WORKERS}; one with --masks auto)",
+    )
+    p.add_argument(
         "--overwrite",
         action="store_true",
         help="replace an existing dataset in --out (never non-dataset content)",
@@ -85,6 +93,7 @@ def run_from_args(args: argparse.Namespace) -> int:
         annotations=args.annotations,
         square=args.square,
         removal=removal,
+        workers=args.workers,
     )
     print(summary.format())
     return 0

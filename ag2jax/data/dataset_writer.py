@@ -9,6 +9,8 @@ never leaves half a dataset; a folder that is not an ag2jax dataset is never rep
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import dataclasses
 import json
 import logging
@@ -20,6 +22,7 @@ from collections.abc import Iterable, Mapping
 
 import numpy as np
 
+from ag2jax.checks import is_positive_int
 from ag2jax.data.agent_removal import AgentRemovalConfig, remove_agent
 from ag2jax.data.decode import ClipReadError, to_square
 from ag2jax.data.manifest import FRAME_NAME, MANIFEST_FORMAT, MANIFEST_NAME
@@ -132,28 +135,58 @@ def _write_clips(
     tmp: pathlib.Path,
     resolution: int,
     removal: AgentRemovalConfig,
+    workers: int = 1,
 ) -> tuple[list[dict], list[SkippedClip]]:
-    """Write every usable clip under ``tmp/clips``; returns (manifest entries, skipped clips)."""
+    """Write every usable clip under ``tmp/clips``; returns (manifest entries, skipped clips).
+
+    The clips are read in order here; their agent removal and PNG writing run on ``workers``
+    threads (one unless the mask source is ``thread_safe``), at most 2 x workers clips in
+    flight, and are collected in input order, so the result does not depend on ``workers``.
+    """
     entries: list[dict] = []
     skipped: list[SkippedClip] = []
+    if masks_source is not None and not getattr(masks_source, "thread_safe", False):
+        workers = 1
 
     def skip(clip: Clip, reason: str) -> None:
         skipped.append(SkippedClip(clip.clip_id, clip.source, reason))
         log.warning("skipping clip %r (%s): %s", clip.clip_id, clip.source, reason)
 
-    seen: set[str] = set()
-    for clip in clips:
-        if bad := _clip_problem(clip, seen):
-            skip(clip, bad)
-            continue
+    def prepare_and_write(clip: Clip) -> int | ClipReadError:
         try:
             frames = _prepared_frames(clip, masks_source, removal, resolution)
         except ClipReadError as e:
-            skip(clip, f"agent mask unavailable: {e}")
-            continue
-        seen.add(clip.clip_id)
+            return e
         _write_frames(tmp / "clips" / clip.clip_id, frames)
-        entries.append({"id": clip.clip_id, "num_frames": int(len(frames)), "source": clip.source})
+        return int(len(frames))
+
+    seen: set[str] = set()
+    pending: collections.deque = collections.deque()  # (clip, future | skip reason), in order
+
+    def collect_one() -> None:
+        clip, fut = pending.popleft()
+        if isinstance(fut, str):
+            skip(clip, fut)
+            return
+        n = fut.result()
+        if isinstance(n, ClipReadError):
+            skip(clip, f"agent mask unavailable: {n}")
+            return
+        seen.add(clip.clip_id)
+        entries.append({"id": clip.clip_id, "num_frames": n, "source": clip.source})
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+        for clip in clips:
+            # a clip whose id is still in flight waits for it (it is a duplicate if that one
+            # gets written, as in one-by-one order)
+            while pending and any(c.clip_id == clip.clip_id for c, _ in pending):
+                collect_one()
+            bad = _clip_problem(clip, seen)
+            pending.append((clip, bad or pool.submit(prepare_and_write, clip)))
+            while len(pending) > 2 * workers:
+                collect_one()
+        while pending:
+            collect_one()
     return entries, skipped
 
 
@@ -166,6 +199,7 @@ def write_dataset(
     removal: AgentRemovalConfig | None = None,
     overwrite: bool = False,
     extra_skipped: Iterable[SkippedClip] = (),
+    workers: int = 1,
 ) -> dict:
     """Write D^a: ``out_dir/clips/<clip_id>/000000.png ...`` and ``out_dir/manifest.json``.
 
@@ -176,11 +210,14 @@ def write_dataset(
     and reported; the manifest's ``skipped`` lists those plus ``clips.skipped`` (the reader's
     skips, read after iteration) and ``extra_skipped``.  An ``out_dir`` holding an ag2jax dataset
     is replaced only with ``overwrite=True``; a non-empty ``out_dir`` without one is never
-    touched.  Returns the manifest dict.
+    touched.  ``workers`` threads remove the agent and write the clips (the same dataset
+    whatever the number).  Returns the manifest dict.
     """
     out_dir = pathlib.Path(out_dir)
     if resolution < 1:
         raise ValueError(f"resolution must be a positive int, got {resolution}")
+    if not is_positive_int(workers):
+        raise ValueError(f"workers must be a positive int, got {workers!r}")
     if isinstance(masks_source, Mapping):
         masks_source = ArrayMaskSource(masks_source)
     removal = removal or AgentRemovalConfig()
@@ -188,7 +225,7 @@ def write_dataset(
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
     try:
-        entries, skipped = _write_clips(clips, masks_source, tmp, resolution, removal)
+        entries, skipped = _write_clips(clips, masks_source, tmp, resolution, removal, workers)
         all_skipped = [*getattr(clips, "skipped", []), *extra_skipped, *skipped]
         if not entries:
             details = "; ".join(f"{s.clip_id}: {s.reason}" for s in all_skipped)

@@ -26,6 +26,8 @@ class MaskSource(Protocol):
     """Callable giving the agent masks ``[T,H,W]`` (nonzero = agent) aligned with ``clip.frames``.
 
     Raises :class:`MaskUnavailable` (or :class:`ClipReadError`) when a clip has no usable mask.
+    A source whose ``thread_safe`` attribute is true may be called from several threads at
+    once (the dataset writer then removes the agent of several clips in parallel).
     """
 
     def __call__(self, clip: Clip) -> np.ndarray: ...
@@ -33,6 +35,8 @@ class MaskSource(Protocol):
 
 class ArrayMaskSource:
     """Masks already in memory, e.g. simulator segmentation: ``{clip_id: [T,H,W] array}``."""
+
+    thread_safe = True
 
     def __init__(self, masks: Mapping[str, np.ndarray]):
         self.masks = masks
@@ -54,6 +58,8 @@ class FolderMaskSource:
     nonzero) for images and > ``video_threshold`` (default 127) for videos, because lossy video
     codecs smear a binary mask's zeros into small positive values.
     """
+
+    thread_safe = True  # reads files only
 
     def __init__(
         self, root: str | pathlib.Path, *, image_threshold: int = 0, video_threshold: int = 127

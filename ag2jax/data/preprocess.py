@@ -71,15 +71,17 @@ def preprocess(
     annotations: str | None = None,
     square: str = "crop",
     removal: AgentRemovalConfig | None = None,
+    workers: int = 1,
 ) -> PreprocessSummary:
-    """Build the clip dataset in ``out`` from ``videos`` (see the module docstring)."""
+    """Build the clip dataset in ``out`` from ``videos`` (see the module docstring), the agent
+    removed on ``workers`` threads (`ag2jax.data.dataset_writer.write_dataset`)."""
     reader = open_clips(
         videos, annotations=annotations, resolution=resolution, max_frames=max_frames, square=square
     )
     source = make_mask_source(masks)
     try:
         manifest = write_dataset(
-            reader, source, out, resolution, removal=removal, overwrite=overwrite
+            reader, source, out, resolution, removal=removal, overwrite=overwrite, workers=workers
         )
     finally:
         close = getattr(source, "close", None)
