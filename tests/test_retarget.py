@@ -333,6 +333,26 @@ def test_retimed_plan_keeps_the_path_within_the_joint_speed_limits(expert_trajs)
     assert RT.RetargetConfig().retime
 
 
+def test_the_lead_in_moves_the_joints_straight_to_the_first_exploration_pose():
+    """The lead-in (ready pose -> first exploration target, no proxy counterpart) is a joint
+    interpolation to that target solved from the ready pose, its targets the poses passed;
+    turn_off_switch's Cartesian lead-in left 5 targets unreachable (5-13 mm) and failed the
+    replay, the joint lead-in has none and the robot succeeds."""
+    p = RT.solve(RT.plan(cpu_trajectory(envs.make("turn_off_switch"))))
+    m = RT.scene_model(p.task, p.placement)
+    q0, _ = ready_hand(m, p.task)
+    n = int(np.sum(p.segment == RT.LEAD))
+    a = np.arange(1, n + 1)[:, None] / n
+    np.testing.assert_allclose(p.ik.q[:n], (1 - a) * q0 + a * p.ik.q[n - 1], atol=1e-12)
+    d = mujoco.MjData(m)
+    d.qpos[:] = p.ik.q[n // 2]
+    mujoco.mj_kinematics(m, d)
+    ix = R.robot_index(m)
+    np.testing.assert_allclose(p.targets[n // 2][:3, 3], d.site_xpos[ix.grasp_site], atol=1e-12)
+    assert p.ik.ok, [str(f) for f in p.ik.failures]
+    assert replay(RT.retime_plan(p)).success
+
+
 def test_retarget_table_counts_per_task_and_reports_when_the_band_was_reached():
     from ag2jax.eval import robot_table
 

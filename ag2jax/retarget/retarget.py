@@ -11,7 +11,9 @@ time, scaled once for every task (``horizon_scale`` = 4) because the lead-in, pr
 approach and closing segments have no proxy counterpart and the retimed arm is slower than
 the 1.5 m/s sphere. Segments, in order:
 
-1. lead-in: slerp/lerp from the ready-pose hand to the first exploration target;
+1. lead-in: from the ready pose to the first exploration target in joint space: that target
+   solved from the ready pose, the joints interpolated linearly (a Cartesian lerp/slerp can
+   pass where the arm cannot follow it; this segment has no proxy counterpart);
 2. exploration: p_t^hand = p_t^proxy + d_pre n with the fixed approach rotation R_G of the
    grasp at the initial state (so the hand reaches the pre-grasp pose as the proxy reaches
    the attach point);
@@ -38,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -201,13 +204,39 @@ def plan(
 
 
 def solve(p: RobotPlan, cfg: IKConfig = IKConfig(), strict: bool = False) -> RobotPlan:
-    """Fills ``p.ik`` with the joint trajectory (unreachable targets reported in it)."""
+    """Fills ``p.ik`` with the joint trajectory (unreachable targets reported in it). The
+    lead-in's last target is solved from the ready pose q0 and the lead-in is the joints
+    interpolated from q0 to it (its targets become their grasp-site poses); the rest is
+    solved on from there."""
     task = as_task(p.task)
     m = scene_model(task, p.placement)
     q0, _ = ready_hand(m, task)
-    p.ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(
-        q0, p.targets, posture=q0, strict=strict
+    ik = FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg)
+    n = int(np.sum(p.segment == LEAD))
+    if n < 1 or np.any(p.segment[:n] != LEAD):
+        raise ValueError("a robot plan starts with its lead-in segment")
+    end = ik.solve_trajectory(q0, p.targets[n - 1 : n], posture=q0)
+    a = np.linspace(0.0, 1.0, n + 1)[1:, None]
+    lead_q = (1.0 - a) * q0[None] + a * end.q[0][None]
+    d = mujoco.MjData(m)
+    sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, R.GRASP_SITE)
+    for i, q in enumerate(lead_q[:-1]):  # the last keeps its target (its residual is end's)
+        d.qpos[:] = q
+        mujoco.mj_kinematics(m, d)
+        p.targets[i] = pose(d.site_xmat[sid].reshape(3, 3), d.site_xpos[sid])
+    rest = ik.solve_trajectory(end.q[0], p.targets[n:], posture=q0)
+    zeros = np.zeros(n - 1)
+    p.ik = IKResult(
+        np.concatenate([lead_q, rest.q]),
+        np.concatenate([zeros, end.pos_residual, rest.pos_residual]),
+        np.concatenate([zeros, end.rot_residual, rest.rot_residual]),
+        np.concatenate([zeros.astype(int), end.iterations, rest.iterations]),
+        [dataclasses.replace(f, step=n - 1) for f in end.failures]
+        + [dataclasses.replace(f, step=f.step + n) for f in rest.failures],
+        end.seconds + rest.seconds,
     )
+    if strict and p.ik.failures:
+        raise IKError(p.ik.failures)
     return p
 
 
