@@ -279,17 +279,32 @@ def pretrain_encoder(
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
     encoder directory, which records its demo set and families (``demo_families.json``,
-    `ag2jax.eval.encoders`). ``max_seconds`` bounds the pretraining updates; ``demo_set``
-    picks the demos (module docstring); ``exclude`` leaves those demo families out."""
+    `ag2jax.eval.encoders`). The update step compiles on a thread during stages 1-2
+    (`precompile_train_step`) unless the encoder exists. ``max_seconds`` bounds the
+    pretraining updates; ``demo_set`` picks the demos (module docstring); ``exclude`` leaves
+    those demo families out."""
+    import concurrent.futures
+
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
+    from ag2jax.vision.pretrain_step import precompile_train_step
 
-    data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
     cfg = pretrain_config(profile, steps, variant)
+    paths = chain_paths(profile, out, variant, exclude, demo_set)
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    try:  # the update compiles on a thread while the demos render and the agent is removed
+        compiled = None
+        if not (paths["encoder"] / ENCODER_CONFIG).is_file():
+            compiled = pool.submit(precompile_train_step, cfg)
+        data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
+        if compiled is not None:
+            compiled.result()
+    finally:
+        pool.shutdown(wait=False)
     res = pretrain(
         cfg,
         load_clip_dataset(data, resolution=cfg.resolution),
-        chain_paths(profile, out, variant, exclude, demo_set)["run"],
+        paths["run"],
         resume=resume,
         max_seconds=max_seconds,
     )

@@ -18,8 +18,14 @@ from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_
 from ag2jax.vision.encoder_artifact import load_encoder
 from ag2jax.vision.pretrain import pretrain
 from ag2jax.vision.pretrain_config import PretrainConfig
-from ag2jax.vision.pretrain_data import make_batch, sample_batch_indices
-from ag2jax.vision.pretrain_step import DATA_AXIS, init_state, make_mesh, make_train_step
+from ag2jax.vision.pretrain_data import global_batch, make_batch, sample_batch_indices
+from ag2jax.vision.pretrain_step import (
+    DATA_AXIS,
+    init_state,
+    make_mesh,
+    make_train_step,
+    precompile_train_step,
+)
 from ag2jax.vision.resnet import EncoderConfig
 
 CFG = PretrainConfig(
@@ -192,6 +198,29 @@ def test_vip_objective_step(dataset):
         and np.isfinite(float(m["grad_norm"]))
     )
     assert not np.array_equal(np.asarray(state.params["head"]["kernel"]), head0)
+
+
+def test_precompiled_update_is_not_compiled_again(dataset):
+    """``precompile_train_step`` (run by the chain while the demos render) compiles the update
+    without data: the first real update then hands no program to XLA (a step of a config
+    never compiled here hands at least one)."""
+    from ag2jax.eval import compiles
+
+    cfg = dataclasses.replace(CFG, lr=2e-4)  # a program of its own
+    state, mesh = init_state(cfg), make_mesh()
+    sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))  # as `pretrain` feeds it
+    rows = (0, cfg.batch_clips)
+    frames = global_batch(make_batch(cfg, dataset, 0), rows, cfg.batch_clips, sharding)
+    batch = {"frames": frames}
+    c0 = compiles.counts()
+    precompile_train_step(cfg)
+    c1 = compiles.counts()
+    make_train_step(cfg)(state, batch)
+    assert (c1 - c0).programs >= 1 and (compiles.counts() - c1).programs == 0
+    other = dataclasses.replace(CFG, lr=5e-4)
+    c2 = compiles.counts()
+    make_train_step(other)(init_state(other), batch)
+    assert (compiles.counts() - c2).programs >= 1
 
 
 def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, tmp_path):

@@ -178,3 +178,18 @@ def make_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> TrainStep:
     """
     mesh = mesh or make_mesh()
     return _train_step_fn(_compile_key(cfg, seed=0), tuple(mesh.devices.flat))  # seed: in state
+
+
+def precompile_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> None:
+    """Compiles ``make_train_step(cfg, mesh)`` for ``cfg``'s batch
+    (uint8 [batch_clips, frames_per_clip, R, R, 3], sharded on the clip axis) and the state's
+    abstract shapes, without data or a state: the executable lands in JAX's caches (and the
+    persistent one), so the run's first update only loads it. The default-encoder chain calls
+    it on a thread while the demos render and the agent is removed."""
+    mesh = mesh or make_mesh()
+    frames = jax.ShapeDtypeStruct(
+        (cfg.batch_clips, cfg.frames_per_clip, cfg.resolution, cfg.resolution, 3),
+        jnp.uint8,
+        sharding=NamedSharding(mesh, PartitionSpec(DATA_AXIS)),
+    )
+    make_train_step(cfg, mesh).lower(abstract_state(cfg, mesh), {"frames": frames}).compile()
