@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# One unattended GPU job for the `device` tool, phases as arguments, in order:
+#   coldtrain   `ag2jax train --task pull_drawer --profile gpu` on an empty $AG2JAX_HOME (the
+#               default encoder's demos, agent removal and pretraining, then the run), timed
+#   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
+#   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
+#               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
+#   table1      Table I cells (Ours, Ours (Proxy)) of $TASKS (default: the 18 new or rebuilt
+#               tasks), front camera, seed 0, into the cell store .cache/t1/store, resumable
+# Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
+# On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
+#               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
+# Everything lands in $OUT/w and is packed to $OUT/results.tgz every 20 s; LIMIT (s) bounds it.
+set -u
+if [ "${1:-}" = prepare ]; then
+  rm -rf .cache/gpu/before && mkdir -p .cache/gpu/before
+  git archive 4358e8b^ ag2jax | tar x -C .cache/gpu/before
+  mkdir -p .cache/gpu/before/benchmarks && cp benchmarks/throughput.py .cache/gpu/before/benchmarks/
+  exit
+fi
+T0=$(date +%s); LIMIT=${LIMIT:-575}
+OUT=${OUT:-/tmp/out}; W=$OUT/w; mkdir -p $W
+left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
+pack() {
+  tar czf $OUT/.r.tgz --exclude=checkpoints --exclude=tb --exclude='*.mp4' -C $OUT w \
+    -C $PWD/.cache t1 2>/dev/null; mv -f $OUT/.r.tgz $OUT/results.tgz
+}
+( while true; do sleep 20; pack; done ) & PACKER=$!
+trap 'kill $PACKER; pack' EXIT
+mkdir -p .cache/t1
+(date -u; nvidia-smi -L; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv;
+ python3 -c "import jax; print(jax.__version__, jax.devices())"; git log -1 --format=%h 2>/dev/null) >> $W/device.txt 2>&1
+export AG2JAX_HOME=$PWD/.cache/ag2home JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.5
+ENC=$AG2JAX_HOME/pretrain-gpu/encoder
+NEW=open_microwave,stack_cube,open_dishwasher,turn_left_faucet,open_slide_cabinet,lift_lid,turn_on_switch,insert_peg,open_hinge_cabinet,close_dishwasher,move_kettle,pick_up_clutter,close_microwave,turn_right_faucet,close_slide_cabinet,close_hinge_cabinet,pick_up_kettle,turn_off_switch
+for phase in "$@"; do
+  echo "== $phase at $(( $(date +%s) - T0 )) s, $(left) s left" | tee -a $W/phases.txt
+  case $phase in
+  coldtrain)  # make train TASK=pull_drawer on a bare home: demos, removal, pretraining, the run
+    if [ -d $ENC ]; then echo "encoder present: coldtrain skipped" | tee -a $W/phases.txt; continue; fi
+    C0=$(date +%s)
+    timeout $(( $(left) - 10 )) python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
+      --profile gpu --out $W/cold_runs 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
+      | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
+  setup)
+    if [ -d $ENC ]; then echo "encoder present" | tee -a $W/phases.txt;
+    elif [ $(left) -lt 300 ]; then echo "setup skipped: $(left) s left" | tee -a $W/phases.txt; else
+      python3 -u benchmarks/run_all.py --out $W/ra --stages data,pretrain \
+        --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra.log
+    fi ;;
+  throughput)
+    for tk in pull_drawer; do
+      timeout 110 python3 -u benchmarks/throughput.py --task $tk --physics-envs 2048 --render-envs 2048,4096 \
+        --resolutions 128 --variants fused --steps 50 --repeats 5 --out $W/tp_after 2>&1 | tee $W/tp_after.log
+      (cd .cache/gpu/before && PYTHONPATH=$PWD:$PYTHONPATH timeout 110 python3 -u benchmarks/throughput.py --task $tk \
+        --physics-envs 2048 --render-envs 2048,4096 --resolutions 128 --variants fused --steps 50 --repeats 5 \
+        --out $W/tp_before) 2>&1 | tee $W/tp_before.log
+    done
+    [ $(left) -lt 60 ] && { echo "kitchen throughput skipped" | tee -a $W/phases.txt; continue; }
+    timeout $(( $(left) < 150 ? $(left) : 150 )) python3 -u benchmarks/throughput.py --task open_microwave --physics-envs 2048 --render-envs 2048,4096 \
+      --resolutions 128 --variants fused --steps 50 --repeats 5 --out $W/tp_kitchen 2>&1 | tee $W/tp_kitchen.log ;;
+  table1)
+    if [ ! -d $ENC ] || [ $(left) -lt 120 ]; then echo "table1 skipped" | tee -a $W/phases.txt; continue; fi
+    B=$(python3 -c "print(max(0.5, ($(left) - 15) / 60))")
+    python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks ${TASKS:-$NEW} --cameras front --seeds 0 \
+      --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t1 --resume \
+      --budget-minutes $B 2>&1 | tee -a $W/t1.log ;;
+  esac
+done
+echo "== done at $(( $(date +%s) - T0 )) s" | tee -a $W/phases.txt
