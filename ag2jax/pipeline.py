@@ -48,8 +48,7 @@ if TYPE_CHECKING:
 VARIANTS = ("ours", "agent_aware", "vip")
 DEMO_SETS = ("out_of_domain", "in_domain")  # = ag2jax.data.demo_scenes.DEMO_SETS (checked)
 DEFAULT_DEMO_SET = "out_of_domain"
-# demo rendering and agent removal are CPU-bound (scene compiles, inpainting, PNG writes):
-# half the cores, at most six processes (one per object family) or threads
+# demo rendering and agent removal (CPU-bound): half the cores, at most 6 processes or threads
 DEFAULT_WORKERS = max(1, min(6, (os.cpu_count() or 2) // 2))
 _SET_SUFFIX = {"out_of_domain": "", "in_domain": "-in-domain"}
 DEMO_MANIFEST = "demos.json"  # written by ag2jax.data.demos.make_demos
@@ -283,31 +282,16 @@ def pretrain_encoder(
     (`precompile_train_step`) unless the encoder exists. ``max_seconds`` bounds the
     pretraining updates; ``demo_set`` picks the demos (module docstring); ``exclude`` leaves
     those demo families out."""
-    import concurrent.futures
-
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
-    from ag2jax.vision.pretrain_step import precompile_train_step
+    from ag2jax.vision.pretrain_step import precompiling
 
     cfg = pretrain_config(profile, steps, variant)
     paths = chain_paths(profile, out, variant, exclude, demo_set)
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
-    try:  # the update compiles on a thread while the demos render and the agent is removed
-        compiled = None
-        if not (paths["encoder"] / ENCODER_CONFIG).is_file():
-            compiled = pool.submit(precompile_train_step, cfg)
+    with precompiling(cfg, enabled=not (paths["encoder"] / ENCODER_CONFIG).is_file()):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
-        if compiled is not None:
-            compiled.result()
-    finally:
-        pool.shutdown(wait=False)
-    res = pretrain(
-        cfg,
-        load_clip_dataset(data, resolution=cfg.resolution),
-        paths["run"],
-        resume=resume,
-        max_seconds=max_seconds,
-    )
+    dataset = load_clip_dataset(data, resolution=cfg.resolution)
+    res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
     from ag2jax.eval.encoders import write_provenance
 
     write_provenance(res.encoder_path, demo_set, demo_families(exclude, demo_set))

@@ -14,9 +14,11 @@ the update is the same function of the global batch on any number of devices.
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import dataclasses
 import functools
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 import flax.struct
@@ -193,3 +195,17 @@ def precompile_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> None
         sharding=NamedSharding(mesh, PartitionSpec(DATA_AXIS)),
     )
     make_train_step(cfg, mesh).lower(abstract_state(cfg, mesh), {"frames": frames}).compile()
+
+
+@contextlib.contextmanager
+def precompiling(cfg: PretrainConfig, enabled: bool = True) -> Iterator[None]:
+    """Runs `precompile_train_step` on a thread during the ``with`` body (if ``enabled``) and
+    waits for it at the end (its error, if any, is raised there)."""
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    try:
+        compiled = pool.submit(precompile_train_step, cfg) if enabled else None
+        yield
+        if compiled is not None:
+            compiled.result()
+    finally:
+        pool.shutdown(wait=False)
