@@ -17,7 +17,14 @@ import pathlib
 from collections.abc import Callable
 
 from ag2jax.config import demo_profile
-from ag2jax.pipeline import DATASET_MANIFEST, ag2jax_home, check_variant, pretrain_config
+from ag2jax.pipeline import (
+    DATASET_MANIFEST,
+    DEFAULT_WORKERS,
+    ENCODER_CONFIG,
+    ag2jax_home,
+    check_variant,
+    pretrain_config,
+)
 
 DEMO_SET = "user_videos"
 
@@ -39,27 +46,32 @@ def pretrain_on_videos(
     max_seconds: float | None = None,
     variant: str = "ours",
     log: Callable[[str], None] = print,
-    workers: int = 1,
+    workers: int = DEFAULT_WORKERS,
 ) -> pathlib.Path:
     """The encoder pretrained on ``videos`` with the agent removed by ``masks`` (a mask folder,
     'auto' for MediaPipe in this environment, or 'none': agent kept, which the 'agent_aware'
-    variant always uses) on ``workers`` threads; returns its directory."""
+    variant always uses) on ``workers`` threads, the update compiling meanwhile
+    (`precompiling`, as in `ag2jax.pipeline.pretrain_encoder`); returns its directory."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.data.preprocess import preprocess
     from ag2jax.eval.encoders import write_provenance
     from ag2jax.vision.pretrain import pretrain
+    from ag2jax.vision.pretrain_step import precompiling
 
     masks = "none" if variant == "agent_aware" else masks
     run = pathlib.Path(out) if out else user_run_dir(profile, videos, variant)
     data = run / ("frames" if masks == "none" else "agent_removed")
-    if (data / DATASET_MANIFEST).is_file():
-        log(f"[pipeline] dataset: {data} exists, skipped")
-    else:
-        prof = demo_profile(profile)
-        log(f"[pipeline] {videos} -> {data} (masks: {masks})")
-        s = preprocess(str(videos), masks, str(data), prof.resolution, prof.frames, workers=workers)
-        log(s.format().splitlines()[0])
     cfg = pretrain_config(profile, steps, variant)
+    with precompiling(cfg, enabled=not (run / "encoder" / ENCODER_CONFIG).is_file()):
+        if (data / DATASET_MANIFEST).is_file():
+            log(f"[pipeline] dataset: {data} exists, skipped")
+        else:
+            prof = demo_profile(profile)
+            log(f"[pipeline] {videos} -> {data} (masks: {masks})")
+            s = preprocess(
+                str(videos), masks, str(data), prof.resolution, prof.frames, workers=workers
+            )
+            log(s.format().splitlines()[0])
     res = pretrain(cfg, load_clip_dataset(data, cfg.resolution), run, resume, True, max_seconds)
     write_provenance(res.encoder_path, DEMO_SET, (), source=str(pathlib.Path(videos).resolve()))
     return res.encoder_path

@@ -22,8 +22,6 @@ from ag2jax import pipeline
 from ag2jax.config import PROFILES
 from ag2jax.data import demos
 
-DEFAULT_WORKERS = pipeline.DEFAULT_WORKERS
-
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
     """Register ``make-demos`` and ``pretrain``; each sets ``func(args) -> int``."""
@@ -56,8 +54,9 @@ def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--workers",
         type=int,
-        default=DEFAULT_WORKERS,
-        help=f"render the object families in this many processes (default {DEFAULT_WORKERS})",
+        default=pipeline.DEFAULT_WORKERS,
+        help="render the object families in this many processes "
+        f"(default {pipeline.DEFAULT_WORKERS})",
     )
     p.add_argument(
         "--overwrite",
@@ -106,9 +105,9 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
     q.add_argument(
         "--workers",
         type=int,
-        default=DEFAULT_WORKERS,
+        default=pipeline.DEFAULT_WORKERS,
         help=f"render the object families in this many processes and remove the agent on "
-        f"as many threads (default {DEFAULT_WORKERS})",
+        f"as many threads (default {pipeline.DEFAULT_WORKERS})",
     )
     q.add_argument(
         "--exclude-families",
