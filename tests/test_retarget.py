@@ -353,6 +353,70 @@ def test_the_lead_in_moves_the_joints_straight_to_the_first_exploration_pose():
     assert replay(RT.retime_plan(p)).success
 
 
+def test_the_face_grasped_is_the_one_that_faces_the_front_best_along_the_path():
+    """A handle box turned 57 degrees about x (a door opened downwards): alone, its top face
+    is the one most aligned with the front (33 degrees off); along the path back to the
+    closed state the front face stays within 57 degrees, the top face ends 90 off."""
+    front = np.array([0.0, -1.0, 0.0])
+    rot = Rotation.from_euler("x", 1.0).as_matrix()  # +z (the top face) tips towards -y
+    n, _ = G.outward_normal(rot, front)
+    np.testing.assert_allclose(n, rot[:, 2], atol=1e-12)
+    path = [Rotation.from_euler("x", a).as_matrix() for a in np.linspace(1.0, 0.0, 11)]
+    fronts = np.stack([rot @ r.T @ front for r in path])
+    n, i = G.outward_normal(rot, fronts)
+    np.testing.assert_allclose(n, -rot[:, 1], atol=1e-12)  # the face that is -y when closed
+    assert i == 1
+
+
+def test_a_door_that_opens_downwards_is_retargeted_from_beside_its_path():
+    """close_dishwasher's handle sweeps 58 cm towards the front and 34 cm up: no base in front
+    of it reaches both ends (the base would stand where the handle starts, or out of reach of
+    where it ends). The planner takes a placement beside the path, facing its middle, and grasps
+    the door's front face (the face that faces the front at the closed end), and the friction
+    replay succeeds with every target reachable and no arm-scene contact. A placement with
+    side 0 is the one in front, facing -n."""
+    t = tasks.get("close_dishwasher")
+    front = R.placement_for(t, 0.55, 0.5)
+    assert front == R.placement_for(t, 0.55, 0.5, side=0.0)
+    np.testing.assert_allclose(front.yaw, np.pi / 2, atol=1e-9)  # facing +y, the door
+    p = RT.retarget(cpu_trajectory(envs.make("close_dishwasher")))
+    assert abs(p.placement.pos[0]) > 0.3  # beside the door (x), not in front of it
+    m = RT.scene_model(p.task, p.placement)
+    d = mujoco.MjData(m)
+    d.qpos[:] = R.ready_qpos(m, p.task)
+    H._set_object(m, d, t, np.asarray(t.goal))  # the door closed
+    _, rot, _ = G.handle_box(m, d, "handle", np.asarray(t.front))
+    door_front = G.outward_normal(rot, np.asarray(t.front))[0]
+    closed = p.targets[np.flatnonzero(p.segment == RT.HOLD)[0]][:3, :3]
+    np.testing.assert_allclose(closed[:, 2], -door_front, atol=0.05)  # approach into the face
+    assert p.ik.ok, [str(f) for f in p.ik.failures]
+    r = replay(p)
+    assert r.collision is None and r.unreachable == 0 and r.success
+
+
+def test_a_free_body_the_proxy_slid_is_carried_above_its_path():
+    """move_kettle: the proxy's force at the centre of mass slides the kettle over the stove;
+    the hand dragging it by the handle on top tipped it 50 degrees and left it 21 cm short.
+    The interaction's targets are the recorded path raised by ``carry_lift`` (ramped in and
+    out, back on the path at its end), and the friction replay succeeds upright."""
+    traj = cpu_trajectory(envs.make("move_kettle"))
+    cfg = RT.RetargetConfig()
+    p = RT.retarget(traj, cfg)
+    lifted = RT.plan(traj, cfg, p.placement, above=True)
+    flat = RT.plan(traj, dataclasses.replace(cfg, carry_lift=0.0), p.placement, above=True)
+    inter = np.flatnonzero(lifted.segment == RT.INTERACT)
+    dz = lifted.targets[inter, 2, 3] - flat.targets[inter, 2, 3]
+    np.testing.assert_allclose(dz.max(), cfg.carry_lift, atol=1e-12)
+    assert dz[0] < cfg.carry_lift and abs(dz[-1]) < 1e-12 and np.all(dz >= 0)
+    np.testing.assert_allclose(lifted.targets[inter][:, :2], flat.targets[inter][:, :2], atol=1e-12)
+    r = replay(p)
+    assert r.collision is None and r.unreachable == 0 and r.success
+    w = r.object_state[-1][3]  # the kettle's quaternion (w, x, y, z): upright at the end
+    assert 2 * np.degrees(np.arccos(min(1.0, abs(w)))) < 10
+    with pytest.raises(ValueError, match="carry_lift"):
+        RT.RetargetConfig(carry_lift=-0.01)
+
+
 def test_retarget_table_counts_per_task_and_reports_when_the_band_was_reached():
     from ag2jax.eval import robot_table
 
@@ -519,8 +583,9 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
 def test_unreachable_targets_fail_the_replay():
     """A GPU-trained pull_drawer policy of an earlier proxy (seed 1; it reaches the handle in
     10 control steps; tests/data, written by `ag2jax train` on an H100): slowed down 4x the
-    robot moves the drawer into its band, but 9 of its IK targets are beyond the Panda's reach,
-    so the replay is a failure, as the paper counts it."""
+    robot moves the drawer into its band, but from the first base in front of the drawer 9 of
+    its IK targets are beyond the Panda's reach, so that replay is a failure, as the paper
+    counts it. The planner moves on to a base beside the drawer, where all are reachable."""
     import pathlib
     import shutil
     import tempfile
@@ -531,9 +596,13 @@ def test_unreachable_targets_fail_the_replay():
         traj = ProxyTrajectory.load(d)
     assert traj.proxy_success and traj.switch_step <= 12
     assert RT.RetargetConfig().slowdown == 1  # real time unless asked
-    p = RT.retarget(traj, RT.RetargetConfig(slowdown=4))
+    cfg = RT.RetargetConfig(slowdown=4)
+    front = RT.choose_placement(traj.task)
+    p = RT.retime_plan(RT.solve(RT.plan(traj, cfg, front)))
     r = replay(p)
     assert r.task_success and r.unreachable == len(p.ik.failures) > 0 and not r.success
+    p = RT.retarget(traj, cfg)
+    assert p.placement != front and p.ik.ok and replay(p).success
     with pytest.raises(ValueError, match="slowdown"):
         RT.RetargetConfig(slowdown=0)
 

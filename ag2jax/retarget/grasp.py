@@ -65,9 +65,9 @@ def handle_box(
 
     A box is itself. A round bar (cylinder of radius r and half-height h, or capsule of
     half-length h) is its bounding box h = (r, r, h) (capsule: h + r) in the frame
-    R = [x y a]: a the bar's axis, x = the unit projection of ``front`` onto the plane normal
-    to a, y = a x x; so the outward normal is the bar's side facing ``front`` and the jaw
-    closes across its diameter 2r.
+    R = [x y a]: a the bar's axis, x = the unit projection of ``front`` (of the mean of
+    ``front``'s rows, when it holds several) onto the plane normal to a, y = a x x; so the
+    outward normal is the bar's side facing ``front`` and the jaw closes across its diameter 2r.
     """
     gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, geom)
     kind = int(m.geom_type[gid]) if gid >= 0 else None
@@ -81,7 +81,8 @@ def handle_box(
         return c, rot, size.copy()
     r, h = float(size[0]), float(size[1])
     a = rot[:, 2]
-    x = np.asarray(front, float) - np.dot(front, a) * a
+    front = np.atleast_2d(np.asarray(front, float)).mean(axis=0)
+    x = front - np.dot(front, a) * a
     if np.linalg.norm(x) < 1e-6:
         raise ValueError(f"grasp geom {geom!r}: its axis is the front direction {front}")
     x /= np.linalg.norm(x)
@@ -90,10 +91,15 @@ def handle_box(
 
 
 def outward_normal(rot: np.ndarray, front: np.ndarray = FRONT) -> tuple[np.ndarray, int]:
-    """(n, i): the face normal +-r_i of the box most aligned with ``front``."""
-    dots = rot.T @ front
-    i = int(np.argmax(np.abs(dots)))
-    return rot[:, i] * np.sign(dots[i]), i
+    """(n, i): the face normal n = s r_i (s = +-1) of the box most aligned with ``front``.
+
+    ``front`` (3,) or (K, 3): with K directions f_k (the directions, in this state's frame,
+    that face the front at K states along a path) the face maximising min_k n . f_k, the face
+    that stays facing the front best along the path; K = 1 is argmax |r_i . f|."""
+    dots = rot.T @ np.atleast_2d(np.asarray(front, float)).T  # [3, K]
+    worst = np.stack([dots.min(axis=1), (-dots).min(axis=1)], axis=1)  # [3, 2]: s = +1, -1
+    i, k = np.unravel_index(int(np.argmax(worst)), worst.shape)
+    return rot[:, i] * (1.0 if k == 0 else -1.0), int(i)
 
 
 def handle_normal(

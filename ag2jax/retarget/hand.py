@@ -82,6 +82,7 @@ def grasp_at(
     ref_rot: np.ndarray,
     pregrasp: float,
     from_above: bool = False,
+    path: np.ndarray | None = None,
 ) -> ParallelGrasp:
     """The grasp at attach point ``attach_idx`` with the object at ``object_qpos``, facing
     ``task.front``, with t = `fingertip_depth`. A task the robot `presses`: the grasp site
@@ -93,7 +94,12 @@ def grasp_at(
     TIP_CLEARANCE above its bottom, and reach at least its centre; then slid along the grasp's
     x (across the fingers) towards the attach point a by clip((a - c) . x, -s, s),
     s = max(0, h_x - `finger_half_width` - SLIDE_MARGIN), h_x the box's half extent along x:
-    the hand holds a long box (a peg) near where the proxy held it, fingers on the box."""
+    the hand holds a long box (a peg) near where the proxy held it, fingers on the box.
+    ``path`` [K, k]: object states the grasp is carried through (the interaction); the face
+    grasped is the one that stays facing the front best along them (`outward_normal` with
+    f_k = R R_k^T f, R_k the handle's rotation at state k, R at ``object_qpos``): a door that
+    opens downwards is held by its front face, not by the face that faces the front only at
+    one end."""
     _, tm = compile_task(task)
     if not 0 <= attach_idx < len(tm.attach_local):
         raise ValueError(f"attach index {attach_idx} out of range [0, {len(tm.attach_local)})")
@@ -104,6 +110,14 @@ def grasp_at(
     c = d.xpos[b] + d.xmat[b].reshape(3, 3) @ tm.attach_local[attach_idx]
     front = UP if from_above else np.asarray(task.front)
     centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
+    if path is not None and len(path):
+        fronts = []
+        for x in path:
+            _set_object(m, d, task, np.atleast_1d(x))
+            fronts.append(rot @ handle_box(m, d, task.attach[0].geom, front)[1].T @ front)
+        _set_object(m, d, task, np.atleast_1d(object_qpos))
+        front = np.stack(fronts)
+        centre, rot, half = handle_box(m, d, task.attach[0].geom, front)
     point = c
     if from_above:
         below = float(np.abs(rot.T @ UP) @ half)

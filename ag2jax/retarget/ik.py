@@ -200,3 +200,17 @@ def upsample_poses(Ts: list[np.ndarray], k: int) -> list[np.ndarray]:
     for a, b in zip(Ts[:-1], Ts[1:]):
         out += interp_poses(a, b, k)
     return out
+
+
+def lifted_poses(poses: list[np.ndarray], lift: float, ramp: int) -> list[np.ndarray]:
+    """``poses`` ([4, 4], world) raised along world z by
+    lift * min(1, (i + 1) / r, (N - 1 - i) / r), r = min(ramp, N // 3): up over the first r,
+    back onto the path at the last."""
+    n = len(poses)
+    r = max(1, min(ramp, n // 3))
+    i = np.arange(n)
+    dz = lift * np.clip(np.minimum((i + 1) / r, (n - 1 - i) / r), 0.0, 1.0)
+    out = [T.copy() for T in poses]
+    for T, z in zip(out, dz):
+        T[2, 3] += z
+    return out

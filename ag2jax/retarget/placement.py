@@ -1,8 +1,9 @@
 """Where the Panda's base stands for a task: the replay scene it is solved in, and the base
 placements whose key grasp poses its IK reaches.
 
-A placement candidate (reach, drop) puts the base ``reach`` m back from the handle along the
-task's front and ``drop`` m below it (`ag2jax.scenes.panda.placement_for`). A candidate is
+A placement candidate (reach, drop, side) puts the base ``reach`` m back from the handle along
+the task's front, ``side`` m to its side and ``drop`` m below it, facing the handle
+(`ag2jax.scenes.panda.placement_for`). A candidate is
 reachable when the pre-grasp, the grasp at the initial state and the grasp at the goal state
 are (the approach interpolated in between), checked lazily, one candidate at a time and cached
 per candidate.
@@ -26,16 +27,22 @@ from ag2jax.tasks.config import TaskConfig
 
 @dataclasses.dataclass(frozen=True)
 class PlacementConfig:
-    """Base placement candidates (`robot.placement_for` reach / drop), tried in order."""
+    """Base placement candidates (`robot.placement_for` reach / drop / side), tried in order."""
 
-    candidates: tuple[tuple[float, float], ...] = (
-        (0.65, 0.7),
-        (0.55, 0.7),
-        (0.65, 0.6),
-        (0.55, 0.6),
-        (0.75, 0.7),
-        (0.55, 0.5),  # low objects (the dishwasher door): the base stays above the floor
-        (0.55, 0.4),
+    candidates: tuple[tuple[float, float, float], ...] = (
+        (0.65, 0.7, 0.0),
+        (0.55, 0.7, 0.0),
+        (0.65, 0.6, 0.0),
+        (0.55, 0.6, 0.0),
+        (0.75, 0.7, 0.0),
+        (0.55, 0.5, 0.0),  # low objects: the base stays above the floor
+        (0.55, 0.4, 0.0),
+        # beside the handle's path, for a handle that sweeps towards the front (a door opening
+        # downwards): the base in front stands where the handle ends, or out of reach of its start
+        (0.2, 0.5, 0.4),
+        (0.2, 0.5, -0.4),
+        (0.2, 0.35, 0.55),
+        (0.2, 0.35, -0.55),
     )
 
 
@@ -62,12 +69,12 @@ def ready_hand(m: mujoco.MjModel, task: TaskConfig) -> tuple[np.ndarray, np.ndar
 
 @functools.lru_cache(maxsize=64)
 def _key_poses_reachable(
-    task: TaskConfig, reach: float, drop: float, pregrasp: float, from_above: bool
+    task: TaskConfig, reach: float, drop: float, side: float, pregrasp: float, from_above: bool
 ) -> tuple[R.RobotPlacement | None, int | str]:
-    """(the placement of candidate (reach, drop), or None, and why: the number of its
+    """(the placement of candidate (reach, drop, side), or None, and why: the number of its
     unreachable key poses, or why it has no base)."""
     try:
-        pl = R.placement_for(task, reach=reach, drop=drop)
+        pl = R.placement_for(task, reach=reach, drop=drop, side=side)
     except ValueError as e:  # the base would be below the floor
         return None, str(e)
     m = scene_model(task, pl)
@@ -91,16 +98,16 @@ def reachable_placements(
     ValueError once the candidates are exhausted without one."""
     task = as_task(task)
     found, tried = False, []
-    for reach, drop in cfg.candidates:
-        pl, why = _key_poses_reachable(task, reach, drop, pregrasp, from_above)
-        tried.append((reach, drop, why))
+    for reach, drop, side in cfg.candidates:
+        pl, why = _key_poses_reachable(task, reach, drop, side, pregrasp, from_above)
+        tried.append((reach, drop, side, why))
         if pl is not None:
             found = True
             yield pl
     if not found:
         raise ValueError(
             f"task {task.name!r}: no reachable base placement among (reach, drop, "
-            f"#unreachable) = {tried}"
+            f"side, #unreachable) = {tried}"
         )
 
 

@@ -24,7 +24,10 @@ the 1.5 m/s sphere. Segments, in order:
    (`ag2jax.retarget.hand.presses`: a button) keeps the jaw closed from the start, and T_G
    puts the fingertips on the pressed face;
 6. interaction: the object's recorded motion drives the grasp frame rigidly,
-   T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T;  7. hold.
+   T_G(t) = T_obj(t) T_obj(k)^-1 T_G, t = k..T; a free body is carried ``carry_lift`` above
+   that path (raised over the first and lowered over the last ``lift_steps`` robot steps):
+   the proxy's force acts at the centre of mass and slides a body over its support, while a
+   hand dragging it by a handle on top tips it (move_kettle tipped 50 degrees);  7. hold.
 
 Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The approach (from the front,
 or from above for a free body) and the base placement (`ag2jax.retarget.placement`: the
@@ -54,6 +57,7 @@ from ag2jax.retarget.ik import (
     IKError,
     IKResult,
     interp_poses,
+    lifted_poses,
     pose,
     upsample_poses,
 )
@@ -89,6 +93,8 @@ class RetargetConfig:
     settle_steps: int = 10
     close_steps: int = 20
     hold_steps: int = 40
+    carry_lift: float = 0.02  # m a free body is carried above its recorded path (0: dragged)
+    lift_steps: int = 20
     pregrasp: float = 0.08  # m back along the outward normal
     squeeze: float = R.GRIPPER_MAX_WIDTH  # m the closed target is narrower than the handle
     # The solved joint path is retimed so no joint target moves faster than the Panda's joint
@@ -99,12 +105,14 @@ class RetargetConfig:
     ik: IKConfig = IKConfig()
 
     def __post_init__(self):
-        for k in ("time_scale", "slowdown"):
+        for k in ("time_scale", "slowdown", "lift_steps"):
             v = getattr(self, k)
             if not is_positive_int(v):
                 raise ValueError(f"RetargetConfig.{k} must be a positive int, got {v!r}")
         if not self.horizon_scale > 0:
             raise ValueError(f"RetargetConfig.horizon_scale must be > 0, got {self.horizon_scale}")
+        if not self.carry_lift >= 0:
+            raise ValueError(f"RetargetConfig.carry_lift must be >= 0 m, got {self.carry_lift}")
 
 
 @dataclasses.dataclass
@@ -166,7 +174,10 @@ def plan(
     m = scene_model(task, placement)
     _, T_ready = ready_hand(m, task)
     g0 = grasp_at(task, m, task.init, 0, T_ready[:3, :3], cfg.pregrasp, above)
-    g = grasp_at(task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp, above)
+    path = traj.object_qpos[k :: max(1, (len(traj.object_qpos) - k) // 32)]
+    g = grasp_at(
+        task, m, traj.object_qpos[k], int(traj.attach_idx[k]), g0.rot, cfg.pregrasp, above, path
+    )
     targets: list[np.ndarray] = []
     seg: list[int] = []
     width: list[float] = []
@@ -188,7 +199,10 @@ def plan(
     weld_step = len(targets) - 1
     Tk_inv = np.linalg.inv(_object_pose(traj, k))
     inter = [_object_pose(traj, t) @ Tk_inv @ T_g for t in range(k, len(traj.proxy_pos))]
-    add(upsample_poses(inter, cfg.time_scale)[1:], INTERACT, closed)
+    carried = upsample_poses(inter, cfg.time_scale)[1:]
+    if task.kind == "free" and cfg.carry_lift:
+        carried = lifted_poses(carried, cfg.carry_lift, cfg.lift_steps)
+    add(carried, INTERACT, closed)
     add([targets[-1]] * cfg.hold_steps, HOLD, closed)
     return RobotPlan(
         task,

@@ -189,12 +189,17 @@ def franka_spec(timestep: float, visual_meshes: bool = True) -> mujoco.MjSpec:
     return spec
 
 
-def placement_for(task: TaskConfig, reach: float = 0.55, drop: float = 0.4) -> RobotPlacement:
+def placement_for(
+    task: TaskConfig, reach: float = 0.55, drop: float = 0.4, side: float = 0.0
+) -> RobotPlacement:
     """Base pose computed from the task's attach-point motion (not typed per task).
 
-    With c0, c1 the main attach point at the task's init and goal states and n0, n1 the
-    handle's outward normal there (`ag2jax.retarget.grasp.outward_normal`):
-    base_xy = (c0 + c1)/2 + reach * normalise(n0 + n1), facing -normal; base_z = mean z - drop.
+    With c0, c1 the main attach point at the task's init and goal states, n0, n1 the handle's
+    outward normal there (`ag2jax.retarget.grasp.outward_normal`), m = (c0 + c1)/2,
+    n = normalise(horizontal(n0 + n1)) and t = z x n:
+    base_xy = m + reach * n + side * t, base_z = m_z - drop, facing m (for side = 0: facing -n).
+    A side placement stands beside a handle whose path sweeps towards the front (a door that
+    opens downwards), where no base in front reaches both ends.
     """
     from ag2jax.retarget.grasp import handle_frames_at
 
@@ -205,11 +210,12 @@ def placement_for(task: TaskConfig, reach: float = 0.55, drop: float = 0.4) -> R
         raise ValueError(f"task {task.name!r}: handle normal is vertical; no base placement")
     n /= np.linalg.norm(n)
     mid = (c0 + c1) / 2
-    base = mid + reach * n
+    base = mid + reach * n + side * np.array([-n[1], n[0], 0.0])
     base[2] = mid[2] - drop
     if base[2] < 0.0:
         raise ValueError(f"task {task.name!r}: base would be below the floor ({base[2]:.2f} m)")
-    return RobotPlacement(tuple(float(x) for x in base), float(np.arctan2(-n[1], -n[0])))
+    facing = mid - base if side else -n
+    return RobotPlacement(tuple(float(x) for x in base), float(np.arctan2(facing[1], facing[0])))
 
 
 def robot_scene_spec(
