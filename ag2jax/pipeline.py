@@ -290,7 +290,7 @@ def pretrain_encoder(
     paths = chain_paths(profile, out, variant, exclude, demo_set)
     with precompiling(cfg, enabled=not (paths["encoder"] / ENCODER_CONFIG).is_file()):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
-    dataset = load_clip_dataset(data, resolution=cfg.resolution)
+    dataset = load_clip_dataset(data, resolution=cfg.resolution, workers=workers)
     res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
     from ag2jax.eval.encoders import write_provenance
 

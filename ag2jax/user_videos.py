@@ -72,6 +72,7 @@ def pretrain_on_videos(
                 str(videos), masks, str(data), prof.resolution, prof.frames, workers=workers
             )
             log(s.format().splitlines()[0])
-    res = pretrain(cfg, load_clip_dataset(data, cfg.resolution), run, resume, True, max_seconds)
+    dataset = load_clip_dataset(data, cfg.resolution, workers=workers)
+    res = pretrain(cfg, dataset, run, resume, True, max_seconds)
     write_provenance(res.encoder_path, DEMO_SET, (), source=str(pathlib.Path(videos).resolve()))
     return res.encoder_path

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # One unattended GPU job for the `device` tool, phases as arguments, in order:
 #   coldtrain   `ag2jax train --task pull_drawer --profile gpu` on an empty $AG2JAX_HOME (the
-#               default encoder's demos, agent removal and pretraining, then the run), timed
+#               default encoder's demos, agent removal and pretraining, then the run), timed;
+#               COLD_FLAGS adds train flags (COLD_FLAGS=--no-precompile: the A/B of the run's
+#               programs compiled beside the encoder's pretraining)
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
@@ -40,7 +42,7 @@ for phase in "$@"; do
     if [ -d $ENC ]; then echo "encoder present: coldtrain skipped" | tee -a $W/phases.txt; continue; fi
     C0=$(date +%s)
     timeout $(( $(left) - 10 )) python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
-      --profile gpu --out $W/cold_runs 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
+      --profile gpu --out $W/cold_runs ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
   setup)
     if [ -d $ENC ]; then echo "encoder present" | tee -a $W/phases.txt;

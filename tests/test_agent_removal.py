@@ -154,6 +154,11 @@ def test_write_load_round_trip_in_memory_and_lazy(tmp_path):
     small = load_clip_dataset(out, resolution=16)
     expect = cv2.resize(clips[0].frames[3], (16, 16), interpolation=cv2.INTER_AREA)
     np.testing.assert_array_equal(small.frames(0, np.array([3]))[0], expect)
+    threaded = load_clip_dataset(out, resolution=16, workers=3)  # decoded on threads: the same
+    np.testing.assert_array_equal(threaded.array, small.array)
+    assert threaded.array[small.offsets[1] + 5].any()
+    with pytest.raises(ValueError, match="workers"):
+        load_clip_dataset(out, workers=0)
 
 
 def test_writer_refuses_to_overwrite_and_leaves_no_partial_output(tmp_path):

@@ -50,3 +50,38 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     assert TrainConfig.from_dict(stored).ppo == cfg.ppo
     # a second run with the same config gets a new directory (nothing is overwritten)
     assert res.run_dir.name == "pull_drawer-front-s0-shaped"
+
+
+def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_path):
+    """`make train` on a bare machine compiles the run's programs on a thread while the
+    default encoder is built (`run_precompile.precompiling_run`): with a random-init encoder
+    of the profile's architecture. The run with the encoder the chain then writes (other
+    weights, the same architecture) finds its initial state, epoch and evaluator compiled:
+    they hand no program to XLA."""
+    from ag2jax import api
+    from ag2jax.config.load import demo_profile
+    from ag2jax.eval import compiles
+    from ag2jax.rl import hyper, loop, trainer
+    from ag2jax.run_precompile import precompile_run
+    from ag2jax.vision.encoder_artifact import save_encoder
+    from ag2jax.vision.resnet import init_encoder
+
+    over = {**TINY, "unroll_length": 5, "out_dir": str(tmp_path)}  # programs of their own
+    cfg = load_config("pull_drawer", "cpu", over)
+    c0 = compiles.counts()
+    precompile_run(cfg)
+    assert (compiles.counts() - c0).programs >= 3
+    enc_cfg = demo_profile("cpu").encoder_config()
+    path = tmp_path / "encoder"
+    save_encoder(path, init_encoder(enc_cfg, jax.random.PRNGKey(1), cfg.image_size), enc_cfg)
+    run = cfg.replace(encoder=str(path))
+    encoder, _ = api.load_run_encoder(run)
+    env = api.build_env(run, encoder, api.resolve_goal(run, log=lambda m: None).rgb)
+    template, epoch, evaluate = loop.programs(env, api.build_eval_env(run), run.ppo)
+    assert template is not env  # the program precompiled for this structure
+    inputs = trainer.reward_inputs(env)
+    c1 = compiles.counts()
+    state = trainer.init(template, run.ppo, run.seed, inputs)
+    state, m = epoch(state, inputs, hyper.values(run.ppo))
+    evaluate(state.inference_params, jax.random.PRNGKey(0))
+    assert (compiles.counts() - c1).programs == 0

@@ -9,18 +9,21 @@
 
 When all frames fit in ``max_memory_bytes`` (default: half the currently available RAM) they are
 decoded once into a single uint8 array ``[sum(lengths), H, W, 3]`` addressed through per-clip
-offsets; otherwise frames are decoded from the PNG files on every request.  Either way every listed
+offsets (on ``workers`` threads: OpenCV decodes without the GIL); otherwise frames are decoded
+from the PNG files on every request.  Either way every listed
 frame file is checked to exist when the dataset is opened.
 """
 
 from __future__ import annotations
 
+import concurrent.futures
 import os
 import pathlib
 
 import cv2
 import numpy as np
 
+from ag2jax.checks import is_positive_int
 from ag2jax.data.manifest import FRAME_NAME, MANIFEST_NAME, read_manifest
 
 _DEFAULT_MEMORY = 4 << 30
@@ -43,7 +46,10 @@ class FrameDataset:
         resolution: int | None = None,
         *,
         max_memory_bytes: int | None = None,
+        workers: int = 1,
     ):
+        if not is_positive_int(workers):
+            raise ValueError(f"workers must be a positive int, got {workers!r}")
         self.root = pathlib.Path(root)
         manifest = read_manifest(self.root)
         self.manifest = manifest
@@ -73,9 +79,13 @@ class FrameDataset:
             self.array = np.empty(
                 (int(self.offsets[-1]), self.resolution, self.resolution, 3), np.uint8
             )
-            for k, paths in enumerate(self._paths):
-                for i, p in enumerate(paths):
-                    self.array[self.offsets[k] + i] = self._decode(p)
+            flat = [p for paths in self._paths for p in paths]
+
+            def fill(i: int) -> None:
+                self.array[i] = self._decode(flat[i])
+
+            with concurrent.futures.ThreadPoolExecutor(workers) as pool:
+                list(pool.map(fill, range(len(flat))))
 
     @property
     def in_memory(self) -> bool:
@@ -126,8 +136,12 @@ class FrameDataset:
 
 
 def load_clip_dataset(
-    root: str | pathlib.Path, resolution: int | None = None, *, max_memory_bytes: int | None = None
+    root: str | pathlib.Path,
+    resolution: int | None = None,
+    *,
+    max_memory_bytes: int | None = None,
+    workers: int = 1,
 ) -> FrameDataset:
     """Open the dataset in ``root`` (see :class:`FrameDataset`); resize frames with INTER_AREA to
-    ``resolution`` x ``resolution`` if given."""
-    return FrameDataset(root, resolution, max_memory_bytes=max_memory_bytes)
+    ``resolution`` x ``resolution`` if given; decode on ``workers`` threads."""
+    return FrameDataset(root, resolution, max_memory_bytes=max_memory_bytes, workers=workers)

@@ -94,6 +94,10 @@ class Evaluator:
 
         self._run = jax.jit(run)
 
+    def compile(self, params: Any, key: jax.Array) -> None:
+        """Compiles the evaluation program for ``params``' shapes without running it."""
+        self._run.lower(params, key).compile()
+
     def __call__(self, params: Any, key: jax.Array) -> dict[str, float]:
         em = jax.device_get(self._run(params, key))
         out = {}
@@ -120,6 +124,19 @@ def programs(env: Env, eval_env: Env, cfg: PPOConfig) -> tuple[Env, trainer.Epoc
             _PROGRAMS.popitem(last=False)
     _PROGRAMS.move_to_end(key)
     return _PROGRAMS[key]
+
+
+def precompile(env: Env, eval_env: Env, cfg: PPOConfig, seed: int = 0) -> None:
+    """Compiles the programs `train_run` of ``env``'s structure runs (the initial state, by
+    building it; the epoch and the evaluator, lowered from that state's shapes) without
+    training: a later run of an env of equal ``structure()`` (the same task with another
+    encoder of the architecture, camera, seed or goal) finds them in `programs` and in JAX's
+    caches and compiles none of them. One process, one device (as `train_run`'s own loop)."""
+    template, epoch, evaluate = programs(env, eval_env, cfg)
+    inputs = trainer.reward_inputs(env)
+    state = trainer.init(template, cfg, seed, inputs)
+    epoch.compile(state, inputs, hyper.values(cfg))
+    evaluate.compile(state.inference_params, jax.random.fold_in(eval_key(seed), 0))
 
 
 def _structure(env: Env) -> Any:

@@ -284,6 +284,10 @@ class Epoch:
             inputs = _broadcast(self.own, state.key.shape[0]) if self.runs else self.own
         return self.compiled(state, *inputs, self.hp if hp is None else hp)
 
+    def compile(self, state: TrainState, inputs: Inputs, hp: hyper.Hyper) -> None:
+        """Compiles the epoch for these arguments' shapes without running it."""
+        self.compiled.lower(state, *inputs, hp).compile()
+
 
 def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = False) -> Epoch:
     """The jitted epoch (:class:`Epoch`); ``runs=True``: vmapped over a leading run axis of

@@ -14,11 +14,10 @@ the update is the same function of the global batch on any number of devices.
 
 from __future__ import annotations
 
-import concurrent.futures
-import contextlib
 import dataclasses
 import functools
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
+from contextlib import AbstractContextManager
 from typing import Any
 
 import flax.struct
@@ -28,6 +27,7 @@ import numpy as np
 import optax
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from ag2jax.background import beside
 from ag2jax.vision.losses import sample_negative_indices, tcn_loss, vip_loss
 from ag2jax.vision.pretrain_config import (
     INIT_STREAM,
@@ -197,15 +197,7 @@ def precompile_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> None
     make_train_step(cfg, mesh).lower(abstract_state(cfg, mesh), {"frames": frames}).compile()
 
 
-@contextlib.contextmanager
-def precompiling(cfg: PretrainConfig, enabled: bool = True) -> Iterator[None]:
+def precompiling(cfg: PretrainConfig, enabled: bool = True) -> AbstractContextManager[None]:
     """Runs `precompile_train_step` on a thread during the ``with`` body (if ``enabled``) and
     waits for it at the end (its error, if any, is raised there)."""
-    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
-    try:
-        compiled = pool.submit(precompile_train_step, cfg) if enabled else None
-        yield
-        if compiled is not None:
-            compiled.result()
-    finally:
-        pool.shutdown(wait=False)
+    return beside(functools.partial(precompile_train_step, cfg) if enabled else None)

@@ -1,0 +1,52 @@
+"""A training run's programs compiled before its encoder exists.
+
+`make train` on a bare machine first builds the profile's default encoder (demo videos, agent
+removal, pretraining: `ag2jax.pipeline.default_encoder`), then trains. The run's compiled
+programs (the initial state, the PPO epoch, the evaluator) take the encoder's weights, the
+goal embedding and the camera pose as inputs (`ag2jax.rl.reward.VisualReward.inputs`), so
+they depend on the encoder only through its architecture: `precompile_run` compiles them with
+a random-init encoder of the architecture the default encoder will have, on a thread while the
+encoder is built (`precompiling_run`), and the run then finds them compiled
+(`ag2jax.rl.loop.precompile`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from contextlib import AbstractContextManager
+
+import jax
+
+from ag2jax.background import beside
+from ag2jax.config import TrainConfig
+
+
+def precompile_run(cfg: TrainConfig) -> None:
+    """Compiles the programs ``ag2jax.train(cfg)`` runs, for the profile's default encoder
+    architecture (``cfg.encoder_dtype`` applied, as the run applies it) with random weights.
+    Nothing for an 'oracle' run, a run with its own encoder, or several local devices (brax's
+    data-parallel trainer runs there, compiled by brax)."""
+    from ag2jax import api
+    from ag2jax.config.load import demo_profile
+    from ag2jax.distributed import data_parallel_device_count
+    from ag2jax.rl import loop
+    from ag2jax.vision.resnet import init_encoder
+
+    if cfg.reward == "oracle" or cfg.encoder is not None:
+        return
+    if data_parallel_device_count(cfg.ppo.max_devices_per_host) > 1:
+        return
+    enc_cfg = demo_profile(cfg.profile).encoder_config()
+    if cfg.encoder_dtype is not None:
+        enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
+    variables = init_encoder(enc_cfg, jax.random.PRNGKey(0), cfg.image_size)
+    goal = api.resolve_goal(cfg, None, log=lambda m: None)
+    env = api.build_env(cfg, (variables, enc_cfg), goal.rgb)
+    loop.precompile(env, api.build_eval_env(cfg), cfg.ppo, cfg.seed)
+
+
+def precompiling_run(cfg: TrainConfig, enabled: bool = True) -> AbstractContextManager[None]:
+    """Runs `precompile_run` on a thread during the ``with`` body (if ``enabled``) and waits
+    for it at the end (its error, if any, is raised there)."""
+    return beside(functools.partial(precompile_run, cfg) if enabled else None)
