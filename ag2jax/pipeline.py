@@ -275,13 +275,17 @@ def pretrain_encoder(
     workers: int = DEFAULT_WORKERS,
     exclude: Sequence[str] = (),
     demo_set: str = DEFAULT_DEMO_SET,
+    beside_pretraining: Callable[[], object] | None = None,
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
     encoder directory, which records its demo set and families (``demo_families.json``,
     `ag2jax.eval.encoders`). The update step compiles on a thread during stages 1-2
-    (`precompile_train_step`) unless the encoder exists. ``max_seconds`` bounds the
-    pretraining updates; ``demo_set`` picks the demos (module docstring); ``exclude`` leaves
-    those demo families out."""
+    (`precompile_train_step`) unless the encoder exists; ``beside_pretraining`` (the train
+    CLI's compile of the run's programs) runs on a thread from then to the end of the
+    pretraining, so the two compiles never compete with each other. ``max_seconds`` bounds
+    the pretraining updates; ``demo_set`` picks the demos (module docstring); ``exclude``
+    leaves those demo families out."""
+    from ag2jax.background import beside
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.vision.pretrain import pretrain
     from ag2jax.vision.pretrain_step import precompiling
@@ -290,8 +294,9 @@ def pretrain_encoder(
     paths = chain_paths(profile, out, variant, exclude, demo_set)
     with precompiling(cfg, enabled=not (paths["encoder"] / ENCODER_CONFIG).is_file()):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
-    dataset = load_clip_dataset(data, resolution=cfg.resolution, workers=workers)
-    res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
+    with beside(beside_pretraining):
+        dataset = load_clip_dataset(data, resolution=cfg.resolution, workers=workers)
+        res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
     from ag2jax.eval.encoders import write_provenance
 
     write_provenance(res.encoder_path, demo_set, demo_families(exclude, demo_set))
@@ -299,10 +304,14 @@ def pretrain_encoder(
 
 
 def default_encoder(
-    profile: str = "cpu", log: Log = print, demo_set: str = DEFAULT_DEMO_SET
+    profile: str = "cpu",
+    log: Log = print,
+    demo_set: str = DEFAULT_DEMO_SET,
+    beside_pretraining: Callable[[], object] | None = None,
 ) -> pathlib.Path:
     """The profile's default encoder directory (of ``demo_set``'s demos), built by
-    :func:`pretrain_encoder` first if it does not exist yet (saying so); a ValueError if its
+    :func:`pretrain_encoder` first if it does not exist yet (saying so; ``beside_pretraining``
+    runs beside its pretraining, and not at all when the encoder exists); a ValueError if its
     chain's demos or dataset hold another demo set (e.g. a folder from before demo sets)."""
     paths = default_paths(profile, demo_set=demo_set)
     enc = paths["encoder"]
@@ -316,7 +325,9 @@ def default_encoder(
         f"[pipeline] no default '{profile}' encoder at {enc}: building it "
         "(demo videos -> agent removal -> TCN pretraining); pass --encoder DIR to skip",
     )
-    return pretrain_encoder(profile, log=log, demo_set=demo_set)
+    return pretrain_encoder(
+        profile, log=log, demo_set=demo_set, beside_pretraining=beside_pretraining
+    )
 
 
 def retarget(run_dir: str | pathlib.Path, video: bool = True, log: Log = print) -> pathlib.Path:

@@ -5,20 +5,18 @@ removal, pretraining: `ag2jax.pipeline.default_encoder`), then trains. The run's
 programs (the initial state, the PPO epoch, the evaluator) take the encoder's weights, the
 goal embedding and the camera pose as inputs (`ag2jax.rl.reward.VisualReward.inputs`), so
 they depend on the encoder only through its architecture: `precompile_run` compiles them with
-a random-init encoder of the architecture the default encoder will have, on a thread while the
-encoder is built (`precompiling_run`), and the run then finds them compiled
-(`ag2jax.rl.loop.precompile`).
+a random-init encoder of the architecture the default encoder will have, on a thread beside the
+encoder's pretraining (the train CLI passes it to `ag2jax.pipeline.default_encoder` as
+``beside_pretraining``, after the pretraining update has compiled, so the two compiles never
+compete), and the run then finds them compiled (`ag2jax.rl.loop.precompile`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import functools
-from contextlib import AbstractContextManager
 
 import jax
 
-from ag2jax.background import beside
 from ag2jax.config import TrainConfig
 
 
@@ -44,9 +42,3 @@ def precompile_run(cfg: TrainConfig) -> None:
     goal = api.resolve_goal(cfg, None, log=lambda m: None)
     env = api.build_env(cfg, (variables, enc_cfg), goal.rgb)
     loop.precompile(env, api.build_eval_env(cfg), cfg.ppo, cfg.seed)
-
-
-def precompiling_run(cfg: TrainConfig, enabled: bool = True) -> AbstractContextManager[None]:
-    """Runs `precompile_run` on a thread during the ``with`` body (if ``enabled``) and waits
-    for it at the end (its error, if any, is raised there)."""
-    return beside(functools.partial(precompile_run, cfg) if enabled else None)

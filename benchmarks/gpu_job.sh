@@ -3,7 +3,7 @@
 #   coldtrain   `ag2jax train --task pull_drawer --profile gpu` on an empty $AG2JAX_HOME (the
 #               default encoder's demos, agent removal and pretraining, then the run), timed;
 #               COLD_FLAGS adds train flags (COLD_FLAGS=--no-precompile: the A/B of the run's
-#               programs compiled beside the encoder's pretraining)
+#               programs compiled beside the encoder's pretraining); COLD_LIMIT (s) caps it
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
@@ -41,7 +41,8 @@ for phase in "$@"; do
   coldtrain)  # make train TASK=pull_drawer on a bare home: demos, removal, pretraining, the run
     if [ -d $ENC ]; then echo "encoder present: coldtrain skipped" | tee -a $W/phases.txt; continue; fi
     C0=$(date +%s)
-    timeout $(( $(left) - 10 )) python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
+    CL=$(( $(left) - 10 )); [ -n "${COLD_LIMIT:-}" ] && [ $COLD_LIMIT -lt $CL ] && CL=$COLD_LIMIT
+    timeout $CL python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
       --profile gpu --out $W/cold_runs ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
   setup)

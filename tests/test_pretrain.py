@@ -262,3 +262,62 @@ def test_default_encoder_of_another_architecture_is_refused(tmp_path, monkeypatc
         pipeline.default_encoder("cpu", log=None)
     assert "\n" not in str(e.value) and "width=64" in str(e.value)
     assert (enc / "variables.msgpack").stat().st_mtime_ns == stamp
+
+
+def test_the_runs_compile_waits_for_the_update_compile_and_the_chain_waits_for_it(
+    tmp_path, monkeypatch
+):
+    """`train`'s compile of the run's programs (``beside_pretraining``) starts only once the
+    pretraining update has compiled and the data exist, so the two compiles never compete;
+    the chain returns only after it finished; an existing encoder runs nothing beside."""
+    import threading
+    import time
+    import types
+
+    from ag2jax import pipeline
+    from ag2jax.data import dataset as dataset_mod
+    from ag2jax.eval import encoders
+    from ag2jax.vision import pretrain as pretrain_mod
+    from ag2jax.vision import pretrain_step
+
+    events: list[str] = []
+    lock = threading.Lock()
+
+    def note(what: str) -> None:
+        with lock:
+            events.append(what)
+
+    def update_compile(cfg, mesh=None):
+        time.sleep(0.3)
+        note("update compiled")
+
+    def fake_pretrain(cfg, dataset, out, **kw):
+        note("pretraining")
+        return types.SimpleNamespace(encoder_path=tmp_path / "enc")
+
+    def run_compile():
+        note("run compile starts")
+        time.sleep(0.3)
+        note("run compiled")
+
+    monkeypatch.setenv("AG2JAX_HOME", str(tmp_path))
+    monkeypatch.setattr(pretrain_step, "precompile_train_step", update_compile)
+    monkeypatch.setattr(pipeline, "prepare_data", lambda *a, **k: note("data") or tmp_path)
+    monkeypatch.setattr(dataset_mod, "load_clip_dataset", lambda *a, **k: None)
+    monkeypatch.setattr(pretrain_mod, "pretrain", fake_pretrain)
+    monkeypatch.setattr(encoders, "write_provenance", lambda *a, **k: None)
+    enc = pipeline.default_encoder("cpu", log=None, beside_pretraining=run_compile)
+    assert enc == tmp_path / "enc"
+    assert events.index("run compile starts") > max(
+        events.index("update compiled"), events.index("data")
+    )
+    assert events[-1] in ("run compiled", "pretraining") and "run compiled" in events
+    events.clear()
+    monkeypatch.setattr(pipeline, "pretrain_encoder", lambda *a, **k: pytest.fail("rebuilt"))
+    monkeypatch.setattr(pipeline, "_refuse_other_set", lambda *a, **k: None)
+    monkeypatch.setattr(pipeline, "check_default_architecture", lambda *a, **k: None)
+    existing = pipeline.default_paths("cpu")["encoder"]
+    existing.mkdir(parents=True)
+    (existing / pipeline.ENCODER_CONFIG).write_text("{}")
+    assert pipeline.default_encoder("cpu", log=None, beside_pretraining=run_compile) == existing
+    assert events == []

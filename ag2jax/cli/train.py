@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import pathlib
@@ -106,8 +107,8 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument(
         "--no-precompile",
         action="store_true",
-        help="while the default encoder is built (first run on a machine), do not compile the "
-        "run's programs beside it (`ag2jax.run_precompile`); they compile when the run starts",
+        help="while the default encoder is pretrained (first run on a machine), do not compile "
+        "the run's programs beside it (`ag2jax.run_precompile`); they compile when the run starts",
     )
     p.set_defaults(func=run)
     return p
@@ -235,7 +236,7 @@ def check_resume_task(run_dir: pathlib.Path, task_name: str) -> None:
 def run(args: argparse.Namespace) -> int:
     from ag2jax import api, pipeline
     from ag2jax.config import load_config
-    from ag2jax.run_precompile import precompiling_run
+    from ag2jax.run_precompile import precompile_run
 
     if args.resume:
         run_dir = pathlib.Path(args.resume).resolve()
@@ -274,9 +275,9 @@ def run(args: argparse.Namespace) -> int:
             "encoder's pretraining; use --profile gpu for paper-scale runs (ResNet50, 128 px)."
         )
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
-        cold = not (
-            pipeline.default_paths(cfg.profile)["encoder"] / pipeline.ENCODER_CONFIG
-        ).is_file()
-        with precompiling_run(cfg, enabled=cold and not args.no_precompile):
-            cfg = cfg.replace(encoder=str(pipeline.default_encoder(cfg.profile)))
+        compile_run = functools.partial(precompile_run, cfg)
+        enc = pipeline.default_encoder(
+            cfg.profile, beside_pretraining=None if args.no_precompile else compile_run
+        )
+        cfg = cfg.replace(encoder=str(enc))
     return _train_reporting(_Progress(), cfg=cfg)

@@ -246,8 +246,9 @@ def pretrain(
     files.out.mkdir(parents=True, exist_ok=True)
     _write_config(files.config, cfg, primary)
     log = make_logger(progress)
+    # async: a checkpoint copies the state to host memory, then writes it beside the updates
     options = ocp.CheckpointManagerOptions(
-        max_to_keep=3, create=True, enable_async_checkpointing=False
+        max_to_keep=3, create=True, enable_async_checkpointing=True
     )
     with ocp.CheckpointManager(files.checkpoints.absolute(), options=options) as mngr:
         state = _restore_or_init(mngr, cfg, mesh, files, log)
