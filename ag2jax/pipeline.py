@@ -16,21 +16,17 @@ Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
     <home>/demos-<profile>-in-domain/ ...    the same chain on the in-domain demo set
 
 Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (the default: demo-only object
-families in sampled rooms, cameras kept away from every benchmark camera, so the encoder never
-sees an evaluated scene) or 'in_domain' (the evaluated families jittered around the benchmark:
-the ablation "in-domain demos"), whose directories get the suffix ``-in-domain``. Each stage
-folder records its demo set (``demos.json`` and the dataset's ``manifest.json``: 'demo_set',
-'families'; older folders: inferred from their families or clip ids), and a folder of the other
-set is refused, never reused.
+families in sampled rooms, cameras away from every benchmark camera, so the encoder never sees
+an evaluated scene) or 'in_domain' (the evaluated families jittered around the benchmark: the
+ablation "in-domain demos"), whose directories get the suffix ``-in-domain``. Each stage
+folder records its demo set and families (``demos.json``, the dataset's ``manifest.json``;
+older folders: inferred), and a folder of the other set is refused, never reused.
+Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``): no clip of the
+excluded families, and every directory of that chain gets the suffix ``-without-<f1>-<f2>``.
 
-Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``, over the chosen set): the
-demos hold no clip of the excluded object families, and every directory of that chain gets the
-suffix ``-without-<f1>-<f2>`` (sorted, after the set's), so it never mixes with the full chain.
-
-Encoder variants trained on the same demos (Table II): 'ours' (agent removed, TCN),
-'agent_aware' (agent kept, TCN: our analog of R3M, its own copy of the frames in
-``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss, in
-``pretrain-<profile>-vip``, reusing the agent-removed dataset of 'ours').
+Encoder variants on the same demos (Table II): 'ours' (agent removed, TCN), 'agent_aware'
+(agent kept, TCN: our R3M analog, its frames in ``pretrain-<profile>-agent_aware/frames``),
+'vip' (agent removed, VIP loss, in ``pretrain-<profile>-vip``, on the dataset of 'ours').
 """
 
 from __future__ import annotations
@@ -40,6 +36,7 @@ import pathlib
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
+from ag2jax.background import Job, in_order
 from ag2jax.config import check_default_architecture, check_profile, demo_profile
 
 if TYPE_CHECKING:
@@ -275,43 +272,40 @@ def pretrain_encoder(
     workers: int = DEFAULT_WORKERS,
     exclude: Sequence[str] = (),
     demo_set: str = DEFAULT_DEMO_SET,
-    beside_pretraining: Callable[[], object] | None = None,
+    after_update_compile: Job = None,
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
-    encoder directory, which records its demo set and families (``demo_families.json``,
-    `ag2jax.eval.encoders`). The update step compiles on a thread during stages 1-2
-    (`precompile_train_step`) unless the encoder exists; ``beside_pretraining`` (the train
-    CLI's compile of the run's programs) runs on a thread from then to the end of the
-    pretraining, so the two compiles never compete with each other. ``max_seconds`` bounds
-    the pretraining updates; ``demo_set`` picks the demos (module docstring); ``exclude``
-    leaves those demo families out."""
-    from ag2jax.background import beside
+    encoder directory, which records its demo set and families (`ag2jax.eval.encoders`).
+    Unless the encoder exists, the update compiles on a thread during stages 1-2
+    (`precompile_train_step`), then ``after_update_compile`` (`train`'s compile of the run's
+    programs) on that thread, so the two never compete; the chain returns once both are done.
+    ``max_seconds`` bounds the updates; ``demo_set`` picks the demos; ``exclude`` drops
+    those demo families."""
     from ag2jax.data.dataset import load_clip_dataset
+    from ag2jax.eval.encoders import write_provenance
     from ag2jax.vision.pretrain import pretrain
-    from ag2jax.vision.pretrain_step import precompiling
+    from ag2jax.vision.pretrain_step import precompile_train_step
 
     cfg = pretrain_config(profile, steps, variant)
     paths = chain_paths(profile, out, variant, exclude, demo_set)
-    with precompiling(cfg, enabled=not (paths["encoder"] / ENCODER_CONFIG).is_file()):
+    cold = not (paths["encoder"] / ENCODER_CONFIG).is_file()
+    update = (lambda: precompile_train_step(cfg)) if cold else None
+    with in_order(update, after_update_compile) as (update_compiled, _):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
-    with beside(beside_pretraining):
+        if update_compiled is not None:
+            update_compiled.result()  # before the first update, which would compile it again
         dataset = load_clip_dataset(data, resolution=cfg.resolution, workers=workers)
         res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
-    from ag2jax.eval.encoders import write_provenance
-
     write_provenance(res.encoder_path, demo_set, demo_families(exclude, demo_set))
     return res.encoder_path
 
 
 def default_encoder(
-    profile: str = "cpu",
-    log: Log = print,
-    demo_set: str = DEFAULT_DEMO_SET,
-    beside_pretraining: Callable[[], object] | None = None,
+    profile: str = "cpu", log: Log = print, demo_set: str = DEFAULT_DEMO_SET, after: Job = None
 ) -> pathlib.Path:
     """The profile's default encoder directory (of ``demo_set``'s demos), built by
-    :func:`pretrain_encoder` first if it does not exist yet (saying so; ``beside_pretraining``
-    runs beside its pretraining, and not at all when the encoder exists); a ValueError if its
+    :func:`pretrain_encoder` first if it does not exist yet (saying so; ``after`` is its
+    ``after_update_compile``, not run when the encoder exists); a ValueError if its
     chain's demos or dataset hold another demo set (e.g. a folder from before demo sets)."""
     paths = default_paths(profile, demo_set=demo_set)
     enc = paths["encoder"]
@@ -325,9 +319,7 @@ def default_encoder(
         f"[pipeline] no default '{profile}' encoder at {enc}: building it "
         "(demo videos -> agent removal -> TCN pretraining); pass --encoder DIR to skip",
     )
-    return pretrain_encoder(
-        profile, log=log, demo_set=demo_set, beside_pretraining=beside_pretraining
-    )
+    return pretrain_encoder(profile, log=log, demo_set=demo_set, after_update_compile=after)
 
 
 def retarget(run_dir: str | pathlib.Path, video: bool = True, log: Log = print) -> pathlib.Path:

@@ -5,10 +5,10 @@ removal, pretraining: `ag2jax.pipeline.default_encoder`), then trains. The run's
 programs (the initial state, the PPO epoch, the evaluator) take the encoder's weights, the
 goal embedding and the camera pose as inputs (`ag2jax.rl.reward.VisualReward.inputs`), so
 they depend on the encoder only through its architecture: `precompile_run` compiles them with
-a random-init encoder of the architecture the default encoder will have, on a thread beside the
-encoder's pretraining (the train CLI passes it to `ag2jax.pipeline.default_encoder` as
-``beside_pretraining``, after the pretraining update has compiled, so the two compiles never
-compete), and the run then finds them compiled (`ag2jax.rl.loop.precompile`).
+a random-init encoder of the architecture the default encoder will have, on a thread while the
+encoder is built (the train CLI passes it to `ag2jax.pipeline.default_encoder` as
+``after_update_compile``: it compiles after the pretraining update, on the same thread, so the
+two compiles never compete), and the run then finds them compiled (`ag2jax.rl.loop.precompile`).
 """
 
 from __future__ import annotations

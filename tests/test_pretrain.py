@@ -267,9 +267,9 @@ def test_default_encoder_of_another_architecture_is_refused(tmp_path, monkeypatc
 def test_the_runs_compile_waits_for_the_update_compile_and_the_chain_waits_for_it(
     tmp_path, monkeypatch
 ):
-    """`train`'s compile of the run's programs (``beside_pretraining``) starts only once the
-    pretraining update has compiled and the data exist, so the two compiles never compete;
-    the chain returns only after it finished; an existing encoder runs nothing beside."""
+    """`train`'s compile of the run's programs (``after``) starts only once the pretraining
+    update has compiled, so the two compiles never compete; the pretraining waits for the
+    update's compile; the chain returns only after both; an existing encoder runs nothing."""
     import threading
     import time
     import types
@@ -306,12 +306,11 @@ def test_the_runs_compile_waits_for_the_update_compile_and_the_chain_waits_for_i
     monkeypatch.setattr(dataset_mod, "load_clip_dataset", lambda *a, **k: None)
     monkeypatch.setattr(pretrain_mod, "pretrain", fake_pretrain)
     monkeypatch.setattr(encoders, "write_provenance", lambda *a, **k: None)
-    enc = pipeline.default_encoder("cpu", log=None, beside_pretraining=run_compile)
+    enc = pipeline.default_encoder("cpu", log=None, after=run_compile)
     assert enc == tmp_path / "enc"
-    assert events.index("run compile starts") > max(
-        events.index("update compiled"), events.index("data")
-    )
-    assert events[-1] in ("run compiled", "pretraining") and "run compiled" in events
+    assert events.index("run compile starts") > events.index("update compiled")
+    assert events.index("pretraining") > max(events.index("update compiled"), events.index("data"))
+    assert "run compiled" in events  # before default_encoder returned
     events.clear()
     monkeypatch.setattr(pipeline, "pretrain_encoder", lambda *a, **k: pytest.fail("rebuilt"))
     monkeypatch.setattr(pipeline, "_refuse_other_set", lambda *a, **k: None)
@@ -319,5 +318,5 @@ def test_the_runs_compile_waits_for_the_update_compile_and_the_chain_waits_for_i
     existing = pipeline.default_paths("cpu")["encoder"]
     existing.mkdir(parents=True)
     (existing / pipeline.ENCODER_CONFIG).write_text("{}")
-    assert pipeline.default_encoder("cpu", log=None, beside_pretraining=run_compile) == existing
+    assert pipeline.default_encoder("cpu", log=None, after=run_compile) == existing
     assert events == []

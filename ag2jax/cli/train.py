@@ -277,7 +277,7 @@ def run(args: argparse.Namespace) -> int:
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
         compile_run = functools.partial(precompile_run, cfg)
         enc = pipeline.default_encoder(
-            cfg.profile, beside_pretraining=None if args.no_precompile else compile_run
+            cfg.profile, after=None if args.no_precompile else compile_run
         )
         cfg = cfg.replace(encoder=str(enc))
     return _train_reporting(_Progress(), cfg=cfg)
