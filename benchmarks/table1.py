@@ -23,7 +23,10 @@ killed run continues from its newest checkpoint. The
 table (``table1.md``, ``table1.csv``, ``table1_summary.csv``, ``table1_<suite>.png``,
 ``curves/<task>.png``) is written to --out (default STORE) from the stored cells of the
 selection, each entry with its denominator and the paper's number beside it. Run
-directories (checkpoints, videos) go to --runs, outside the store.
+directories (checkpoints, videos) go to --runs, outside the store. After its runs it prints
+their seconds and compiles, and the visual runs' minutes beside their encoder-bound limit
+(env steps / the reward encoder's img/s measured then: `ag2jax.eval.encoder_bound`; not
+with --quick or --no-encoder-bound).
 """
 
 from __future__ import annotations
@@ -77,6 +80,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         default=1,
         metavar="K",
         help="train up to K new runs that differ only in seed / camera in one vmapped program",
+    )
+    ap.add_argument(
+        "--no-encoder-bound",
+        action="store_true",
+        help="skip measuring the reward encoder after the runs (the encoder-bound limit line)",
     )
     ap.add_argument("--report", action="store_true", help="train nothing: tabulate the store")
     ap.add_argument("--list-rows", action="store_true", help="print the rows and exit")
@@ -181,7 +189,14 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         budget_s = a.budget_minutes and 60 * a.budget_minutes
-        run_table(store, todo, budget_s=budget_s, started=started, batch=a.batch_runs)
+        run_table(
+            store,
+            todo,
+            budget_s=budget_s,
+            started=started,
+            batch=a.batch_runs,
+            encoder_bound=not (a.quick or a.no_encoder_bound),
+        )
     except KeyboardInterrupt:
         print("[table1] interrupted: finished cells are stored; continue with --resume")
         report(a, store, sel, required=False)

@@ -117,7 +117,9 @@ def fake(monkeypatch):
 
 def _args(tmp: pathlib.Path, *extra: str) -> list[str]:
     store, runs = str(tmp / "store"), str(tmp / "runs")
-    return ["--profile", "cpu", "--store", store, "--runs", runs, *SEL, *extra]
+    # stand-in trainers and encoders: nothing to measure the encoder-bound limit on
+    flags = ["--profile", "cpu", "--store", store, "--runs", runs, "--no-encoder-bound"]
+    return [*flags, *SEL, *extra]
 
 
 def test_killed_table_resumes_without_recomputing(home, fake, capsys):
@@ -277,7 +279,16 @@ def test_batched_runs_share_a_program_and_store_the_same_cells(home, fake, monke
     monkeypatch.setattr(ag2jax.api_runs, "train_runs", fake_runs)
     cli = _script()
     sel = ["--tasks", "pull_drawer,open_door", "--cameras", "front,left", "--seeds", "0,1"]
-    one = ["--profile", "cpu", "--runs", str(home / "runs"), *sel, "--rows", "ours,oracle"]
+    one = [
+        "--profile",
+        "cpu",
+        "--no-encoder-bound",
+        "--runs",
+        str(home / "runs"),
+        *sel,
+        "--rows",
+        "ours,oracle",
+    ]
     assert cli.main([*one, "--store", str(home / "single")]) == 0
     singles = len(fake.calls)
     assert singles == 16 and not groups
@@ -384,3 +395,41 @@ def test_default_encoder_of_another_architecture_is_refused(tmp_path, monkeypatc
     )
     with pytest.raises(ValueError, match="move that directory away"):
         source_encoder("default", "cpu", False, print)
+
+
+def test_a_budget_of_fewer_updates_than_checkpoints_is_not_inflated():
+    """The paper's 1.92M-step budget on the gpu profile (163,840 env steps per update, 20
+    checkpoints) is 12 updates: 12 epochs of one update, not 20 (3.28M steps); a budget of
+    many updates keeps the profile's 20 epochs, rounded up to whole updates per epoch."""
+    from ag2jax.config import load_config
+
+    ppo = load_config("pull_drawer", "gpu", {"num_timesteps": 1966080}).ppo
+    assert (ppo.steps_per_update, ppo.num_checkpoints) == (163840, 20)
+    assert (ppo.num_epochs, ppo.updates_per_epoch, ppo.total_steps) == (12, 1, 1966080)
+    big = load_config("pull_drawer", "gpu", {"num_timesteps": 20_000_000}).ppo
+    assert big.num_epochs == 20 and 20_000_000 <= big.total_steps < 20_000_000 + 20 * 163840
+
+
+def test_the_encoder_bound_limit_is_env_steps_over_the_measured_encoder_rate(tmp_path):
+    """The reward encoder of a run, as the run applies it, embeds a batch of num_envs frames
+    at a measured rate R > 0; the printed limit is env steps / R."""
+    import re
+
+    import jax
+    import numpy as np
+
+    from ag2jax.config import demo_profile, load_config
+    from ag2jax.eval.encoder_bound import encoder_bound_line, encoder_images_per_second
+    from ag2jax.vision.encoder_artifact import save_encoder
+    from ag2jax.vision.resnet import init_encoder
+
+    enc_cfg = demo_profile("cpu").encoder_config()
+    save_encoder(tmp_path / "enc", init_encoder(enc_cfg, jax.random.PRNGKey(0), 32), enc_cfg)
+    over = {"encoder": str(tmp_path / "enc"), "num_envs": 4, "image_size": 32}
+    cfg = load_config("pull_drawer", "cpu", over)
+    rate = encoder_images_per_second(cfg, repeats=2)
+    assert np.isfinite(rate) and rate > 0
+    line = encoder_bound_line(int(rate * 90), 300.0, rate, cfg)
+    assert re.search(r"in 5\.0 min; encoder-bound limit 1\.5 min", line), line
+    with pytest.raises(ValueError, match="oracle"):
+        encoder_images_per_second(load_config("pull_drawer", "cpu", {"reward": "oracle"}))

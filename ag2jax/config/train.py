@@ -4,14 +4,11 @@ fields; the defaults of the 'cpu' profile are the field defaults (see ``ag2jax.c
 from __future__ import annotations
 
 import dataclasses
-import math
-import types
-import typing
 from collections.abc import Mapping
 from typing import Any
 
 from ag2jax import tasks as tasks_lib
-from ag2jax.checks import is_positive_int
+from ag2jax.checks import check_field_types, is_positive_int, reject_unknown_keys, type_ok
 from ag2jax.tasks.config import CAMERA_NAMES, TaskConfig
 
 PROFILES = ("cpu", "gpu")
@@ -34,62 +31,15 @@ def check_profile(profile: str) -> str:
     return profile
 
 
-def _type_ok(v: Any, tp: Any) -> bool:
-    """Whether ``v`` has the annotated type ``tp`` (bool is not a number; floats finite)."""
-    origin = typing.get_origin(tp)
-    if origin in (types.UnionType, typing.Union):
-        return any(_type_ok(v, a) for a in typing.get_args(tp))
-    if tp is type(None):
-        return v is None
-    if tp is bool:
-        return isinstance(v, bool)
-    if tp is int:
-        return isinstance(v, int) and not isinstance(v, bool)
-    if tp is float:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-    if origin is tuple:
-        item = typing.get_args(tp)[0]
-        return isinstance(v, (tuple, list)) and all(_type_ok(x, item) for x in v)
-    return isinstance(v, tp) if isinstance(tp, type) else True
-
-
-def _type_name(tp: Any) -> str:
-    origin = typing.get_origin(tp)
-    if origin in (types.UnionType, typing.Union):
-        return " or ".join(_type_name(a) for a in typing.get_args(tp))
-    if tp is type(None):
-        return "null"
-    if origin is tuple:
-        return f"a list of {_type_name(typing.get_args(tp)[0]).removeprefix('an ')}s"
-    return {bool: "true or false", int: "an int", float: "a number", str: "a string"}.get(
-        tp, getattr(tp, "__name__", str(tp))
-    )
-
-
-def check_field_types(obj: Any, where: str) -> None:
-    """A ValueError naming the first field of dataclass ``obj`` whose value does not have its
-    annotated type (so a bad config value fails at load time, in one line)."""
-    hints = typing.get_type_hints(type(obj))
-    for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if not _type_ok(v, hints[f.name]):
-            raise ValueError(f"{where}{f.name} must be {_type_name(hints[f.name])}, got {v!r}")
-
-
-def _reject_unknown(cls, d: Mapping[str, Any], where: str) -> None:
-    valid = sorted(f.name for f in dataclasses.fields(cls))
-    bad = sorted(set(d) - set(valid))
-    if bad:
-        raise ValueError(f"{where}: unknown key(s) {bad}; valid keys: {valid}")
-
-
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
     """brax PPO settings. One env step per training step is counted per env.
 
     Env steps per PPO update: ``batch_size * num_minibatches * unroll_length``; training runs
-    ``num_checkpoints`` epochs of ``ceil(num_timesteps / (num_checkpoints * that))`` updates,
-    each epoch ending with an orbax checkpoint and a brax evaluation.
+    ``num_epochs = min(num_checkpoints, ceil(num_timesteps / that))`` epochs (no epoch without
+    an update, so a budget under ``num_checkpoints`` updates is not inflated to that many) of
+    ``ceil(num_timesteps / (num_epochs * that))`` updates, each epoch ending with an orbax
+    checkpoint and a brax evaluation.
     """
 
     num_envs: int = 64
@@ -154,8 +104,14 @@ class PPOConfig:
         return self.batch_size * self.num_minibatches * self.unroll_length
 
     @property
+    def num_epochs(self) -> int:
+        """Epochs (each: a checkpoint and an evaluation): ``num_checkpoints``, or one per update
+        when the budget holds fewer updates."""
+        return min(self.num_checkpoints, -(-self.num_timesteps // self.steps_per_update))
+
+    @property
     def updates_per_epoch(self) -> int:
-        return -(-self.num_timesteps // (self.num_checkpoints * self.steps_per_update))
+        return -(-self.num_timesteps // (self.num_epochs * self.steps_per_update))
 
     @property
     def steps_per_epoch(self) -> int:
@@ -164,7 +120,7 @@ class PPOConfig:
     @property
     def total_steps(self) -> int:
         """Env steps actually run (num_timesteps rounded up to whole updates per epoch)."""
-        return self.num_checkpoints * self.steps_per_epoch
+        return self.num_epochs * self.steps_per_epoch
 
 
 def check_goal_state_size(task: TaskConfig, state: Any) -> tuple[float, ...]:
@@ -174,7 +130,7 @@ def check_goal_state_size(task: TaskConfig, state: Any) -> tuple[float, ...]:
         n, what = 1, f"the position of joint {task.object_joint!r}"
     else:
         n, what = 3, f"the x, y, z of free body {task.object_body!r}"
-    if not _type_ok(state, tuple[float, ...]) or len(state) != n:
+    if not type_ok(state, tuple[float, ...]) or len(state) != n:
         raise ValueError(
             f"goal_state of task {task.name!r} must be {n} number(s) ({what}), got {state!r}"
         )
@@ -298,12 +254,12 @@ class TrainConfig:
     def from_dict(cls, d: Mapping[str, Any]) -> TrainConfig:
         """From a dict like :meth:`to_dict`'s (``task`` a name or TaskConfig, ``ppo`` a dict)."""
         d = {k: v for k, v in d.items() if not k.startswith("_")}
-        _reject_unknown(cls, d, "TrainConfig")
+        reject_unknown_keys(cls, d, "TrainConfig")
         if "task" not in d:
             raise ValueError("TrainConfig needs 'task' (a task name or TaskConfig)")
         ppo = d.get("ppo", {})
         if isinstance(ppo, Mapping):
-            _reject_unknown(PPOConfig, ppo, "TrainConfig.ppo")
+            reject_unknown_keys(PPOConfig, ppo, "TrainConfig.ppo")
             ppo = PPOConfig(**ppo)
         task = d["task"]
         task = tasks_lib.get(task) if isinstance(task, str) else task
@@ -322,7 +278,7 @@ class TrainConfig:
             rest["task"] = tasks_lib.get(rest["task"])
         base = rest.pop("ppo", self.ppo)
         if isinstance(base, Mapping):
-            _reject_unknown(PPOConfig, base, "ppo")
+            reject_unknown_keys(PPOConfig, base, "ppo")
             base = dataclasses.replace(self.ppo, **base)
         if not isinstance(base, PPOConfig):
             raise ValueError(f"ppo must be a mapping of PPO fields, got {base!r}")

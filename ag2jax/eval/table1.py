@@ -234,6 +234,7 @@ def run_table(
     started: float | None = None,
     batch: int = 1,
     group_trainer: GroupTrainer | None = None,
+    encoder_bound: bool = False,
 ) -> list[dict[str, Any]]:
     """Makes the runs ``todo`` in order (``batch`` > 1: in the :func:`units` of up to that many
     runs per vmapped program), storing each unit's cells as it finishes. With ``budget_s``, a
@@ -242,11 +243,13 @@ def run_table(
     continues). ``trainer`` / ``group_trainer``: :func:`train_run` / :func:`train_group`
     unless given. Logs each unit's seconds (and per run) and XLA programs
     (`ag2jax.eval.compiles`: compiled here or served by the persistent cache) and the table's
-    total. Returns the new cells."""
+    total; ``encoder_bound``: then the visual runs' time beside their encoder-bound limit
+    (`ag2jax.eval.encoder_bound`). Returns the new cells."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
     plan_units = units(store, todo, batch)
+    visual: list[tuple[Run, float]] = []  # (run, its share of its unit's seconds)
     for i, unit in enumerate(plan_units):
         used = time.monotonic() - t0
         if budget_s is not None and used + longest > budget_s:
@@ -261,6 +264,7 @@ def run_table(
         new += cells
         took_s = time.monotonic() - start
         longest = max(longest, took_s)
+        visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
         got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
         per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
         took = f"{took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
@@ -268,4 +272,11 @@ def run_table(
         log(f"[table1] {i + 1}/{len(plan_units)} {what}: {got} ({took})")
     total = (compiles.counts() - table_start).describe()
     log(f"[table1] compiles for {len(new)} new cell(s): {total}")
+    if encoder_bound and visual:
+        from ag2jax.eval.encoder_bound import encoder_bound_line, encoder_images_per_second
+
+        cfg = visual[0][0].cfg
+        steps = sum(r.cfg.ppo.total_steps for r, _ in visual)
+        seconds = sum(t for _, t in visual)
+        log(encoder_bound_line(steps, seconds, encoder_images_per_second(cfg), cfg))
     return new

@@ -188,7 +188,7 @@ def train_run(
     else:
         on_eval(0, evaluate(state.inference_params, jax.random.fold_in(key, 0)))
     end = _EpochEnd(cfg, network_config(env, cfg), evaluate, on_checkpoint)
-    for e in range(start_step // cfg.steps_per_epoch, cfg.num_checkpoints):
+    for e in range(start_step // cfg.steps_per_epoch, cfg.num_epochs):
         t0 = time.perf_counter()
         state, m = epoch(state, inputs, hyper.values(cfg))
         m = {k: float(v) for k, v in jax.device_get(m).items()}
@@ -230,7 +230,7 @@ def train_runs(
         params_i = trainer.unstack(state, i).inference_params
         on_evals[i](0, evaluate(params_i, jax.random.fold_in(keys[i], 0)))
     end = _EpochEnd(cfg, network_config(envs[0], cfg), evaluate, on_checkpoint)
-    for e in range(cfg.num_checkpoints):
+    for e in range(cfg.num_epochs):
         t0 = time.perf_counter()
         state, m = epoch(state, inputs, hyper.values(cfg))
         m = jax.device_get(m)

@@ -4,7 +4,7 @@
 devices and the ``--impl brax`` comparison of ``benchmarks/train_throughput.py``.
 
 ``run_ppo`` calls ``brax.training.agents.ppo.train`` with :func:`wrap_for_training` and splits
-training into ``num_checkpoints`` epochs; after each epoch brax's ``policy_params_fn`` hook
+training into ``cfg.num_epochs`` epochs; after each epoch brax's ``policy_params_fn`` hook
 writes an orbax checkpoint ``checkpoints/<step:012d>/`` (brax's PPO checkpoint format: params
 = (normalizer, policy, value) plus ``ppo_network_config.json``) and ``progress_fn`` gets
 
@@ -146,7 +146,7 @@ def run_ppo(
             f"start_step {start_step} is not a multiple of the epoch size {cfg.steps_per_epoch}"
         )
     done_epochs = start_step // cfg.steps_per_epoch
-    epochs = cfg.num_checkpoints - done_epochs
+    epochs = cfg.num_epochs - done_epochs
     factory = network_factory(cfg)
     ckpt_root = pathlib.Path(run_dir).resolve() / CKPT_DIR  # orbax needs absolute paths
     net_cfg = network_config(env, cfg)
