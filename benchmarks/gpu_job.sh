@@ -9,6 +9,10 @@
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
 #   table1      Table I cells (Ours, Ours (Proxy)) of $TASKS (default: the 18 new or rebuilt
 #               tasks), front camera, seed 0, into the cell store .cache/t1/store, resumable
+#   faithful10  the same rows on the fidelity issue's 10 tasks, front, seeds 0,1,2 (a task's 3
+#               seeds in one program, --batch-runs 3), into the same store, resumable
+#   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
+#               (`train_runs`), each into its own fresh store: seconds per run of each
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
 #               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
@@ -34,6 +38,7 @@ mkdir -p .cache/t1
  python3 -c "import jax; print(jax.__version__, jax.devices())"; git log -1 --format=%h 2>/dev/null) >> $W/device.txt 2>&1
 export AG2JAX_HOME=$PWD/.cache/ag2home JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.5
 ENC=$AG2JAX_HOME/pretrain-gpu/encoder
+TEN=pull_drawer,push_drawer,open_door,close_door,press_button,pick_up_cube,open_slide_cabinet,close_slide_cabinet,turn_on_switch,turn_off_switch
 NEW=open_microwave,stack_cube,open_dishwasher,turn_left_faucet,open_slide_cabinet,lift_lid,turn_on_switch,insert_peg,open_hinge_cabinet,close_dishwasher,move_kettle,pick_up_clutter,close_microwave,turn_right_faucet,close_slide_cabinet,close_hinge_cabinet,pick_up_kettle,turn_off_switch
 for phase in "$@"; do
   echo "== $phase at $(( $(date +%s) - T0 )) s, $(left) s left" | tee -a $W/phases.txt
@@ -68,6 +73,18 @@ for phase in "$@"; do
     python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks ${TASKS:-$NEW} --cameras front --seeds 0 \
       --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t1 --resume \
       --budget-minutes $B 2>&1 | tee -a $W/t1.log ;;
+  faithful10)
+    if [ ! -d $ENC ] || [ $(left) -lt 150 ]; then echo "faithful10 skipped" | tee -a $W/phases.txt; continue; fi
+    python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks $TEN --cameras front --seeds 0,1,2 \
+      --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t10 --resume --batch-runs 3 \
+      --budget-minutes $(python3 -c "print(max(0.5, ($(left) - 15) / 60))") 2>&1 | tee -a $W/t10.log ;;
+  batchab)
+    if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "batchab skipped" | tee -a $W/phases.txt; continue; fi
+    for k in 1 3; do
+      rm -rf .cache/ab$k; python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks pull_drawer \
+        --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
+        --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
+    done ;;
   esac
 done
 echo "== done at $(( $(date +%s) - T0 )) s" | tee -a $W/phases.txt
