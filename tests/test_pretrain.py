@@ -320,3 +320,35 @@ def test_the_runs_compile_waits_for_the_update_compile_and_the_chain_waits_for_i
     (existing / pipeline.ENCODER_CONFIG).write_text("{}")
     assert pipeline.default_encoder("cpu", log=None, after=run_compile) == existing
     assert events == []
+
+
+def test_jobs_in_order_never_overlap_and_their_error_surfaces_at_the_end():
+    """`background.in_order`: the jobs run one after another (the second starts after the
+    first ended) beside the body, a None job is skipped, and a job's error is raised when the
+    body ends, not swallowed."""
+    import threading
+    import time
+
+    from ag2jax.background import in_order
+
+    spans: list[tuple[str, float, float]] = []
+    main = threading.get_ident()
+
+    def job(name: str, fail: bool = False):
+        def run():
+            assert threading.get_ident() != main
+            t = time.perf_counter()
+            time.sleep(0.1)
+            spans.append((name, t, time.perf_counter()))
+            if fail:
+                raise RuntimeError(f"{name} failed")
+
+        return run
+
+    with in_order(job("a"), None, job("b")) as (fa, skipped, fb):
+        assert skipped is None
+    (_, a0, a1), (_, b0, _) = spans
+    assert fa.done() and fb.done() and b0 >= a1 > a0
+    with pytest.raises(RuntimeError, match="c failed"):
+        with in_order(job("c", fail=True)):
+            pass
