@@ -4,6 +4,8 @@
 #               default encoder's demos, agent removal and pretraining, then the run), timed;
 #               COLD_FLAGS adds train flags (COLD_FLAGS=--no-precompile: the A/B of the run's
 #               programs compiled beside the encoder's pretraining); COLD_LIMIT (s) caps it
+#   coldnopre   the same with --no-precompile on its own empty home and compilation cache
+#               (.cache/ag2home-nopre, .cache/jax-nopre): the A/B beside coldtrain in one call
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
@@ -50,6 +52,13 @@ for phase in "$@"; do
     timeout $CL python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
       --profile gpu --out $W/cold_runs ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
+  coldnopre)  # coldtrain's A/B: the run's programs compile when the run starts
+    if [ $(left) -lt 200 ]; then echo "coldnopre skipped: $(left) s left" | tee -a $W/phases.txt; continue; fi
+    C0=$(date +%s); CL=$(( $(left) - 10 )); [ -n "${COLD_LIMIT:-}" ] && [ $COLD_LIMIT -lt $CL ] && CL=$COLD_LIMIT
+    AG2JAX_HOME=$PWD/.cache/ag2home-nopre JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax-nopre timeout $CL \
+      python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 --profile gpu \
+      --out $W/cold_nopre_runs --no-precompile 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
+      | tee $W/coldnopre.log | grep -v "make-demos\] [0-9]*/" ;;
   setup)
     if [ -d $ENC ]; then echo "encoder present" | tee -a $W/phases.txt;
     elif [ $(left) -lt 300 ]; then echo "setup skipped: $(left) s left" | tee -a $W/phases.txt; else
