@@ -276,9 +276,9 @@ def pretrain_encoder(
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
     encoder directory, which records its demo set and families (`ag2jax.eval.encoders`).
-    Unless the encoder exists, the update compiles on a thread during stages 1-2
-    (`precompile_train_step`), then ``after_update_compile`` (`train`'s compile of the run's
-    programs) on that thread, so the two never compete; the chain returns once both are done.
+    The update compiles on a thread during stages 1-2 unless the encoder exists, then
+    ``after_update_compile`` (`train`'s compile of the run's programs) on that thread, so the
+    two never compete; the chain returns once both are done.
     ``max_seconds`` bounds the updates; ``demo_set`` picks the demos; ``exclude`` drops
     those demo families."""
     from ag2jax.data.dataset import load_clip_dataset

@@ -27,16 +27,13 @@ from ag2jax.config import TrainConfig
 
 def encoder_images_per_second(cfg: TrainConfig, repeats: int = 10) -> float:
     """``R`` of the module docstring for ``cfg`` (a visual-reward run: ValueError for
-    'oracle' or a run without an encoder)."""
+    'oracle'; the run's encoder must exist, as `load_run_encoder` requires)."""
     from ag2jax.api import load_run_encoder
     from ag2jax.rl.reward import encoder_fn, encoder_variables
 
     if cfg.reward == "oracle":
         raise ValueError("an 'oracle' run has no reward encoder: no encoder-bound limit")
-    encoder, _ = load_run_encoder(cfg)
-    if encoder is None:
-        raise ValueError(f"run of {cfg.task.name!r} has no encoder to measure")
-    variables, enc_cfg = encoder
+    (variables, enc_cfg), _ = load_run_encoder(cfg)  # None only for 'oracle'
     v = jax.device_put(encoder_variables(variables, enc_cfg, cfg.encoder_impl))
     fn = jax.jit(encoder_fn(enc_cfg, cfg.encoder_impl))
     n, px = cfg.ppo.num_envs, cfg.image_size
