@@ -2,11 +2,10 @@
 
     make_demos -> remove_agent -> pretrain_encoder -> train -> retarget -> (tables: eval/)
 
-Each stage skips its work when its output already exists (a demo manifest, a dataset
-manifest, an encoder's ``encoder_config.json``) and says so through ``log``. The CLI,
-``make`` and ``ag2jax.train`` call these same functions; ``ag2jax.train(cfg)`` itself never
-starts a pretraining: :func:`default_encoder` is what builds the default encoder, and the
-``train`` CLI / ``make train`` call it first, saying so.
+Each stage skips its work when its output exists (a demo manifest, a dataset manifest, an
+encoder's ``encoder_config.json``) and says so through ``log``. The CLI, ``make`` and
+``ag2jax.train`` call these functions; ``ag2jax.train(cfg)`` never starts a pretraining:
+:func:`default_encoder` builds the default encoder; ``train`` CLI / ``make train`` call it first.
 
 Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
 
@@ -15,24 +14,24 @@ Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
     <home>/pretrain-<profile>/encoder        pretrain_encoder
     <home>/demos-<profile>-in-domain/ ...    the same chain on the in-domain demo set
 
-Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (the default: demo-only object
-families in sampled rooms, cameras away from every benchmark camera, so the encoder never sees
-an evaluated scene) or 'in_domain' (the evaluated families jittered around the benchmark: the
-ablation "in-domain demos"), whose directories get the suffix ``-in-domain``. Each stage
-folder records its demo set and families (``demos.json``, the dataset's ``manifest.json``;
-older folders: inferred), and a folder of the other set is refused, never reused.
-Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``): no clip of the
-excluded families, and every directory of that chain gets the suffix ``-without-<f1>-<f2>``.
-
-Encoder variants on the same demos (Table II): 'ours' (agent removed, TCN), 'agent_aware'
-(agent kept, TCN: our R3M analog, its frames in ``pretrain-<profile>-agent_aware/frames``),
-'vip' (agent removed, VIP loss, in ``pretrain-<profile>-vip``, on the dataset of 'ours').
+Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (default: demo-only object families
+in sampled rooms, cameras away from every benchmark camera: the encoder never sees an evaluated
+scene) or 'in_domain' (evaluated families jittered around the benchmark: the ablation
+"in-domain demos"; directories suffixed ``-in-domain``). Each stage folder records its demo set
+and families (``demos.json``, the dataset's ``manifest.json``; older folders: inferred); a
+folder of the other set is refused. Leave-family-out (``exclude``, ``pretrain
+--exclude-families F,...``): no clip of those families; the chain's directories get the suffix
+``-without-<f1>-<f2>``. Encoder variants on the same demos (Table II): 'ours' (agent removed,
+TCN), 'agent_aware' (agent kept, TCN: our R3M analog, its frames in
+``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss, in
+``pretrain-<profile>-vip``, on the dataset of 'ours').
 """
 
 from __future__ import annotations
 
 import os
 import pathlib
+import time
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
 
@@ -276,11 +275,9 @@ def pretrain_encoder(
 ) -> pathlib.Path:
     """Stages 1-3: demos, dataset, then pretraining (resumed if interrupted); returns the
     encoder directory, which records its demo set and families (`ag2jax.eval.encoders`).
-    The update compiles on a thread during stages 1-2 unless the encoder exists, then
-    ``after_update_compile`` (`train`'s compile of the run's programs) on that thread, so the
-    two never compete; the chain returns once both are done.
-    ``max_seconds`` bounds the updates; ``demo_set`` picks the demos; ``exclude`` drops
-    those demo families."""
+    Unless the encoder exists, the update compiles on a thread during stages 1-2, then
+    ``after_update_compile`` (`train`'s run programs) on that thread: the two never compete;
+    the chain returns once both are done. ``max_seconds`` bounds the updates."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.eval.encoders import write_provenance
     from ag2jax.vision.pretrain import pretrain
@@ -292,9 +289,12 @@ def pretrain_encoder(
     update = (lambda: precompile_train_step(cfg)) if cold else None
     with in_order(update, after_update_compile) as (update_compiled, _):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
+        t0 = time.perf_counter()
         if update_compiled is not None:
             update_compiled.result()  # before the first update, which would compile it again
+        t1 = time.perf_counter()
         dataset = load_clip_dataset(data, resolution=cfg.resolution, workers=workers)
+        _say(log, f"[pipeline] compile wait {t1 - t0:.1f}s, load {time.perf_counter() - t1:.1f}s")
         res = pretrain(cfg, dataset, paths["run"], resume=resume, max_seconds=max_seconds)
     write_provenance(res.encoder_path, demo_set, demo_families(exclude, demo_set))
     return res.encoder_path

@@ -206,8 +206,8 @@ def test_precompiled_update_is_not_compiled_again(dataset):
     never compiled here hands at least one)."""
     from ag2jax.eval import compiles
 
-    cfg = dataclasses.replace(CFG, lr=2e-4)  # a program of its own
-    state, mesh = init_state(cfg), make_mesh()
+    cfg = dataclasses.replace(CFG, lr=2e-4, seed=7)  # programs of its own (init and update)
+    mesh = make_mesh()
     sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))  # as `pretrain` feeds it
     rows = (0, cfg.batch_clips)
     frames = global_batch(make_batch(cfg, dataset, 0), rows, cfg.batch_clips, sharding)
@@ -215,8 +215,8 @@ def test_precompiled_update_is_not_compiled_again(dataset):
     c0 = compiles.counts()
     precompile_train_step(cfg)
     c1 = compiles.counts()
-    make_train_step(cfg)(state, batch)
-    assert (c1 - c0).programs >= 1 and (compiles.counts() - c1).programs == 0
+    make_train_step(cfg)(init_state(cfg), batch)
+    assert (c1 - c0).programs >= 2 and (compiles.counts() - c1).programs == 0
     other = dataclasses.replace(CFG, lr=5e-4)
     c2 = compiles.counts()
     make_train_step(other)(init_state(other), batch)

@@ -237,6 +237,7 @@ def pretrain(
     """
     from tensorboardX import SummaryWriter  # local import: heavy, only needed for training
 
+    t_setup = time.perf_counter()
     files = _RunFiles.under(pathlib.Path(out_dir))
     _refuse_overwrite(files, resume)
     check_dataset(cfg, dataset)
@@ -270,6 +271,7 @@ def pretrain(
         writer = SummaryWriter(tb_dir, purge_step=start + 1 if start else None) if primary else None
         try:
             metrics_log = MetricsLog(cfg, rows, files.metrics if primary else None, writer, log)
+            log(f"[pretrain] set up in {time.perf_counter() - t_setup:.1f}s (state, checkpoints)")
             state = _train(cfg, dataset, mesh, mngr, state, start, metrics_log, max_seconds)
         finally:
             if writer is not None:

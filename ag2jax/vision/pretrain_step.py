@@ -187,8 +187,10 @@ def precompile_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> None
     (uint8 [batch_clips, frames_per_clip, R, R, 3], sharded on the clip axis) and the state's
     abstract shapes, without data or a state: the executable lands in JAX's caches (and the
     persistent one), so the run's first update only loads it. The default-encoder chain calls
-    it on a thread while the demos render and the agent is removed."""
+    it on a thread while the demos render and the agent is removed. The state's initialisation
+    (`init_state`, a program of its own) is compiled first, the same way."""
     mesh = mesh or make_mesh()
+    _init_fn(_compile_key(cfg), tuple(mesh.devices.flat)).lower().compile()
     frames = jax.ShapeDtypeStruct(
         (cfg.batch_clips, cfg.frames_per_clip, cfg.resolution, cfg.resolution, 3),
         jnp.uint8,
