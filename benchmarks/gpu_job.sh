@@ -15,6 +15,8 @@
 #               seeds in one program, --batch-runs 3), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
+#   tables23    on coldtrain's demos: the agent-aware and VIP encoders, then Table II (all
+#               tasks) and Table III, through benchmarks/run_all.py (needs coldtrain's encoder)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
 #               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
@@ -94,6 +96,11 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
+  tables23)
+    if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
+    python3 -u benchmarks/run_all.py --out $W/ra23 \
+      --stages data,pretrain_agent_aware,pretrain_vip,progress_consistency,table3 \
+      --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra23.log ;;
   esac
 done
 echo "== done at $(( $(date +%s) - T0 )) s" | tee -a $W/phases.txt
