@@ -4,6 +4,7 @@
     python benchmarks/table1.py --profile gpu --resume --rows ours,ours_proxy  # continue it
     python benchmarks/table1.py --rows oracle,vip --tasks pull_drawer --cameras front --resume
     python benchmarks/table1.py --report                   # tabulate the store, train nothing
+    python benchmarks/table1.py --merge gpu_box/store      # another machine's cells, then --report
     python benchmarks/table1.py --quick --tasks pull_drawer --cameras front --seeds 0  # smoke
 
 Rows (`ag2jax.eval.table1_rows.ROWS`, ``--list-rows``): Ours (the proxy's run retargeted to
@@ -85,6 +86,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--no-encoder-bound",
         action="store_true",
         help="skip measuring the reward encoder after the runs (the encoder-bound limit line)",
+    )
+    ap.add_argument(
+        "--merge",
+        default=None,
+        metavar="SRC",
+        help="copy the cells of store SRC (e.g. a GPU machine's) into --store, then tabulate; "
+        "a cell stored with other content is named and kept, never overwritten",
     )
     ap.add_argument("--report", action="store_true", help="train nothing: tabulate the store")
     ap.add_argument("--list-rows", action="store_true", help="print the rows and exit")
@@ -177,6 +185,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     sel = selection(a)
     store = Store(a.store)
+    if a.merge:
+        return merge(a, store, sel)
     if a.report:
         return report(a, store, sel)
     done, todo = plan_table(a, store, sel)
@@ -202,6 +212,25 @@ def main(argv: list[str] | None = None) -> int:
         report(a, store, sel, required=False)
         return 130
     return report(a, store, sel, required=False)
+
+
+def merge(a: argparse.Namespace, store, sel: tuple) -> int:
+    """``--merge SRC``: SRC's cells into the store, then the table of the selection; 1 if a
+    cell conflicted (named, kept as stored)."""
+    from ag2jax.eval.cells import Store
+
+    src = Store(a.merge)
+    if not src.root.is_dir():
+        raise SystemExit(f"table1: --merge {src.root}: no such store")
+    added, same, conflicts = store.merge(src)
+    print(
+        f"[table1] merged {src.root} into {store.root}: {len(added)} cell(s) added, "
+        f"{len(same)} already stored, {len(conflicts)} conflict(s)"
+    )
+    for line in conflicts:
+        print(f"[table1] conflict: {line}")
+    report(a, store, sel, required=False)
+    return 1 if conflicts else 0
 
 
 def plan_table(a: argparse.Namespace, store, sel: tuple) -> tuple[list, list]:

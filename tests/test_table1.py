@@ -433,3 +433,28 @@ def test_the_encoder_bound_limit_is_env_steps_over_the_measured_encoder_rate(tmp
     assert re.search(r"in 5\.0 min; encoder-bound limit 1\.5 min", line), line
     with pytest.raises(ValueError, match="oracle"):
         encoder_images_per_second(load_config("pull_drawer", "cpu", {"reward": "oracle"}))
+
+
+def test_merge_copies_new_cells_and_never_overwrites_a_different_one(home, fake, capsys):
+    """--merge SRC copies SRC's cells that the store lacks, skips identical ones, and names a
+    cell stored with other content, keeping the stored one (exit 1)."""
+    cli = _script()
+    src = home / "gpu_store"
+    assert cli.main(_args(home, "--rows", "ours_proxy", "--store", str(src))) == 0
+    keys = cells_lib.Store(src).keys()
+    assert len(keys) == 8  # 2 tasks x 2 cameras, Ours and Ours (Proxy) of each run
+    dest = cells_lib.Store(home / "dest")
+    mine = dict(cells_lib.Store(src).read(keys[0]), wall_s=123.0)  # the same key, other content
+    dest.write(keys[0], mine)
+    dest.write(keys[1], cells_lib.Store(src).read(keys[1]))  # the same cell
+    merge = ["--rows", "ours_proxy", "--store", str(dest.root), "--merge", str(src)]
+    assert cli.main(_args(home, *merge)[2:]) == 1
+    out = capsys.readouterr().out
+    assert "6 cell(s) added, 1 already stored, 1 conflict(s)" in out
+    assert f"conflict: {keys[0]}" in out and "wall_s" in out
+    assert dest.keys() == keys and dest.read(keys[0])["wall_s"] == 123.0
+    assert dest.read(keys[2]) == cells_lib.Store(src).read(keys[2])
+    assert cli.main(_args(home, *merge)[2:]) == 1  # again: nothing added, the conflict stays
+    assert "0 cell(s) added, 7 already stored" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="no such store"):
+        cli.main(["--store", str(dest.root), "--merge", str(home / "nowhere")])

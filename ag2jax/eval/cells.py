@@ -229,6 +229,24 @@ class Store:
             out.append(CellKey(f.parts[-3], f.parts[-2], camera, int(seed)))
         return sorted(out)
 
+    def merge(self, other: Store) -> tuple[list[CellKey], list[CellKey], list[str]]:
+        """Copies ``other``'s cells into this store (another machine's or session's store):
+        ``(added, already here with the same content, conflicts)``; a key stored here with
+        other content is a conflict (one line each), never overwritten. Unfinished runs of
+        ``other`` are not copied (their run directories are that machine's)."""
+        added, same, conflicts = [], [], []
+        for key in other.keys():
+            cell, have = other.read(key), self.read(key)
+            if have is None:
+                self.write(key, cell)
+                added.append(key)
+            elif have == cell:
+                same.append(key)
+            else:
+                diff = sorted({d[0].split(".")[0] for d in differences(have, cell)})
+                conflicts.append(f"{key}: stored with other content ({', '.join(diff)}); kept")
+        return added, same, conflicts
+
     # --------------------------------------------------------------- unfinished runs
     def pending(self, h: str) -> dict[str, Any] | None:
         """The unfinished run of config hash ``h`` (``{'run_dir', 'cells'}``), if any."""
