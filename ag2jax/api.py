@@ -56,12 +56,14 @@ def train(
     log: Log = print,
     on_checkpoint: Callable[[int, pathlib.Path], None] | None = None,
     on_start: Callable[[pathlib.Path], None] | None = None,
+    retarget_now: bool = True,
 ) -> TrainResult:
     """Trains PPO on ``cfg`` (a TrainConfig, or a task for its CPU defaults) and evaluates it.
 
     ``resume=RUN_DIR`` continues a run from its newest checkpoint with its stored config
     (``cfg`` must then be None). ``on_start(run_dir)`` runs once the run directory exists,
-    ``on_checkpoint(step, path)`` after every checkpoint.
+    ``on_checkpoint(step, path)`` after every checkpoint. ``retarget_now=False`` leaves the
+    retargeting of ``cfg.retarget`` pending (`ag2jax.run_end.retarget_later` makes it).
     """
     start = resolve_start(cfg, resume, log)
     cfg = start.cfg
@@ -89,7 +91,17 @@ def train(
             log=log,
         )
         result = finish_run(
-            cfg, env, eval_env, make_policy, params, run_dir, metrics, encoder_path, goal, log
+            cfg,
+            env,
+            eval_env,
+            make_policy,
+            params,
+            run_dir,
+            metrics,
+            encoder_path,
+            goal,
+            log,
+            retarget_now,
         )
     return result
 

@@ -63,9 +63,11 @@ def train_runs(
     *,
     log: Log = print,
     on_start: Callable[[int, pathlib.Path], None] | None = None,
+    retarget_now: bool = True,
 ) -> list[TrainResult]:
     """Trains the runs of ``cfgs`` together (one vmapped program) and evaluates each.
-    ``on_start(i, run_dir)`` runs once run ``i``'s directory exists, before training."""
+    ``on_start(i, run_dir)`` runs once run ``i``'s directory exists, before training;
+    ``retarget_now`` as in ``ag2jax.train``."""
     check_batchable(cfgs)
     encoder, encoder_path = load_run_encoder(cfgs[0])
     goals = [resolve_goal(c, None, log) for c in cfgs]
@@ -93,6 +95,6 @@ def train_runs(
             on_evals=[m.on_eval for m in metrics],
         )
         return [
-            finish_run(c, env, eval_env, make_policy, p, d, m, encoder_path, g, log)
+            finish_run(c, env, eval_env, make_policy, p, d, m, encoder_path, g, log, retarget_now)
             for c, env, p, d, m, g in zip(cfgs, envs, params, run_dirs, metrics, goals)
         ]

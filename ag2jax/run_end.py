@@ -46,15 +46,17 @@ def finish_run(
     encoder_path: pathlib.Path | None,
     goal: Goal,
     log: Log,
+    retarget_now: bool = True,
 ) -> TrainResult:
     """After training: closes the metrics log, evaluates, keeps the video and the proxy
-    episode (retargets it for ``cfg.retarget``) and writes ``summary.json``."""
+    episode (retargets it for ``cfg.retarget``, or leaves that to :func:`retarget_later`
+    without ``retarget_now``) and writes ``summary.json``."""
     metrics.close()
     summary, episode = evaluate_run(cfg, env, eval_env, make_policy, params, run_dir, log)
     summary["wall_s"] = metrics.wall_s
     summary["encoder"] = str(encoder_path.resolve()) if encoder_path else None
     summary["goal"] = goal.record["source"]
-    record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log)
+    record_proxy_episode(cfg, eval_env, episode, run_dir, summary, log, retarget_now)
     write_json(run_dir / "summary.json", summary)
     log(
         f"done: success rate {summary['success_rate']:.2f} over {summary['episodes']} "
@@ -114,16 +116,35 @@ def record_proxy_episode(
     run_dir: pathlib.Path,
     summary: dict[str, Any],
     log: Log,
+    retarget_now: bool = True,
 ) -> None:
     """Keeps the deterministic proxy episode (so `ag2jax retarget RUN_DIR` works later) and,
-    for ``cfg.retarget``, retargets it to the Panda now (into ``summary['retarget']``)."""
+    for ``cfg.retarget``, retargets it to the Panda (into ``summary['retarget']``): now, or
+    without ``retarget_now`` marks it ``retarget_pending`` for :func:`retarget_later`."""
     if cfg.agent != "proxy":
         return
     from ag2jax.retarget.hooks import after_train
     from ag2jax.retarget.trajectory import trajectory_from_states
 
     traj = trajectory_from_states(eval_env, episode)
-    rt = after_train(run_dir, traj, retarget=cfg.retarget, log=log)
+    rt = after_train(run_dir, traj, retarget=cfg.retarget and retarget_now, log=log)
     summary["proxy_trajectory"] = "proxy_trajectory.npz"
-    if cfg.retarget:
+    if cfg.retarget and retarget_now:
         summary["retarget"] = rt
+    elif cfg.retarget:
+        summary["retarget_pending"] = True
+
+
+def retarget_later(summary: dict[str, Any], log: Log = print) -> dict[str, Any]:
+    """The summary of a finished run whose retargeting is pending (``finish_run`` without
+    ``retarget_now``), retargeted now and rewritten to its ``summary.json``; any other
+    summary unchanged. Table I runs the retargeting of one run while the next one trains."""
+    if not summary.get("retarget_pending"):
+        return summary
+    from ag2jax.retarget.hooks import retarget_saved
+
+    run_dir = pathlib.Path(summary["run_dir"])
+    out = {k: v for k, v in summary.items() if k != "retarget_pending"}
+    out["retarget"] = retarget_saved(run_dir, log=log)
+    write_json(run_dir / "summary.json", out)
+    return out

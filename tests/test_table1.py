@@ -48,6 +48,8 @@ class FakeTrain:
 
     def __init__(self, kill_at: int | None = None, agent: str | None = None):
         self.calls, self.kill_at, self.agent = [], kill_at, agent
+        self.defer = False  # honour retarget_now=False: leave the retargeting pending
+        self.on_call = lambda: None
 
     def __call__(self, cfg=None, *, resume=None, on_start=None, **kw):
         from ag2jax import runs
@@ -62,6 +64,7 @@ class FakeTrain:
             enc = pathlib.Path(cfg.encoder) if cfg.encoder else None
             runs.write_run_config(run_dir, cfg, enc, None, "cpu", {"source": "task"})
         self.calls.append((cfg.task.name, cfg.camera, cfg.seed, cfg.reward, resume))
+        self.on_call()
         on_start(run_dir)
         ckpt = run_dir / "checkpoints" / "800"
         ckpt.mkdir(parents=True, exist_ok=True)
@@ -85,7 +88,9 @@ class FakeTrain:
             "encoder": cfg.encoder,
             "wall_s": 1.0,
         }
-        if cfg.retarget:
+        if cfg.retarget and self.defer and not kw.get("retarget_now", True):
+            summary["retarget_pending"] = True
+        elif cfg.retarget:
             summary["retarget"] = {"robot_success": False}
         (run_dir / "summary.json").write_text(json.dumps(summary))
         (run_dir / "status.json").write_text(json.dumps({"state": "complete"}))
@@ -260,7 +265,9 @@ def test_budget_stops_between_cells(home, fake):
     assert len(new) == 1 and len(fake.calls) == 1 and len(stop) == 1
     assert "3 of 4 runs left" in stop[0]
     # every run and the table say how many XLA programs they built
-    assert "XLA compile(s)" in said[0] and said[-1].startswith("[table1] compiles for 1 new cell")
+    unit = [m for m in said if m.startswith("[table1] 1/4 ")]
+    assert len(unit) == 1 and "XLA compile(s)" in unit[0]
+    assert said[-1].startswith("[table1] compiles for 1 new cell")
 
 
 def test_batched_runs_share_a_program_and_store_the_same_cells(home, fake, monkeypatch):
@@ -271,7 +278,7 @@ def test_batched_runs_share_a_program_and_store_the_same_cells(home, fake, monke
 
     groups = []
 
-    def fake_runs(cfgs, *, on_start, log=print):
+    def fake_runs(cfgs, *, on_start, log=print, **kw):
         ag2jax.api_runs.check_batchable(cfgs)
         groups.append([(c.task.name, c.camera, c.seed, c.reward) for c in cfgs])
         return [fake(c, on_start=lambda d, i=i: on_start(i, d)) for i, c in enumerate(cfgs)]
@@ -458,3 +465,49 @@ def test_merge_copies_new_cells_and_never_overwrites_a_different_one(home, fake,
     assert "0 cell(s) added, 7 already stored" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="no such store"):
         cli.main(["--store", str(dest.root), "--merge", str(home / "nowhere")])
+
+
+def test_retargeting_runs_beside_the_next_training_and_a_killed_one_resumes(
+    home, fake, monkeypatch
+):
+    """The table trains with the retargeting left pending and makes it on a thread while the
+    next run trains (the stand-in retargeting of run 1 waits until run 2 has started); the
+    "Ours" cell takes the later result, written into the run's summary.json. A retargeting
+    killed after its run finished is made on --resume, without training again."""
+    import threading
+
+    import ag2jax.retarget.hooks
+
+    cli = _script()
+    fake.defer = True
+    second_started, waited, done = threading.Event(), [], []
+    fake.on_call = lambda: second_started.set() if len(fake.calls) == 2 else None
+
+    def retarget_saved(run_dir, video=True, log=print):
+        waited.append(second_started.wait(timeout=20))
+        done.append(pathlib.Path(run_dir).name)
+        return {"robot_success": True}
+
+    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", retarget_saved)
+    flags = _args(home)[: -len(SEL)]
+    sel = ["--rows", "ours", "--tasks", "pull_drawer", "--cameras", "front", "--seeds", "0,1"]
+    assert cli.main(flags + sel) == 0
+    assert waited[0] is True and len(done) == 2 and len(fake.calls) == 2
+    store = cells_lib.Store(home / "store")
+    cell = store.read(cells_lib.CellKey("ours", "pull_drawer", "front", 0))
+    assert cell["success"] == 1 and cell["policy_success"] == 1  # the later result
+    summary = json.loads((home / "runs" / done[0] / "summary.json").read_text())
+    assert summary["retarget"] == {"robot_success": True} and "retarget_pending" not in summary
+
+    def killed(run_dir, video=True, log=print):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", killed)
+    other = ["--store", str(home / "other")]
+    one = ["--rows", "ours", "--tasks", "open_door", "--cameras", "front", "--seeds", "0"]
+    assert cli.main(flags + one + other) == 130
+    assert cells_lib.Store(home / "other").keys() == [] and len(fake.calls) == 3
+    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", retarget_saved)
+    assert cli.main(flags + one + other + ["--resume"]) == 0
+    assert len(fake.calls) == 3  # finished: retargeted and stored, not trained again
+    assert len(cells_lib.Store(home / "other").keys()) == 2  # Ours and Ours (Proxy)

@@ -58,13 +58,20 @@ def test_oracle_ppo_improves_success(tmp_path):
             "retarget": True,
         },
     )
-    res = train(cfg, log=lambda m: None)
+    from ag2jax.run_end import retarget_later
+
+    res = train(cfg, log=lambda m: None, retarget_now=False)  # as Table I trains
     first, last = res.metrics[0], res.metrics[-1]
     assert first["step"] == 0  # brax's evaluation of the untrained policy
     assert last["eval/episode_final_success"] > first["eval/episode_final_success"]
     assert res.success_rate > 0.0
-    # retarget=True: the trained policy's proxy episode is saved and retargeted to the Panda.
+    # retarget=True: the trained policy's proxy episode is saved and retargeted to the Panda,
+    # here later (retarget_now=False: pending in summary.json until retarget_later).
     assert (res.run_dir / "proxy_trajectory.npz").is_file()
+    pending = json.loads((res.run_dir / "summary.json").read_text())
+    assert pending["retarget_pending"] is True and "retarget" not in pending
+    assert not (res.run_dir / "retarget").exists()
+    assert retarget_later(pending, log=lambda m: None)["retarget"]["robot_success"] in (True, False)
     rt = json.loads((res.run_dir / "summary.json").read_text())["retarget"]
     assert isinstance(rt["robot_success"], bool)
     if "error" not in rt:  # the policy attached: joints and the robot video exist

@@ -4,8 +4,9 @@ the same run share it).
 
 :func:`plan` splits the requested cells into stored ones (each checked to have measured the
 requested config) and runs to make; :func:`run_table` makes them in order within a time
-budget, storing each run's cells as it finishes; :func:`train_run` is the one call of
-``ag2jax.train``. With ``batch > 1``, new runs that differ only in seed and camera
+budget, storing each run's cells as it finishes (its retargeting to the Panda made on a
+thread while the next run trains); :func:`train_run` is the one call of ``ag2jax.train``.
+With ``batch > 1``, new runs that differ only in seed and camera
 (``ag2jax.api_runs.PER_RUN_FIELDS``) are made up to ``batch`` at a time in one vmapped
 program (:func:`train_group`, the one call of ``ag2jax.train_runs``); a killed or finished
 pending run is always continued alone. Rows never mix: before a cell is stored, the run's
@@ -16,6 +17,7 @@ in "Ours".
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import json
 import pathlib
@@ -99,10 +101,9 @@ def train_run(
     killed run ``resume`` continued); returns its ``summary.json`` contents."""
     from ag2jax.api import train
 
-    res = (
-        train(cfg, on_start=on_start) if resume is None else train(resume=resume, on_start=on_start)
-    )
-    return res.summary
+    if resume is None:
+        return train(cfg, on_start=on_start, retarget_now=False).summary
+    return train(resume=resume, on_start=on_start, retarget_now=False).summary
 
 
 GroupTrainer = Callable[[Sequence[Any], Callable[[int, pathlib.Path], None]], list[dict]]
@@ -115,7 +116,7 @@ def train_group(
     program; returns each run's ``summary.json`` contents."""
     from ag2jax.api_runs import train_runs
 
-    return [r.summary for r in train_runs(cfgs, on_start=on_start)]
+    return [r.summary for r in train_runs(cfgs, on_start=on_start, retarget_now=False)]
 
 
 def batch_key(cfg: Any) -> str:
@@ -146,7 +147,8 @@ def units(store: Store, todo: Sequence[Run], batch: int) -> list[list[Run]]:
 
 
 def _finish_or_resume(store: Store, run: Run) -> tuple[dict | None, pathlib.Path | None]:
-    """(summary, None) of the run's pending run directory if it finished, (None, run dir) if
+    """(summary, None) of the run's pending run directory if it finished (its retargeting
+    maybe still pending: `ag2jax.run_end.retarget_later`), (None, run dir) if
     it has a checkpoint to resume from, else (None, None)."""
     from ag2jax.run_status import newest_checkpoint, read_status
 
@@ -185,10 +187,15 @@ def measure(row: Row, summary: Mapping[str, Any]) -> int:
     return int(summary["success"] > 0.5)
 
 
-def store_run(store: Store, run: Run, summary: Mapping[str, Any]) -> list[dict[str, Any]]:
+def store_run(
+    store: Store, run: Run, summary: Mapping[str, Any], log: Callable[[str], None] = print
+) -> list[dict[str, Any]]:
     """Stores the cells of every row measured by the finished run (the requested ones and
-    their sibling rows not yet stored); returns them."""
+    their sibling rows not yet stored), its pending retargeting made first; returns them."""
+    from ag2jax.run_end import retarget_later
+
     check_run(run, summary)
+    summary = retarget_later(dict(summary), log)
     curve = run_curve(pathlib.Path(summary["run_dir"]))
     out = []
     for key in run.keys:
@@ -202,27 +209,45 @@ def store_run(store: Store, run: Run, summary: Mapping[str, Any]) -> list[dict[s
     return out
 
 
-def _make_unit(
+def _train_unit(
     store: Store,
     unit: Sequence[Run],
     trainer: Trainer,
     group_trainer: GroupTrainer,
     log: Callable[[str], None],
 ) -> list[dict[str, Any]]:
-    """Trains (or finishes / resumes) the unit's runs and stores their cells; the new cells."""
+    """Trains (or finishes / resumes) the unit's runs; their summaries."""
     if len(unit) > 1:
-        summaries = group_trainer(
+        return group_trainer(
             [r.cfg for r in unit],
             lambda i, d: store.set_pending(unit[i].hash, d, unit[i].keys),
         )
-        return [c for r, s in zip(unit, summaries) for c in store_run(store, r, s)]
     (run,) = unit
     summary, resume = _finish_or_resume(store, run)
     if summary is None:
         if resume:
             log(f"[table1] resuming the killed run {resume} of {run.keys[0]}")
         summary = trainer(run.cfg, resume, lambda d: store.set_pending(run.hash, d, run.keys))
-    return store_run(store, run, summary)
+    return [summary]
+
+
+def _store_unit(
+    store: Store,
+    unit: Sequence[Run],
+    summaries: Sequence[Mapping[str, Any]],
+    line: str,
+    log: Callable[[str], None],
+    seconds: list[float],
+) -> list[dict[str, Any]]:
+    """Retargets the unit's runs where pending and stores their cells (on the table's
+    retargeting thread, beside the next unit's training); logs ``line`` with the cells and
+    appends the seconds it took to ``seconds``."""
+    t0 = time.monotonic()
+    cells = [c for r, s in zip(unit, summaries) for c in store_run(store, r, s, log)]
+    seconds.append(time.monotonic() - t0)
+    got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
+    log(f"[table1] {line}: {got} (stored after {seconds[-1]:.0f} s of retargeting)")
+    return cells
 
 
 def run_table(
@@ -237,39 +262,46 @@ def run_table(
     encoder_bound: bool = False,
 ) -> list[dict[str, Any]]:
     """Makes the runs ``todo`` in order (``batch`` > 1: in the :func:`units` of up to that many
-    runs per vmapped program), storing each unit's cells as it finishes. With ``budget_s``, a
-    unit starts only if the time used since ``started`` (``time.monotonic()``, default now)
-    plus the longest unit so far fits in it (a clean stop between cells; ``--resume``
-    continues). ``trainer`` / ``group_trainer``: :func:`train_run` / :func:`train_group`
-    unless given. Logs each unit's seconds (and per run) and XLA programs
-    (`ag2jax.eval.compiles`: compiled here or served by the persistent cache) and the table's
-    total; ``encoder_bound``: then the visual runs' time beside their encoder-bound limit
-    (`ag2jax.eval.encoder_bound`). Returns the new cells."""
+    runs per vmapped program), storing each unit's cells as it finishes: the runs' retargeting
+    (`ag2jax.run_end.retarget_later`, CPU) on a thread while the next unit trains. With
+    ``budget_s``, a unit starts only if the time used since ``started`` (``time.monotonic()``,
+    default now) plus the longest training and the longest retargeting so far fits in it (a
+    clean stop between cells; ``--resume`` continues). ``trainer`` / ``group_trainer``:
+    :func:`train_run` / :func:`train_group` unless given. Logs each unit's seconds (and per
+    run) and XLA programs (`ag2jax.eval.compiles`: compiled here or served by the persistent
+    cache) and the table's total; ``encoder_bound``: then the visual runs' time beside their
+    encoder-bound limit (`ag2jax.eval.encoder_bound`). Returns the new cells."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
     plan_units = units(store, todo, batch)
-    visual: list[tuple[Run, float]] = []  # (run, its share of its unit's seconds)
-    for i, unit in enumerate(plan_units):
-        used = time.monotonic() - t0
-        if budget_s is not None and used + longest > budget_s:
-            left = sum(len(u) for u in plan_units[i:])
-            log(
-                f"[table1] budget: stopping after {used / 60:.1f} min with {left} of "
-                f"{len(todo)} runs left (next {unit[0].keys[0]}); continue with --resume"
-            )
-            break
-        start, run_start = time.monotonic(), compiles.counts()
-        cells = _make_unit(store, unit, trainer, group_trainer, log)
-        new += cells
-        took_s = time.monotonic() - start
-        longest = max(longest, took_s)
-        visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
-        got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
-        per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
-        took = f"{took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
-        what = " + ".join(str(r.keys[0]) for r in unit)
-        log(f"[table1] {i + 1}/{len(plan_units)} {what}: {got} ({took})")
+    visual: list[tuple[Run, float]] = []  # (run, its share of its unit's training seconds)
+    stored: list[concurrent.futures.Future] = []
+    rt_s: list[float] = []  # each unit's retargeting, made while the next one trains
+    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="retarget") as later:
+        for i, unit in enumerate(plan_units):
+            used = time.monotonic() - t0
+            if budget_s is not None and used + longest + max(rt_s, default=0.0) > budget_s:
+                left = sum(len(u) for u in plan_units[i:])
+                log(
+                    f"[table1] budget: stopping after {used / 60:.1f} min with {left} of "
+                    f"{len(todo)} runs left (next {unit[0].keys[0]}); continue with --resume"
+                )
+                break
+            start, run_start = time.monotonic(), compiles.counts()
+            summaries = _train_unit(store, unit, trainer, group_trainer, log)
+            took_s = time.monotonic() - start
+            longest = max(longest, took_s)
+            visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
+            per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
+            took = f"trained in {took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
+            what = " + ".join(str(r.keys[0]) for r in unit)
+            line = f"{i + 1}/{len(plan_units)} {what} ({took})"
+            stored.append(later.submit(_store_unit, store, unit, summaries, line, log, rt_s))
+            while stored and stored[0].done():  # a failed unit's error before the next unit
+                new += stored.pop(0).result()
+        for f in stored:  # in order; the first failure raised here
+            new += f.result()
     total = (compiles.counts() - table_start).describe()
     log(f"[table1] compiles for {len(new)} new cell(s): {total}")
     if encoder_bound and visual:

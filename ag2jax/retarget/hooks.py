@@ -29,8 +29,14 @@ def after_train(
     """Saves the proxy trajectory; if ``retarget``, returns the retargeting result dict."""
     path = traj.save(pathlib.Path(run_dir))
     log(f"proxy trajectory -> {path}")
-    if not retarget:
-        return None
+    return retarget_saved(run_dir, video, log) if retarget else None
+
+
+def retarget_saved(
+    run_dir: str | pathlib.Path, video: bool = True, log: Callable[[str], None] = print
+) -> dict:
+    """The retargeting result of the proxy trajectory saved in ``run_dir`` (a policy that never
+    attaches: ``robot_success`` False and the reason in ``error``)."""
     from ag2jax.retarget.run import run_retarget
 
     try:
