@@ -11,8 +11,8 @@
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
 #   table1      Table I cells (Ours, Ours (Proxy)) of $TASKS (default: the 18 new or rebuilt
 #               tasks), front camera, seed 0, into the cell store .cache/t1/store, resumable
-#   faithful10  the same rows on the fidelity issue's 10 tasks, front, seeds 0,1,2 (a task's 3
-#               seeds in one program, --batch-runs 3), into the same store, resumable
+#   faithful10  the same rows on the fidelity issue's 10 tasks, front, seeds 0,1,2, one run at a
+#               time (a task's seeds share its executable), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
 #   tables23    on coldtrain's demos: the agent-aware and VIP encoders, then Table II (all
@@ -87,7 +87,7 @@ for phase in "$@"; do
   faithful10)
     if [ ! -d $ENC ] || [ $(left) -lt 150 ]; then echo "faithful10 skipped" | tee -a $W/phases.txt; continue; fi
     python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks $TEN --cameras front --seeds 0,1,2 \
-      --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t10 --resume --batch-runs 3 \
+      --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t10 --resume \
       --budget-minutes $(python3 -c "print(max(0.5, ($(left) - 15) / 60))") 2>&1 | tee -a $W/t10.log ;;
   batchab)
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "batchab skipped" | tee -a $W/phases.txt; continue; fi
