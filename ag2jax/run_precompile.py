@@ -20,10 +20,12 @@ import jax
 from ag2jax.config import TrainConfig
 
 
-def precompile_run(cfg: TrainConfig) -> None:
+def precompile_run(cfg: TrainConfig, own_encoder: bool = False) -> None:
     """Compiles the programs ``ag2jax.train(cfg)`` runs, for the profile's default encoder
-    architecture (``cfg.encoder_dtype`` applied, as the run applies it) with random weights.
-    Nothing for an 'oracle' run, a run with its own encoder, or several local devices (brax's
+    architecture (``cfg.encoder_dtype`` applied, as the run applies it) with random weights,
+    or with ``own_encoder`` for the run's own encoder (it must exist: Table I compiles its
+    next task's run this way while the current one trains). Nothing for an 'oracle' run, a
+    run with its own encoder unless ``own_encoder``, or several local devices (brax's
     data-parallel trainer runs there, compiled by brax)."""
     from ag2jax import api
     from ag2jax.config.load import demo_profile
@@ -31,14 +33,17 @@ def precompile_run(cfg: TrainConfig) -> None:
     from ag2jax.rl import loop
     from ag2jax.vision.resnet import init_encoder
 
-    if cfg.reward == "oracle" or cfg.encoder is not None:
+    if cfg.reward == "oracle" or (cfg.encoder is not None and not own_encoder):
         return
     if data_parallel_device_count(cfg.ppo.max_devices_per_host) > 1:
         return
-    enc_cfg = demo_profile(cfg.profile).encoder_config()
-    if cfg.encoder_dtype is not None:
-        enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
-    variables = init_encoder(enc_cfg, jax.random.PRNGKey(0), cfg.image_size)
+    if own_encoder:
+        encoder, _ = api.load_run_encoder(cfg)
+    else:
+        enc_cfg = demo_profile(cfg.profile).encoder_config()
+        if cfg.encoder_dtype is not None:
+            enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
+        encoder = (init_encoder(enc_cfg, jax.random.PRNGKey(0), cfg.image_size), enc_cfg)
     goal = api.resolve_goal(cfg, None, log=lambda m: None)
-    env = api.build_env(cfg, (variables, enc_cfg), goal.rgb)
+    env = api.build_env(cfg, encoder, goal.rgb)
     loop.precompile(env, api.build_eval_env(cfg), cfg.ppo, cfg.seed)

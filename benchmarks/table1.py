@@ -27,7 +27,8 @@ selection, each entry with its denominator and the paper's number beside it. Run
 directories (checkpoints, videos) go to --runs, outside the store. After its runs it prints
 their seconds and compiles, and the visual runs' minutes beside their encoder-bound limit
 (env steps / the reward encoder's img/s measured then: `ag2jax.eval.encoder_bound`; not
-with --quick or --no-encoder-bound).
+with --quick or --no-encoder-bound). While a run trains, the next task's run compiles on a
+thread (``--no-compile-ahead``: not), and each run's retargeting runs on another.
 """
 
 from __future__ import annotations
@@ -93,6 +94,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         metavar="SRC",
         help="copy the cells of store SRC (e.g. a GPU machine's) into --store, then tabulate; "
         "a cell stored with other content is named and kept, never overwritten",
+    )
+    ap.add_argument(
+        "--no-compile-ahead",
+        action="store_true",
+        help="do not compile the next task's run on a thread while the current run trains",
     )
     ap.add_argument("--report", action="store_true", help="train nothing: tabulate the store")
     ap.add_argument("--list-rows", action="store_true", help="print the rows and exit")
@@ -206,12 +212,20 @@ def main(argv: list[str] | None = None) -> int:
             started=started,
             batch=a.batch_runs,
             encoder_bound=not (a.quick or a.no_encoder_bound),
+            precompile=None if a.no_compile_ahead else compile_ahead,
         )
     except KeyboardInterrupt:
         print("[table1] interrupted: finished cells are stored; continue with --resume")
         report(a, store, sel, required=False)
         return 130
     return report(a, store, sel, required=False)
+
+
+def compile_ahead(cfg) -> None:
+    """The programs of the run of ``cfg`` (with its own encoder), compiled before it starts."""
+    from ag2jax.run_precompile import precompile_run
+
+    precompile_run(cfg, own_encoder=True)
 
 
 def merge(a: argparse.Namespace, store, sel: tuple) -> int:

@@ -14,7 +14,7 @@ import time
 import pytest
 
 from ag2jax.eval import cells as cells_lib
-from ag2jax.eval import table1
+from ag2jax.eval import table1, table1_store
 from ag2jax.eval.table1_rows import ROWS, config_maker, encoder_resolver, select_rows
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -124,6 +124,7 @@ def _args(tmp: pathlib.Path, *extra: str) -> list[str]:
     store, runs = str(tmp / "store"), str(tmp / "runs")
     # stand-in trainers and encoders: nothing to measure the encoder-bound limit on
     flags = ["--profile", "cpu", "--store", store, "--runs", runs, "--no-encoder-bound"]
+    flags += ["--no-compile-ahead"]  # nothing real to compile
     return [*flags, *SEL, *extra]
 
 
@@ -188,13 +189,13 @@ def test_rows_are_distinct_configs_and_never_mix(home, fake):
     assert store.keys() == []
     fake.agent = None
     good = fake(todo[0].cfg, on_start=lambda d: None).summary
-    table1.check_run(todo[0], good)  # the planned config and row: accepted
+    table1_store.check_run(todo[0], good)  # the planned config and row: accepted
     with pytest.raises(ValueError, match="a 'w/o Act.Repr.' run, not one of row 'ours'"):
-        table1.check_run(todo[0], {**good, "agent": "franka"})
+        table1_store.check_run(todo[0], {**good, "agent": "franka"})
     with pytest.raises(ValueError, match="a 'w/o Rew.Shp. \\(Proxy\\)' run, not one of row"):
-        table1.check_run(todo[0], {**good, "reward": "similarity"})
+        table1_store.check_run(todo[0], {**good, "reward": "similarity"})
     with pytest.raises(ValueError, match="no retargeting result for row ours"):
-        table1.measure(ROWS[0], {**good, "retarget": None})
+        table1_store.measure(ROWS[0], {**good, "retarget": None})
     with pytest.raises(SystemExit, match=r"--set \['agent'\]: set by the rows"):
         _script().main(_args(home, "--set", "agent=franka"))
     seen = home / "seen"
@@ -290,6 +291,7 @@ def test_batched_runs_share_a_program_and_store_the_same_cells(home, fake, monke
         "--profile",
         "cpu",
         "--no-encoder-bound",
+        "--no-compile-ahead",
         "--runs",
         str(home / "runs"),
         *sel,
@@ -511,3 +513,45 @@ def test_retargeting_runs_beside_the_next_training_and_a_killed_one_resumes(
     assert cli.main(flags + one + other + ["--resume"]) == 0
     assert len(fake.calls) == 3  # finished: retargeted and stored, not trained again
     assert len(cells_lib.Store(home / "other").keys()) == 2  # Ours and Ours (Proxy)
+
+
+def test_the_next_tasks_run_compiles_while_the_current_one_trains(home, fake):
+    """run_table(precompile=): while a run trains, the next unit's run compiles on a thread
+    when it is of a program not made yet (another task), never one already made (the same
+    task's other seeds); the next run starts only once its compile is done; a failed compile
+    ahead is logged and the run still trains."""
+    import threading
+
+    make = config_maker("cpu", {}, home / "runs", encoder_resolver("cpu", {}))
+    store = cells_lib.Store(home / "store")
+    tasks = ["pull_drawer", "open_door", "press_button"]
+    _, todo = table1.plan(store, select_rows("ours"), tasks, ["front"], [0, 1], make)
+    events, compiled = [], threading.Event()
+
+    def precompile(cfg):
+        events.append(("compile", cfg.task.name, cfg.seed))
+        if cfg.task.name == "press_button":
+            raise RuntimeError("out of memory")
+        compiled.set()
+
+    def trainer(cfg, resume, on_start):
+        if cfg.task.name == "pull_drawer" and cfg.seed == 0:
+            assert compiled.wait(timeout=20)  # open_door compiled while pull_drawer trains
+        events.append(("train", cfg.task.name, cfg.seed))
+        return table1.train_run(cfg, resume, on_start)
+
+    said = []
+    new = table1.run_table(store, todo, trainer, log=said.append, precompile=precompile)
+    assert len(new) == 12  # 6 runs, Ours and Ours (Proxy) each
+    assert [e for e in events if e[0] == "compile"] == [
+        ("compile", "open_door", 0),
+        ("compile", "press_button", 0),
+    ]
+    order = [e[1:] for e in events]
+    assert (
+        order.index(("open_door", 0))
+        < order.index(("pull_drawer", 0))
+        < order.index(("press_button", 0))
+    )
+    assert any("compiling ours/press_button/front/s0 ahead failed (RuntimeError" in m for m in said)
+    assert ("train", "press_button", 0) in events  # trained all the same

@@ -85,3 +85,13 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     state, m = epoch(state, inputs, hyper.values(run.ppo))
     evaluate(state.inference_params, jax.random.PRNGKey(0))
     assert (compiles.counts() - c1).programs == 0
+    # Table I's compile ahead (own_encoder): the next run's own encoder, the program it runs
+    made = []
+    real = loop.precompile
+    loop.precompile = lambda env, *a: made.append(env.structure())
+    try:
+        precompile_run(run)  # a run with its own encoder: nothing without own_encoder
+        precompile_run(run.replace(camera="left", seed=3), own_encoder=True)
+    finally:
+        loop.precompile = real
+    assert made == [env.structure()]

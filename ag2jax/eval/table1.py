@@ -22,12 +22,13 @@ import dataclasses
 import json
 import pathlib
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from ag2jax.eval import compiles
-from ag2jax.eval.cells import CellKey, Store, config_hash, config_record, make_cell, run_curve
-from ag2jax.eval.table1_rows import Row, siblings
+from ag2jax.eval.cells import CellKey, Store, config_hash, config_record
+from ag2jax.eval.table1_rows import Row
+from ag2jax.eval.table1_store import store_unit
 
 
 # ----------------------------------------------------------------------------- planning
@@ -162,53 +163,6 @@ def _finish_or_resume(store: Store, run: Run) -> tuple[dict | None, pathlib.Path
     return None, d if newest_checkpoint(d) is not None else None
 
 
-def check_run(run: Run, summary: Mapping[str, Any]) -> None:
-    """A ValueError unless the finished run measured ``run``'s config and row (module
-    docstring: rows never mix)."""
-    from ag2jax.eval.tables import method_of
-    from ag2jax.runs import read_run_config
-
-    run_dir = pathlib.Path(summary["run_dir"])
-    got = config_record(read_run_config(run_dir, log=lambda m: None), run.row.encoder)
-    if config_hash(got) != run.hash:
-        raise ValueError(f"{run_dir}: its config.json is not the planned config of {run.keys[0]}")
-    method = method_of(summary.get("agent", "proxy"), summary["reward"])
-    if method != run.row.method:
-        raise ValueError(f"{run_dir}: a {method!r} run, not one of row {run.row.key!r}")
-
-
-def measure(row: Row, summary: Mapping[str, Any]) -> int:
-    """The row's success (0/1) of a finished run (module docstring)."""
-    if row.measure == "robot":
-        rt = summary.get("retarget")
-        if not rt or "robot_success" not in rt:
-            raise ValueError(f"{summary['run_dir']}: no retargeting result for row {row.key}")
-        return int(bool(rt["robot_success"]))
-    return int(summary["success"] > 0.5)
-
-
-def store_run(
-    store: Store, run: Run, summary: Mapping[str, Any], log: Callable[[str], None] = print
-) -> list[dict[str, Any]]:
-    """Stores the cells of every row measured by the finished run (the requested ones and
-    their sibling rows not yet stored), its pending retargeting made first; returns them."""
-    from ag2jax.run_end import retarget_later
-
-    check_run(run, summary)
-    summary = retarget_later(dict(summary), log)
-    curve = run_curve(pathlib.Path(summary["run_dir"]))
-    out = []
-    for key in run.keys:
-        for row in siblings(run.row):
-            k = dataclasses.replace(key, row=row.key)
-            if store.read(k) is None:
-                cell = make_cell(k, measure(row, summary), summary, run.record, curve)
-                store.write(k, cell)
-                out.append(cell)
-    store.clear_pending(run.hash, run.keys)
-    return out
-
-
 def _train_unit(
     store: Store,
     unit: Sequence[Run],
@@ -231,23 +185,19 @@ def _train_unit(
     return [summary]
 
 
-def _store_unit(
-    store: Store,
-    unit: Sequence[Run],
-    summaries: Sequence[Mapping[str, Any]],
-    line: str,
-    log: Callable[[str], None],
-    seconds: list[float],
-) -> list[dict[str, Any]]:
-    """Retargets the unit's runs where pending and stores their cells (on the table's
-    retargeting thread, beside the next unit's training); logs ``line`` with the cells and
-    appends the seconds it took to ``seconds``."""
+def _compile_ahead(precompile: Callable[[Any], None], run: Run, log: Callable[[str], None]) -> None:
+    """``precompile(run.cfg)``, timed; a failure is logged (the run then compiles when it
+    starts), never raised into the table."""
     t0 = time.monotonic()
-    cells = [c for r, s in zip(unit, summaries) for c in store_run(store, r, s, log)]
-    seconds.append(time.monotonic() - t0)
-    got = ", ".join(f"{c['row']}={c['success']}" for c in cells)
-    log(f"[table1] {line}: {got} (stored after {seconds[-1]:.0f} s of retargeting)")
-    return cells
+    try:
+        precompile(run.cfg)
+    except Exception as e:  # noqa: BLE001 (the run itself compiles and reports any real error)
+        log(
+            f"[table1] compiling {run.keys[0]} ahead failed ({type(e).__name__}: {e}); it "
+            "compiles when it starts"
+        )
+        return
+    log(f"[table1] {run.keys[0]}'s programs compiled ahead in {time.monotonic() - t0:.0f} s")
 
 
 def run_table(
@@ -260,6 +210,7 @@ def run_table(
     batch: int = 1,
     group_trainer: GroupTrainer | None = None,
     encoder_bound: bool = False,
+    precompile: Callable[[Any], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Makes the runs ``todo`` in order (``batch`` > 1: in the :func:`units` of up to that many
     runs per vmapped program), storing each unit's cells as it finishes: the runs' retargeting
@@ -270,7 +221,10 @@ def run_table(
     :func:`train_run` / :func:`train_group` unless given. Logs each unit's seconds (and per
     run) and XLA programs (`ag2jax.eval.compiles`: compiled here or served by the persistent
     cache) and the table's total; ``encoder_bound``: then the visual runs' time beside their
-    encoder-bound limit (`ag2jax.eval.encoder_bound`). Returns the new cells."""
+    encoder-bound limit (`ag2jax.eval.encoder_bound`). ``precompile(cfg)`` (e.g.
+    `ag2jax.run_precompile.precompile_run` with the run's own encoder): the next unit's
+    programs, when it is one run of a program not yet made, compile on a thread while the
+    current unit trains (that unit's compile count includes them). Returns the new cells."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
@@ -278,7 +232,12 @@ def run_table(
     visual: list[tuple[Run, float]] = []  # (run, its share of its unit's training seconds)
     stored: list[concurrent.futures.Future] = []
     rt_s: list[float] = []  # each unit's retargeting, made while the next one trains
-    with concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="retarget") as later:
+    ahead: dict[int, concurrent.futures.Future] = {}  # unit index -> its compile ahead
+    seen: set[str] = set()  # programs made or being made
+    with (
+        concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="retarget") as later,
+        concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="compile") as compiler,
+    ):
         for i, unit in enumerate(plan_units):
             used = time.monotonic() - t0
             if budget_s is not None and used + longest + max(rt_s, default=0.0) > budget_s:
@@ -288,6 +247,13 @@ def run_table(
                     f"{len(todo)} runs left (next {unit[0].keys[0]}); continue with --resume"
                 )
                 break
+            if i in ahead:
+                ahead.pop(i).result()  # its programs are ready: the run compiles none again
+            seen.add(batch_key(unit[0].cfg))
+            nxt = plan_units[i + 1] if i + 1 < len(plan_units) else None
+            if precompile and nxt and len(nxt) == 1 and batch_key(nxt[0].cfg) not in seen:
+                seen.add(batch_key(nxt[0].cfg))
+                ahead[i + 1] = compiler.submit(_compile_ahead, precompile, nxt[0], log)
             start, run_start = time.monotonic(), compiles.counts()
             summaries = _train_unit(store, unit, trainer, group_trainer, log)
             took_s = time.monotonic() - start
@@ -297,7 +263,7 @@ def run_table(
             took = f"trained in {took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
             what = " + ".join(str(r.keys[0]) for r in unit)
             line = f"{i + 1}/{len(plan_units)} {what} ({took})"
-            stored.append(later.submit(_store_unit, store, unit, summaries, line, log, rt_s))
+            stored.append(later.submit(store_unit, store, unit, summaries, line, log, rt_s))
             while stored and stored[0].done():  # a failed unit's error before the next unit
                 new += stored.pop(0).result()
         for f in stored:  # in order; the first failure raised here
