@@ -122,6 +122,17 @@ def test_frame_folders_natural_order_and_skips(tmp_path):
     reasons = {s.clip_id: s.reason for s in reader.skipped}
     assert set(reasons) == {"broken", "tiny", "empty"}
     assert "b.png" in reasons["broken"] and "only 2" in reasons["tiny"]
+    assert "no frames with extensions" in reasons["empty"]
+    # decoded on 2 threads, read ahead: the same clips, frames and skips, in the same order
+    for k in range(6):
+        write_frames(tmp_path / f"more{k}", ["a.png", "b.png", "c.png"], [k, k + 1, k + 2])
+    one, two = FrameFolderReader(tmp_path), FrameFolderReader(tmp_path, workers=2)
+    a, b = list(one), list(two)
+    assert [c.clip_id for c in a] == [c.clip_id for c in b] and len(a) == 8
+    assert all(np.array_equal(x.frames, y.frames) for x, y in zip(a, b))
+    assert one.skipped == two.skipped and len(one.skipped) == 3
+    with pytest.raises(ValueError, match="workers must be a positive int"):
+        FrameFolderReader(tmp_path, workers=0)
 
 
 def _epic_root(tmp_path: pathlib.Path) -> pathlib.Path:

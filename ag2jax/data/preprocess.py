@@ -73,10 +73,16 @@ def preprocess(
     removal: AgentRemovalConfig | None = None,
     workers: int = 1,
 ) -> PreprocessSummary:
-    """Build the clip dataset in ``out`` from ``videos`` (see the module docstring), the agent
-    removed on ``workers`` threads (`ag2jax.data.dataset_writer.write_dataset`)."""
+    """Build the clip dataset in ``out`` from ``videos`` (see the module docstring), frame
+    folders decoded and the agent removed on ``workers`` threads each
+    (`ag2jax.data.video_io.ClipReader`, `ag2jax.data.dataset_writer.write_dataset`)."""
     reader = open_clips(
-        videos, annotations=annotations, resolution=resolution, max_frames=max_frames, square=square
+        videos,
+        annotations=annotations,
+        resolution=resolution,
+        max_frames=max_frames,
+        square=square,
+        workers=workers,
     )
     source = make_mask_source(masks)
     try:

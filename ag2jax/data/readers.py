@@ -53,11 +53,13 @@ def open_clips(
     resolution: int | None = None,
     max_frames: int | None = None,
     square: str = "crop",
+    workers: int = 1,
 ) -> ClipReader:
     """Build the reader for ``path``.  With ``annotations`` (or ``path`` being a CSV, whose folder
-    is then the EPIC root) the EPIC reader is used; otherwise the layout is detected."""
+    is then the EPIC root) the EPIC reader is used; otherwise the layout is detected.
+    ``workers``: decoding threads of the frame-folder reader (`ClipReader`)."""
     path = pathlib.Path(path)
-    kw: dict = dict(resolution=resolution, max_frames=max_frames, square=square)
+    kw: dict = dict(resolution=resolution, max_frames=max_frames, square=square, workers=workers)
     if annotations is not None:
         return EpicReader(root=path, annotations=pathlib.Path(annotations), **kw)
     layout = detect_layout(path)

@@ -16,13 +16,17 @@ is skipped, logged as a warning and recorded in the reader's ``skipped`` list as
 
 from __future__ import annotations
 
+import collections
+import concurrent.futures
 import logging
 import pathlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from ag2jax.checks import is_positive_int
 from ag2jax.data.decode import (
     SQUARE_MODES,
     ClipReadError,
@@ -83,11 +87,21 @@ class ClipReader:
 
     ``resolution`` (square side, ``None`` = native), ``max_frames`` (uniform subsample bound,
     ``None`` = all) and ``square`` (``'crop'`` or ``'stretch'``) apply to every clip.
+    ``workers`` > 1: the frame-folder reader decodes up to 2 x workers clips ahead on that many
+    threads (OpenCV decodes without the GIL); clips and skips come in the same order.
     """
 
     def __init__(
-        self, *, resolution: int | None = None, max_frames: int | None = None, square: str = "crop"
+        self,
+        *,
+        resolution: int | None = None,
+        max_frames: int | None = None,
+        square: str = "crop",
+        workers: int = 1,
     ):
+        if not is_positive_int(workers):
+            raise ValueError(f"workers must be a positive int, got {workers!r}")
+        self.workers = workers
         if resolution is not None and resolution < 1:
             raise ValueError(f"resolution must be a positive int or None, got {resolution}")
         if max_frames is not None and max_frames < MIN_FRAMES:
@@ -168,21 +182,36 @@ class FrameFolderReader(ClipReader):
         if not self.folders:
             raise FileNotFoundError(f"no frame folders (sub-directories) found in {self.root}")
 
+    def _read(self, d: pathlib.Path) -> ReadResult:
+        images = list_images(d)
+        if not images:
+            raise ClipReadError(f"no frames with extensions {', '.join(IMAGE_EXTENSIONS)}")
+        return read_image_sequence(
+            images, max_frames=self.max_frames, resolution=self.resolution, square=self.square
+        )
+
     def _clips(self) -> Iterator[Clip]:
-        for d in self.folders:
-            images = list_images(d)
-            if not images:
-                self._skip(d.name, d, f"no frames with extensions {', '.join(IMAGE_EXTENSIONS)}")
-                continue
-            clip = self._make(
-                d.name,
-                d,
-                lambda images=images: read_image_sequence(
-                    images,
-                    max_frames=self.max_frames,
-                    resolution=self.resolution,
-                    square=self.square,
-                ),
-            )
+        for d, read in read_ahead(self.folders, self._read, self.workers):
+            clip = self._make(d.name, d, read)
             if clip is not None:
                 yield clip
+
+
+def read_ahead(
+    items: list, read: Callable[[Any], ReadResult], workers: int
+) -> Iterator[tuple[Any, Callable[[], ReadResult]]]:
+    """``(item, thunk)`` in order, each thunk returning (or raising) ``read(item)``; with
+    ``workers`` > 1 the reads run on that many threads, at most 2 x workers ahead."""
+    if workers <= 1:
+        yield from ((it, lambda it=it: read(it)) for it in items)
+        return
+    with concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="decode") as pool:
+        pending: collections.deque = collections.deque()
+        for it in items:
+            pending.append((it, pool.submit(read, it)))
+            if len(pending) > 2 * workers:
+                first, fut = pending.popleft()
+                yield first, fut.result
+        while pending:
+            first, fut = pending.popleft()
+            yield first, fut.result
