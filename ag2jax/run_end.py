@@ -127,9 +127,10 @@ def record_proxy_episode(
     from ag2jax.retarget.trajectory import trajectory_from_states
 
     traj = trajectory_from_states(eval_env, episode)
-    rt = after_train(run_dir, traj, retarget=cfg.retarget and retarget_now, log=log)
+    now = cfg.retarget and retarget_now
+    rt = after_train(run_dir, traj, retarget=now, log=log)
     summary["proxy_trajectory"] = "proxy_trajectory.npz"
-    if cfg.retarget and retarget_now:
+    if now:
         summary["retarget"] = rt
     elif cfg.retarget:
         summary["retarget_pending"] = True

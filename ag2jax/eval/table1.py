@@ -250,9 +250,10 @@ def run_table(
             if i in ahead:
                 ahead.pop(i).result()  # its programs are ready: the run compiles none again
             seen.add(batch_key(unit[0].cfg))
-            nxt = plan_units[i + 1] if i + 1 < len(plan_units) else None
-            if precompile and nxt and len(nxt) == 1 and batch_key(nxt[0].cfg) not in seen:
-                seen.add(batch_key(nxt[0].cfg))
+            nxt = plan_units[i + 1] if i + 1 < len(plan_units) else []
+            nxt_key = batch_key(nxt[0].cfg) if precompile and len(nxt) == 1 else None
+            if nxt_key is not None and nxt_key not in seen:
+                seen.add(nxt_key)
                 ahead[i + 1] = compiler.submit(_compile_ahead, precompile, nxt[0], log)
             start, run_start = time.monotonic(), compiles.counts()
             summaries = _train_unit(store, unit, trainer, group_trainer, log)
