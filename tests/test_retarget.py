@@ -632,3 +632,33 @@ def test_retarget_modules_do_not_import_the_training_api():
         "sys.exit('ag2jax.api' in sys.modules)"
     )
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_robot_video_renders_a_scene_mjx_cannot_collide_and_keeps_the_replay_model(tmp_path):
+    """turn_left_faucet's replay scene pairs a cylinder with a box, which MJX refuses in
+    `put_model`: the robot video (kinematics only) renders it all the same, from a copy, so
+    the cached replay model keeps its collision bits (the H200 table of 2026-12-24 died here
+    on open_slide_cabinet)."""
+    import types
+
+    from mujoco import mjx
+
+    from ag2jax.data.decode import read_video
+    from ag2jax.retarget.run import render_video
+
+    t = tasks.get("turn_left_faucet")
+    pl = RT.choose_placement(t.name)
+    m = RT.scene_model(t, pl)
+    with pytest.raises(NotImplementedError, match="collisions not implemented"):
+        mjx.put_model(m, impl="jax")
+    bits = m.geom_contype.copy()
+    q = R.ready_qpos(m, t)
+    path = render_video(
+        types.SimpleNamespace(task=t, placement=pl),
+        np.stack([q, q]),
+        tmp_path / "robot.mp4",
+        camera="front",
+        size=8,
+    )
+    assert read_video(path)[0].shape[:3] == (2, 8, 8)
+    assert RT.scene_model(t, pl) is m and np.array_equal(m.geom_contype, bits) and bits.any()

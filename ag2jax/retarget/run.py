@@ -9,6 +9,7 @@ IK residuals), ``result.json`` (robot vs proxy success, grasp, IK failures and t
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import pathlib
 import time
@@ -48,7 +49,9 @@ def render_video(
     fps: int = 30,
 ) -> pathlib.Path:
     """Renders qpos rows [F, nq] of the plan's robot scene with the ray renderer to ``path``
-    (``camera``: a task camera name; None: `robot_camera`)."""
+    (``camera``: a task camera name; None: `robot_camera`). Kinematics only: the MJX model is
+    put from a copy of the replay scene with every collision bit cleared, so a scene whose
+    colliders MJX cannot pair (cylinder-box) still renders."""
     import jax
     import jax.numpy as jnp
     from mujoco import mjx
@@ -57,8 +60,9 @@ def render_video(
     from ag2jax.render.raycast import RayRenderer, RenderConfig
     from ag2jax.retarget.retarget import scene_model
 
-    m = scene_model(p.task, p.placement)
-    mx = mjx.put_model(m, impl="jax")
+    m = copy.deepcopy(scene_model(p.task, p.placement))  # a copy: the replay's model is cached
+    m.geom_contype[:] = m.geom_conaffinity[:] = 0  # kinematics only: no collision pair for MJX
+    mx = mjx.put_model(m, impl="jax")  # to refuse (it has no cylinder-box: switches, faucets)
     rr = RayRenderer(m, mx, RenderConfig(size, size, show_agent=True))
     cam = robot_camera(p) if camera is None else p.task.camera(camera)
     d0 = mjx.make_data(mx, impl="jax")
