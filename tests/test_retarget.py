@@ -528,6 +528,39 @@ def test_franka_env_jits_on_cpu_with_two_envs():
     assert env.renderer().cfg.show_agent is False
 
 
+@pytest.mark.parametrize(
+    "name",
+    ["open_slide_cabinet", "close_slide_cabinet", "open_hinge_cabinet", "close_hinge_cabinet"],
+)
+def test_franka_env_loads_a_cylinder_handle_the_pads_would_pair_with(name):
+    """The kitchen cabinets' handles are colliding cylinders: against the Panda's box pads MJX
+    has no collision function, so the native-Franka scene refused to load in MJX (w/o
+    Act.Repr. could not run on 4 kitchen tasks). The handle keeps its look and mass and
+    collides as a hidden capsule of its radius and length; the grasp width is its diameter."""
+    from mujoco import mjx
+
+    from ag2jax.envs.franka import FrankaEnv
+    from ag2jax.scenes.builder import COLLIDER_GROUP
+
+    env = FrankaEnv(name)
+    m = env.mj_model
+    mjx.put_model(m, impl="jax")
+    h = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle")
+    c = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "handle_capsule")
+    assert m.geom_type[h] == mujoco.mjtGeom.mjGEOM_CYLINDER and c >= 0
+    assert m.geom_contype[h] == m.geom_conaffinity[h] == 0 and m.geom_conaffinity[c] > 0
+    assert m.geom_type[c] == mujoco.mjtGeom.mjGEOM_CAPSULE and m.geom_group[c] == COLLIDER_GROUP
+    r, hh = m.geom_size[h][:2]
+    assert np.allclose(m.geom_size[c][:2], [r, hh - r]) and m.geom_bodyid[c] == m.geom_bodyid[h]
+    assert np.allclose(m.geom_pos[c], m.geom_pos[h]) and np.allclose(m.geom_quat[c], m.geom_quat[h])
+    sc = RT.scene_model(name, RT.choose_placement(name))  # the C replay scene: no capsule added
+    b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object")
+    assert np.isclose(
+        m.body_mass[b], sc.body_mass[mujoco.mj_name2id(sc, mujoco.mjtObj.mjOBJ_BODY, "object")]
+    )
+    assert env._handle_width == pytest.approx(2 * r)
+
+
 @pytest.mark.slow
 def test_franka_env_grasps_and_opens_the_drawer_with_joint_delta_actions(retargeted):
     """The native-robot env ("w/o Act.Repr.") can do the task physically: the retargeted

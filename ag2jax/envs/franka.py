@@ -32,6 +32,7 @@ from mujoco import mjx
 
 from ag2jax import tasks as tasks_lib
 from ag2jax.envs.base import RewardBuilder, RewardFn, TaskEnv, start_data
+from ag2jax.scenes import builder as B
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import TaskModel, compile_task
@@ -61,7 +62,7 @@ class FrankaEnvConfig:
 
 def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
     """The primitive-only robot scene for MJX (no weld; ``cfg.finger_capsules``: the fingers'
-    capsules collide)."""
+    capsules collide; a colliding cylinder collides as a capsule, `capsule_colliders`)."""
     from ag2jax.retarget.placement import choose_placement
 
     pl = cfg.placement or choose_placement(task.name)
@@ -76,6 +77,7 @@ def franka_model(task: TaskConfig, cfg: FrankaEnvConfig) -> mujoco.MjModel:
             for g in b.geoms:
                 if g.type != mujoco.mjtGeom.mjGEOM_BOX:
                     g.contype = 0
+    B.capsule_colliders(spec)  # a kitchen cabinet's cylinder handle against the pads
     return spec.compile()
 
 
@@ -114,7 +116,8 @@ class FrankaEnv(TaskEnv):
         self._lo = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 0])
         self._hi = jnp.asarray(m.actuator_ctrlrange[self.ix.arm_act, 1])
         hid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, self.task.attach[0].geom)
-        self._handle_width = float(2 * np.min(m.geom_size[hid]))
+        box = m.geom_type[hid] == mujoco.mjtGeom.mjGEOM_BOX  # else a round bar: its diameter
+        self._handle_width = float(2 * np.min(m.geom_size[hid][: 3 if box else 1]))
         self._install_reward(reward)
 
     # ----------------------------------------------------------------- brax Env interface

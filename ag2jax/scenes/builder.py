@@ -236,6 +236,44 @@ def cylinder_to_capsule(g: mujoco.MjsGeom) -> None:
         g.type, g.size = _GEOM.mjGEOM_CAPSULE, [r, max(h - r, 1e-3), 0.0]
 
 
+def capsule_colliders(spec: mujoco.MjSpec) -> int:
+    """Every colliding cylinder keeps its look and mass but stops colliding; a massless capsule
+    of the same radius and total length (:func:`cylinder_to_capsule`) in ``COLLIDER_GROUP``
+    (no camera sees it) collides in its place with the same contact bits and parameters: a
+    scene whose bodies MJX pairs with a cylinder (the Panda's box pads) then loads in MJX
+    (no cylinder-box pairs). Returns how many were replaced."""
+    n = 0
+    for b in spec.bodies:
+        for g in list(b.geoms):
+            if g.type != _GEOM.mjGEOM_CYLINDER or not (g.contype or g.conaffinity):
+                continue
+            c = b.add_geom(
+                name=f"{g.name}_capsule" if g.name else "",
+                type=_GEOM.mjGEOM_CYLINDER,
+                size=g.size,
+                pos=g.pos,
+                quat=g.quat,
+                fromto=g.fromto,
+                group=COLLIDER_GROUP,
+                contype=g.contype,
+                conaffinity=g.conaffinity,
+                condim=g.condim,
+                priority=g.priority,
+                friction=g.friction,
+                solref=g.solref,
+                solimp=g.solimp,
+                margin=g.margin,
+                gap=g.gap,
+                mass=0.0,
+                material="",
+                rgba=[0.0, 0.0, 0.0, 0.0],
+            )
+            cylinder_to_capsule(c)
+            g.contype = g.conaffinity = 0
+            n += 1
+    return n
+
+
 def let_proxy_collide(spec: mujoco.MjSpec) -> None:
     """Every scene geom (not the agent's) gets ``PROXY_BIT`` in its conaffinity: the proxy
     sphere then stops at walls, carcasses and closed doors and can push objects, while
