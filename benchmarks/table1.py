@@ -202,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{len(todo)} run(s) to make"
     )
     from ag2jax.eval.table1 import run_table
+    from ag2jax.eval.table1_store import RetargetingFailed
 
     try:
         budget_s = a.budget_minutes and 60 * a.budget_minutes
@@ -218,6 +219,12 @@ def main(argv: list[str] | None = None) -> int:
         print("[table1] interrupted: finished cells are stored; continue with --resume")
         report(a, store, sel, required=False)
         return 130
+    except RetargetingFailed as e:
+        for line in e.lines:
+            print(f"[table1] not retargeted: {line}")
+        print("[table1] every other cell is stored; fix the error and continue with --resume")
+        report(a, store, sel, required=False)
+        return 1
     return report(a, store, sel, required=False)
 
 

@@ -515,6 +515,39 @@ def test_retargeting_runs_beside_the_next_training_and_a_killed_one_resumes(
     assert len(cells_lib.Store(home / "other").keys()) == 2  # Ours and Ours (Proxy)
 
 
+def test_a_failed_retargeting_keeps_the_table_going_and_resume_makes_it(
+    home, fake, monkeypatch, capsys
+):
+    """A run whose retargeting raises (the H200 table of 2026-12-24 died on one) gets its
+    Ours (Proxy) cell, not its Ours cell; the next run still trains and is stored; the table
+    names the failed run and exits 1; --resume retargets it without training again."""
+    import ag2jax.retarget.hooks
+
+    cli = _script()
+    fake.defer = True
+
+    def flaky(run_dir, video=True, log=print):
+        if "s0" in pathlib.Path(run_dir).name:
+            raise NotImplementedError("(cylinder, box) collisions not implemented.")
+        return {"robot_success": True}
+
+    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", flaky)
+    flags = _args(home)[: -len(SEL)]
+    sel = ["--rows", "ours", "--tasks", "pull_drawer", "--cameras", "front", "--seeds", "0,1"]
+    assert cli.main(flags + sel) == 1
+    out = capsys.readouterr().out
+    assert "not retargeted: ours/pull_drawer/front/s0" in out and "NotImplementedError" in out
+    store = cells_lib.Store(home / "store")
+    key = lambda row, seed: cells_lib.CellKey(row, "pull_drawer", "front", seed)  # noqa: E731
+    assert store.read(key("ours", 0)) is None and store.read(key("ours_proxy", 0)) is not None
+    assert store.read(key("ours", 1))["success"] == 1 and len(fake.calls) == 2
+    monkeypatch.setattr(
+        ag2jax.retarget.hooks, "retarget_saved", lambda *a, **k: {"robot_success": True}
+    )
+    assert cli.main(flags + sel + ["--resume"]) == 0
+    assert len(fake.calls) == 2 and store.read(key("ours", 0))["success"] == 1
+
+
 def test_the_next_tasks_run_compiles_while_the_current_one_trains(home, fake):
     """run_table(precompile=): while a run trains, the next unit's run compiles on a thread
     when it is of a program not made yet (another task), never one already made (the same

@@ -28,7 +28,7 @@ from typing import Any
 from ag2jax.eval import compiles
 from ag2jax.eval.cells import CellKey, Store, config_hash, config_record
 from ag2jax.eval.table1_rows import Row
-from ag2jax.eval.table1_store import store_unit
+from ag2jax.eval.table1_store import RetargetingFailed, store_unit
 
 
 # ----------------------------------------------------------------------------- planning
@@ -224,7 +224,9 @@ def run_table(
     encoder-bound limit (`ag2jax.eval.encoder_bound`). ``precompile(cfg)`` (e.g.
     `ag2jax.run_precompile.precompile_run` with the run's own encoder): the next unit's
     programs, when it is one run of a program not yet made, compile on a thread while the
-    current unit trains (that unit's compile count includes them). Returns the new cells."""
+    current unit trains (that unit's compile count includes them). Returns the new cells; a
+    run whose retargeting raised keeps its robot cells for ``--resume`` and the table goes on,
+    then raises `RetargetingFailed` naming those runs."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
@@ -232,6 +234,7 @@ def run_table(
     visual: list[tuple[Run, float]] = []  # (run, its share of its unit's training seconds)
     stored: list[concurrent.futures.Future] = []
     rt_s: list[float] = []  # each unit's retargeting, made while the next one trains
+    failed: list[str] = []  # runs whose retargeting raised: their robot cells wait
     ahead: dict[int, concurrent.futures.Future] = {}  # unit index -> its compile ahead
     seen: set[str] = set()  # programs made or being made
     with (
@@ -264,7 +267,7 @@ def run_table(
             took = f"trained in {took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
             what = " + ".join(str(r.keys[0]) for r in unit)
             line = f"{i + 1}/{len(plan_units)} {what} ({took})"
-            stored.append(later.submit(store_unit, store, unit, summaries, line, log, rt_s))
+            stored.append(later.submit(store_unit, store, unit, summaries, line, log, rt_s, failed))
             while stored and stored[0].done():  # a failed unit's error before the next unit
                 new += stored.pop(0).result()
         for f in stored:  # in order; the first failure raised here
@@ -278,4 +281,6 @@ def run_table(
         steps = sum(r.cfg.ppo.total_steps for r, _ in visual)
         seconds = sum(t for _, t in visual)
         log(encoder_bound_line(steps, seconds, encoder_images_per_second(cfg), cfg))
+    if failed:
+        raise RetargetingFailed(failed)
     return new
