@@ -126,3 +126,25 @@ def test_joint_properties_follow_ag2manip():
     m, tm = compile_task(tasks.get("open_slide_cabinet"))
     assert m.dof_frictionloss[tm.object_dadr] == 0.05
     assert tuple(m.jnt_range[tm.object_joint]) == pytest.approx((0.0, 0.44))
+
+
+def test_moved_bodies_weigh_2_kg_and_the_mass_benchmark_replaces_it():
+    """pick_up_cube's cube and press_button's button weigh 2 kg (at 0.1 / 0.05 kg the force
+    rule's 134 N floor threw them through their bands: an oracle-reward policy never made
+    either); benchmarks/object_mass.py trains on a task with its object's mass replaced and
+    refuses a task without one in one line naming the tasks that have one."""
+    import importlib.util
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("object_mass", root / "benchmarks/object_mass.py")
+    om = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(om)
+
+    for name in ("pick_up_cube", "press_button"):
+        m, tm = compile_task(tasks.get(name))
+        assert m.body_subtreemass[tm.object_body] == pytest.approx(2.0, rel=0.02)
+        m, tm = compile_task(om.with_mass(name, 0.1))
+        assert m.body_subtreemass[tm.object_body] == pytest.approx(0.1, rel=0.2)
+    with pytest.raises(SystemExit, match=r"'open_microwave' has no object mass; choose from \["):
+        om.with_mass("open_microwave", 2.0)

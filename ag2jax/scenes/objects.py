@@ -221,14 +221,17 @@ def build_switch(spec: mujoco.MjSpec, p: SwitchParams) -> None:
 # ----------------------------------------------------------------------------- cube
 @dataclasses.dataclass(frozen=True)
 class CubeParams:
-    """A free cube resting on a table; Ag2Manip disabled its gravity (here: gravcomp)."""
+    """A free cube resting on a table; Ag2Manip disabled its gravity (here: gravcomp). It
+    weighs 2 kg, as every free body the proxy moves (`ag2jax.scenes.maniskill_objects`): at
+    0.1 kg (until 2026-12-24) the force rule's 134 N floor added 22 m/s per control step,
+    the cube was thrown out of the scene and no policy, oracle reward included, lifted it."""
 
     cube_pos: Vec3 = (0.0, 0.0, 1.234)
     cube_half: float = 0.02
     table_center: Vec3 = (0.0, 0.1, 1.204)
     table_half: tuple[float, float] = (0.4, 0.3)
     damping: float = 1.0
-    mass: float = 0.1
+    mass: float = 2.0
     cube_mat: str = "red"
     table_mat: str = "wood"
 
@@ -253,7 +256,9 @@ def build_cube(spec: mujoco.MjSpec, p: CubeParams) -> None:
 # ----------------------------------------------------------------------------- button
 @dataclasses.dataclass(frozen=True)
 class ButtonParams:
-    """A dishwasher with a push button on its control strip; pressing moves it along +y."""
+    """A dishwasher with a push button on its control strip; pressing moves it along +y. The
+    button weighs 2 kg (0.05 kg until 2026-12-24: the force floor's 134 N slammed it through
+    its 2 cm band to the stop within a control step; an oracle-reward policy never pressed it)."""
 
     body_center: Vec3 = (0.0, 0.3, 0.425)
     body_half: Vec3 = (0.3, 0.3, 0.425)
@@ -262,7 +267,7 @@ class ButtonParams:
     travel: tuple[float, float] = (-0.01, 0.03)
     damping: float = 1.0
     friction: float = 0.05
-    mass: float = 0.05
+    mass: float = 2.0  # as the drawers and doors (CubeParams: the force floor)
     body_mat: str = "white"
     panel_mat: str = "metal"
     strip_mat: str = "dark"
