@@ -10,7 +10,8 @@
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
 #   table1      Table I cells (Ours, Ours (Proxy)) of $TASKS (default: the 18 new or rebuilt
-#               tasks), front camera, seed 0, into the cell store .cache/t1/store, resumable
+#               tasks), front camera, seed 0, into the cell store .cache/t1/store (seeded from
+#               benchmarks/results/table1 when absent), resumable
 #   faithful10  the same rows on the fidelity issue's 10 tasks, front, seeds 0,1,2, one run at a
 #               time (a task's seeds share its executable), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
@@ -38,6 +39,9 @@ pack() {
 ( while true; do sleep 20; pack; done ) & PACKER=$!
 trap 'kill $PACKER; pack' EXIT
 mkdir -p .cache/t1
+# the store starts from the committed cells (a carried .cache/t1/store wins): stored cells are
+# never trained again; merge $OUT's t1/store back with `table1.py --merge` afterwards
+[ -d .cache/t1/store ] || cp -r benchmarks/results/table1 .cache/t1/store
 (date -u; nvidia-smi -L; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv;
  python3 -c "import jax; print(jax.__version__, jax.devices())"; git log -1 --format=%h 2>/dev/null) >> $W/device.txt 2>&1
 export AG2JAX_HOME=$PWD/.cache/ag2home JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.5
