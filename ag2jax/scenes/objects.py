@@ -1,10 +1,9 @@
 """Object families built from primitives: chest of drawers, door cabinet, slide cabinet,
 light switch, cube on a table, dishwasher button.
 
-Each family is a frozen ``*Params`` dataclass (sizes, placement, colours, joint properties)
-and a ``build_*`` function that adds it to a spec. Benchmark tasks use the defaults; the
-demo-video generator varies the parameters procedurally. Every family names its parts the
-same way so tasks can refer to them generically:
+Each family is a frozen ``*Params`` dataclass (sizes, placement, colours, joint properties) and a
+``build_*`` function that adds it to a spec. Benchmark tasks use the defaults; the demo-video
+generator varies the parameters procedurally. Parts are named alike for tasks to refer to:
 
 - ``object``: the manipulated body; ``object_joint``: its slide/hinge joint (articulated
   families) or free joint (``cube``);
@@ -221,10 +220,8 @@ def build_switch(spec: mujoco.MjSpec, p: SwitchParams) -> None:
 # ----------------------------------------------------------------------------- cube
 @dataclasses.dataclass(frozen=True)
 class CubeParams:
-    """A free cube resting on a table; Ag2Manip disabled its gravity (here: gravcomp). It
-    weighs 2 kg, as every free body the proxy moves (`ag2jax.scenes.maniskill_objects`): at
-    0.1 kg (until 2026-12-24) the force rule's 134 N floor added 22 m/s per control step,
-    the cube was thrown out of the scene and no policy, oracle reward included, lifted it."""
+    """A free cube on a table; Ag2Manip disabled its gravity (here: gravcomp). 2 kg: at 0.1 kg
+    the force floor (134 N) threw it out of the scene, even for the oracle reward."""
 
     cube_pos: Vec3 = (0.0, 0.0, 1.234)
     cube_half: float = 0.02
@@ -256,9 +253,7 @@ def build_cube(spec: mujoco.MjSpec, p: CubeParams) -> None:
 # ----------------------------------------------------------------------------- button
 @dataclasses.dataclass(frozen=True)
 class ButtonParams:
-    """A dishwasher with a push button on its control strip; pressing moves it along +y. The
-    button weighs 2 kg (0.05 kg until 2026-12-24: the force floor's 134 N slammed it through
-    its 2 cm band to the stop within a control step; an oracle-reward policy never pressed it)."""
+    """A dishwasher's push button on its control strip, moving along +y (2 kg: CubeParams)."""
 
     body_center: Vec3 = (0.0, 0.3, 0.425)
     body_half: Vec3 = (0.3, 0.3, 0.425)
@@ -267,7 +262,7 @@ class ButtonParams:
     travel: tuple[float, float] = (-0.01, 0.03)
     damping: float = 1.0
     friction: float = 0.05
-    mass: float = 2.0  # as the drawers and doors (CubeParams: the force floor)
+    mass: float = 2.0
     body_mat: str = "white"
     panel_mat: str = "metal"
     strip_mat: str = "dark"
