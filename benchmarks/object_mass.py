@@ -50,18 +50,18 @@ def main(argv: list[str] | None = None) -> int:
     names = [n for n in a.tasks.split(",") if n]
     plan = []
     for name in names:
-        own = getattr(tasks.get(name).params, "mass", None)
+        with_mass(name, 2.0)  # a task without an object mass is refused before any run
+        own = tasks.get(name).params.mass
         masses = [float(x) for x in a.masses.split(",")] if a.masses else [own, 2.0]
         plan += [(name, m, s) for m in masses for s in a.seeds]
-    [with_mass(n, m) for n, m, _ in plan]  # every task checked before the first run
     steps = 20480 if a.quick else a.steps
     out, rows = pathlib.Path(a.out), []
     for name, mass, seed in plan:
         over = {"reward": "oracle", "seed": seed, "retarget": False, "out_dir": str(out / "runs")}
         over["run_name"] = f"{name}-m{mass:g}-s{seed}"
-        if steps:
-            over["ppo"] = dataclasses.replace(load_config(name, a.profile).ppo, num_timesteps=steps)
         cfg = load_config(with_mass(name, mass), a.profile, over)
+        if steps:
+            cfg = cfg.replace(ppo=dataclasses.replace(cfg.ppo, num_timesteps=steps))
         t0 = time.time()
         s = train(cfg).summary
         rows.append(

@@ -236,13 +236,12 @@ def cylinder_to_capsule(g: mujoco.MjsGeom) -> None:
         g.type, g.size = _GEOM.mjGEOM_CAPSULE, [r, max(h - r, 1e-3), 0.0]
 
 
-def capsule_colliders(spec: mujoco.MjSpec) -> int:
+def capsule_colliders(spec: mujoco.MjSpec) -> None:
     """Every colliding cylinder keeps its look and mass but stops colliding; a massless capsule
     of the same radius and total length (:func:`cylinder_to_capsule`) in ``COLLIDER_GROUP``
     (no camera sees it) collides in its place with the same contact bits and parameters: a
     scene whose bodies MJX pairs with a cylinder (the Panda's box pads) then loads in MJX
-    (no cylinder-box pairs). Returns how many were replaced."""
-    n = 0
+    (no cylinder-box pairs)."""
     for b in spec.bodies:
         for g in list(b.geoms):
             if g.type != _GEOM.mjGEOM_CYLINDER or not (g.contype or g.conaffinity):
@@ -270,8 +269,6 @@ def capsule_colliders(spec: mujoco.MjSpec) -> int:
             )
             cylinder_to_capsule(c)
             g.contype = g.conaffinity = 0
-            n += 1
-    return n
 
 
 def let_proxy_collide(spec: mujoco.MjSpec) -> None:
