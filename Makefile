@@ -10,9 +10,10 @@ SEED   ?= 0
 PROFILE ?=
 # pytest workers: test files are spread over them (CI has 2 cores; compiles are single-threaded)
 TEST_WORKERS ?= 2
-# Persistent XLA compilation cache shared by tests, training and benchmarks.
+# Persistent XLA compilation cache shared by tests, training and benchmarks, of every program
+# however small (a run builds ~240, most under 0.5 s: a new process then compiles none of them).
 export JAX_COMPILATION_CACHE_DIR ?= $(CURDIR)/.cache/jax
-export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0.5
+export JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS ?= 0
 
 .PHONY: install lint test train benchmark pretrain human-venv clean-cache
 

@@ -73,6 +73,11 @@ def finish_run(
     )
 
 
+def video_config(cfg: TrainConfig) -> RenderConfig:
+    """How the run's ``eval.mp4`` is rendered: ``cfg.video_size`` square, the agent shown."""
+    return RenderConfig(cfg.video_size, cfg.video_size, show_agent=True)
+
+
 def evaluate_run(
     cfg: TrainConfig,
     env: TaskEnv,
@@ -86,8 +91,9 @@ def evaluate_run(
     the summary's evaluation entries and the deterministic episode (stacked ``State``)."""
     log(f"evaluating {cfg.eval_episodes} episodes ...")
     ev, episode = evaluate(eval_env, make_policy, params, cfg.eval_episodes, seed=cfg.seed + 1)
-    renderer = env.renderer(RenderConfig(cfg.video_size, cfg.video_size, show_agent=True))
-    frames = render_frames(renderer, env.task.camera(cfg.camera), episode.pipeline_state)
+    frames = render_frames(
+        env, video_config(cfg), env.task.camera(cfg.camera), episode.pipeline_state
+    )
     video = run_dir / "eval.mp4"
     if video.exists():
         video = run_dir / f"eval-{int(time.time())}.mp4"

@@ -2,7 +2,8 @@
 
 `make train` on a bare machine first builds the profile's default encoder (demo videos, agent
 removal, pretraining: `ag2jax.pipeline.default_encoder`), then trains. The run's compiled
-programs (the initial state, the PPO epoch, the evaluator) take the encoder's weights, the
+programs (the initial state, the PPO epoch, the evaluator, and the run's end: its final
+evaluation and video, `ag2jax.eval.policy.compile_evaluation`) take the encoder's weights, the
 goal embedding and the camera pose as inputs (`ag2jax.rl.reward.VisualReward.inputs`), so
 they depend on the encoder only through its architecture: `precompile_run` compiles them with
 a random-init encoder of the architecture the default encoder will have, on a thread while the
@@ -30,7 +31,9 @@ def precompile_run(cfg: TrainConfig, own_encoder: bool = False) -> None:
     from ag2jax import api
     from ag2jax.config.load import demo_profile
     from ag2jax.distributed import data_parallel_device_count
-    from ag2jax.rl import loop
+    from ag2jax.eval import policy
+    from ag2jax.rl import loop, trainer
+    from ag2jax.run_end import video_config
     from ag2jax.vision.resnet import init_encoder
 
     if cfg.reward == "oracle" or (cfg.encoder is not None and not own_encoder):
@@ -45,5 +48,14 @@ def precompile_run(cfg: TrainConfig, own_encoder: bool = False) -> None:
             enc_cfg = dataclasses.replace(enc_cfg, dtype=cfg.encoder_dtype)
         encoder = (init_encoder(enc_cfg, jax.random.PRNGKey(0), cfg.image_size), enc_cfg)
     goal = api.resolve_goal(cfg, None, log=lambda m: None)
-    env = api.build_env(cfg, encoder, goal.rgb)
-    loop.precompile(env, api.build_eval_env(cfg), cfg.ppo, cfg.seed)
+    env, eval_env = api.build_env(cfg, encoder, goal.rgb), api.build_eval_env(cfg)
+    params = loop.precompile(env, eval_env, cfg.ppo, cfg.seed)
+    policy.compile_evaluation(
+        eval_env,
+        trainer.make_policy(env, cfg.ppo),
+        params,
+        cfg.eval_episodes,
+        env,
+        video_config(cfg),
+        env.task.camera(cfg.camera),
+    )

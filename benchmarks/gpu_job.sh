@@ -44,7 +44,7 @@ mkdir -p .cache/t1
 [ -d .cache/t1/store ] || cp -r benchmarks/results/table1 .cache/t1/store
 (date -u; nvidia-smi -L; nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv;
  python3 -c "import jax; print(jax.__version__, jax.devices())"; git log -1 --format=%h 2>/dev/null) >> $W/device.txt 2>&1
-export AG2JAX_HOME=$PWD/.cache/ag2home JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0.5
+export AG2JAX_HOME=$PWD/.cache/ag2home JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=0
 ENC=$AG2JAX_HOME/pretrain-gpu/encoder
 TEN=pull_drawer,push_drawer,open_door,close_door,press_button,pick_up_cube,open_slide_cabinet,close_slide_cabinet,turn_on_switch,turn_off_switch
 NEW=open_microwave,stack_cube,open_dishwasher,turn_left_faucet,open_slide_cabinet,lift_lid,turn_on_switch,insert_peg,open_hinge_cabinet,close_dishwasher,move_kettle,pick_up_clutter,close_microwave,turn_right_faucet,close_slide_cabinet,close_hinge_cabinet,pick_up_kettle,turn_off_switch

@@ -208,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     # children inherit these; the compilation cache makes a second session's compiles cheap
     os.environ.setdefault("AG2JAX_HOME", str(HERE.parent / ".cache" / "ag2home"))
     os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(HERE.parent / ".cache" / "jax"))
-    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+    os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
     os.environ["PYTHONUNBUFFERED"] = "1"
     stages = [st for st in build_stages(a) if st.name in a.stage_names]
     if a.list:

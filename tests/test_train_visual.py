@@ -57,11 +57,12 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     default encoder is built (`run_precompile.precompiling_run`): with a random-init encoder
     of the profile's architecture. The run with the encoder the chain then writes (other
     weights, the same architecture) finds its initial state, epoch and evaluator compiled:
-    they hand no program to XLA."""
+    they hand no program to XLA, nor do its final evaluation and video."""
     from ag2jax import api
     from ag2jax.config.load import demo_profile
-    from ag2jax.eval import compiles
+    from ag2jax.eval import compiles, policy
     from ag2jax.rl import hyper, loop, trainer
+    from ag2jax.run_end import video_config
     from ag2jax.run_precompile import precompile_run
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import init_encoder
@@ -84,14 +85,36 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     state = trainer.init(template, run.ppo, run.seed, inputs)
     state, m = epoch(state, inputs, hyper.values(run.ppo))
     evaluate(state.inference_params, jax.random.PRNGKey(0))
+    # the run's end too: its final evaluation and the video of its deterministic episode
+    _, episode = policy.evaluate(
+        api.build_eval_env(run),
+        trainer.make_policy(env, run.ppo),
+        state.inference_params,
+        run.eval_episodes,
+        seed=run.seed + 1,
+    )
+    frames = policy.render_frames(
+        env, video_config(run), env.task.camera(run.camera), episode.pipeline_state
+    )
     assert (compiles.counts() - c1).programs == 0
+    assert frames.shape == (env.episode_length + 1, run.video_size, run.video_size, 3)
     # Table I's compile ahead (own_encoder): the next run's own encoder, the program it runs
     made = []
+
+    def record(env, *a):
+        made.append(env.structure())
+        raise _Recorded
+
     real = loop.precompile
-    loop.precompile = lambda env, *a: made.append(env.structure())
+    loop.precompile = record
     try:
         precompile_run(run)  # a run with its own encoder: nothing without own_encoder
-        precompile_run(run.replace(camera="left", seed=3), own_encoder=True)
+        with pytest.raises(_Recorded):
+            precompile_run(run.replace(camera="left", seed=3), own_encoder=True)
     finally:
         loop.precompile = real
     assert made == [env.structure()]
+
+
+class _Recorded(Exception):
+    """Stops ``precompile_run`` once its programs' env was recorded."""

@@ -126,17 +126,19 @@ def programs(env: Env, eval_env: Env, cfg: PPOConfig) -> tuple[Env, trainer.Epoc
     return _PROGRAMS[key]
 
 
-def precompile(env: Env, eval_env: Env, cfg: PPOConfig, seed: int = 0) -> None:
+def precompile(env: Env, eval_env: Env, cfg: PPOConfig, seed: int = 0) -> Any:
     """Compiles the programs `train_run` of ``env``'s structure runs (the initial state, by
     building it; the epoch and the evaluator, lowered from that state's shapes) without
     training: a later run of an env of equal ``structure()`` (the same task with another
     encoder of the architecture, camera, seed or goal) finds them in `programs` and in JAX's
-    caches and compiles none of them. One process, one device (as `train_run`'s own loop)."""
+    caches and compiles none of them. One process, one device (as `train_run`'s own loop).
+    Returns the initial state's ``inference_params`` (the shapes of the run's final params)."""
     template, epoch, evaluate = programs(env, eval_env, cfg)
     inputs = trainer.reward_inputs(env)
     state = trainer.init(template, cfg, seed, inputs)
     epoch.compile(state, inputs, hyper.values(cfg))
     evaluate.compile(state.inference_params, jax.random.fold_in(eval_key(seed), 0))
+    return state.inference_params
 
 
 def _structure(env: Env) -> Any:

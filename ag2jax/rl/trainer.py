@@ -297,8 +297,17 @@ def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = Fa
 
 
 def make_policy(env: Env, cfg: PPOConfig) -> Callable[..., types.Policy]:
-    """brax's ``make_policy(state.inference_params, deterministic)`` for this network."""
-    return ppo_networks.make_inference_fn(make_network(training_env(env), cfg))
+    """brax's ``make_policy(state.inference_params, deterministic)`` for this network: one
+    function object per (observation size, action size, network settings), so programs kept
+    per policy (``ag2jax.eval.policy``) are found again by a later run."""
+    return _inference_fn(env.observation_size, env.action_size, hyper.program_config(cfg))
+
+
+@functools.lru_cache(maxsize=8)
+def _inference_fn(obs_size: Any, action_size: int, cfg: PPOConfig) -> Callable[..., types.Policy]:
+    normalize = running_statistics.normalize if cfg.normalize_observations else _identity
+    net = network_factory(cfg)(obs_size, action_size, preprocess_observations_fn=normalize)
+    return ppo_networks.make_inference_fn(net)
 
 
 # ------------------------------------------------------------------------------ helpers
