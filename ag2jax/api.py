@@ -22,7 +22,7 @@ from typing import Any
 import jax
 import numpy as np
 
-from ag2jax import run_status, runs
+from ag2jax import background, run_status, runs
 from ag2jax.config import TrainConfig, load_config
 from ag2jax.envs.base import OracleReward, TaskEnv
 from ag2jax.envs.franka import make_agent_env
@@ -34,6 +34,7 @@ from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.reward import make_reward
 from ag2jax.run_end import TrainResult, finish_run
 from ag2jax.run_goal import Goal, describe_goal, goal_state_reward, resolve_goal
+from ag2jax.run_precompile import compile_run_end
 from ag2jax.tasks.config import TaskConfig
 
 Log = Callable[[str], None]
@@ -79,17 +80,19 @@ def train(
 
         log_run_header(cfg, run_dir, goal, log)
         metrics = runs.MetricsLog(run_dir, cfg, env.episode_length, start.step, log)
-        make_policy, params = loop.train_run(
-            env,
-            cfg.ppo,
-            cfg.seed,
-            run_dir,
-            eval_env=eval_env,
-            start_step=start.step,
-            on_eval=metrics.on_eval,
-            on_checkpoint=on_checkpoint or (lambda s, p: None),
-            log=log,
-        )
+        # the run's end (final evaluation, video) compiles on a thread while it trains
+        with background.beside(lambda: compile_run_end(cfg, env, eval_env)):
+            make_policy, params = loop.train_run(
+                env,
+                cfg.ppo,
+                cfg.seed,
+                run_dir,
+                eval_env=eval_env,
+                start_step=start.step,
+                on_eval=metrics.on_eval,
+                on_checkpoint=on_checkpoint or (lambda s, p: None),
+                log=log,
+            )
         result = finish_run(
             cfg,
             env,

@@ -16,7 +16,7 @@ import dataclasses
 import pathlib
 from collections.abc import Callable, Sequence
 
-from ag2jax import run_status, runs
+from ag2jax import background, run_status, runs
 from ag2jax.api import (
     build_env,
     build_eval_env,
@@ -29,6 +29,7 @@ from ag2jax.config import TrainConfig
 from ag2jax.rl import loop
 from ag2jax.run_end import Log, TrainResult, finish_run
 from ag2jax.run_goal import resolve_goal
+from ag2jax.run_precompile import compile_run_end
 
 # fields in which the runs of one program may differ
 PER_RUN_FIELDS = ("seed", "camera", "goal_image", "goal_state", "run_name")
@@ -86,14 +87,16 @@ def train_runs(
             log_run_header(c, d, g, log)
             metrics.append(runs.MetricsLog(d, c, env.episode_length, 0, log))
         log(f"training {len(cfgs)} runs in one vmapped program")
-        make_policy, params = loop.train_runs(
-            envs,
-            cfgs[0].ppo,
-            [c.seed for c in cfgs],
-            run_dirs,
-            eval_env=eval_env,
-            on_evals=[m.on_eval for m in metrics],
-        )
+        # the runs' ends (evaluation, each camera's video) compile on a thread meanwhile
+        with background.beside(lambda: [compile_run_end(*ce, eval_env) for ce in zip(cfgs, envs)]):
+            make_policy, params = loop.train_runs(
+                envs,
+                cfgs[0].ppo,
+                [c.seed for c in cfgs],
+                run_dirs,
+                eval_env=eval_env,
+                on_evals=[m.on_eval for m in metrics],
+            )
         return [
             finish_run(c, env, eval_env, make_policy, p, d, m, encoder_path, g, log, retarget_now)
             for c, env, p, d, m, g in zip(cfgs, envs, params, run_dirs, metrics, goals)

@@ -103,6 +103,13 @@ def write_csv(
     return atomic_write_text(path, buf.getvalue())
 
 
+def markdown_table(header: Sequence[Any], rows: Iterable[Sequence[Any]]) -> str:
+    """A GitHub markdown table: the ``header`` cells, a rule, one line per row (cells as
+    ``str``)."""
+    lines = ["| " + " | ".join(map(str, header)) + " |", "|" + "---|" * len(header)]
+    return "\n".join(lines + ["| " + " | ".join(map(str, r)) + " |" for r in rows])
+
+
 def read_float_csv(
     path: PathLike, upto_step: float | None = None, warn: Callable[[str], None] | None = None
 ) -> list[dict[str, float]]:

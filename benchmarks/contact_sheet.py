@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 from ag2jax.eval import bench  # noqa: E402
+from ag2jax.io import markdown_table  # noqa: E402
 
 LABEL_W = 150  # px of the task-name column
 
@@ -102,10 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_png(png, sheet(names, frames, cameras))
     keys = list(rows[0])
-    md = "\n".join(
-        ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-        + ["| " + " | ".join(str(r[k]) for k in keys) + " |" for r in rows]
-    )
+    md = markdown_table(keys, [[r[k] for k in keys] for r in rows])
     md = f"Goal images on {bench.device_card()}: ![sheet](contact_sheet.png)\n\n{md}"
     bench.write_table(
         out / "contact_sheet", rows, markdown=md, meta={"device": bench.device_card()}

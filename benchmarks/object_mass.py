@@ -19,6 +19,7 @@ import sys
 import time
 
 from ag2jax.eval import bench
+from ag2jax.io import markdown_table
 
 FIELDS = ("task", "mass_kg", "seed", "steps", "success", "episode_success_rate", "wall_s")
 
@@ -75,8 +76,7 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_s": round(time.time() - t0, 1),
             }
         )
-        md = "| " + " | ".join(FIELDS) + " |\n|" + "---|" * len(FIELDS) + "\n"
-        md += "\n".join("| " + " | ".join(str(r[f]) for f in FIELDS) + " |" for r in rows)
+        md = markdown_table(FIELDS, [[r[f] for f in FIELDS] for r in rows])
         md += f"\n\nOracle reward, proxy agent, {a.profile} profile, on {bench.device_card()}."
         bench.write_table(out / "object_mass", rows, fields=FIELDS, markdown=md)
         print(md)

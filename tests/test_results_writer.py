@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from ag2jax.io import json_safe, write_csv, write_json
+from ag2jax.io import json_safe, markdown_table, write_csv, write_json
 
 
 def _strict_load(path):
@@ -169,3 +169,14 @@ def test_torn_last_csv_row_is_dropped_with_a_warning(tmp_path):
     p.write_text("step,reward\n0,x\n8000,0.5\n")
     with pytest.raises(ValueError, match="line 2 is not a row of numbers"):
         read_float_csv(p)
+
+
+def test_markdown_table_has_a_header_a_rule_and_one_line_per_row():
+    md = markdown_table(("task", "wall_s"), [["pull_drawer", 1.5], ["open_door", None]])
+    assert md.splitlines() == [
+        "| task | wall_s |",
+        "|---|---|",
+        "| pull_drawer | 1.5 |",
+        "| open_door | None |",
+    ]
+    assert markdown_table(("a",), []) == "| a |\n|---|"

@@ -63,7 +63,7 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     from ag2jax.eval import compiles, policy
     from ag2jax.rl import hyper, loop, trainer
     from ag2jax.run_end import video_config
-    from ag2jax.run_precompile import precompile_run
+    from ag2jax.run_precompile import compile_run_end, precompile_run
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import init_encoder
 
@@ -98,6 +98,14 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     )
     assert (compiles.counts() - c1).programs == 0
     assert frames.shape == (env.episode_length + 1, run.video_size, run.video_size, 3)
+    # from the initial state's shapes alone (what `train` compiles on a thread while it
+    # trains), for another episode count: the evaluation then compiles nothing either
+    compile_run_end(run.replace(eval_episodes=3), env, api.build_eval_env(run))
+    c2 = compiles.counts()
+    policy.evaluate(
+        api.build_eval_env(run), trainer.make_policy(env, run.ppo), state.inference_params, 3
+    )
+    assert (compiles.counts() - c2).programs == 0
     # Table I's compile ahead (own_encoder): the next run's own encoder, the program it runs
     made = []
 

@@ -275,7 +275,7 @@ def run(args: argparse.Namespace) -> int:
             "encoder's pretraining; use --profile gpu for paper-scale runs (ResNet50, 128 px)."
         )
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
-        compile_run = functools.partial(precompile_run, cfg)
+        compile_run = functools.partial(precompile_run, cfg, end=False)  # the run compiles its end
         enc = pipeline.default_encoder(
             cfg.profile, after=None if args.no_precompile else compile_run
         )

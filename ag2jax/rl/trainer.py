@@ -119,6 +119,22 @@ def init(env: Env, cfg: PPOConfig, seed: int, inputs: Inputs | None = None) -> T
     return _jit_init(env, hyper.program_config(cfg), runs=False)(jnp.int32(seed), per_run, shared)
 
 
+def inference_params_shapes(env: Env, cfg: PPOConfig) -> Any:
+    """``jax.ShapeDtypeStruct``s of ``init(env, cfg, seed).inference_params`` (normaliser,
+    policy, value), from the networks alone: nothing of ``env`` is traced (its lazily built
+    start state may then be built by another thread at the same time)."""
+    net = make_network(training_env(env), cfg)
+    spec = specs.Array((env.observation_size,), jnp.float32)
+
+    def params(key: jax.Array) -> tuple[Any, Any, Any]:
+        kp, kv = jax.random.split(key)
+        norm = running_statistics.init_state(spec)
+        policy, value = net.policy_network.init(kp), net.value_network.init(kv)
+        return _strip_weak_type((norm, policy, value))
+
+    return jax.eval_shape(params, jax.random.PRNGKey(0))
+
+
 def init_runs(
     env: Env, cfg: PPOConfig, seeds: Sequence[int], inputs: Inputs | None = None
 ) -> TrainState:
