@@ -32,9 +32,8 @@ from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import loop
 from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.reward import make_reward
-from ag2jax.run_end import TrainResult, finish_run
+from ag2jax.run_end import TrainResult, compile_run_end, finish_run
 from ag2jax.run_goal import Goal, describe_goal, goal_state_reward, resolve_goal
-from ag2jax.run_precompile import compile_run_end
 from ag2jax.tasks.config import TaskConfig
 
 Log = Callable[[str], None]

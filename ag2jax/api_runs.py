@@ -27,9 +27,8 @@ from ag2jax.api import (
 )
 from ag2jax.config import TrainConfig
 from ag2jax.rl import loop
-from ag2jax.run_end import Log, TrainResult, finish_run
+from ag2jax.run_end import Log, TrainResult, compile_run_end, finish_run
 from ag2jax.run_goal import resolve_goal
-from ag2jax.run_precompile import compile_run_end
 
 # fields in which the runs of one program may differ
 PER_RUN_FIELDS = ("seed", "camera", "goal_image", "goal_state", "run_name")

@@ -15,9 +15,10 @@ import jax
 from ag2jax import runs
 from ag2jax.config import TrainConfig
 from ag2jax.envs.base import TaskEnv
-from ag2jax.eval.policy import evaluate, render_frames
+from ag2jax.eval.policy import compile_evaluation, evaluate, render_frames
 from ag2jax.io import write_json, write_video
 from ag2jax.render.raycast import RenderConfig
+from ag2jax.rl import networks
 from ag2jax.run_goal import Goal
 
 Log = Callable[[str], None]
@@ -155,3 +156,26 @@ def retarget_later(summary: dict[str, Any], log: Log = print) -> dict[str, Any]:
     out["retarget"] = retarget_saved(run_dir, log=log)
     write_json(run_dir / "summary.json", out)
     return out
+
+
+def compile_run_end(cfg: TrainConfig, env: Any, eval_env: Any, params: Any = None) -> None:
+    """Compiles the end of a run of ``env`` (its final evaluation of ``eval_env`` and the
+    video: `ag2jax.eval.policy.compile_evaluation`) for ``params``' shapes, by default those
+    of the run's network (``networks.inference_params_shapes``: nothing runs). ``ag2jax.train``
+    calls it on a thread while it trains. Nothing on several local devices (brax's trainer
+    there brings its own policy function)."""
+    from ag2jax.distributed import data_parallel_device_count
+
+    if data_parallel_device_count(cfg.ppo.max_devices_per_host) > 1:
+        return
+    if params is None:
+        params = networks.inference_params_shapes(env, cfg.ppo)
+    compile_evaluation(
+        eval_env,
+        networks.make_policy(env, cfg.ppo),
+        params,
+        cfg.eval_episodes,
+        env,
+        video_config(cfg),
+        env.task.camera(cfg.camera),
+    )

@@ -3,7 +3,7 @@
 `make train` on a bare machine first builds the profile's default encoder (demo videos, agent
 removal, pretraining: `ag2jax.pipeline.default_encoder`), then trains. The run's compiled
 programs (the initial state, the PPO epoch, the evaluator, and the run's end: its final
-evaluation and video, :func:`compile_run_end`) take the encoder's weights, the
+evaluation and video, `ag2jax.run_end.compile_run_end`) take the encoder's weights, the
 goal embedding and the camera pose as inputs (`ag2jax.rl.reward.VisualReward.inputs`), so
 they depend on the encoder only through its architecture: `precompile_run` compiles them with
 a random-init encoder of the architecture the default encoder will have, on a thread while the
@@ -15,7 +15,6 @@ two compiles never compete), and the run then finds them compiled (`ag2jax.rl.lo
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import jax
 
@@ -27,13 +26,14 @@ def precompile_run(cfg: TrainConfig, own_encoder: bool = False, end: bool = True
     architecture (``cfg.encoder_dtype`` applied, as the run applies it) with random weights,
     or with ``own_encoder`` for the run's own encoder (it must exist: Table I compiles its
     next task's run this way while the current one trains), and with ``end`` the run's end
-    too (:func:`compile_run_end`). Nothing for an 'oracle' run, a run with its own encoder
+    too (`ag2jax.run_end.compile_run_end`). Nothing for an 'oracle' run, a run with its own encoder
     unless ``own_encoder``, or several local devices (brax's data-parallel trainer runs
     there, compiled by brax)."""
     from ag2jax import api
     from ag2jax.config.load import demo_profile
     from ag2jax.distributed import data_parallel_device_count
     from ag2jax.rl import loop
+    from ag2jax.run_end import compile_run_end
     from ag2jax.vision.resnet import init_encoder
 
     if cfg.reward == "oracle" or (cfg.encoder is not None and not own_encoder):
@@ -52,29 +52,3 @@ def precompile_run(cfg: TrainConfig, own_encoder: bool = False, end: bool = True
     params = loop.precompile(env, eval_env, cfg.ppo, cfg.seed)
     if end:
         compile_run_end(cfg, env, eval_env, params)
-
-
-def compile_run_end(cfg: TrainConfig, env: Any, eval_env: Any, params: Any = None) -> None:
-    """Compiles the end of a run of ``env`` (its final evaluation of ``eval_env`` and the
-    video: `ag2jax.eval.policy.compile_evaluation`) for ``params``' shapes, by default those
-    of the run's network (``trainer.inference_params_shapes``: nothing runs). ``ag2jax.train``
-    calls it on a thread while it trains. Nothing on several local devices (brax's trainer
-    there brings its own policy function)."""
-    from ag2jax.distributed import data_parallel_device_count
-    from ag2jax.eval import policy
-    from ag2jax.rl import trainer
-    from ag2jax.run_end import video_config
-
-    if data_parallel_device_count(cfg.ppo.max_devices_per_host) > 1:
-        return
-    if params is None:
-        params = trainer.inference_params_shapes(env, cfg.ppo)
-    policy.compile_evaluation(
-        eval_env,
-        trainer.make_policy(env, cfg.ppo),
-        params,
-        cfg.eval_episodes,
-        env,
-        video_config(cfg),
-        env.task.camera(cfg.camera),
-    )

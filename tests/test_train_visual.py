@@ -61,9 +61,9 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     from ag2jax import api
     from ag2jax.config.load import demo_profile
     from ag2jax.eval import compiles, policy
-    from ag2jax.rl import hyper, loop, trainer
-    from ag2jax.run_end import video_config
-    from ag2jax.run_precompile import compile_run_end, precompile_run
+    from ag2jax.rl import hyper, loop, networks, trainer
+    from ag2jax.run_end import compile_run_end, video_config
+    from ag2jax.run_precompile import precompile_run
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import init_encoder
 
@@ -88,7 +88,7 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     # the run's end too: its final evaluation and the video of its deterministic episode
     _, episode = policy.evaluate(
         api.build_eval_env(run),
-        trainer.make_policy(env, run.ppo),
+        networks.make_policy(env, run.ppo),
         state.inference_params,
         run.eval_episodes,
         seed=run.seed + 1,
@@ -103,7 +103,7 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     compile_run_end(run.replace(eval_episodes=3), env, api.build_eval_env(run))
     c2 = compiles.counts()
     policy.evaluate(
-        api.build_eval_env(run), trainer.make_policy(env, run.ppo), state.inference_params, 3
+        api.build_eval_env(run), networks.make_policy(env, run.ppo), state.inference_params, 3
     )
     assert (compiles.counts() - c2).programs == 0
     # Table I's compile ahead (own_encoder): the next run's own encoder, the program it runs

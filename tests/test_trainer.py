@@ -290,7 +290,7 @@ def test_policy_init_scale_scales_the_last_policy_layer_only(setup):
     """``ppo.policy_init_scale`` s: the initial policy's last layer (action mean and std
     logits) is s x brax's, every other layer and the value net unchanged; at s = 0.01 the
     deterministic action starts near 0 whatever the observation (no seed-dependent drift)."""
-    from ag2jax.rl import trainer
+    from ag2jax.rl import networks, trainer
 
     env, cfg = setup["env"], setup["cfg"]
     one, small = (
@@ -302,7 +302,7 @@ def test_policy_init_scale_scales_the_last_policy_layer_only(setup):
         f = 0.01 if name == "hidden_2" else 1.0
         _assert_same(small.policy["params"][name], jax.tree.map(lambda x, f=f: x * f, layer), 1e-7)
     _assert_same(small.value, one.value)
-    net = trainer.make_network(trainer.training_env(env), cfg)
+    net = networks.make_network(trainer.training_env(env), cfg)
     obs = jax.random.normal(jax.random.PRNGKey(3), (64, env.observation_size)) * 3.0
     logits = net.policy_network.apply(setup["s0"].normalizer_params, small.policy, obs)
     mean = np.tanh(np.asarray(logits[:, : env.action_size]))

@@ -40,7 +40,7 @@ def episodes_program(env: TaskEnv, make_policy: Callable, episodes: int) -> Call
     """``run(params, key) -> (latched success [n], return [n], stacked State rows)`` of
     ``n = episodes + 1`` parallel episodes, the last one with the deterministic policy.
     ``make_policy`` is part of the key: pass the same object for the same network
-    (``ag2jax.rl.trainer.make_policy`` returns one per network)."""
+    (``ag2jax.rl.networks.make_policy`` returns one per network)."""
 
     def build() -> Callable:
         n = episodes + 1

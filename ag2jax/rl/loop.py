@@ -55,7 +55,7 @@ from brax.training.agents.ppo import checkpoint as ppo_checkpoint
 
 from ag2jax.config import PPOConfig
 from ag2jax.distributed import data_parallel_device_count
-from ag2jax.rl import compat, hyper, trainer
+from ag2jax.rl import compat, hyper, networks, trainer
 from ag2jax.rl import trainer_checkpoint as tckpt
 from ag2jax.rl.ppo import CKPT_DIR, list_checkpoints, load_params, network_config, run_ppo
 
@@ -82,7 +82,7 @@ class Evaluator:
 
     def __init__(self, eval_env: Env, cfg: PPOConfig):
         wrapped = EvalWrapper(trainer.training_env(eval_env))
-        policy = trainer.make_policy(eval_env, cfg)
+        policy = networks.make_policy(eval_env, cfg)
         n, length = cfg.num_eval_envs, eval_env.episode_length
 
         def run(params, key):
@@ -196,7 +196,7 @@ def train_run(
         m = {k: float(v) for k, v in jax.device_get(m).items()}
         m["training/sps"] = cfg.steps_per_epoch / (time.perf_counter() - t0)
         end(e, state, m, key, ckpt_root, on_eval)
-    return trainer.make_policy(env, cfg), state.inference_params
+    return networks.make_policy(env, cfg), state.inference_params
 
 
 def train_runs(
@@ -242,7 +242,7 @@ def train_runs(
             m_i["training/sps"] = sps  # env steps/s of all the program's runs together
             end(e, trainer.unstack(state, i), m_i, keys[i], roots[i], on_evals[i])
     params = [trainer.unstack(state, i).inference_params for i in range(n)]
-    return trainer.make_policy(envs[0], cfg), params
+    return networks.make_policy(envs[0], cfg), params
 
 
 @functools.lru_cache(maxsize=2)

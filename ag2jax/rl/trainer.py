@@ -49,7 +49,7 @@ from brax.training.agents.ppo import networks as ppo_networks
 from ag2jax.config import PPOConfig
 from ag2jax.rl import hyper
 from ag2jax.rl.episode_metrics import episode_means, episode_sums, training_means
-from ag2jax.rl.ppo import network_factory
+from ag2jax.rl.networks import make_network, strip_weak_type
 from ag2jax.rl.wrappers import AutoResetTrainingWrapper, wrap_for_training
 
 Metrics = dict[str, jax.Array]
@@ -88,14 +88,6 @@ def training_env(env: Env) -> AutoResetTrainingWrapper:
     return wrap_for_training(env, episode_length=env.episode_length)
 
 
-def make_network(env: Env, cfg: PPOConfig) -> ppo_networks.PPONetworks:
-    """brax's policy and value MLPs for ``env`` (``ppo.network_factory``, same as ``run_ppo``)."""
-    normalize = running_statistics.normalize if cfg.normalize_observations else _identity
-    return network_factory(cfg)(
-        env.observation_size, env.action_size, preprocess_observations_fn=normalize
-    )
-
-
 def reward_inputs(env: Env) -> Inputs:
     """``env.reward_inputs()``; an env without reward inputs has none: ({}, {})."""
     return env.reward_inputs() if hasattr(env, "reward_inputs") else ({}, {})
@@ -117,22 +109,6 @@ def init(env: Env, cfg: PPOConfig, seed: int, inputs: Inputs | None = None) -> T
     ``inputs``: the reward's inputs (default: ``env``'s own)."""
     per_run, shared = inputs or reward_inputs(env)
     return _jit_init(env, hyper.program_config(cfg), runs=False)(jnp.int32(seed), per_run, shared)
-
-
-def inference_params_shapes(env: Env, cfg: PPOConfig) -> Any:
-    """``jax.ShapeDtypeStruct``s of ``init(env, cfg, seed).inference_params`` (normaliser,
-    policy, value), from the networks alone: nothing of ``env`` is traced (its lazily built
-    start state may then be built by another thread at the same time)."""
-    net = make_network(training_env(env), cfg)
-    spec = specs.Array((env.observation_size,), jnp.float32)
-
-    def params(key: jax.Array) -> tuple[Any, Any, Any]:
-        kp, kv = jax.random.split(key)
-        norm = running_statistics.init_state(spec)
-        policy, value = net.policy_network.init(kp), net.value_network.init(kv)
-        return _strip_weak_type((norm, policy, value))
-
-    return jax.eval_shape(params, jax.random.PRNGKey(0))
 
 
 def init_runs(
@@ -169,7 +145,7 @@ def _jit_init(env: Env, cfg: PPOConfig, runs: bool) -> Callable[..., TrainState]
             key=local_key,
             env_steps=types.UInt64(hi=0, lo=0),
         )
-        return _strip_weak_type(state)
+        return strip_weak_type(state)
 
     return jax.jit(jax.vmap(init_one, in_axes=(0, 0, None)) if runs else init_one)
 
@@ -269,7 +245,7 @@ def make_epoch(env: Env, cfg: PPOConfig) -> EpochFn:
             (),
             length=cfg.updates_per_epoch,
         )
-        state = _strip_weak_type(state.replace(key=next_key))
+        state = strip_weak_type(state.replace(key=next_key))
         return state, {**episode_means(sums), **training_means(loss_metrics)}
 
     return epoch
@@ -312,31 +288,7 @@ def jit_epoch(env: Env, cfg: PPOConfig, *, runs: bool = False, donate: bool = Fa
     return Epoch(env, cfg, runs, donate)
 
 
-def make_policy(env: Env, cfg: PPOConfig) -> Callable[..., types.Policy]:
-    """brax's ``make_policy(state.inference_params, deterministic)`` for this network: one
-    function object per (observation size, action size, network settings), so programs kept
-    per policy (``ag2jax.eval.policy``) are found again by a later run."""
-    return _inference_fn(env.observation_size, env.action_size, hyper.program_config(cfg))
-
-
-@functools.lru_cache(maxsize=8)
-def _inference_fn(obs_size: Any, action_size: int, cfg: PPOConfig) -> Callable[..., types.Policy]:
-    normalize = running_statistics.normalize if cfg.normalize_observations else _identity
-    net = network_factory(cfg)(obs_size, action_size, preprocess_observations_fn=normalize)
-    return ppo_networks.make_inference_fn(net)
-
-
 # ------------------------------------------------------------------------------ helpers
-def _identity(x, _):
-    return x
-
-
 def _broadcast(inputs: Inputs, runs: int) -> Inputs:
     per_run, shared = inputs
     return jax.tree.map(lambda x: jnp.broadcast_to(x, (runs, *jnp.shape(x))), per_run), shared
-
-
-def _strip_weak_type(tree):
-    """Leaves as arrays of their dtype without weak type (brax's ``_strip_weak_type``): the
-    epoch's output then has its input's types, so it compiles once."""
-    return jax.tree.map(lambda x: jnp.asarray(x).astype(jnp.asarray(x).dtype), tree)
