@@ -3,22 +3,14 @@ an existing sheet is never overwritten."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import pathlib
 
 import cv2
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+import scripts
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location(
-        "contact_sheet", ROOT / "benchmarks/contact_sheet.py"
-    )
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return scripts.load("contact_sheet")
 
 
 def test_sheet_of_one_task_and_no_overwrite(tmp_path, capsys):

@@ -180,3 +180,11 @@ def test_markdown_table_has_a_header_a_rule_and_one_line_per_row():
         "| open_door | None |",
     ]
     assert markdown_table(("a",), []) == "| a |\n|---|"
+
+
+def test_cache_reuse_refuses_thresholds_that_are_not_seconds(tmp_path):
+    import scripts
+
+    with pytest.raises(SystemExit, match="--thresholds: comma-separated seconds, got 'x,0'"):
+        scripts.load("cache_reuse").main(["--thresholds", "x,0", "--out", str(tmp_path)])
+    assert not any(tmp_path.iterdir())  # refused before anything was written

@@ -6,26 +6,22 @@ no test trains (the real call is one line, `ag2jax.eval.table1.train_run`)."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import pathlib
 import time
 
 import pytest
+import scripts
 
 from ag2jax.eval import cells as cells_lib
 from ag2jax.eval import table1, table1_store
 from ag2jax.eval.table1_rows import ROWS, config_maker, encoder_resolver, select_rows
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 SEL = ["--tasks", "pull_drawer,open_door", "--cameras", "front,left", "--seeds", "0"]
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("table1_cli", ROOT / "benchmarks/table1.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return scripts.load("table1")
 
 
 def _encoder(path: pathlib.Path, *families: str) -> None:

@@ -9,25 +9,19 @@ nominal pick_up_cube demonstration run on one compiled step and observation."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
-import pathlib
 
 import numpy as np
 import pytest
+import scripts
 
 from ag2jax.eval.paper import TABLE3, TABLE3_TASKS
 from ag2jax.imitation import awr, demos, script
 from ag2jax.imitation.policy import Policy
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
 
 def _table3():
-    spec = importlib.util.spec_from_file_location("table3_cli", ROOT / "benchmarks/table3.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return scripts.load("table3")
 
 
 def test_awr_with_uniform_weights_is_behaviour_cloning():

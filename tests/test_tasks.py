@@ -133,13 +133,9 @@ def test_moved_bodies_weigh_2_kg_and_the_mass_benchmark_replaces_it():
     rule's 134 N floor threw them through their bands: an oracle-reward policy never made
     either); benchmarks/object_mass.py trains on a task with its object's mass replaced and
     refuses a task without one in one line naming the tasks that have one."""
-    import importlib.util
-    import pathlib
+    import scripts
 
-    root = pathlib.Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("object_mass", root / "benchmarks/object_mass.py")
-    om = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(om)
+    om = scripts.load("object_mass")
 
     for name in ("pick_up_cube", "press_button"):
         m, tm = compile_task(tasks.get(name))

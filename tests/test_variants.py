@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import importlib.util
-import pathlib
 
 import mujoco
 import numpy as np
 import pytest
+import scripts
 from mujoco import mjx
 from proxy_cpu import expert_and_idle
 
@@ -20,7 +19,6 @@ from ag2jax.tasks import variant_rules as R
 from ag2jax.tasks import variants as V
 from ag2jax.tasks.model import compile_task
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 UNCHANGED = ("init", "goal", "tol", "attach", "proxy_start", "workspace", "kind", "family")
 ALL = tasks.names()
 # one task per family, and the kettle (a free body on the shifted kitchen's oven top): the
@@ -254,10 +252,7 @@ def test_table_has_a_held_out_variants_row_group():
 
 
 def _success_table_script():
-    spec = importlib.util.spec_from_file_location("st", ROOT / "benchmarks/success_table.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return scripts.load("success_table")
 
 
 def test_success_table_variants_flag(monkeypatch):
