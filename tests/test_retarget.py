@@ -212,6 +212,26 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
         solver.solve_trajectory(q0, np.zeros((2, 3, 3)))
 
 
+def test_ik_posture_pull_does_not_make_a_reachable_target_unreachable(drawer_model):
+    """The posture task (a pull towards the start configuration) can balance the frame task a
+    few mm short of a target the arm reaches: such a target is solved again by the frame task
+    alone, so 'unreachable' means the arm cannot get within the bound, not the regulariser."""
+    t, m = drawer_model
+    ix = R.robot_index(m)
+    d = mujoco.MjData(m)
+    q0 = R.ready_qpos(m, t)
+    d.qpos[:] = q0
+    d.qpos[ix.arm_qadr] += [0.6, -0.4, 0.5, 0.5, -0.6, 0.4, 0.3]  # reachable by construction
+    mujoco.mj_kinematics(m, d)
+    T = IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
+    pulled = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, IK.IKConfig(posture_cost=5.0))
+    res = pulled.solve_trajectory(q0, T[None])
+    assert res.ok, [str(f) for f in res.failures]
+    d.qpos[:] = res.q[0]
+    mujoco.mj_kinematics(m, d)
+    assert np.linalg.norm(d.site_xpos[ix.grasp_site] - T[:3, 3]) <= 0.005
+
+
 @pytest.fixture(scope="module")
 def expert_trajs():
     """pull_drawer recorded on the MJX env (``expert_trajectory``: the recording is tested
@@ -337,8 +357,10 @@ def test_the_lead_in_moves_the_joints_straight_to_the_first_exploration_pose():
     """The lead-in (ready pose -> first exploration target, no proxy counterpart) is a joint
     interpolation to that target solved from the ready pose, its targets the poses passed;
     turn_off_switch's Cartesian lead-in left 5 targets unreachable (5-13 mm) and failed the
-    replay, the joint lead-in has none and the robot succeeds."""
-    p = RT.solve(RT.plan(cpu_trajectory(envs.make("turn_off_switch"))))
+    replay, the joint lead-in has none and the robot succeeds (from the placement the
+    retargeting picks, the plan before its retiming)."""
+    cfg = RT.RetargetConfig(retime=False)
+    p = RT.retarget(cpu_trajectory(envs.make("turn_off_switch")), cfg)
     m = RT.scene_model(p.task, p.placement)
     q0, _ = ready_hand(m, p.task)
     n = int(np.sum(p.segment == RT.LEAD))
@@ -615,10 +637,11 @@ def test_after_train_hook_saves_trajectory_and_skips_unattached(tmp_path):
 
 def test_unreachable_targets_fail_the_replay():
     """A GPU-trained pull_drawer policy of an earlier proxy (seed 1; it reaches the handle in
-    10 control steps; tests/data, written by `ag2jax train` on an H100): slowed down 4x the
-    robot moves the drawer into its band, but from the first base in front of the drawer 9 of
-    its IK targets are beyond the Panda's reach, so that replay is a failure, as the paper
-    counts it. The planner moves on to a base beside the drawer, where all are reachable."""
+    10 control steps; tests/data, written by `ag2jax train` on an H100), slowed down 4x, from
+    a base 1.2 m in front of the drawer: the IK targets are beyond the Panda's reach, so that
+    replay is a failure, as the paper counts it, and `retarget` picks a base that reaches all.
+    (The planner's first base in front had 9 targets 5-6 mm off while the IK's posture pull
+    held them: reached since the pose task alone solves such a target again.)"""
     import pathlib
     import shutil
     import tempfile
@@ -630,12 +653,12 @@ def test_unreachable_targets_fail_the_replay():
     assert traj.proxy_success and traj.switch_step <= 12
     assert RT.RetargetConfig().slowdown == 1  # real time unless asked
     cfg = RT.RetargetConfig(slowdown=4)
-    front = RT.choose_placement(traj.task)
-    p = RT.retime_plan(RT.solve(RT.plan(traj, cfg, front)))
+    far = R.placement_for(RT.as_task(traj.task), reach=1.2, drop=0.4)
+    p = RT.retime_plan(RT.solve(RT.plan(traj, cfg, far)))
     r = replay(p)
-    assert r.task_success and r.unreachable == len(p.ik.failures) > 0 and not r.success
+    assert r.unreachable == len(p.ik.failures) > 0 and not r.success
     p = RT.retarget(traj, cfg)
-    assert p.placement != front and p.ik.ok and replay(p).success
+    assert p.placement != far and p.ik.ok and replay(p).success
     with pytest.raises(ValueError, match="slowdown"):
         RT.RetargetConfig(slowdown=0)
 

@@ -169,6 +169,8 @@ class FrankaIK:
                 if ep / cfg.pos_tol + er / cfg.rot_tol < best[0]:
                     best = (0.0, self.conf.q.copy(), ep, er)
             _, q, ep, er = best
+            if ep > cfg.pos_tol or er > cfg.rot_tol:  # the posture pull may hold it off
+                q, ep, er = self._frame_only(T, q, (ep, er))
             self.conf.update(q)
             qs[k], rp[k], rr[k], its[k] = q, ep, er, it
             if ep > cfg.pos_tol or er > cfg.rot_tol:
@@ -177,6 +179,26 @@ class FrankaIK:
         if strict and fails:
             raise IKError(fails)
         return res
+
+    def _frame_only(
+        self, T: np.ndarray, q: np.ndarray, res: tuple[float, float]
+    ) -> tuple[np.ndarray, float, float]:
+        """Target ``T`` again from ``q`` by the frame task alone (no posture pull), up to
+        ``max_iters`` steps within the limits; the better of that and ``(q, *res)``."""
+        cfg = self.cfg
+        self.conf.update(q)
+        best = (res[0] / cfg.pos_tol + res[1] / cfg.rot_tol, q, *res)
+        for _ in range(cfg.max_iters):
+            v = mink.solve_ik(
+                self.conf, [self.frame], cfg.dt, cfg.solver, damping=cfg.damping, limits=self.limits
+            )
+            self.conf.integrate_inplace(v, cfg.dt)
+            ep, er = self.residual(T)
+            if ep / cfg.pos_tol + er / cfg.rot_tol < best[0]:
+                best = (ep / cfg.pos_tol + er / cfg.rot_tol, self.conf.q.copy(), ep, er)
+            if ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol:
+                break
+        return best[1], best[2], best[3]
 
 
 def pose(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
