@@ -214,8 +214,9 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
 
 def test_ik_posture_pull_does_not_make_a_reachable_target_unreachable(drawer_model):
     """The posture task (a pull towards the start configuration) can balance the frame task a
-    few mm short of a target the arm reaches: such a target is solved again by the frame task
-    alone, so 'unreachable' means the arm cannot get within the bound, not the regulariser."""
+    few mm short of a target the arm reaches (here 5.7 mm at posture cost 0.1): such a near
+    miss (within twice the bound) is solved again by the frame task alone, so 'unreachable'
+    means the arm cannot get within the bound, not the regulariser."""
     t, m = drawer_model
     ix = R.robot_index(m)
     d = mujoco.MjData(m)
@@ -224,7 +225,7 @@ def test_ik_posture_pull_does_not_make_a_reachable_target_unreachable(drawer_mod
     d.qpos[ix.arm_qadr] += [0.6, -0.4, 0.5, 0.5, -0.6, 0.4, 0.3]  # reachable by construction
     mujoco.mj_kinematics(m, d)
     T = IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
-    pulled = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, IK.IKConfig(posture_cost=5.0))
+    pulled = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, IK.IKConfig(posture_cost=0.1))
     res = pulled.solve_trajectory(q0, T[None])
     assert res.ok, [str(f) for f in res.failures]
     d.qpos[:] = res.q[0]

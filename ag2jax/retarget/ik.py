@@ -169,7 +169,7 @@ class FrankaIK:
                 if ep / cfg.pos_tol + er / cfg.rot_tol < best[0]:
                     best = (0.0, self.conf.q.copy(), ep, er)
             _, q, ep, er = best
-            if ep > cfg.pos_tol or er > cfg.rot_tol:  # the posture pull may hold it off
+            if self._near_miss(ep, er):  # the posture pull may hold it off
                 q, ep, er = self._frame_only(T, q, (ep, er))
             self.conf.update(q)
             qs[k], rp[k], rr[k], its[k] = q, ep, er, it
@@ -179,6 +179,13 @@ class FrankaIK:
         if strict and fails:
             raise IKError(fails)
         return res
+
+    def _near_miss(self, ep: float, er: float) -> bool:
+        """Beyond the bound but within twice it: what the posture pull (cost
+        ``posture_cost``) can hold the pose task off by; a farther miss is the arm's."""
+        cfg = self.cfg
+        out = ep > cfg.pos_tol or er > cfg.rot_tol
+        return out and ep <= 2 * cfg.pos_tol and er <= 2 * cfg.rot_tol
 
     def _frame_only(
         self, T: np.ndarray, q: np.ndarray, res: tuple[float, float]
