@@ -147,30 +147,10 @@ class FrankaIK:
         t0 = time.perf_counter()
         for k, T in enumerate(targets):
             self.frame.set_target(mink.SE3.from_matrix(T))
-            best = (np.inf, None)
-            for it in range(cfg.max_iters):  # noqa: B007 - read after the loop (its)
-                ep, er = self.residual(T)
-                score = ep / cfg.pos_tol + er / cfg.rot_tol
-                if score < best[0]:
-                    best = (score, self.conf.q.copy(), ep, er)
-                if ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol:
-                    break
-                v = mink.solve_ik(
-                    self.conf,
-                    [self.frame, self.posture],
-                    cfg.dt,
-                    cfg.solver,
-                    damping=cfg.damping,
-                    limits=self.limits,
-                )
-                self.conf.integrate_inplace(v, cfg.dt)
-            else:
-                ep, er = self.residual(T)
-                if ep / cfg.pos_tol + er / cfg.rot_tol < best[0]:
-                    best = (0.0, self.conf.q.copy(), ep, er)
-            _, q, ep, er = best
-            if self._near_miss(ep, er):  # the posture pull may hold it off
-                q, ep, er = self._frame_only(T, q, (ep, er))
+            q, ep, er, it = self._descend(T, [self.frame, self.posture])
+            if self._near_miss(ep, er):  # the posture pull may hold it off: the pose alone
+                self.conf.update(q)
+                q, ep, er, _ = self._descend(T, [self.frame])
             self.conf.update(q)
             qs[k], rp[k], rr[k], its[k] = q, ep, er, it
             if ep > cfg.pos_tol or er > cfg.rot_tol:
@@ -187,25 +167,28 @@ class FrankaIK:
         out = ep > cfg.pos_tol or er > cfg.rot_tol
         return out and ep <= 2 * cfg.pos_tol and er <= 2 * cfg.rot_tol
 
-    def _frame_only(
-        self, T: np.ndarray, q: np.ndarray, res: tuple[float, float]
-    ) -> tuple[np.ndarray, float, float]:
-        """Target ``T`` again from ``q`` by the frame task alone (no posture pull), up to
-        ``max_iters`` steps within the limits; the better of that and ``(q, *res)``."""
+    def _descend(self, T: np.ndarray, tasks: list) -> tuple[np.ndarray, float, float, int]:
+        """Up to ``max_iters`` IK steps of ``tasks`` towards ``T`` from the current
+        configuration (within the limits), until both residuals are under ``converge_frac``
+        of their tolerances: the best configuration seen (the start included), its position
+        and rotation residuals, and the last iteration's index."""
         cfg = self.cfg
-        self.conf.update(q)
-        best = (res[0] / cfg.pos_tol + res[1] / cfg.rot_tol, q, *res)
-        for _ in range(cfg.max_iters):
+        best = (np.inf, None, 0.0, 0.0)
+        for it in range(cfg.max_iters + 1):
+            ep, er = self.residual(T)
+            score = ep / cfg.pos_tol + er / cfg.rot_tol
+            if score < best[0]:
+                best = (score, self.conf.q.copy(), ep, er)
+            converged = (
+                ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol
+            )
+            if converged or it == cfg.max_iters:
+                break
             v = mink.solve_ik(
-                self.conf, [self.frame], cfg.dt, cfg.solver, damping=cfg.damping, limits=self.limits
+                self.conf, tasks, cfg.dt, cfg.solver, damping=cfg.damping, limits=self.limits
             )
             self.conf.integrate_inplace(v, cfg.dt)
-            ep, er = self.residual(T)
-            if ep / cfg.pos_tol + er / cfg.rot_tol < best[0]:
-                best = (ep / cfg.pos_tol + er / cfg.rot_tol, self.conf.q.copy(), ep, er)
-            if ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol:
-                break
-        return best[1], best[2], best[3]
+        return best[1], best[2], best[3], min(it, cfg.max_iters - 1)
 
 
 def pose(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
