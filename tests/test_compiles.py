@@ -20,3 +20,20 @@ def test_a_new_program_counts_once_and_a_reused_one_not():
     f(jnp.zeros(5)).block_until_ready()  # new shapes: a new program
     assert (compiles.counts() - mid).programs >= 1
     assert "XLA compile(s)" in first.describe()
+
+
+def test_a_thread_counts_only_its_own_programs():
+    """``counts(thread=True)``: the programs this thread asked for, not another thread's (a
+    Table I run beside the next task's compile ahead); the process-wide count has both."""
+    import threading
+
+    compiles.counts()
+    g = jax.jit(lambda x: jnp.tanh(x) * 0.577215 - x * 1.202056)
+    mine, everyone = compiles.counts(thread=True), compiles.counts()
+    t = threading.Thread(target=lambda: g(jnp.ones(7)).block_until_ready())
+    t.start()
+    t.join()
+    assert (compiles.counts(thread=True) - mine).programs == 0
+    assert (compiles.counts() - everyone).programs >= 1
+    g(jnp.ones(11)).block_until_ready()
+    assert (compiles.counts(thread=True) - mine).programs >= 1

@@ -251,6 +251,28 @@ def test_static_geoms_cast_once_give_the_same_frames(name):
     np.testing.assert_array_equal(np.asarray(inside(d)), frames[1])
 
 
+def test_a_fixed_camera_view_is_built_as_one_program():
+    """A fixed camera's view (its rays and the static layer cast along them) is one XLA program
+    run at once (`ag2jax.eager.now`), not one per operation (101 for this scene and size in a
+    fresh process before; now the program and ~20 constants of the casters), also when
+    the view is built inside a program being traced; the frames are the same."""
+    from ag2jax.eval import compiles
+
+    env = envs.make("pull_drawer")
+    cfg = RenderConfig(23, 29)  # a size no other test uses: no ray program is in memory
+    cam = env.task.camera("front")
+    d = env.state_at(np.array(env.tm.qpos0))
+    c0 = compiles.counts()
+    view = env.renderer(cfg).view(cam)
+    assert view.num_static > 0 and 1 <= (compiles.counts() - c0).programs <= 24
+    fresh = lambda: RayRenderer(env.mj_model, env.mjx_model, cfg)  # noqa: E731 (views not cached)
+    inside = jax.jit(lambda dd: fresh().render(dd, cam).rgb)
+    c1 = compiles.counts()
+    lowered = inside.lower(d)  # tracing builds the view: its one program runs now
+    assert (compiles.counts() - c1).programs <= 24
+    np.testing.assert_array_equal(np.asarray(lowered.compile()(d)), np.asarray(view.render(d).rgb))
+
+
 @pytest.mark.parametrize("static_layer", [True, False])
 def test_one_pass_and_two_pass_give_the_same_frames(static_layer, monkeypatch):
     """Cast + light in one pass (``FusedCaster.cast_lit``) == cast, then shade."""

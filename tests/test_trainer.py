@@ -260,6 +260,7 @@ def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     runs of other cameras and goals have one env structure. ``encoder_impl='folded'`` gives
     the reference encoder's similarity."""
     from ag2jax.api import build_env
+    from ag2jax.eval import compiles
     from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
     from ag2jax.vision.resnet import EncoderConfig, init_encoder
 
@@ -274,7 +275,11 @@ def test_visual_reward_inputs_are_the_camera_and_goal(tmp_path):
     env_f, env_l = build_env(front, encoder), build_env(left, encoder, goal)
     assert env_f.structure() == env_l.structure()
     beta = jax.jit(lambda p, s: env_f.bind_reward(p, s)._start_info0["beta"])
-    b_left = float(beta(*env_l.reward_inputs()))
+    left_inputs = env_l.reward_inputs()
+    c0 = compiles.counts()
+    b_left = float(beta(*left_inputs))
+    # one program: the start frame's reward staged into it, not folded op by op beside it
+    assert (compiles.counts() - c0).programs == 1
     b_front = float(beta(*env_f.reward_inputs()))
     assert beta._cache_size() == 1
     np.testing.assert_allclose(b_left, float(env_l._start_info0["beta"]), rtol=1e-5)

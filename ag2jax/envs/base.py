@@ -27,6 +27,7 @@ import numpy as np
 from brax.envs.base import Env, State
 from mujoco import mjx
 
+from ag2jax.eager import now, traced
 from ag2jax.render.raycast import RayRenderer, RenderConfig
 
 
@@ -121,9 +122,10 @@ class TaskEnv(Env):
         the start state's reward entries are recomputed from them here, at the caller's trace
         level (once per program call, not per step)."""
         env = copy.copy(self)
-        env.__dict__.pop("_start_info0", None)
         env._reward_fn = self._reward_fn.bind(per_run, shared)
-        env._start_info0  # noqa: B018  (computed now, outside the caller's loops)
+        env.__dict__["_start_info0"] = (
+            env._start_info_at(env._data0) if traced(per_run, shared) else env._start_info_now()
+        )  # computed here, outside the caller's loops
         return env
 
     def structure(self) -> tuple:
@@ -212,10 +214,14 @@ class TaskEnv(Env):
         env, eagerly even when first asked for inside a trace (a visual reward would otherwise
         render and embed the start frame again in every step).
         """
-        with jax.ensure_compile_time_eval():
-            info = self.initial_info()
-            info.update(jax.jit(lambda d: self.reward_fn.reset(self, d))(self._data0))
-        return info
+        return self._start_info_now()
+
+    def _start_info_at(self, d: mjx.Data) -> dict[str, jax.Array]:
+        return {**self.initial_info(), **self.reward_fn.reset(self, d)}
+
+    def _start_info_now(self) -> dict[str, jax.Array]:
+        """The start info as one program run now (`ag2jax.eager`): a constant in any trace."""
+        return now(self._start_info_at, self._data0)
 
     def _start_info(self) -> dict[str, jax.Array]:
         return dict(self._start_info0)

@@ -16,6 +16,7 @@ numbers say how much compiling a table did, not how many distinct training progr
 from __future__ import annotations
 
 import dataclasses
+import threading
 
 import jax
 
@@ -48,32 +49,42 @@ class Counts:
 
 
 class _Totals:
-    """Process-wide running counts, fed by the two listeners (registered once)."""
+    """Running counts, process-wide and per thread (JAX reports a compile on the thread that
+    asked for it), fed by the two listeners (registered once)."""
 
     def __init__(self) -> None:
-        self.programs, self.cached, self.seconds = 0, 0, 0.0
+        self.total = [0, 0, 0.0]
+        self.per_thread: dict[int, list] = {}
         jax.monitoring.register_event_duration_secs_listener(self._on_duration)
         jax.monitoring.register_event_listener(self._on_event)
 
+    def _add(self, i: int, v: float) -> None:
+        mine = self.per_thread.setdefault(threading.get_ident(), [0, 0, 0.0])
+        for c in (self.total, mine):
+            c[i] += v
+
     def _on_duration(self, event: str, duration: float, **kwargs: object) -> None:
         if event == BACKEND_COMPILE:
-            self.programs += 1
-            self.seconds += duration
+            self._add(0, 1)
+            self._add(2, duration)
 
     def _on_event(self, event: str, **kwargs: object) -> None:
         if event == CACHE_HIT:
-            self.cached += 1
+            self._add(1, 1)
 
-    def now(self) -> Counts:
-        return Counts(self.programs, self.cached, self.seconds)
+    def now(self, thread: bool) -> Counts:
+        c = self.per_thread.get(threading.get_ident(), [0, 0, 0.0]) if thread else self.total
+        return Counts(int(c[0]), int(c[1]), float(c[2]))
 
 
 _TOTALS: _Totals | None = None
 
 
-def counts() -> Counts:
-    """The process's counts since the first call of this function (which starts counting)."""
+def counts(thread: bool = False) -> Counts:
+    """The process's counts since the first call of this function (which starts counting);
+    ``thread``: only the programs the calling thread asked for (a run's own, without those a
+    compile-ahead thread builds beside it)."""
     global _TOTALS
     if _TOTALS is None:
         _TOTALS = _Totals()
-    return _TOTALS.now()
+    return _TOTALS.now(thread)

@@ -188,7 +188,7 @@ def _train_unit(
 def _compile_ahead(precompile: Callable[[Any], None], run: Run, log: Callable[[str], None]) -> None:
     """``precompile(run.cfg)``, timed; a failure is logged (the run then compiles when it
     starts), never raised into the table."""
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), compiles.counts(thread=True)
     try:
         precompile(run.cfg)
     except Exception as e:  # noqa: BLE001 (the run itself compiles and reports any real error)
@@ -197,7 +197,11 @@ def _compile_ahead(precompile: Callable[[Any], None], run: Run, log: Callable[[s
             "compiles when it starts"
         )
         return
-    log(f"[table1] {run.keys[0]}'s programs compiled ahead in {time.monotonic() - t0:.0f} s")
+    made = (compiles.counts(thread=True) - c0).describe()
+    log(
+        f"[table1] {run.keys[0]}'s programs compiled ahead in {time.monotonic() - t0:.0f} s "
+        f"({made})"
+    )
 
 
 def run_table(
@@ -224,9 +228,9 @@ def run_table(
     encoder-bound limit (`ag2jax.eval.encoder_bound`). ``precompile(cfg)`` (e.g.
     `ag2jax.run_precompile.precompile_run` with the run's own encoder): the next unit's
     programs, when it is one run of a program not yet made, compile on a thread while the
-    current unit trains (that unit's compile count includes them). Returns the new cells; a
-    run whose retargeting raised keeps its robot cells for ``--resume`` and the table goes on,
-    then raises `RetargetingFailed` naming those runs."""
+    current unit trains (counted apart: a unit's count is its own thread's). Returns the new
+    cells; a run whose retargeting raised keeps its robot cells for ``--resume`` and the table
+    goes on, then raises `RetargetingFailed` naming those runs."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
@@ -258,13 +262,14 @@ def run_table(
             if nxt_key is not None and nxt_key not in seen:
                 seen.add(nxt_key)
                 ahead[i + 1] = compiler.submit(_compile_ahead, precompile, nxt[0], log)
-            start, run_start = time.monotonic(), compiles.counts()
+            start, run_start = time.monotonic(), compiles.counts(thread=True)
             summaries = _train_unit(store, unit, trainer, group_trainer, log)
             took_s = time.monotonic() - start
             longest = max(longest, took_s)
             visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
             per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
-            took = f"trained in {took_s:.0f} s{per}; {(compiles.counts() - run_start).describe()}"
+            own = (compiles.counts(thread=True) - run_start).describe()
+            took = f"trained in {took_s:.0f} s{per}; {own}"
             what = " + ".join(str(r.keys[0]) for r in unit)
             line = f"{i + 1}/{len(plan_units)} {what} ({took})"
             stored.append(later.submit(store_unit, store, unit, summaries, line, log, rt_s, failed))

@@ -19,11 +19,11 @@ Mesh geoms ignore ``geom_size`` (their shape is the model's mesh data).
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from ag2jax.eager import now, traced
 from ag2jax.render.solids import cross, hull_planes, ray_hull, ray_triangles
 
 TRIANGLE_CHUNK_ELEMS = 1 << 22
@@ -174,10 +174,14 @@ class MeshCaster:
             hull_n = jnp.take_along_axis(nj, k[:, None, None], 1)[:, 0]
             n = jnp.where(jnp.isin(gid, self.hull_ids)[:, None], hull_n, n)
         if self._tri is not None:
-            with jax.ensure_compile_time_eval():
-                xpos, xmat = (jnp.asarray(x, jnp.float32) for x in self._static_pose)
+            pose = tuple(np.asarray(x, np.float32) for x in self._static_pose)
+
+            def tri_normals(origin, dirs, xpos, xmat):
                 _, _, tn = self.cast_triangles(xpos, xmat, origin, dirs, len(gid), True)
-                tri_n = jnp.stack(tn, -1)
+                return jnp.stack(tn, -1)
+
+            args = (origin, dirs, *pose)  # a fixed camera's rays: one program, run now
+            tri_n = tri_normals(*args) if traced(origin, dirs) else now(tri_normals, *args)
             n = jnp.where(jnp.isin(gid, self.tri_ids)[:, None], tri_n, n)
         return n
 

@@ -22,6 +22,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
+from ag2jax.eager import now, traced
 from ag2jax.render.camera import pose_rays
 from ag2jax.render.primitives import FusedCaster, static_geoms
 from ag2jax.tasks.config import Camera
@@ -55,34 +56,48 @@ class CameraView:
         self.num_static, self.num_moving = 0, len(renderer.geom_ids)
         self._moving: FusedCaster | None = None
         pos, lookat, fovy = pose if cam is None else (cam.pos, cam.lookat, cam.fovy)
-        with jax.ensure_compile_time_eval():
-            self._origin, self._dirs, self._fwd = pose_rays(
-                pos, lookat, fovy, cfg.height, cfg.width
-            )
+        with jax.ensure_compile_time_eval():  # the casters' arrays: concrete in any trace
             if renderer.static_layer:
-                self._cast_static_layer(renderer)
+                static = self._static_casters(renderer)
 
-    def _cast_static_layer(self, r: RayRenderer) -> None:
+        def layer(pos, lookat, fovy):
+            rays = pose_rays(pos, lookat, fovy, cfg.height, cfg.width)
+            return rays, (self._cast_static(static, *rays[:2]) if renderer.static_layer else None)
+
+        if traced(pos, lookat, fovy):  # a pose that is an input: staged where the view is built
+            rays, cast = layer(pos, lookat, fovy)
+        else:  # a fixed camera: one program, run now (its results are constants)
+            rays, cast = now(layer, *(np.asarray(x, np.float32) for x in (pos, lookat, fovy)))
+        self._origin, self._dirs, self._fwd = rays
+        if cast is not None:
+            self._static_dist, self._static_id, self._static_t, self._static_lam = cast
+
+    def _static_casters(self, r: RayRenderer) -> tuple:
+        """(the static layer's caster, the model's static geom poses and sizes); sets the moving
+        geoms' caster and the view's geom counts."""
         m = r.m
         static = static_geoms(m, r.geom_ids)
         moving = np.setdiff1d(r.geom_ids, static)
         d0 = mujoco.MjData(m)
         mujoco.mj_kinematics(m, d0)
-        xpos = jnp.asarray(d0.geom_xpos, jnp.float32)
-        xmat = jnp.asarray(d0.geom_xmat.reshape(-1, 3, 3), jnp.float32)
-        gsize = jnp.asarray(m.geom_size, jnp.float32)  # static layer: the model's own sizes
-        caster = FusedCaster(m, r.groups, static)
+        poses = tuple(
+            np.asarray(x, np.float32)
+            for x in (d0.geom_xpos, d0.geom_xmat.reshape(-1, 3, 3), m.geom_size)
+        )  # the static layer: the model's own sizes
         self._moving = FusedCaster(m, r.groups, moving)
         self._one_pass = r.one_pass(len(moving))
-        if self._one_pass:  # the static layer's Lambert term too (no shadows)
-            t, g, self._static_lam = caster.cast_lit(
-                xpos, xmat, gsize, self._origin, self._dirs, r.light
-            )
-        else:
-            t, g = caster(xpos, xmat, gsize, self._origin, self._dirs)
-        self._static_dist, self._static_id = t, g  # the caster's (-1, -1) on a miss
-        self._static_t = jnp.where(g >= 0, t, jnp.inf)  # for the nearer-hit test
         self.num_static, self.num_moving = len(static), len(moving)
+        return FusedCaster(m, r.groups, static), poses
+
+    def _cast_static(self, static: tuple, origin: jax.Array, dirs: jax.Array) -> tuple:
+        """(t_s, g_s, t_s where hit else inf, the Lambert term in one-pass mode else None)."""
+        caster, (xpos, xmat, gsize) = static
+        lam = None
+        if self._one_pass:  # the static layer's Lambert term too (no shadows)
+            t, g, lam = caster.cast_lit(xpos, xmat, gsize, origin, dirs, self.renderer.light)
+        else:
+            t, g = caster(xpos, xmat, gsize, origin, dirs)
+        return t, g, jnp.where(g >= 0, t, jnp.inf), lam  # the caster's (-1, -1) on a miss
 
     def render(self, d: mjx.Data) -> Frame:
         """One env's frame from this view's camera."""
