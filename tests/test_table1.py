@@ -584,3 +584,45 @@ def test_the_next_tasks_run_compiles_while_the_current_one_trains(home, fake):
     )
     assert any("compiling ours/press_button/front/s0 ahead failed (RuntimeError" in m for m in said)
     assert ("train", "press_button", 0) in events  # trained all the same
+
+
+def test_while_a_new_task_compiles_the_seeds_of_a_trained_one_train_first(home, fake):
+    """run_table(precompile=): the plan's order is seed-major (every task's seed 0 first), but
+    while the next task's programs still compile ahead, a later run of a program the table
+    has made (the same task's next seed) trains instead of waiting for the compiler; the
+    compile ahead then looks past the runs of made programs to the next new task."""
+    import threading
+
+    make = config_maker("cpu", {}, home / "runs", encoder_resolver("cpu", {}))
+    store = cells_lib.Store(home / "store")
+    tasks = ["pull_drawer", "open_door", "press_button"]
+    _, todo = table1.plan(store, select_rows("ours"), tasks, ["front"], [0, 1], make)
+    events = []
+    # each task compiles until the previous task's seed 1 trains
+    release = {"open_door": threading.Event(), "press_button": threading.Event()}
+    after = {("pull_drawer", 1): "open_door", ("open_door", 1): "press_button"}
+
+    def precompile(cfg):
+        events.append(("compile", cfg.task.name, cfg.seed))
+        assert release[cfg.task.name].wait(timeout=20)
+
+    def trainer(cfg, resume, on_start):
+        events.append(("train", cfg.task.name, cfg.seed))
+        if (cfg.task.name, cfg.seed) in after:
+            release[after[cfg.task.name, cfg.seed]].set()
+        return table1.train_run(cfg, resume, on_start)
+
+    said = []
+    new = table1.run_table(store, todo, trainer, log=said.append, precompile=precompile)
+    assert len(new) == 12
+    trained = [e[1:] for e in events if e[0] == "train"]
+    assert trained == [
+        ("pull_drawer", 0),
+        ("pull_drawer", 1),  # while open_door compiles
+        ("open_door", 0),
+        ("open_door", 1),  # while press_button compiles
+        ("press_button", 0),
+        ("press_button", 1),
+    ]
+    assert [e[1] for e in events if e[0] == "compile"] == ["open_door", "press_button"]
+    assert sum("compiled ahead in" in m for m in said) == 2

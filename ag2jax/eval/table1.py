@@ -27,6 +27,7 @@ from typing import Any
 
 from ag2jax.eval import compiles
 from ag2jax.eval.cells import CellKey, Store, config_hash, config_record
+from ag2jax.eval.schedule import Schedule
 from ag2jax.eval.table1_rows import Row
 from ag2jax.eval.table1_store import RetargetingFailed, store_unit
 
@@ -185,25 +186,6 @@ def _train_unit(
     return [summary]
 
 
-def _compile_ahead(precompile: Callable[[Any], None], run: Run, log: Callable[[str], None]) -> None:
-    """``precompile(run.cfg)``, timed; a failure is logged (the run then compiles when it
-    starts), never raised into the table."""
-    t0, c0 = time.monotonic(), compiles.counts(thread=True)
-    try:
-        precompile(run.cfg)
-    except Exception as e:  # noqa: BLE001 (the run itself compiles and reports any real error)
-        log(
-            f"[table1] compiling {run.keys[0]} ahead failed ({type(e).__name__}: {e}); it "
-            "compiles when it starts"
-        )
-        return
-    made = (compiles.counts(thread=True) - c0).describe()
-    log(
-        f"[table1] {run.keys[0]}'s programs compiled ahead in {time.monotonic() - t0:.0f} s "
-        f"({made})"
-    )
-
-
 def run_table(
     store: Store,
     todo: Sequence[Run],
@@ -226,11 +208,12 @@ def run_table(
     run) and XLA programs (`ag2jax.eval.compiles`: compiled here or served by the persistent
     cache) and the table's total; ``encoder_bound``: then the visual runs' time beside their
     encoder-bound limit (`ag2jax.eval.encoder_bound`). ``precompile(cfg)`` (e.g.
-    `ag2jax.run_precompile.precompile_run` with the run's own encoder): the next unit's
-    programs, when it is one run of a program not yet made, compile on a thread while the
-    current unit trains (counted apart: a unit's count is its own thread's). Returns the new
-    cells; a run whose retargeting raised keeps its robot cells for ``--resume`` and the table
-    goes on, then raises `RetargetingFailed` naming those runs."""
+    `ag2jax.run_precompile.precompile_run` with the run's own encoder): the next single run of
+    a program not yet made compiles on a thread while the current unit trains (counted apart:
+    a unit's count is its own thread's), and while it compiles, runs of programs made already
+    train first (`ag2jax.eval.schedule`). Returns the new cells; a run whose retargeting raised
+    keeps its robot cells for ``--resume`` and the table goes on, then raises
+    `RetargetingFailed` naming those runs."""
     trainer, group_trainer = trainer or train_run, group_trainer or train_group
     t0, longest, new = time.monotonic() if started is None else started, 0.0, []
     table_start = compiles.counts()
@@ -239,31 +222,27 @@ def run_table(
     stored: list[concurrent.futures.Future] = []
     rt_s: list[float] = []  # each unit's retargeting, made while the next one trains
     failed: list[str] = []  # runs whose retargeting raised: their robot cells wait
-    ahead: dict[int, concurrent.futures.Future] = {}  # unit index -> its compile ahead
-    seen: set[str] = set()  # programs made or being made
     with (
         concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="retarget") as later,
         concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="compile") as compiler,
     ):
-        for i, unit in enumerate(plan_units):
+        keys = [batch_key(u[0].cfg) for u in plan_units]
+        order = Schedule(plan_units, keys, precompile, compiler, log)
+        for n in range(1, len(plan_units) + 1):
             used = time.monotonic() - t0
             if budget_s is not None and used + longest + max(rt_s, default=0.0) > budget_s:
-                left = sum(len(u) for u in plan_units[i:])
+                left = sum(len(plan_units[j]) for j in order.pending)
                 log(
                     f"[table1] budget: stopping after {used / 60:.1f} min with {left} of "
-                    f"{len(todo)} runs left (next {unit[0].keys[0]}); continue with --resume"
+                    f"{len(todo)} runs left (next {plan_units[order.pending[0]][0].keys[0]}); "
+                    "continue with --resume"
                 )
                 break
-            if i in ahead:
-                ahead.pop(i).result()  # its programs are ready: the run compiles none again
-            seen.add(batch_key(unit[0].cfg))
-            nxt = plan_units[i + 1] if i + 1 < len(plan_units) else []
-            nxt_key = batch_key(nxt[0].cfg) if precompile and len(nxt) == 1 else None
-            if nxt_key is not None and nxt_key not in seen:
-                seen.add(nxt_key)
-                ahead[i + 1] = compiler.submit(_compile_ahead, precompile, nxt[0], log)
+            i = order.next()
+            unit = plan_units[i]
             start, run_start = time.monotonic(), compiles.counts(thread=True)
             summaries = _train_unit(store, unit, trainer, group_trainer, log)
+            order.trained(i)
             took_s = time.monotonic() - start
             longest = max(longest, took_s)
             visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
@@ -271,7 +250,7 @@ def run_table(
             own = (compiles.counts(thread=True) - run_start).describe()
             took = f"trained in {took_s:.0f} s{per}; {own}"
             what = " + ".join(str(r.keys[0]) for r in unit)
-            line = f"{i + 1}/{len(plan_units)} {what} ({took})"
+            line = f"{n}/{len(plan_units)} {what} ({took})"
             stored.append(later.submit(store_unit, store, unit, summaries, line, log, rt_s, failed))
             while stored and stored[0].done():  # a failed unit's error before the next unit
                 new += stored.pop(0).result()
