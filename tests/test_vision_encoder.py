@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from ag2jax.eval import compiles
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.infer_check import random_variables
 from ag2jax.vision.resnet import (
@@ -174,7 +175,9 @@ def test_embed_inside_jit_and_scan(variables, embed_jit):
 def test_save_load_round_trip_and_refuse_overwrite(variables, embed_jit, tmp_path):
     path = tmp_path / "enc"
     save_encoder(path, variables, CFG)
+    c0 = compiles.counts()
     loaded, cfg = load_encoder(path)
+    assert (compiles.counts() - c0).programs == 0  # a transfer, not a copy program per shape
     assert cfg == CFG
     assert jax.tree.structure(loaded) == jax.tree.structure(variables)
     for a, b in zip(jax.tree.leaves(loaded), jax.tree.leaves(variables)):

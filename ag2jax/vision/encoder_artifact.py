@@ -121,8 +121,8 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
             f"{path / _WEIGHTS_FILE}: unreadable weights ({type(e).__name__}: {e}); the file "
             "is truncated or corrupt"
         ) from None
-    dummy = jnp.zeros((1, 32, 32, 3), jnp.uint8)
-    expected = jax.eval_shape(lambda: build_encoder(cfg).init(jax.random.PRNGKey(0), dummy))
+    dummy = jax.ShapeDtypeStruct((1, 32, 32, 3), jnp.uint8)
+    expected = jax.eval_shape(lambda x: build_encoder(cfg).init(jax.random.PRNGKey(0), x), dummy)
     expected = {"params": expected["params"], "batch_stats": expected["batch_stats"]}
     exp_struct = jax.tree.structure(expected)
     if jax.tree.structure(restored) != exp_struct:
@@ -132,5 +132,5 @@ def load_encoder(path: str | os.PathLike) -> tuple[Variables, EncoderConfig]:
             raise ValueError(
                 f"{path / _WEIGHTS_FILE}: array of shape {got.shape} where {cfg} needs {want.shape}"
             )
-    variables = jax.tree.map(jnp.asarray, restored)
+    variables = jax.device_put(restored)  # one transfer, no per-shape copy program
     return {"params": variables["params"], "batch_stats": variables["batch_stats"]}, cfg
