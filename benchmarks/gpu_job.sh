@@ -3,7 +3,9 @@
 #   coldtrain   `ag2jax train --task pull_drawer --profile gpu` on an empty $AG2JAX_HOME (the
 #               default encoder's demos, agent removal and pretraining, then the run), timed;
 #               COLD_FLAGS adds train flags (COLD_FLAGS=--no-precompile: the A/B of the run's
-#               programs compiled beside the encoder's pretraining); COLD_LIMIT (s) caps it
+#               programs compiled beside the encoder's pretraining); COLD_LIMIT (s) caps it;
+#               COLD_STEPS (env steps, default 2293760: two PPO epochs, so that the encoder
+#               always ends and the next phases get the call; 0: the profile's whole run)
 #   coldnopre   the same with --no-precompile on its own empty home and compilation cache
 #               (.cache/ag2home-nopre, .cache/jax-nopre): the A/B beside coldtrain in one call
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
@@ -53,10 +55,10 @@ for phase in "$@"; do
   case $phase in
   coldtrain)  # make train TASK=pull_drawer on a bare home: demos, removal, pretraining, the run
     if [ -d $ENC ]; then echo "encoder present: coldtrain skipped" | tee -a $W/phases.txt; continue; fi
-    C0=$(date +%s)
+    C0=$(date +%s); STEPS="--steps ${COLD_STEPS:-2293760}"; [ "${COLD_STEPS:-}" = 0 ] && STEPS=
     CL=$(( $(left) - 10 )); [ -n "${COLD_LIMIT:-}" ] && [ $COLD_LIMIT -lt $CL ] && CL=$COLD_LIMIT
     timeout $CL python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
-      --profile gpu --out $W/cold_runs ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
+      --profile gpu --out $W/cold_runs $STEPS ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
   coldnopre)  # coldtrain's A/B: the run's programs compile when the run starts
     if [ $(left) -lt 200 ]; then echo "coldnopre skipped: $(left) s left" | tee -a $W/phases.txt; continue; fi
