@@ -36,6 +36,11 @@ class Counts:
     def compiled(self) -> int:
         return self.programs - self.cached
 
+    def __add__(self, other: Counts) -> Counts:
+        return Counts(
+            self.programs + other.programs, self.cached + other.cached, self.seconds + other.seconds
+        )
+
     def __sub__(self, other: Counts) -> Counts:
         return Counts(
             self.programs - other.programs, self.cached - other.cached, self.seconds - other.seconds
@@ -53,28 +58,28 @@ class _Totals:
     asked for it), fed by the two listeners (registered once)."""
 
     def __init__(self) -> None:
-        self.total = [0, 0, 0.0]
-        self.per_thread: dict[int, list] = {}
+        self.total = Counts()
+        self.per_thread: dict[int, Counts] = {}
+        self._lock = threading.Lock()
         jax.monitoring.register_event_duration_secs_listener(self._on_duration)
         jax.monitoring.register_event_listener(self._on_event)
 
-    def _add(self, i: int, v: float) -> None:
-        mine = self.per_thread.setdefault(threading.get_ident(), [0, 0, 0.0])
-        for c in (self.total, mine):
-            c[i] += v
+    def _add(self, step: Counts) -> None:
+        tid = threading.get_ident()
+        with self._lock:
+            self.total = self.total + step
+            self.per_thread[tid] = self.per_thread.get(tid, Counts()) + step
 
     def _on_duration(self, event: str, duration: float, **kwargs: object) -> None:
         if event == BACKEND_COMPILE:
-            self._add(0, 1)
-            self._add(2, duration)
+            self._add(Counts(programs=1, seconds=duration))
 
     def _on_event(self, event: str, **kwargs: object) -> None:
         if event == CACHE_HIT:
-            self._add(1, 1)
+            self._add(Counts(cached=1))
 
     def now(self, thread: bool) -> Counts:
-        c = self.per_thread.get(threading.get_ident(), [0, 0, 0.0]) if thread else self.total
-        return Counts(int(c[0]), int(c[1]), float(c[2]))
+        return self.per_thread.get(threading.get_ident(), Counts()) if thread else self.total
 
 
 _TOTALS: _Totals | None = None

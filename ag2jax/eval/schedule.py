@@ -74,10 +74,11 @@ class Schedule:
             ready = [
                 j for j in self.pending if len(self.units[j]) == 1 and self.keys[j] in self.made
             ]
-            pick = ready[0] if ready else pick
-        if self.ahead is not None and self.ahead[0] == self.keys[pick]:
-            self.ahead[1].result()  # its programs are ready: the run compiles none again
-            self._collect()
+            if ready:
+                pick = ready[0]
+            else:
+                self.ahead[1].result()  # its programs are ready: the run compiles none again
+                self._collect()
         self.pending.remove(pick)
         self.seen.add(self.keys[pick])
         if self.precompile is not None and self.ahead is None:

@@ -57,12 +57,11 @@ class CameraView:
         self._moving: FusedCaster | None = None
         pos, lookat, fovy = pose if cam is None else (cam.pos, cam.lookat, cam.fovy)
         with jax.ensure_compile_time_eval():  # the casters' arrays: concrete in any trace
-            if renderer.static_layer:
-                static = self._static_casters(renderer)
+            static = self._static_casters(renderer) if renderer.static_layer else None
 
         def layer(pos, lookat, fovy):
             rays = pose_rays(pos, lookat, fovy, cfg.height, cfg.width)
-            return rays, (self._cast_static(static, *rays[:2]) if renderer.static_layer else None)
+            return rays, (None if static is None else self._cast_static(static, *rays[:2]))
 
         if traced(pos, lookat, fovy):  # a pose that is an input: staged where the view is built
             rays, cast = layer(pos, lookat, fovy)
