@@ -146,14 +146,15 @@ def record_proxy_episode(
 def retarget_later(summary: dict[str, Any], log: Log = print) -> dict[str, Any]:
     """The summary of a finished run whose retargeting is pending (``finish_run`` without
     ``retarget_now``), retargeted now and rewritten to its ``summary.json``; any other
-    summary unchanged. Table I runs the retargeting of one run while the next one trains."""
+    summary unchanged. Table I runs the retargeting of one run while the next one trains, in
+    a child process (`ag2jax.retarget.apart`: it holds no lock of the training process)."""
     if not summary.get("retarget_pending"):
         return summary
-    from ag2jax.retarget.hooks import retarget_saved
+    from ag2jax.retarget.apart import retarget_apart
 
     run_dir = pathlib.Path(summary["run_dir"])
     out = {k: v for k, v in summary.items() if k != "retarget_pending"}
-    out["retarget"] = retarget_saved(run_dir, log=log)
+    out["retarget"] = retarget_apart(run_dir, log=log)
     write_json(run_dir / "summary.json", out)
     return out
 

@@ -474,19 +474,19 @@ def test_retargeting_runs_beside_the_next_training_and_a_killed_one_resumes(
     killed after its run finished is made on --resume, without training again."""
     import threading
 
-    import ag2jax.retarget.hooks
+    import ag2jax.retarget.apart
 
     cli = _script()
     fake.defer = True
     second_started, waited, done = threading.Event(), [], []
     fake.on_call = lambda: second_started.set() if len(fake.calls) == 2 else None
 
-    def retarget_saved(run_dir, video=True, log=print):
+    def retarget_apart(run_dir, video=True, log=print):
         waited.append(second_started.wait(timeout=20))
         done.append(pathlib.Path(run_dir).name)
         return {"robot_success": True}
 
-    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", retarget_saved)
+    monkeypatch.setattr(ag2jax.retarget.apart, "retarget_apart", retarget_apart)
     flags = _args(home)[: -len(SEL)]
     sel = ["--rows", "ours", "--tasks", "pull_drawer", "--cameras", "front", "--seeds", "0,1"]
     assert cli.main(flags + sel) == 0
@@ -500,12 +500,12 @@ def test_retargeting_runs_beside_the_next_training_and_a_killed_one_resumes(
     def killed(run_dir, video=True, log=print):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", killed)
+    monkeypatch.setattr(ag2jax.retarget.apart, "retarget_apart", killed)
     other = ["--store", str(home / "other")]
     one = ["--rows", "ours", "--tasks", "open_door", "--cameras", "front", "--seeds", "0"]
     assert cli.main(flags + one + other) == 130
     assert cells_lib.Store(home / "other").keys() == [] and len(fake.calls) == 3
-    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", retarget_saved)
+    monkeypatch.setattr(ag2jax.retarget.apart, "retarget_apart", retarget_apart)
     assert cli.main(flags + one + other + ["--resume"]) == 0
     assert len(fake.calls) == 3  # finished: retargeted and stored, not trained again
     assert len(cells_lib.Store(home / "other").keys()) == 2  # Ours and Ours (Proxy)
@@ -517,7 +517,7 @@ def test_a_failed_retargeting_keeps_the_table_going_and_resume_makes_it(
     """A run whose retargeting raises (the H200 table of 2026-12-24 died on one) gets its
     Ours (Proxy) cell, not its Ours cell; the next run still trains and is stored; the table
     names the failed run and exits 1; --resume retargets it without training again."""
-    import ag2jax.retarget.hooks
+    import ag2jax.retarget.apart
 
     cli = _script()
     fake.defer = True
@@ -527,7 +527,7 @@ def test_a_failed_retargeting_keeps_the_table_going_and_resume_makes_it(
             raise NotImplementedError("(cylinder, box) collisions not implemented.")
         return {"robot_success": True}
 
-    monkeypatch.setattr(ag2jax.retarget.hooks, "retarget_saved", flaky)
+    monkeypatch.setattr(ag2jax.retarget.apart, "retarget_apart", flaky)
     flags = _args(home)[: -len(SEL)]
     sel = ["--rows", "ours", "--tasks", "pull_drawer", "--cameras", "front", "--seeds", "0,1"]
     assert cli.main(flags + sel) == 1
@@ -538,7 +538,7 @@ def test_a_failed_retargeting_keeps_the_table_going_and_resume_makes_it(
     assert store.read(key("ours", 0)) is None and store.read(key("ours_proxy", 0)) is not None
     assert store.read(key("ours", 1))["success"] == 1 and len(fake.calls) == 2
     monkeypatch.setattr(
-        ag2jax.retarget.hooks, "retarget_saved", lambda *a, **k: {"robot_success": True}
+        ag2jax.retarget.apart, "retarget_apart", lambda *a, **k: {"robot_success": True}
     )
     assert cli.main(flags + sel + ["--resume"]) == 0
     assert len(fake.calls) == 2 and store.read(key("ours", 0))["success"] == 1

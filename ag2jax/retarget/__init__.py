@@ -9,6 +9,7 @@ retarget    plan (6D grasp-site targets) + solve (joint trajectory) = retarget; 
 replay      MuJoCo replay with position servos, weld at closure, latched success
 run         run_retarget(RUN_DIR): retarget + replay + render, files in RUN_DIR/retarget/
 hooks       after_train: save the trained policy's proxy trajectory (and retarget it)
+apart       retarget_apart: a saved run retargeted by a child process (Table I, beside training)
 
 Elsewhere: the Panda model with primitive colliders in a task scene is `ag2jax.scenes.panda`;
 the native-action ablation ("w/o Act.Repr.") is `ag2jax.envs.franka.FrankaEnv`; the command
