@@ -1,5 +1,6 @@
 """Robot-scene contacts: which geoms are the robot's colliders and which the static scene,
-the first contact between them in a state, and the first along a planned path.
+the first contact between them in a state, at one configuration, and the first along a planned
+path.
 
 The roles come from the contact bits ``robot_scene_spec(arm_collides=True)`` sets: the robot's
 colliders carry ``ARM_BIT`` in contype, the static scene in conaffinity; the object body (touched
@@ -38,6 +39,17 @@ def first_contact(
     a, b = (g1[k], g2[k]) if robot[g1[k]] else (g2[k], g1[k])
     name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom{g}"  # noqa: E731
     return f"{name(a)} ~ {name(b)} @ robot step {step}"
+
+
+def pose_contact(m: mujoco.MjModel, q: np.ndarray) -> str | None:
+    """The first robot-static contact with the scene posed kinematically at qpos ``q`` (a base
+    placement's ready pose), as "robot geom ~ scene geom @ robot step 0", else None."""
+    robot, static = geom_roles(m)
+    d = mujoco.MjData(m)
+    d.qpos[:] = q
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    return first_contact(m, d, robot, static, 0)
 
 
 def path_contact(

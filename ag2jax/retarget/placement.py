@@ -4,9 +4,11 @@ placements whose key grasp poses its IK reaches.
 A placement candidate (reach, drop, side) puts the base ``reach`` m back from the handle along
 the task's front, ``side`` m to its side and ``drop`` m below it, facing the handle
 (`ag2jax.scenes.panda.placement_for`). A candidate is
-reachable when the pre-grasp, the grasp at the initial state and the grasp at the goal state
-are (the approach interpolated in between), checked lazily, one candidate at a time and cached
-per candidate.
+reachable when the arm at its ready pose touches no static scene (`collide.pose_contact`: a
+base beside pick_up_cube's table put link 1 into a table leg, a replay failed at robot step
+0) and the pre-grasp, the grasp at the initial state and the grasp at the goal state are
+reachable by IK (the approach interpolated in between), checked lazily, one candidate at a
+time and cached per candidate.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import mujoco
 import numpy as np
 
 from ag2jax import tasks as tasks_lib
+from ag2jax.retarget.collide import pose_contact
 from ag2jax.retarget.hand import grasp_at
 from ag2jax.retarget.ik import FrankaIK, interp_poses, pose
 from ag2jax.scenes import panda as R
@@ -72,13 +75,16 @@ def _key_poses_reachable(
     task: TaskConfig, reach: float, drop: float, side: float, pregrasp: float, from_above: bool
 ) -> tuple[R.RobotPlacement | None, int | str]:
     """(the placement of candidate (reach, drop, side), or None, and why: the number of its
-    unreachable key poses, or why it has no base)."""
+    unreachable key poses, or why it has no base or is in the scene at the ready pose)."""
     try:
         pl = R.placement_for(task, reach=reach, drop=drop, side=side)
     except ValueError as e:  # the base would be below the floor
         return None, str(e)
     m = scene_model(task, pl)
     q0, T0 = ready_hand(m, task)
+    hit = pose_contact(m, q0)
+    if hit is not None:
+        return None, f"the arm touches the scene at the ready pose: {hit}"
     g0 = grasp_at(task, m, task.init, 0, T0[:3, :3], pregrasp, from_above)
     g1 = grasp_at(task, m, task.goal, 0, g0.rot, pregrasp, from_above)
     keys = interp_poses(T0, pose(g0.rot, g0.pregrasp_pos), 20) + [pose(g0.rot, g0.pos)]
