@@ -352,3 +352,23 @@ def test_jobs_in_order_never_overlap_and_their_error_surfaces_at_the_end():
     with pytest.raises(RuntimeError, match="c failed"):
         with in_order(job("c", fail=True)):
             pass
+
+
+def test_a_progress_line_says_where_the_span_went():
+    """Each progress line gives the span since the last one and the seconds of it the loop
+    waited for its next batch and spent handing checkpoints over (H200 cold starts showed
+    5-11 s stalls between rows, not yet attributed)."""
+    import time
+
+    import jax.numpy as jnp
+
+    from ag2jax.vision.pretrain_log import MetricsLog, Waits
+
+    lines: list[str] = []
+    log = MetricsLog(CFG, [], None, None, lines.append)
+    metrics = {"loss": jnp.float32(0.5), "l_reg": jnp.float32(0.0)}
+    now = time.perf_counter()
+    log.record(4, metrics, now - 2.0, 0, Waits(data=1.25, save=0.5, since=now - 3.0))
+    assert "data wait 1.2s, checkpoint 0.5s" in lines[-1] and "(last 3.0s" in lines[-1]
+    log.record(8, metrics, now - 2.0, 0)
+    assert "data wait" not in lines[-1] and log.rows[-1]["step"] == 8.0

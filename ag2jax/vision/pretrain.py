@@ -36,7 +36,7 @@ from ag2jax.io import read_float_csv, write_csv, write_json
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.pretrain_config import PretrainConfig, check_resumable
 from ag2jax.vision.pretrain_data import check_dataset, global_batch, make_batch, process_rows
-from ag2jax.vision.pretrain_log import CSV_FIELDS, Log, MetricsLog, make_logger
+from ag2jax.vision.pretrain_log import CSV_FIELDS, Log, MetricsLog, Waits, make_logger
 from ag2jax.vision.pretrain_step import (
     DATA_AXIS,
     PretrainState,
@@ -166,8 +166,11 @@ def _train(
         pending = prefetch(start)
         t_start = t_ref = time.perf_counter()
         ref_step = start
+        waits = Waits()
         for s in range(start, cfg.num_steps):
+            t_wait = time.perf_counter()
             frames = pending.result()
+            waits.data += time.perf_counter() - t_wait
             pending = prefetch(s + 1)
             batch = global_batch(frames, rows_here, cfg.batch_clips, sharding)
             state, metrics = train_step(state, {"frames": batch})
@@ -177,11 +180,15 @@ def _train(
                 took = time.perf_counter() - t_ref
                 log(f"[pretrain] first step (incl. compile) took {took:.1f}s")
                 t_ref, ref_step = time.perf_counter(), done
+                waits = Waits()
             budget_hit = _budget_spent(cfg, done, max_seconds, t_start)
             if done % cfg.log_every == 0 or done == cfg.num_steps or budget_hit:
-                metrics_log.record(done, metrics, t_ref, ref_step)
+                metrics_log.record(done, metrics, t_ref, ref_step, waits)
+                waits = Waits()
             if done % cfg.ckpt_every == 0 or done == cfg.num_steps or budget_hit:
+                t_save = time.perf_counter()
                 mngr.save(done, args=ocp.args.StandardSave(state))
+                waits.save += time.perf_counter() - t_save
             if budget_hit:
                 log(
                     f"[pretrain] time budget of {max_seconds:.0f}s spent: stopping at step "

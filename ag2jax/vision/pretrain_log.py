@@ -36,6 +36,18 @@ def make_logger(progress: bool) -> Log:
 
 
 @dataclasses.dataclass
+class Waits:
+    """Seconds the update loop spent since the last logged row waiting for its next batch
+    (``data``: the prefetch thread had not made it) and handing checkpoints to orbax
+    (``save``: the state's copy to the host; the write itself is asynchronous), and when
+    that span began: where an update's time goes besides the device."""
+
+    data: float = 0.0
+    save: float = 0.0
+    since: float = dataclasses.field(default_factory=time.perf_counter)
+
+
+@dataclasses.dataclass
 class MetricsLog:
     """The logged rows of a run, mirrored to ``metrics.csv`` (``csv_path``, process 0 only),
     tensorboard (``writer``, process 0 only) and progress lines."""
@@ -47,10 +59,17 @@ class MetricsLog:
     log: Log
 
     def record(
-        self, done: int, metrics: Mapping[str, jax.Array], t_ref: float, ref_step: int
+        self,
+        done: int,
+        metrics: Mapping[str, jax.Array],
+        t_ref: float,
+        ref_step: int,
+        waits: Waits | None = None,
     ) -> None:
         """Append the row of update ``done``; its throughput counts the updates after
-        ``ref_step`` (done at time ``t_ref``), once this one's metrics have arrived."""
+        ``ref_step`` (done at time ``t_ref``), once this one's metrics have arrived. The
+        progress line adds, with ``waits``, the seconds of the span since the last row and
+        those of it spent waiting for data and in checkpoint saves."""
         nan = float("nan")
         m = {k: float(v) for k, v in jax.device_get(metrics).items()}
         elapsed = time.perf_counter() - t_ref
@@ -73,7 +92,13 @@ class MetricsLog:
                 self.writer.add_scalar("pretrain/clips_per_s", rate, done)
         left = (self.cfg.num_steps - done) * self.cfg.batch_clips
         eta = left / rate if rate > 0 else nan
+        span = ""
+        if waits is not None:
+            span = (
+                f" (last {time.perf_counter() - waits.since:.1f}s: data wait "
+                f"{waits.data:.1f}s, checkpoint {waits.save:.1f}s)"
+            )
         self.log(
             f"[pretrain] step {done}/{self.cfg.num_steps} loss {m['loss']:.4f} "
-            f"{rate:.1f} clips/s ETA {format_duration(eta)}"
+            f"{rate:.1f} clips/s ETA {format_duration(eta)}{span}"
         )
