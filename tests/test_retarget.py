@@ -212,6 +212,33 @@ def test_ik_reaches_reachable_poses_and_reports_unreachable(drawer_model):
         solver.solve_trajectory(q0, np.zeros((2, 3, 3)))
 
 
+def test_ik_stops_once_an_out_of_reach_target_stalls(drawer_model):
+    """Targets following an object thrown out of reach (H200 Table I, pick_up_cube: 200 IK
+    iterations on each of 200+ such targets, 146 s of planning): each stops within
+    ``stall_iters`` of its last improvement, far below ``max_iters``, is still reported, and
+    ends as close as the full 200 iterations get it (within 1 mm)."""
+    t, m = drawer_model
+    ix = R.robot_index(m)
+    d = mujoco.MjData(m)
+    q0 = R.ready_qpos(m, t)
+    d.qpos[:] = q0
+    mujoco.mj_kinematics(m, d)
+    start = IK.pose(d.site_xmat[ix.grasp_site].reshape(3, 3), d.site_xpos[ix.grasp_site])
+    away = []
+    for k in range(10):
+        T = start.copy()
+        T[:3, 3] += [0.0, 0.1 * k, 1.0 + 0.2 * k]  # up and away, 1-2.8 m over the hand
+        away.append(T)
+    cfg = IK.IKConfig()
+    stalled = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, cfg).solve_trajectory(q0, np.stack(away))
+    full_cfg = dataclasses.replace(cfg, stall_iters=cfg.max_iters + 1)
+    full = IK.FrankaIK(m, R.GRASP_SITE, R.ARM_JOINTS, full_cfg).solve_trajectory(q0, np.stack(away))
+    assert [f.step for f in stalled.failures] == list(range(10))
+    assert full.iterations.min() == cfg.max_iters - 1  # the full descent never converges
+    assert stalled.iterations.max() < cfg.max_iters // 2, stalled.iterations
+    assert np.abs(stalled.pos_residual - full.pos_residual).max() < 1e-3
+
+
 def test_ik_posture_pull_does_not_make_a_reachable_target_unreachable(drawer_model):
     """The posture task (a pull towards the start configuration) can balance the frame task a
     few mm short of a target the arm reaches (here 5.7 mm at posture cost 0.1): such a near
@@ -295,6 +322,31 @@ def test_scripted_proxy_retargets_and_robot_succeeds(expert_trajs, retargeted, n
     # before the grasp closes the object has not moved: the robot, not the script, moved it
     assert abs(r.object_state[p.weld_step] - tasks.get(name).init[0]) < 0.02
     assert replay(p, grasp_mode="weld").success
+
+
+def test_a_plan_late_on_the_joint_speeds_gives_way_to_a_base_in_time():
+    """open_hinge_cabinet's expert: the first reachable base's IK path (clear of the scene, no
+    unreachable target since the near-miss re-solve) swings the wrist through 1.2-rad jumps,
+    and retimed to the joint speeds it reaches the proxy's success after the time limit (the
+    replay: band at 5.29 s of 5.00, a failure the 24-task table showed on 2026-12-24); the
+    planner takes the next base instead, which succeeds in time."""
+    from ag2jax.retarget.placement import reachable_placements
+    from ag2jax.retarget.retime import retimed_seconds
+
+    traj = cpu_trajectory(envs.make("open_hinge_cabinet"))
+    task, cfg = RT.as_task(traj.task), RT.RetargetConfig()
+    above = RT.from_above(task, cfg)
+    first = next(reachable_placements(task, pregrasp=cfg.pregrasp, from_above=above))
+    late = RT.solve(RT.plan(traj, cfg, first, task, above), cfg.ik)
+    assert late.ik.ok
+    assert retimed_seconds(late, RT._scored_steps(late, traj, cfg.time_scale)) > late.time_limit
+    p = RT.retarget(traj, cfg)
+    r = replay(p)
+    assert p.placement != first and r.success and r.band_time <= p.time_limit
+    assert (
+        abs(retimed_seconds(late, len(late.joints)) - len(RT.retime_plan(late).joints) * late.dt)
+        < 1e-9
+    )
 
 
 def test_a_button_is_pressed_with_the_closed_fingertips():

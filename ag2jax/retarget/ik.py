@@ -63,6 +63,10 @@ class IKConfig:
     max_joint_speed: float = 2.0  # rad/s (Panda: 2.175-2.61)
     solver: str = "daqp"
     converge_frac: float = 0.5  # iterate until residuals < converge_frac * tolerance
+    # ... or until the residual score has not improved by stall_frac for stall_iters steps:
+    # the arm is as close as it gets (a target out of reach, e.g. following a thrown object)
+    stall_iters: int = 25
+    stall_frac: float = 1e-3
 
 
 @dataclasses.dataclass
@@ -170,19 +174,23 @@ class FrankaIK:
     def _descend(self, T: np.ndarray, tasks: list) -> tuple[np.ndarray, float, float, int]:
         """Up to ``max_iters`` IK steps of ``tasks`` towards ``T`` from the current
         configuration (within the limits), until both residuals are under ``converge_frac``
-        of their tolerances: the best configuration seen (the start included), its position
-        and rotation residuals, and the last iteration's index."""
+        of their tolerances, or the score s = e_p / pos_tol + e_r / rot_tol has not fallen
+        below (1 - ``stall_frac``) of its best for ``stall_iters`` steps (stalled: out of
+        reach): the best configuration seen (the start included), its position and
+        rotation residuals, and the last iteration's index."""
         cfg = self.cfg
-        best = (np.inf, None, 0.0, 0.0)
+        best, improved = (np.inf, None, 0.0, 0.0), 0
         for it in range(cfg.max_iters + 1):
             ep, er = self.residual(T)
             score = ep / cfg.pos_tol + er / cfg.rot_tol
+            if score < best[0] * (1.0 - cfg.stall_frac):
+                improved = it
             if score < best[0]:
                 best = (score, self.conf.q.copy(), ep, er)
             converged = (
                 ep <= cfg.converge_frac * cfg.pos_tol and er <= cfg.converge_frac * cfg.rot_tol
             )
-            if converged or it == cfg.max_iters:
+            if converged or it == cfg.max_iters or it - improved >= cfg.stall_iters:
                 break
             v = mink.solve_ik(
                 self.conf, tasks, cfg.dt, cfg.solver, damping=cfg.damping, limits=self.limits

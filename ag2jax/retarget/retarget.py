@@ -32,11 +32,14 @@ the 1.5 m/s sphere. Segments, in order:
 Joint trajectory: `ag2jax.retarget.ik.FrankaIK` (mink, DAQP). The approach (from the front,
 or from above for a free body) and the base placement (`ag2jax.retarget.placement`: the
 candidates whose key poses are reachable) are searched in order: the first plan whose whole
-path is reachable and, posed kinematically, keeps the arm out of the static scene
-(`ag2jax.retarget.collide.path_contact`, up to the proxy's success); a front approach all of
-whose plans put the arm into the scene is tried again from above (``above_fallback``: a lever
-pointing at the robot over a spout, a lid's handle); else the plan with the fewest
-unreachable targets, one without a contact first among equals.
+path is reachable, posed kinematically keeps the arm out of the static scene
+(`ag2jax.retarget.collide.path_contact`, up to the proxy's success) and, retimed to the joint
+speeds, reaches the proxy's success within the time limit (`retime.retimed_seconds`: a base
+whose IK path swings the wrist through a 1.2-rad jump made open_hinge_cabinet's expert late);
+a front approach all of whose plans put the arm into the scene is tried again from above
+(``above_fallback``: a lever pointing at the robot over a spout, a lid's handle); else the
+plan with the fewest unreachable targets, one without a contact, then one in time, first
+among equals.
 """
 
 from __future__ import annotations
@@ -68,7 +71,7 @@ from ag2jax.retarget.placement import (
     ready_hand,
     scene_model,
 )
-from ag2jax.retarget.retime import retime_plan
+from ag2jax.retarget.retime import retime_plan, retimed_seconds
 from ag2jax.retarget.trajectory import ProxyTrajectory
 from ag2jax.scenes import panda as R
 from ag2jax.tasks.config import TaskConfig
@@ -283,9 +286,10 @@ def retarget(
     """``plan`` + ``solve`` (+ ``retime_plan`` unless ``cfg.retime`` is False): the robot plan
     with its joint trajectory. Approaches (`from_above`, then from above if
     ``cfg.above_fallback``) and their `reachable_placements` are tried in order until the
-    whole path is reachable and, posed kinematically (`collide.path_contact`) up to the
-    proxy's success (`_scored_steps`), touches no static scene; otherwise the plan with the
-    fewest unreachable targets, one without a contact first among equals, is kept. The next
+    whole path is reachable, posed kinematically (`collide.path_contact`) up to the proxy's
+    success (`_scored_steps`) touches no static scene and, with ``cfg.retime``, reaches that
+    success within the time limit (`retimed_seconds`); otherwise the plan with the fewest
+    unreachable targets, then one without a contact, then one in time, is kept. The next
     approach is tried only when every plan of this one puts the arm into the scene
     (``strict``: IKError if the kept plan has unreachable targets)."""
     task = task or as_task(traj.task)
@@ -299,10 +303,11 @@ def retarget(
                 obj = _object_path(p, traj, cfg.time_scale)[:n]
                 m = scene_model(task, pl)
                 hit = path_contact(m, p.ik.q[:n], p.gripper[:n], obj, task.object_joint)
-                k = (len(p.ik.failures), hit is not None)
+                late = cfg.retime and retimed_seconds(p, n) > p.time_limit
+                k = (len(p.ik.failures), hit is not None, late)
                 if best is None or k < key:
                     best, key = p, k
-                if k == (0, False):
+                if k == (0, False, False):
                     break
         except ValueError as e:  # no reachable placement for this approach
             errors.append(e)

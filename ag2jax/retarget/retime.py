@@ -86,3 +86,13 @@ def retime_plan(p: RobotPlan) -> RobotPlan:
         weld_step=int(r.index[p.weld_step]),
         ik=ik,
     )
+
+
+def retimed_seconds(p: RobotPlan, n: int) -> float:
+    """Seconds the solved plan, retimed as :func:`retime_plan` retimes it, takes to end its
+    first ``n`` steps ((index[n - 1] + 1) dt): whether the proxy's success comes within the
+    time limit on the Panda's joint speeds."""
+    if p.ik is None or not 1 <= n <= len(p.joints):
+        raise ValueError(f"retimed_seconds needs a solved plan and 1 <= n <= {len(p.joints)}")
+    r = retiming(p.joints[:n, :7], R.JOINT_SPEED * p.dt)
+    return float(r.index[-1] + 1) * p.dt
