@@ -9,7 +9,8 @@ task's compile ahead took 160-187 s instead of 59-85 s while two 124-167 s retar
 
     python -m ag2jax.retarget.apart RUN_DIR RESULT_JSON [--no-video]
 
-The child sees only the CPU (``JAX_PLATFORMS=cpu``: it never claims the accelerator), its
+The child sees only the CPU (``JAX_PLATFORMS=cpu``: it never claims the accelerator, so the
+robot video is ray-cast on the CPU: 19 s more for the tests' pull_drawer run on 2 cores), its
 output lines are handed to ``log`` as they come, and its result dict is read back from
 ``RESULT_JSON``; a child that fails raises RuntimeError naming the run directory and the
 child's last line, and a child still running when the parent stops is killed.
