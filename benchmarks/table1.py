@@ -28,7 +28,8 @@ directories (checkpoints, videos) go to --runs, outside the store. After its run
 their seconds and compiles, and the visual runs' minutes beside their encoder-bound limit
 (env steps / the reward encoder's img/s measured then: `ag2jax.eval.encoder_bound`; not
 with --quick or --no-encoder-bound). While a run trains, the next task's run compiles on a
-thread (``--no-compile-ahead``: not), and each run's retargeting runs on another.
+thread (``--no-compile-ahead``: not), and each run's retargeting runs in a child process
+(`ag2jax.retarget.apart`).
 """
 
 from __future__ import annotations

@@ -4,8 +4,8 @@ the same run share it).
 
 :func:`plan` splits the requested cells into stored ones (each checked to have measured the
 requested config) and runs to make; :func:`run_table` makes them in order within a time
-budget, storing each run's cells as it finishes (its retargeting to the Panda made on a
-thread while the next run trains); :func:`train_run` is the one call of ``ag2jax.train``.
+budget, storing each run's cells as it finishes (its retargeting to the Panda made by a
+child process while the next run trains); :func:`train_run` is the one call of ``ag2jax.train``.
 With ``batch > 1``, new runs that differ only in seed and camera
 (``ag2jax.api_runs.PER_RUN_FIELDS``) are made up to ``batch`` at a time in one vmapped
 program (:func:`train_group`, the one call of ``ag2jax.train_runs``); a killed or finished
@@ -200,7 +200,7 @@ def run_table(
 ) -> list[dict[str, Any]]:
     """Makes the runs ``todo`` in order (``batch`` > 1: in the :func:`units` of up to that many
     runs per vmapped program), storing each unit's cells as it finishes: the runs' retargeting
-    (`ag2jax.run_end.retarget_later`, CPU) on a thread while the next unit trains. With
+    (`ag2jax.run_end.retarget_later`: a child process) while the next unit trains. With
     ``budget_s``, a unit starts only if the time used since ``started`` (``time.monotonic()``,
     default now) plus the longest training and the longest retargeting so far fits in it (a
     clean stop between cells; ``--resume`` continues). ``trainer`` / ``group_trainer``:
