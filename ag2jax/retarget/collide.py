@@ -41,15 +41,21 @@ def first_contact(
     return f"{name(a)} ~ {name(b)} @ robot step {step}"
 
 
+def _posed_contact(
+    m: mujoco.MjModel, d: mujoco.MjData, robot: np.ndarray, static: np.ndarray, step: int
+) -> str | None:
+    """`first_contact` of the scene posed kinematically at ``d.qpos`` (positions only)."""
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    return first_contact(m, d, robot, static, step)
+
+
 def pose_contact(m: mujoco.MjModel, q: np.ndarray) -> str | None:
     """The first robot-static contact with the scene posed kinematically at qpos ``q`` (a base
     placement's ready pose), as "robot geom ~ scene geom @ robot step 0", else None."""
-    robot, static = geom_roles(m)
     d = mujoco.MjData(m)
     d.qpos[:] = q
-    mujoco.mj_kinematics(m, d)
-    mujoco.mj_collision(m, d)
-    return first_contact(m, d, robot, static, 0)
+    return _posed_contact(m, d, *geom_roles(m), 0)
 
 
 def path_contact(
@@ -67,9 +73,7 @@ def path_contact(
         d.qpos[:] = q[i]
         d.qpos[ix.finger_qadr] = width[i] / 2
         d.qpos[a : a + object_qpos.shape[1]] = object_qpos[i]
-        mujoco.mj_kinematics(m, d)
-        mujoco.mj_collision(m, d)
-        hit = first_contact(m, d, robot, static, i)
+        hit = _posed_contact(m, d, robot, static, i)
         if hit is not None:
             return hit
     return None
