@@ -46,7 +46,7 @@ def test_pipeline_on_one_task(tmp_path):
         assert r["rho"] > 0.5
         assert r["expert_progress"] > 0.5, "the scripted expert should move the drawer"
     table = pc.markdown(rows, ["partmanip"])
-    assert "pixels (ours)" in table and "0.740" in table
+    assert "pixels (measured here)" in table and "0.740" in table
 
 
 def test_random_encoder_embeds():

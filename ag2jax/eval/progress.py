@@ -214,7 +214,7 @@ def markdown(rows: list[dict], suites: list[str]) -> str:
             _fmt([r["rho"] for r in rows if r["encoder"] == n and r["suite"] == s]) for s in suites
         ]
         lines.append(
-            f"| {n} (ours) | "
+            f"| {n} (measured here) | "
             + " | ".join(cells)
             + f" | {_fmt([r['rho'] for r in rows if r['encoder'] == n])} |"
         )
