@@ -18,11 +18,13 @@ from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_
 from ag2jax.vision.encoder_artifact import load_encoder
 from ag2jax.vision.pretrain import pretrain
 from ag2jax.vision.pretrain_config import PretrainConfig
-from ag2jax.vision.pretrain_data import global_batch, make_batch, sample_batch_indices
+from ag2jax.vision.pretrain_data import make_batch, sample_batch_indices
 from ag2jax.vision.pretrain_step import (
     DATA_AXIS,
+    chunk_frames_spec,
     init_state,
     make_mesh,
+    make_train_chunk,
     make_train_step,
     precompile_train_step,
 )
@@ -201,26 +203,42 @@ def test_vip_objective_step(dataset):
 
 
 def test_precompiled_update_is_not_compiled_again(dataset):
-    """``precompile_train_step`` (run by the chain while the demos render) compiles the update
-    without data: the first real update then hands no program to XLA (a step of a config
-    never compiled here hands at least one)."""
+    """``precompile_train_step`` (run by the chain while the demos render) compiles the chunk
+    of updates `pretrain` calls, without data: the first real call then hands no program to
+    XLA (a call of a config never compiled here hands at least one)."""
     from ag2jax.eval import compiles
 
     cfg = dataclasses.replace(CFG, lr=2e-4, seed=7)  # programs of its own (init and update)
     mesh = make_mesh()
-    sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))  # as `pretrain` feeds it
-    rows = (0, cfg.batch_clips)
-    frames = global_batch(make_batch(cfg, dataset, 0), rows, cfg.batch_clips, sharding)
-    batch = {"frames": frames}
+    spec = chunk_frames_spec(cfg, mesh)
+    frames = jax.device_put(np.zeros(spec.shape, np.uint8), spec.sharding)
+    n = jax.device_put(np.int32(3), NamedSharding(mesh, PartitionSpec()))
     c0 = compiles.counts()
     precompile_train_step(cfg)
     c1 = compiles.counts()
-    make_train_step(cfg)(init_state(cfg), batch)
+    state = make_train_chunk(cfg)(init_state(cfg), frames, n)[0]
     assert (c1 - c0).programs >= 2 and (compiles.counts() - c1).programs == 0
+    assert int(state.step) == 3  # the padding batches 3..K-1 were skipped
     other = dataclasses.replace(CFG, lr=5e-4)
     c2 = compiles.counts()
-    make_train_step(other)(init_state(other), batch)
+    make_train_chunk(other)(init_state(other), frames, n)
     assert (compiles.counts() - c2).programs >= 1
+
+
+def test_updates_per_call_groups_the_same_updates(dataset, tmp_path):
+    """13 updates as one call of 10 and a padded call of 3 (the default ``updates_per_call``)
+    end bit for bit where 13 calls of one update end, with the same logged losses."""
+    cfg = dataclasses.replace(CFG, num_steps=13, log_every=13, ckpt_every=13)
+    assert cfg.updates_per_call == 10
+    grouped = pretrain(cfg, dataset, tmp_path / "k10", progress=False)
+    single_cfg = dataclasses.replace(cfg, updates_per_call=1)
+    single = pretrain(single_cfg, dataset, tmp_path / "k1", progress=False)
+    assert grouped.final_step == single.final_step == 13
+    assert [m["loss"] for m in grouped.metrics] == [m["loss"] for m in single.metrics]
+    for a, b in zip(jax.tree.leaves(grouped.variables), jax.tree.leaves(single.variables)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    with pytest.raises(ValueError, match="updates_per_call"):
+        dataclasses.replace(cfg, updates_per_call=0)
 
 
 def test_time_budget_stops_checkpointed_and_resumes_exactly(full_run, dataset, tmp_path):

@@ -1,9 +1,11 @@
 """Functional, data-parallel encoder pretraining (time-contrastive or VIP) with exact resume.
 
-An update is :func:`ag2jax.vision.pretrain_step.make_train_step` (Adam on the TCN/VIP loss,
+An update is :func:`ag2jax.vision.pretrain_step.make_train_step`'s (Adam on the TCN/VIP loss,
 batch sharded over all devices of the job, state replicated) applied to the batch of
-:func:`ag2jax.vision.pretrain_data.make_batch`, a pure function of ``(seed, step)``; the next
-batch is read on a host thread while the current update runs.
+:func:`ag2jax.vision.pretrain_data.make_batch`, a pure function of ``(seed, step)``; the
+updates run ``cfg.updates_per_call`` at a time in one device call
+(:func:`ag2jax.vision.pretrain_step.make_train_chunk`), and the next call's batches are read
+on a host thread while the current call runs.
 
 ``pretrain`` writes under ``out_dir``: ``pretrain_config.json``, ``checkpoints/`` (orbax),
 ``metrics.csv`` (step, loss, l_tcn, l_vip, l_reg, clips_per_s), ``tb/`` (tensorboard events) and
@@ -35,16 +37,16 @@ from ag2jax.distributed import barrier
 from ag2jax.io import read_float_csv, write_csv, write_json
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.pretrain_config import PretrainConfig, check_resumable
-from ag2jax.vision.pretrain_data import check_dataset, global_batch, make_batch, process_rows
+from ag2jax.vision.pretrain_data import check_dataset, global_batch, make_chunk, process_rows
 from ag2jax.vision.pretrain_log import CSV_FIELDS, Log, MetricsLog, Waits, make_logger
 from ag2jax.vision.pretrain_step import (
     DATA_AXIS,
     PretrainState,
-    TrainStep,
+    TrainChunk,
     abstract_state,
     init_state,
     make_mesh,
-    make_train_step,
+    make_train_chunk,
 )
 
 
@@ -152,35 +154,44 @@ def _train(
     """Updates ``start .. cfg.num_steps`` (or until the time budget is spent), logging every
     ``log_every`` and checkpointing every ``ckpt_every`` updates and at the stop."""
     log = metrics_log.log
-    train_step: TrainStep = make_train_step(cfg, mesh)
-    sharding = NamedSharding(mesh, PartitionSpec(DATA_AXIS))
-    rows_here = process_rows(sharding, cfg.batch_clips)
+    train_chunk: TrainChunk = make_train_chunk(cfg, mesh)
+    sharding = NamedSharding(mesh, PartitionSpec(None, DATA_AXIS))
+    repl = NamedSharding(mesh, PartitionSpec())
+    rows_here = process_rows(NamedSharding(mesh, PartitionSpec(DATA_AXIS)), cfg.batch_clips)
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+
+    def chunk_end(step: int) -> int:
+        """End of the call that starts at update ``step``: K updates on, but never past a
+        log or checkpoint step or the end (those steps stay what they were per update)."""
+        ends = (step + cfg.updates_per_call, cfg.num_steps)
+        return min(*ends, *(step - step % k + k for k in (cfg.log_every, cfg.ckpt_every)))
 
     def prefetch(step: int) -> concurrent.futures.Future | None:
         if step >= cfg.num_steps:
             return None
-        return pool.submit(make_batch, cfg, dataset, step, rows_here)
+        return pool.submit(make_chunk, cfg, dataset, step, chunk_end(step) - step, rows_here)
 
     try:
         pending = prefetch(start)
         t_start = t_ref = time.perf_counter()
-        ref_step = start
+        ref_step, s = start, start
         waits = Waits()
-        for s in range(start, cfg.num_steps):
+        while s < cfg.num_steps:
+            done = chunk_end(s)
             t_wait = time.perf_counter()
             frames = pending.result()
             waits.data += time.perf_counter() - t_wait
-            pending = prefetch(s + 1)
-            batch = global_batch(frames, rows_here, cfg.batch_clips, sharding)
-            state, metrics = train_step(state, {"frames": batch})
-            done = s + 1
+            pending = prefetch(done)
+            batch = global_batch(frames, rows_here, cfg.batch_clips, sharding, axis=1)
+            n = jax.device_put(np.int32(done - s), repl)
+            state, metrics = train_chunk(state, batch, n)
             if s == start:  # exclude compilation from the throughput
                 jax.block_until_ready(metrics)
                 took = time.perf_counter() - t_ref
-                log(f"[pretrain] first step (incl. compile) took {took:.1f}s")
+                log(f"[pretrain] first call ({done - s} updates, incl. compile) took {took:.1f}s")
                 t_ref, ref_step = time.perf_counter(), done
                 waits = Waits()
+            s = done
             budget_hit = _budget_spent(cfg, done, max_seconds, t_start)
             if done % cfg.log_every == 0 or done == cfg.num_steps or budget_hit:
                 metrics_log.record(done, metrics, t_ref, ref_step, waits)

@@ -20,8 +20,9 @@ from ag2jax.checks import is_positive_int
 from ag2jax.vision.resnet import EncoderConfig
 
 VALID_LOSSES = ("tcn", "vip")
-# Fields that may change between a run and its resumption (they do not alter the trajectory).
-RESUMABLE_FIELDS = ("num_steps", "log_every", "ckpt_every")
+# Fields that may change between a run and its resumption (they do not alter the trajectory;
+# ``updates_per_call`` only groups the same updates into device calls).
+RESUMABLE_FIELDS = ("num_steps", "log_every", "ckpt_every", "updates_per_call")
 INIT_STREAM, DATA_STREAM, NEGATIVE_STREAM = 0, 1, 2
 
 
@@ -37,6 +38,7 @@ class PretrainConfig:
     num_steps: int = 20_000
     log_every: int = 100
     ckpt_every: int = 1_000
+    updates_per_call: int = 10  # updates per device call (`pretrain_step.make_train_chunk`)
     loss: str = "tcn"
     lambda_tcn: float = 1.0
     lambda_vip: float = 1.0
@@ -59,6 +61,7 @@ class PretrainConfig:
             "num_steps",
             "log_every",
             "ckpt_every",
+            "updates_per_call",
             "num_negatives",
         ):
             v = getattr(self, name)

@@ -94,16 +94,44 @@ def process_rows(sharding: NamedSharding, batch_size: int) -> tuple[int, int]:
 
 
 def global_batch(
-    local: np.ndarray, rows: tuple[int, int], batch_size: int, sharding: NamedSharding
+    local: np.ndarray,
+    rows: tuple[int, int],
+    batch_size: int,
+    sharding: NamedSharding,
+    axis: int = 0,
 ) -> jax.Array:
-    """The global ``jax.Array`` [batch_size, ...] from this process's rows ``rows`` (``local``)."""
+    """The global ``jax.Array`` from this process's rows ``rows`` (``local``) of a
+    ``batch_size`` batch whose clip axis is ``axis`` ([batch_size, ...] for ``axis=0``;
+    [K, batch_size, ...] for a chunk of K batches, ``axis=1``)."""
     lo = rows[0]
+    shape = (*local.shape[:axis], batch_size, *local.shape[axis + 1 :])
 
     def shard(idx: tuple[slice, ...]) -> np.ndarray:
-        start, stop = idx[0].indices(batch_size)[:2] if idx else (0, batch_size)
-        return local[start - lo : stop - lo]
+        start, stop = idx[axis].indices(batch_size)[:2] if idx else (0, batch_size)
+        return local[(slice(None),) * axis + (slice(start - lo, stop - lo),)]
 
-    return jax.make_array_from_callback((batch_size, *local.shape[1:]), sharding, shard)
+    return jax.make_array_from_callback(shape, sharding, shard)
+
+
+def make_chunk(
+    cfg: PretrainConfig, dataset: ClipDataset, first: int, n: int, rows: tuple[int, int]
+) -> np.ndarray:
+    """Host batches of updates ``first .. first+n-1`` (``rows`` of each), stacked and padded
+    with zeros to ``cfg.updates_per_call``: uint8 [K, hi-lo, F, R, R, 3]."""
+    out = np.zeros(
+        (
+            cfg.updates_per_call,
+            rows[1] - rows[0],
+            cfg.frames_per_clip,
+            cfg.resolution,
+            cfg.resolution,
+            3,
+        ),
+        np.uint8,
+    )
+    for i in range(n):
+        out[i] = make_batch(cfg, dataset, first + i, rows)
+    return out
 
 
 def check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:

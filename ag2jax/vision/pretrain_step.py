@@ -54,6 +54,9 @@ class PretrainState:
 TrainStep = Callable[
     [PretrainState, Mapping[str, jax.Array]], tuple[PretrainState, dict[str, jax.Array]]
 ]
+TrainChunk = Callable[
+    [PretrainState, jax.Array, jax.Array], tuple[PretrainState, dict[str, jax.Array]]
+]
 
 
 def make_mesh(devices: list[jax.Device] | None = None) -> Mesh:
@@ -134,6 +137,31 @@ def abstract_state(cfg: PretrainConfig, mesh: Mesh) -> PretrainState:
     return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=repl), shapes)
 
 
+def _update(
+    cfg: PretrainConfig, tx: optax.GradientTransformation, state: PretrainState, frames: jax.Array
+) -> tuple[PretrainState, dict[str, jax.Array]]:
+    """One update of ``state`` on the batch ``frames`` (the module docstring's four lines)."""
+    rng, k_neg = jax.random.split(state.rng)
+    neg_idx = sample_negative_indices(k_neg, frames.shape[0], cfg.num_negatives)
+
+    def loss_fn(params):
+        return batch_loss(
+            {"params": params, "batch_stats": state.batch_stats}, frames, neg_idx, cfg
+        )
+
+    (loss, (metrics, new_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    updates, opt_state = tx.update(grads, state.opt_state, state.params)
+    new_state = PretrainState(
+        params=optax.apply_updates(state.params, updates),
+        batch_stats=new_stats,
+        opt_state=opt_state,
+        step=state.step + 1,
+        rng=rng,
+    )
+    grad_norm = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree.leaves(grads)))
+    return new_state, {"loss": loss, "grad_norm": grad_norm, **metrics}
+
+
 @functools.lru_cache(maxsize=8)
 def _train_step_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]) -> TrainStep:
     mesh = make_mesh(list(devices))
@@ -144,30 +172,35 @@ def _train_step_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]) -> Trai
     def step(
         state: PretrainState, batch: Mapping[str, jax.Array]
     ) -> tuple[PretrainState, dict[str, jax.Array]]:
-        frames = batch["frames"]
-        rng, k_neg = jax.random.split(state.rng)
-        neg_idx = sample_negative_indices(k_neg, frames.shape[0], cfg.num_negatives)
-
-        def loss_fn(params):
-            return batch_loss(
-                {"params": params, "batch_stats": state.batch_stats}, frames, neg_idx, cfg
-            )
-
-        (loss, (metrics, new_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(
-            state.params
-        )
-        updates, opt_state = tx.update(grads, state.opt_state, state.params)
-        new_state = PretrainState(
-            params=optax.apply_updates(state.params, updates),
-            batch_stats=new_stats,
-            opt_state=opt_state,
-            step=state.step + 1,
-            rng=rng,
-        )
-        grad_norm = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree.leaves(grads)))
-        return new_state, {"loss": loss, "grad_norm": grad_norm, **metrics}
+        return _update(cfg, tx, state, batch["frames"])
 
     return jax.jit(step, in_shardings=(repl, data), out_shardings=(repl, repl), donate_argnums=(0,))
+
+
+@functools.lru_cache(maxsize=8)
+def _train_chunk_fn(cfg: PretrainConfig, devices: tuple[jax.Device, ...]) -> TrainChunk:
+    mesh = make_mesh(list(devices))
+    repl = NamedSharding(mesh, PartitionSpec())
+    data = NamedSharding(mesh, PartitionSpec(None, DATA_AXIS))
+    tx = make_optimizer(cfg)
+
+    def chunk(
+        state: PretrainState, frames: jax.Array, n: jax.Array
+    ) -> tuple[PretrainState, dict[str, jax.Array]]:
+        shapes = jax.eval_shape(lambda: _update(cfg, tx, state, frames[0])[1])
+        zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+        def body(carry, x):
+            i, f = x
+            carry = jax.lax.cond(i < n, lambda c: _update(cfg, tx, c[0], f), lambda c: c, carry)
+            return carry, None
+
+        steps = jnp.arange(frames.shape[0])
+        return jax.lax.scan(body, (state, zeros), (steps, frames))[0]
+
+    return jax.jit(
+        chunk, in_shardings=(repl, data, repl), out_shardings=(repl, repl), donate_argnums=(0,)
+    )
 
 
 def make_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> TrainStep:
@@ -182,21 +215,43 @@ def make_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> TrainStep:
     return _train_step_fn(_compile_key(cfg, seed=0), tuple(mesh.devices.flat))  # seed: in state
 
 
+def make_train_chunk(cfg: PretrainConfig, mesh: Mesh | None = None) -> TrainChunk:
+    """Jitted ``train_chunk(state, frames, n) -> (state, metrics)``: the first ``n`` of the
+    ``K = cfg.updates_per_call`` updates on ``frames`` uint8 [K, B, F, R, R, 3] (a
+    ``lax.scan`` over ``make_train_step``'s update; batches ``n..K-1`` are padding, their
+    updates skipped), returning the metrics of update ``n``.
+
+    One device call per K updates: the host's work per update (and its exposure to other
+    Python threads holding the interpreter lock, e.g. a compile beside the pretraining)
+    shrinks K-fold; the updates are the same functions of the same batches. Sharding,
+    donation and caching as ``make_train_step``.
+    """
+    mesh = mesh or make_mesh()
+    return _train_chunk_fn(_compile_key(cfg, seed=0), tuple(mesh.devices.flat))
+
+
+def chunk_frames_spec(cfg: PretrainConfig, mesh: Mesh) -> jax.ShapeDtypeStruct:
+    """Shape, dtype and sharding of ``make_train_chunk``'s ``frames``."""
+    shape = (cfg.updates_per_call, cfg.batch_clips, cfg.frames_per_clip)
+    return jax.ShapeDtypeStruct(
+        (*shape, cfg.resolution, cfg.resolution, 3),
+        jnp.uint8,
+        sharding=NamedSharding(mesh, PartitionSpec(None, DATA_AXIS)),
+    )
+
+
 def precompile_train_step(cfg: PretrainConfig, mesh: Mesh | None = None) -> None:
-    """Compiles ``make_train_step(cfg, mesh)`` for ``cfg``'s batch
-    (uint8 [batch_clips, frames_per_clip, R, R, 3], sharded on the clip axis) and the state's
-    abstract shapes, without data or a state: the executable lands in JAX's caches (and the
-    persistent one), so the run's first update only loads it. The default-encoder chain calls
-    it on a thread while the demos render and the agent is removed. The state's initialisation
-    (`init_state`, a program of its own) is compiled first, the same way."""
+    """Compiles ``make_train_chunk(cfg, mesh)`` (what `ag2jax.vision.pretrain` runs) for
+    ``cfg``'s chunk of batches (`chunk_frames_spec`) and the state's abstract shapes, without
+    data or a state: the executable lands in JAX's caches (and the persistent one), so the
+    run's first call only loads it. The default-encoder chain calls it on a thread while the
+    demos render and the agent is removed. The state's initialisation (`init_state`, a program
+    of its own) is compiled first, the same way."""
     mesh = mesh or make_mesh()
     _init_fn(_compile_key(cfg), tuple(mesh.devices.flat)).lower().compile()
-    frames = jax.ShapeDtypeStruct(
-        (cfg.batch_clips, cfg.frames_per_clip, cfg.resolution, cfg.resolution, 3),
-        jnp.uint8,
-        sharding=NamedSharding(mesh, PartitionSpec(DATA_AXIS)),
-    )
-    make_train_step(cfg, mesh).lower(abstract_state(cfg, mesh), {"frames": frames}).compile()
+    n = jax.ShapeDtypeStruct((), jnp.int32, sharding=NamedSharding(mesh, PartitionSpec()))
+    chunk = make_train_chunk(cfg, mesh)
+    chunk.lower(abstract_state(cfg, mesh), chunk_frames_spec(cfg, mesh), n).compile()
 
 
 def precompiling(cfg: PretrainConfig, enabled: bool = True) -> AbstractContextManager[None]:
