@@ -23,7 +23,9 @@
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
 #               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
-# Everything lands in $OUT/w and is packed to $OUT/results.tgz every 20 s; LIMIT (s) bounds it.
+# Everything lands in $OUT/w and is packed to $OUT/results.tgz every 20 s; LIMIT (s) bounds it
+# (a unit that started can outlast --budget-minutes: the table and tables23 phases are killed
+# at LIMIT, and a killed Table I run resumes from its checkpoint on the next call).
 set -u
 if [ "${1:-}" = prepare ]; then
   rm -rf .cache/gpu/before && mkdir -p .cache/gpu/before
@@ -87,12 +89,12 @@ for phase in "$@"; do
   table1)
     if [ ! -d $ENC ] || [ $(left) -lt 120 ]; then echo "table1 skipped" | tee -a $W/phases.txt; continue; fi
     B=$(python3 -c "print(max(0.5, ($(left) - 15) / 60))")
-    python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks ${TASKS:-$NEW} --cameras front --seeds 0 \
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks ${TASKS:-$NEW} --cameras front --seeds 0 \
       --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t1 --resume \
       --budget-minutes $B 2>&1 | tee -a $W/t1.log ;;
   faithful10)
     if [ ! -d $ENC ] || [ $(left) -lt 150 ]; then echo "faithful10 skipped" | tee -a $W/phases.txt; continue; fi
-    python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks $TEN --cameras front --seeds 0,1,2 \
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/table1.py --rows ours,ours_proxy --tasks $TEN --cameras front --seeds 0,1,2 \
       --steps 1966080 --store .cache/t1/store --runs .cache/t1/runs --out $W/t10 --resume \
       --budget-minutes $(python3 -c "print(max(0.5, ($(left) - 15) / 60))") 2>&1 | tee -a $W/t10.log ;;
   batchab)
@@ -104,7 +106,7 @@ for phase in "$@"; do
     done ;;
   tables23)
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
-    python3 -u benchmarks/run_all.py --out $W/ra23 \
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py --out $W/ra23 \
       --stages data,pretrain_agent_aware,pretrain_vip,progress_consistency,table3 \
       --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra23.log ;;
   esac
