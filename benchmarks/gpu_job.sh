@@ -18,7 +18,7 @@
 #               time (a task's seeds share its executable), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
-#   tables23    on coldtrain's demos: the agent-aware and VIP encoders, then Table II (all
+#   tables23    on coldtrain's demos: the agent-aware, VIP and in-domain encoders, then Table II (all
 #               tasks) and Table III, through benchmarks/run_all.py (needs coldtrain's encoder)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -107,7 +107,7 @@ for phase in "$@"; do
   tables23)
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py --out $W/ra23 \
-      --stages data,pretrain_agent_aware,pretrain_vip,progress_consistency,table3 \
+      --stages data,pretrain_agent_aware,pretrain_vip,pretrain_in_domain,progress_consistency,table3 \
       --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra23.log ;;
   esac
 done

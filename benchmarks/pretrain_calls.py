@@ -21,7 +21,6 @@ import pathlib
 import statistics
 import tempfile
 import threading
-import time
 
 from ag2jax.eval import bench
 from ag2jax.io import markdown_table

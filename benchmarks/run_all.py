@@ -12,7 +12,10 @@ Stages, in the order they run (``--stages`` picks some, kept in this order):
     step_breakdown        physics / render / encoder ms per control step (step_breakdown.py)
     data                  demos + agent removal (``python -m ag2jax pretrain --data-only``)
     pretrain, pretrain_agent_aware, pretrain_vip     the three Table II encoders
-    progress_consistency  Table II over the encoders that exist (progress_consistency.py)
+    pretrain_in_domain    the ablation encoder on the in-domain demo set (its own demos and
+                          agent removal: Table II before the out-of-domain demos)
+    progress_consistency  Table II over the encoders that exist (progress_consistency.py;
+                          the in-domain one labelled 'in-domain demos')
     success_table         Table I runs, --table-tasks x seeds x cameras (success_table.py)
     table1                the Ours / Ours (Proxy) cells of those runs into a cell store (table1.py)
     table3                few-shot imitation by AWR weighted by each encoder (table3.py)
@@ -59,6 +62,7 @@ ESTIMATES = {
     "pretrain": (270, 300),
     "pretrain_agent_aware": (270, 300),
     "pretrain_vip": (270, 300),
+    "pretrain_in_domain": (330, 420),
     "progress_consistency": (150, 300),
     "success_table": (180, 300),
     "table1": (180, 300),
@@ -72,9 +76,12 @@ def script(name: str, *args: object) -> list[str]:
     return [PY, "-u", str(HERE / f"{name}.py"), *map(str, args)]
 
 
-def encoder_path(profile: str, variant: str = "ours") -> pathlib.Path:
-    """Where ``python -m ag2jax pretrain`` leaves the ``variant`` encoder (under $AG2JAX_HOME)."""
-    return default_paths(profile, variant)["encoder"]
+def encoder_path(
+    profile: str, variant: str = "ours", demo_set: str = "out_of_domain"
+) -> pathlib.Path:
+    """Where ``python -m ag2jax pretrain`` leaves the ``variant`` encoder of ``demo_set``
+    (under $AG2JAX_HOME)."""
+    return default_paths(profile, variant, demo_set=demo_set)["encoder"]
 
 
 def build_stages(a: argparse.Namespace) -> list[Stage]:
@@ -94,9 +101,12 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
     def bench_stage(name: str, file: str, *full: object, stage_env: dict[str, str] = env):
         return stage(name, lambda d: [script(file, *sized(*full), "--out", d)], stage_env)
 
-    def pretrain(variant: str) -> Stage:
+    def pretrain(variant: str, demo_set: str = "out_of_domain") -> Stage:
         name = "pretrain" if variant == "ours" else f"pretrain_{variant}"
         cmd = ["-m", "ag2jax", "pretrain", "--profile", prof, "--variant", variant]
+        if demo_set != "out_of_domain":  # demos, agent removal and pretraining of that set
+            name = "pretrain_in_domain"
+            cmd += ["--demo-set", demo_set, "--workers", 2 if q else 6]
         cmd += ["--steps", 20, "--max-minutes", 0.5] if q else ["--steps", 6000, "--max-minutes", 3]
         return stage(name, lambda d: [[PY, "-u", *map(str, cmd)]])
 
@@ -108,6 +118,9 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
     def progress(d: pathlib.Path) -> list[list[str]]:
         have = [f"{v}={encoder_path(prof, v)}" for v in VARIANTS if encoder_path(prof, v).is_dir()]
         enc = ["--encoders", ",".join(have)] if have else []
+        if (in_domain := encoder_path(prof, demo_set="in_domain")).is_dir():
+            enc = ["--encoders", ",".join([*have, f"in_domain={in_domain}"])]
+            enc.append("--allow-seen-families")  # its rows say 'in-domain' (the ablation)
         cache = a.out / "frames_cache"  # outside the stage folder: rendered once per machine
         size = sized("--resolution", 128, "--stride", 2)
         return [script("progress_consistency", *size, *enc, "--frames-cache", cache, "--out", d)]
@@ -158,6 +171,7 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         # demos are rendered on the CPU backend by worker processes: no GPU memory per worker
         stage("data", data, cpu),
         *(pretrain(v) for v in VARIANTS),
+        pretrain("ours", "in_domain"),
         stage("progress_consistency", progress),
         stage("success_table", success),
         stage("table1", table1),

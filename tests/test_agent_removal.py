@@ -23,7 +23,7 @@ from ag2jax.data.clips import ClipDataset
 from ag2jax.data.dataset import load_clip_dataset
 from ag2jax.data.dataset_writer import write_dataset
 from ag2jax.data.human_masks import HumanMaskSource, MissingExtraError, hand_mask
-from ag2jax.data.mask_sources import FolderMaskSource
+from ag2jax.data.mask_sources import ArrayMaskSource, FolderMaskSource
 from ag2jax.data.preprocess import preprocess
 from ag2jax.data.video_io import Clip, FrameFolderReader, VideoFolderReader
 
@@ -242,6 +242,38 @@ def test_threaded_writer_writes_the_same_dataset_as_one_thread(tmp_path):
     assert Unsafe.most == 1
     with pytest.raises(ValueError, match="workers must be a positive int"):
         write_dataset([c for c, _ in clips], masks, tmp_path / "bad", S, workers=0)
+
+
+def test_folder_masks_are_removed_in_worker_processes_with_the_same_bytes(tmp_path):
+    """A folder mask source (`process_safe`) on 2 workers runs in spawned processes (threads
+    of one process would queue on its interpreter lock) and writes the PNG bytes of one
+    worker; in-memory masks and no masks stay on threads."""
+    import concurrent.futures
+
+    from ag2jax.data import dataset_writer
+
+    bg = textured_background()
+    for i in range(3):
+        frames, masks = moving_square(bg, seed=i)
+        for sub, imgs in (("videos", frames[..., ::-1]), ("masks", masks.astype(np.uint8) * 255)):
+            (tmp_path / sub / f"c{i}").mkdir(parents=True)
+            for t, im in enumerate(imgs):
+                cv2.imwrite(str(tmp_path / sub / f"c{i}" / f"{t:03d}.png"), im)
+    source = FolderMaskSource(tmp_path / "masks")
+    with dataset_writer._pool(2, source) as pool:
+        assert isinstance(pool, concurrent.futures.ProcessPoolExecutor)
+    for other in (None, ArrayMaskSource({"c0": np.zeros((T, S, S), bool)})):
+        with dataset_writer._pool(2, other) as pool:
+            assert isinstance(pool, concurrent.futures.ThreadPoolExecutor)
+    written = {}
+    for w in (1, 2):
+        preprocess(str(tmp_path / "videos"), str(tmp_path / "masks"), str(tmp_path / f"o{w}"),
+                   resolution=S, workers=w)  # fmt: skip
+        files = sorted((tmp_path / f"o{w}" / "clips").rglob("*.png"))
+        written[w] = [(f.relative_to(tmp_path / f"o{w}"), f.read_bytes()) for f in files]
+    assert len(written[1]) == 3 * T and written[1] == written[2]
+    ds = load_clip_dataset(tmp_path / "o2")
+    assert masked_mae(ds.frames(1, np.arange(T)), bg[None], moving_square(bg, seed=1)[1]) < 3.0
 
 
 def test_loader_errors_name_the_problem(tmp_path):

@@ -47,6 +47,8 @@ def test_pipeline_on_one_task(tmp_path):
         assert r["expert_progress"] > 0.5, "the scripted expert should move the drawer"
     table = pc.markdown(rows, ["partmanip"])
     assert "pixels (measured here)" in table and "0.740" in table
+    seen = [{**r, "encoder": "seen", "demos": "in-domain"} for r in rows]  # the ablation's rows
+    assert "| seen (in-domain demos; measured here) |" in pc.markdown(rows + seen, ["partmanip"])
 
 
 def test_random_encoder_embeds():

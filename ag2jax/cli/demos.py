@@ -107,7 +107,7 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=pipeline.DEFAULT_WORKERS,
         help=f"render the object families in this many processes and remove the agent on "
-        f"as many threads (default {pipeline.DEFAULT_WORKERS})",
+        f"as many worker processes (default {pipeline.DEFAULT_WORKERS})",
     )
     q.add_argument(
         "--exclude-families",

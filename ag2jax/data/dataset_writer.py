@@ -14,9 +14,11 @@ import concurrent.futures
 import dataclasses
 import json
 import logging
+import multiprocessing
 import os
 import pathlib
 import shutil
+import sys
 import tempfile
 from collections.abc import Iterable, Mapping
 
@@ -129,6 +131,54 @@ def _prepared_frames(
     return frames
 
 
+def _prepare_and_write(
+    clip: Clip,
+    masks_source: MaskSource | None,
+    removal: AgentRemovalConfig,
+    resolution: int,
+    folder: pathlib.Path,
+) -> int | ClipReadError:
+    """One clip's agent removal and PNGs (a worker's job): its frame count, or why not."""
+    try:
+        frames = _prepared_frames(clip, masks_source, removal, resolution)
+    except ClipReadError as e:
+        return e
+    _write_frames(folder, frames)
+    return int(len(frames))
+
+
+def _spawnable() -> bool:
+    """Whether a spawned process can re-import this program's ``__main__`` (not so for a
+    script read from stdin)."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    return getattr(main, "__spec__", None) is not None or path is None or os.path.isfile(path)
+
+
+def _cpu_only() -> None:
+    """A removal worker never takes the GPU (its work is numpy and OpenCV)."""
+    os.environ["JAX_PLATFORMS"] = "cpu"
+    if "jax" in sys.modules:  # imported with the spawned program's __main__
+        sys.modules["jax"].config.update("jax_platforms", "cpu")
+
+
+def _pool(workers: int, masks_source: MaskSource | None) -> concurrent.futures.Executor:
+    """``workers`` processes for a ``process_safe`` mask source (agent removal is small numpy
+    steps glued by Python: threads of one process queue on its interpreter lock, also behind
+    any other thread of the process, such as a compile beside it), else threads (the same
+    dataset either way)."""
+    if workers > 1 and getattr(masks_source, "process_safe", False):
+        if _spawnable():
+            spawn = multiprocessing.get_context("spawn")  # no fork of a process that runs JAX
+            return concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=spawn, initializer=_cpu_only
+            )
+        log.warning(
+            "agent removal on %d threads: this program's __main__ cannot be spawned", workers
+        )
+    return concurrent.futures.ThreadPoolExecutor(max_workers=workers)
+
+
 def _write_clips(
     clips: Iterable[Clip],
     masks_source: MaskSource | None,
@@ -140,8 +190,9 @@ def _write_clips(
     """Write every usable clip under ``tmp/clips``; returns (manifest entries, skipped clips).
 
     The clips are read in order here; their agent removal and PNG writing run on ``workers``
-    threads (one unless the mask source is ``thread_safe``), at most 2 x workers clips in
-    flight, and are collected in input order, so the result does not depend on ``workers``.
+    processes (a ``process_safe`` mask source) or threads (one unless the mask source is
+    ``thread_safe``), at most 2 x workers clips in flight, and are collected in input order,
+    so the result does not depend on ``workers``.
     """
     entries: list[dict] = []
     skipped: list[SkippedClip] = []
@@ -151,14 +202,6 @@ def _write_clips(
     def skip(clip: Clip, reason: str) -> None:
         skipped.append(SkippedClip(clip.clip_id, clip.source, reason))
         log.warning("skipping clip %r (%s): %s", clip.clip_id, clip.source, reason)
-
-    def prepare_and_write(clip: Clip) -> int | ClipReadError:
-        try:
-            frames = _prepared_frames(clip, masks_source, removal, resolution)
-        except ClipReadError as e:
-            return e
-        _write_frames(tmp / "clips" / clip.clip_id, frames)
-        return int(len(frames))
 
     seen: set[str] = set()
     pending: collections.deque = collections.deque()  # (clip, future | skip reason), in order
@@ -175,14 +218,15 @@ def _write_clips(
         seen.add(clip.clip_id)
         entries.append({"id": clip.clip_id, "num_frames": n, "source": clip.source})
 
-    with concurrent.futures.ThreadPoolExecutor(max_workers=workers) as pool:
+    with _pool(workers, masks_source) as pool:
         for clip in clips:
             # a clip whose id is still in flight waits for it (it is a duplicate if that one
             # gets written, as in one-by-one order)
             while pending and any(c.clip_id == clip.clip_id for c, _ in pending):
                 collect_one()
             bad = _clip_problem(clip, seen)
-            pending.append((clip, bad or pool.submit(prepare_and_write, clip)))
+            job = (clip, masks_source, removal, resolution, tmp / "clips" / clip.clip_id)
+            pending.append((clip, bad or pool.submit(_prepare_and_write, *job)))
             while len(pending) > 2 * workers:
                 collect_one()
         while pending:

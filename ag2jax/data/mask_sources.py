@@ -27,7 +27,8 @@ class MaskSource(Protocol):
 
     Raises :class:`MaskUnavailable` (or :class:`ClipReadError`) when a clip has no usable mask.
     A source whose ``thread_safe`` attribute is true may be called from several threads at
-    once (the dataset writer then removes the agent of several clips in parallel).
+    once (the dataset writer then removes the agent of several clips in parallel); one whose
+    ``process_safe`` attribute is true is pickled to worker processes instead.
     """
 
     def __call__(self, clip: Clip) -> np.ndarray: ...
@@ -60,6 +61,7 @@ class FolderMaskSource:
     """
 
     thread_safe = True  # reads files only
+    process_safe = True  # small to pickle: a writer may call it in worker processes
 
     def __init__(
         self, root: str | pathlib.Path, *, image_threshold: int = 0, video_threshold: int = 127

@@ -204,8 +204,9 @@ def _fmt(v: list[float]) -> str:
 
 
 def markdown(rows: list[dict], suites: list[str]) -> str:
-    """Markdown table: mean +- std of rho per encoder, per suite and overall, then the paper's
-    overall numbers."""
+    """Markdown table: mean +- std of rho per encoder (labelled with its rows' ``demos``, e.g.
+    'in-domain demos', when they say), per suite and overall, then the paper's overall
+    numbers."""
     names = list(dict.fromkeys(r["encoder"] for r in rows))
     head = "| Encoder | " + " | ".join(suites) + " | overall |"
     lines = [head, "|" + "---|" * (len(suites) + 2)]
@@ -213,8 +214,10 @@ def markdown(rows: list[dict], suites: list[str]) -> str:
         cells = [
             _fmt([r["rho"] for r in rows if r["encoder"] == n and r["suite"] == s]) for s in suites
         ]
+        demos = sorted({r.get("demos") or "" for r in rows if r["encoder"] == n} - {""})
+        tag = f"{'/'.join(demos)} demos; measured here" if demos else "measured here"
         lines.append(
-            f"| {n} (measured here) | "
+            f"| {n} ({tag}) | "
             + " | ".join(cells)
             + f" | {_fmt([r['rho'] for r in rows if r['encoder'] == n])} |"
         )

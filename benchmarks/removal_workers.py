@@ -1,0 +1,109 @@
+"""Agent removal of a demo set on worker threads or worker processes, alone or beside a thread
+that traces (what the cold start's compile does beside it).
+
+    python benchmarks/removal_workers.py --out benchmarks/results/cpu_<date>/removal_workers
+
+Renders ``--clips`` out-of-domain demo clips at 128 px (`ag2jax.data.demos`, the gpu profile's
+frames), then runs `ag2jax.data.preprocess.preprocess` on them (their rendered masks: agent
+removal + PNG writing, what `make train`'s chain does) with ``--workers`` workers, in four
+conditions interleaved ``--repeats`` times: ``threads`` / ``processes`` (the writer's pool for
+a ``process_safe`` mask source), ``alone`` / ``beside`` a thread tracing pull_drawer's env step
+in a loop (``jax.make_jaxpr``). Checks that every condition writes the same PNG bytes. Writes
+``removal_workers.{md,csv,json}`` to --out: the median seconds per condition.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import shutil
+import statistics
+import tempfile
+import threading
+import time
+
+from ag2jax.eval import bench
+from ag2jax.io import markdown_table
+
+FIELDS = ("pool", "condition", "workers", "clips", "repeats", "seconds")
+
+
+def _remove(demos: pathlib.Path, out: pathlib.Path, workers: int, pool: str, trace) -> float:
+    """Seconds of one preprocess of ``demos`` into ``out`` with ``pool`` workers, ``trace``
+    (or nothing) looping on a thread beside it."""
+    from ag2jax.data import dataset_writer
+    from ag2jax.data.preprocess import preprocess
+
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set():
+            trace()
+
+    t = threading.Thread(target=loop, daemon=True)
+    if trace is not None:
+        t.start()
+    spawnable = dataset_writer._spawnable
+    if pool == "threads":
+        dataset_writer._spawnable = lambda: False  # the writer's thread pool
+    try:
+        shutil.rmtree(out, ignore_errors=True)
+        t0 = time.perf_counter()
+        preprocess(str(demos / "videos"), str(demos / "masks"), str(out), resolution=128,
+                   max_frames=48, workers=workers)  # fmt: skip
+        return time.perf_counter() - t0
+    finally:
+        dataset_writer._spawnable = spawnable
+        stop.set()
+        if trace is not None:
+            t.join()
+
+
+def main() -> None:
+    ap = bench.parser(__doc__)
+    ap.add_argument("--clips", type=int, default=48)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
+    bench.add_common_args(ap, quick_help="8 clips, one repeat")
+    a = ap.parse_args()
+    clips, repeats = (8, 1) if a.quick else (a.clips, a.repeats)
+    import jax
+    import jax.numpy as jnp
+
+    from ag2jax import envs
+    from ag2jax.data import demos
+
+    env = envs.make("pull_drawer")
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+
+    def trace() -> None:
+        jax.make_jaxpr(env.step)(state, jnp.zeros(env.action_size))
+
+    conds = [(p, c) for p in ("threads", "processes") for c in ("alone", "beside")]
+    times: dict[tuple[str, str], list[float]] = {k: [] for k in conds}
+    out = pathlib.Path(a.out)
+    with tempfile.TemporaryDirectory() as d:
+        root = pathlib.Path(d)
+        demos.make_demos(root / "demos", "gpu", clips=clips, log=None, workers=a.workers)
+        pngs = {}
+        for r in range(repeats):
+            for p, c in conds:
+                dst = root / f"{p}_{c}"
+                times[p, c].append(_remove(root / "demos", dst, a.workers, p,
+                                           trace if c == "beside" else None))  # fmt: skip
+                pngs[p, c] = [f.read_bytes() for f in sorted((dst / "clips").rglob("*.png"))]
+                print(f"[removal_workers] repeat {r + 1} {p} {c}: {times[p, c][-1]:.2f} s")
+            if len({tuple(v) for v in pngs.values()}) != 1:
+                raise SystemExit("the conditions wrote different datasets")
+            rows = [
+                {"pool": p, "condition": c, "workers": a.workers, "clips": clips,
+                 "repeats": len(v), "seconds": round(statistics.median(v), 2)}
+                for (p, c), v in times.items() if v
+            ]  # fmt: skip
+            md = markdown_table(FIELDS, [[row[f] for f in FIELDS] for row in rows])
+            bench.write_table(out / "removal_workers", rows, fields=FIELDS, markdown=md,
+                              meta={"device": bench.device_card()})  # fmt: skip
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
