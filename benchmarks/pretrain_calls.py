@@ -20,7 +20,6 @@ import dataclasses
 import pathlib
 import statistics
 import tempfile
-import threading
 
 from ag2jax.eval import bench
 from ag2jax.io import markdown_table
@@ -39,29 +38,14 @@ def _config(k: int, steps: int):
     )  # fmt: skip
 
 
-def _run(k: int, steps: int, beside: bool, dataset, trace) -> tuple[float, int]:
+def _run(k: int, steps: int, beside: bool, dataset) -> tuple[float, int]:
     """(ms per update after the first call, traces finished beside it)."""
     from ag2jax.vision.pretrain import pretrain
 
-    stop, done = threading.Event(), []
-
-    def loop() -> None:
-        while not stop.is_set():
-            trace()
-            done.append(1)
-
-    t = threading.Thread(target=loop, daemon=True)
-    if beside:
-        t.start()
-    try:
-        with tempfile.TemporaryDirectory() as d:
-            res = pretrain(_config(k, steps), dataset, pathlib.Path(d) / "p", progress=False)
-    finally:
-        stop.set()
-        if beside:
-            t.join()
+    with bench.tracing_beside(beside) as traces, tempfile.TemporaryDirectory() as d:
+        res = pretrain(_config(k, steps), dataset, pathlib.Path(d) / "p", progress=False)
     clips_per_s = res.metrics[-1]["clips_per_s"]
-    return 1e3 * res.cfg.batch_clips / clips_per_s, len(done)
+    return 1e3 * res.cfg.batch_clips / clips_per_s, len(traces)
 
 
 def main() -> None:
@@ -72,27 +56,17 @@ def main() -> None:
     bench.add_common_args(ap, quick_help="one repeat of 41 updates")
     a = ap.parse_args()
     steps, repeats = (41, 1) if a.quick else (a.steps, a.repeats)
-    import jax
-    import jax.numpy as jnp
-
-    from ag2jax import envs
     from ag2jax.data.clips import InMemoryClips, moving_bar_clips
-
-    env = envs.make("pull_drawer")
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-
-    def trace() -> None:
-        jax.make_jaxpr(env.step)(state, jnp.zeros(env.action_size))
 
     dataset = InMemoryClips(moving_bar_clips(num_clips=8, length=12, size=32, seed=0))
     conds = [(k, c) for k in (1, a.k) for c in ("alone", "beside")]
     for k in (1, a.k):  # compile both programs outside the timings
-        _run(k, 2 * k + 1, False, dataset, trace)
+        _run(k, 2 * k + 1, False, dataset)
     times: dict[tuple[int, str], list[tuple[float, int]]] = {c: [] for c in conds}
     out = pathlib.Path(a.out)
     for r in range(repeats):
         for k, c in conds:
-            times[k, c].append(_run(k, steps, c == "beside", dataset, trace))
+            times[k, c].append(_run(k, steps, c == "beside", dataset))
             ms, n = times[k, c][-1]
             print(f"[pretrain_calls] repeat {r + 1} K={k} {c}: {ms:.2f} ms/update ({n} traces)")
         rows = [

@@ -18,7 +18,6 @@ import pathlib
 import shutil
 import statistics
 import tempfile
-import threading
 import time
 
 from ag2jax.eval import bench
@@ -27,35 +26,24 @@ from ag2jax.io import markdown_table
 FIELDS = ("pool", "condition", "workers", "clips", "repeats", "seconds")
 
 
-def _remove(demos: pathlib.Path, out: pathlib.Path, workers: int, pool: str, trace) -> float:
-    """Seconds of one preprocess of ``demos`` into ``out`` with ``pool`` workers, ``trace``
-    (or nothing) looping on a thread beside it."""
+def _remove(demos: pathlib.Path, out: pathlib.Path, workers: int, pool: str, beside: bool) -> float:
+    """Seconds of one preprocess of ``demos`` into ``out`` with ``pool`` workers, a tracing
+    thread beside it if ``beside``."""
     from ag2jax.data import dataset_writer
     from ag2jax.data.preprocess import preprocess
 
-    stop = threading.Event()
-
-    def loop() -> None:
-        while not stop.is_set():
-            trace()
-
-    t = threading.Thread(target=loop, daemon=True)
-    if trace is not None:
-        t.start()
     spawnable = dataset_writer._spawnable
     if pool == "threads":
         dataset_writer._spawnable = lambda: False  # the writer's thread pool
     try:
         shutil.rmtree(out, ignore_errors=True)
-        t0 = time.perf_counter()
-        preprocess(str(demos / "videos"), str(demos / "masks"), str(out), resolution=128,
-                   max_frames=48, workers=workers)  # fmt: skip
-        return time.perf_counter() - t0
+        with bench.tracing_beside(beside):
+            t0 = time.perf_counter()
+            preprocess(str(demos / "videos"), str(demos / "masks"), str(out), resolution=128,
+                       max_frames=48, workers=workers)  # fmt: skip
+            return time.perf_counter() - t0
     finally:
         dataset_writer._spawnable = spawnable
-        stop.set()
-        if trace is not None:
-            t.join()
 
 
 def main() -> None:
@@ -66,17 +54,7 @@ def main() -> None:
     bench.add_common_args(ap, quick_help="8 clips, one repeat")
     a = ap.parse_args()
     clips, repeats = (8, 1) if a.quick else (a.clips, a.repeats)
-    import jax
-    import jax.numpy as jnp
-
-    from ag2jax import envs
     from ag2jax.data import demos
-
-    env = envs.make("pull_drawer")
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-
-    def trace() -> None:
-        jax.make_jaxpr(env.step)(state, jnp.zeros(env.action_size))
 
     conds = [(p, c) for p in ("threads", "processes") for c in ("alone", "beside")]
     times: dict[tuple[str, str], list[float]] = {k: [] for k in conds}
@@ -88,8 +66,7 @@ def main() -> None:
         for r in range(repeats):
             for p, c in conds:
                 dst = root / f"{p}_{c}"
-                times[p, c].append(_remove(root / "demos", dst, a.workers, p,
-                                           trace if c == "beside" else None))  # fmt: skip
+                times[p, c].append(_remove(root / "demos", dst, a.workers, p, c == "beside"))
                 pngs[p, c] = [f.read_bytes() for f in sorted((dst / "clips").rglob("*.png"))]
                 print(f"[removal_workers] repeat {r + 1} {p} {c}: {times[p, c][-1]:.2f} s")
             if len({tuple(v) for v in pngs.values()}) != 1:

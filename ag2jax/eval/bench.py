@@ -181,3 +181,38 @@ def workload_encoder(a: argparse.Namespace) -> tuple[Any, Any]:
         return load_encoder(a.encoder)
     ecfg = EncoderConfig(depth=a.depth, embed_dim=1024 if a.depth == 50 else 512)
     return init_encoder(ecfg, jax.random.PRNGKey(0), a.image_size), ecfg
+
+
+# ----------------------------------------------------------------------------- load beside
+
+
+@contextlib.contextmanager
+def tracing_beside(enabled: bool = True, task: str = "pull_drawer") -> Iterator[list[int]]:
+    """During the ``with`` body (if ``enabled``), a thread traces ``task``'s env step in a loop
+    (``jax.make_jaxpr``: Python that holds the interpreter lock, as the tracing of a compile
+    beside a job does). Yields a list that holds one entry per finished trace."""
+    import threading
+
+    import jax
+    import jax.numpy as jnp
+
+    from ag2jax import envs
+
+    env = envs.make(task)
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    stop, done = threading.Event(), []
+
+    def loop() -> None:
+        while not stop.is_set():
+            jax.make_jaxpr(env.step)(state, jnp.zeros(env.action_size))
+            done.append(1)
+
+    thread = threading.Thread(target=loop, daemon=True)
+    if enabled:
+        thread.start()
+    try:
+        yield done
+    finally:
+        stop.set()
+        if enabled:
+            thread.join()
