@@ -150,7 +150,8 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
         missing = [v for v in VARIANTS if not encoder_path(prof, v).is_dir()]
         if missing and not q:
             raise Skip(f"no {', '.join(missing)} encoder: run the pretrain stages")
-        return [script("table3", *sized("--profile", prof), "--out", d)]
+        resume = ["--resume"] if (d / "table3.json").is_file() else []  # a cut stage goes on
+        return [script("table3", *sized("--profile", prof), "--out", d, *resume)]
 
     def retarget(d: pathlib.Path) -> list[list[str]]:
         if q:  # the --quick policies never reach the handle: retarget the scripted expert

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import pathlib
 import sys
 
 from ag2jax.eval import bench
+from ag2jax.io import json_safe
 
 ROLE_ARGS = {"ours": "ours", "agent_aware": "agent_aware", "vip": "vip"}  # role -> pretrain variant
 # --quick's defaults (flags given explicitly still win): one task, few demos, short training;
@@ -64,6 +66,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
     p.add_argument("--profile", default="gpu", help="pretrain profile of the default folders")
     p.add_argument("--data", default=None, metavar="DIR", help="demo datasets (default OUT/demos)")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the table in --out (same settings): its rows are kept, not made again",
+    )
     bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 4 demos, 32 px")
     if p.parse_args(argv).quick:
         p.set_defaults(**QUICK)
@@ -109,6 +116,21 @@ def config(a: argparse.Namespace):
     )
 
 
+def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
+    """The rows of the table at ``path`` to continue (``resume``), or none for a fresh one;
+    SystemExit in one line for a table there without ``resume`` (it is never overwritten) or
+    one made with other settings."""
+    if not path.is_file():
+        return []
+    if not resume:
+        raise SystemExit(f"{path} holds a Table III: pass --resume to continue it or choose --out")
+    saved = json.loads(path.read_text())
+    now = json.loads(json.dumps(json_safe(meta["config"])))
+    if saved.get("config") != now:
+        raise SystemExit(f"{path} was made with other settings; choose another --out")
+    return list(saved["rows"])
+
+
 def main(argv: list[str] | None = None) -> int:
     from ag2jax.imitation import report
     from ag2jax.imitation.experiment import FIELDS, run_task
@@ -135,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         "encoders": {k: str(v) for k, v in paths.items()},
         "config": dataclasses.asdict(cfg),
     }
-    rows: list[dict] = []
+    rows = earlier_rows(out / "table3.json", meta, a.resume)
 
     def save(row: dict | None = None) -> None:
         if row is not None:
@@ -143,8 +165,9 @@ def main(argv: list[str] | None = None) -> int:
         md = report.markdown(rows)
         bench.write_table(out / "table3", rows, fields=FIELDS, markdown=md, meta=meta, indent=1)
 
+    done = {(r["task"], r["encoder"], r["seed"]) for r in rows}
     for t in tasks:
-        run_task(t, encoders, cfg, a.data or str(out / "demos"), on_row=save)
+        run_task(t, encoders, cfg, a.data or str(out / "demos"), on_row=save, done=done)
     save()
     report.plot(rows, out / "table3.png")
     print(report.markdown(rows))

@@ -166,6 +166,21 @@ def test_table_script_writes_a_well_formed_table(quick_args, quick_demos):
         assert f"| {r['method']} | {float(r['successes']):.1f} ± 0.0 |" in md
     assert json.loads((out / "table3.json").read_text())["device"].startswith("cpu")
     assert (out / "table3.png").stat().st_size > 1000
+    # the table is never overwritten; --resume keeps its rows and makes only the missing one
+    args = ["--quick", "--out", str(out), "--data", str(out / "demos")]
+    with pytest.raises(SystemExit, match="holds a Table III: pass --resume"):
+        t3.main(args)
+    saved = json.loads((out / "table3.json").read_text())
+    cut = {**saved, "rows": saved["rows"][:-1]}  # as if killed before the BC row
+    (out / "table3.json").write_text(json.dumps(cut))
+    assert t3.main([*args, "--resume"]) == 0
+    again = json.loads((out / "table3.json").read_text())["rows"]
+    assert again[:-1] == saved["rows"][:-1] and len(again) == 5
+    assert again[-1]["encoder"] == saved["rows"][-1]["encoder"] == "bc"
+    for k in ("successes", "final_loss"):  # the same row, made again
+        assert again[-1][k] == pytest.approx(saved["rows"][-1][k], rel=1e-5), k
+    with pytest.raises(SystemExit, match="other settings"):
+        t3.main([*args, "--resume", "--episodes", "3"])
 
 
 @pytest.mark.slow

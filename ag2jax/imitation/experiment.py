@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from typing import Any
 
 import numpy as np
@@ -83,9 +83,11 @@ def run_task(
     data_dir: str | None = None,
     log: Callable[[str], None] | None = print,
     on_row: Callable[[dict[str, Any]], None] | None = None,
+    done: Collection[tuple[str, str, int]] = (),
 ) -> list[dict[str, Any]]:
     """The rows of one task (module docstring) for ``encoders`` (name -> encoder of a role in
-    ``ROLES``; 'ours' is required: the BC row uses its features)."""
+    ``ROLES``; 'ours' is required: the BC row uses its features), except the (task, encoder,
+    seed) rows in ``done`` (made by an earlier, cut run)."""
     if "ours" not in encoders:
         raise ValueError("the 'ours' encoder is required (the BC row uses its features)")
     task = task_config(task_name)
@@ -97,6 +99,9 @@ def run_task(
     dprog = np.diff(data["progress"], axis=1)
     rows = []
     for name in [*encoders, BC]:
+        seeds = [seed for seed in cfg.seeds if (task.name, name, seed) not in done]
+        if not seeds:
+            continue
         enc = encoders["ours" if name == BC else name]
         z = enc(data["rgb"])
         x = inputs(z[:, :-1], data["proprio"][:, :-1]).reshape(n * t, -1)
@@ -110,7 +115,7 @@ def run_task(
             w = awr.awr_weights(adv, scale, cfg.temperature, cfg.max_weight).reshape(-1)
             corr = _corr(adv, dprog)
         policy = Policy.for_inputs(x, cfg.hidden)
-        for seed in cfg.seeds:
+        for seed in seeds:
             t0 = time.perf_counter()
             params, losses = awr.fit(policy, x, a, w, seed, cfg.train_steps, cfg.batch, cfg.lr)
             ok, _ = evaluate(
