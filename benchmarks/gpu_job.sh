@@ -37,12 +37,12 @@ T0=$(date +%s); LIMIT=${LIMIT:-575}
 OUT=${OUT:-/tmp/out}; W=$OUT/w; mkdir -p $W
 left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
 pack() {
-  tar czf $OUT/.r.tgz --exclude=checkpoints --exclude=tb --exclude='*.mp4' -C $OUT w \
-    -C $PWD/.cache t1 2>/dev/null; mv -f $OUT/.r.tgz $OUT/results.tgz
+  tar czf $OUT/.r.tgz --exclude=checkpoints --exclude=tb --exclude='*.mp4' --exclude=frames_cache \
+    --exclude=demos -C $OUT w -C $PWD/.cache t1 ra23 2>/dev/null; mv -f $OUT/.r.tgz $OUT/results.tgz
 }
 ( while true; do sleep 20; pack; done ) & PACKER=$!
 trap 'kill $PACKER; pack' EXIT
-mkdir -p .cache/t1
+mkdir -p .cache/t1 .cache/ra23
 # the store starts from the committed cells (a carried .cache/t1/store wins): stored cells are
 # never trained again; merge $OUT's t1/store back with `table1.py --merge` afterwards
 [ -d .cache/t1/store ] || cp -r benchmarks/results/table1 .cache/t1/store
@@ -104,11 +104,13 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
-  tables23)
+  tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
-    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py --out $W/ra23 \
-      --stages data,pretrain_agent_aware,pretrain_vip,pretrain_in_domain,progress_consistency,table3 \
-      --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra23.log ;;
+    ST=data,pretrain_agent_aware,pretrain_vip,pretrain_in_domain
+    # Table II once, with every encoder (the in-domain one is the last made)
+    grep -qs '"in_domain"' .cache/ra23/progress_consistency/progress_consistency.json || ST=$ST,progress_consistency
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py --out $PWD/.cache/ra23 --stages $ST,table3 \
+      --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee -a $W/ra23.log ;;
   esac
 done
 echo "== done at $(( $(date +%s) - T0 )) s" | tee -a $W/phases.txt
