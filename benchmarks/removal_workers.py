@@ -4,8 +4,8 @@ that traces (what the cold start's compile does beside it).
     python benchmarks/removal_workers.py --out benchmarks/results/cpu_<date>/removal_workers
 
 Renders ``--clips`` out-of-domain demo clips at 128 px (`ag2jax.data.demos`, the gpu profile's
-frames), then runs `ag2jax.data.preprocess.preprocess` on them (their rendered masks: agent
-removal + PNG writing, what `make train`'s chain does) with ``--workers`` workers, in four
+frames), then removes the agent as `ag2jax.data.preprocess.preprocess` does (their rendered masks:
+agent removal + PNG writing, what `make train`'s chain runs) with ``--workers`` workers, in four
 conditions interleaved ``--repeats`` times: ``threads`` / ``processes`` (the writer's pool for
 a ``process_safe`` mask source), ``alone`` / ``beside`` a thread tracing pull_drawer's env step
 in a loop (``jax.make_jaxpr``). Checks that every condition writes the same PNG bytes. Writes
@@ -27,23 +27,24 @@ FIELDS = ("pool", "condition", "workers", "clips", "repeats", "seconds")
 
 
 def _remove(demos: pathlib.Path, out: pathlib.Path, workers: int, pool: str, beside: bool) -> float:
-    """Seconds of one preprocess of ``demos`` into ``out`` with ``pool`` workers, a tracing
-    thread beside it if ``beside``."""
-    from ag2jax.data import dataset_writer
-    from ag2jax.data.preprocess import preprocess
+    """Seconds of one agent removal of ``demos`` into ``out`` (what
+    `ag2jax.data.preprocess.preprocess` runs) with ``pool`` workers: the writer's processes
+    for the folder mask source, threads for the same source marked not ``process_safe``; a
+    tracing thread beside it if ``beside``."""
+    from ag2jax.data.dataset_writer import write_dataset
+    from ag2jax.data.mask_sources import FolderMaskSource
+    from ag2jax.data.readers import open_clips
 
-    spawnable = dataset_writer._spawnable
-    if pool == "threads":
-        dataset_writer._spawnable = lambda: False  # the writer's thread pool
-    try:
-        shutil.rmtree(out, ignore_errors=True)
-        with bench.tracing_beside(beside):
-            t0 = time.perf_counter()
-            preprocess(str(demos / "videos"), str(demos / "masks"), str(out), resolution=128,
-                       max_frames=48, workers=workers)  # fmt: skip
-            return time.perf_counter() - t0
-    finally:
-        dataset_writer._spawnable = spawnable
+    class ThreadsOnly(FolderMaskSource):
+        process_safe = False
+
+    source = (FolderMaskSource if pool == "processes" else ThreadsOnly)(demos / "masks")
+    shutil.rmtree(out, ignore_errors=True)
+    with bench.tracing_beside(beside):
+        t0 = time.perf_counter()
+        clips = open_clips(str(demos / "videos"), resolution=128, max_frames=48, workers=workers)
+        write_dataset(clips, source, out, 128, workers=workers)
+        return time.perf_counter() - t0
 
 
 def main() -> None:

@@ -74,8 +74,9 @@ def preprocess(
     workers: int = 1,
 ) -> PreprocessSummary:
     """Build the clip dataset in ``out`` from ``videos`` (see the module docstring), frame
-    folders decoded and the agent removed on ``workers`` threads each
-    (`ag2jax.data.video_io.ClipReader`, `ag2jax.data.dataset_writer.write_dataset`)."""
+    folders decoded on ``workers`` threads and the agent removed by ``workers`` workers
+    (processes for a mask folder; `ag2jax.data.video_io.ClipReader`,
+    `ag2jax.data.dataset_writer.write_dataset`)."""
     reader = open_clips(
         videos,
         annotations=annotations,
