@@ -273,6 +273,26 @@ def plot_training_curve(rows: Sequence[Mapping[str, float]], path: PathLike, tit
 
 
 # ----------------------------------------------------------------------------- log text
+def summary_writer(logdir: PathLike, **kwargs: Any) -> Any:
+    """A ``tensorboardX.SummaryWriter`` for ``logdir``.
+
+    tensorboardX imports torch at its own import when torch is installed, only to recognise
+    torch tensors (never logged here); that import costs seconds, more beside a compile thread
+    (5-8 s of the GPU cold start). So unless torch is loaded already, tensorboardX is imported
+    with torch hidden; a later ``import torch`` works as usual."""
+    import sys
+
+    if "tensorboardX.writer" not in sys.modules and "torch" not in sys.modules:
+        sys.modules["torch"] = None  # type: ignore[assignment]  # `import torch` -> ImportError
+        try:
+            import tensorboardX  # noqa: F401
+        finally:
+            del sys.modules["torch"]
+    from tensorboardX import SummaryWriter
+
+    return SummaryWriter(str(logdir), **kwargs)
+
+
 def format_duration(seconds: float) -> str:
     """``1h02m`` from an hour on, else ``3m07s``; ``?`` if not finite."""
     if not math.isfinite(seconds):

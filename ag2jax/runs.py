@@ -25,6 +25,7 @@ from ag2jax.io import (
     format_duration,
     plot_training_curve,
     read_float_csv,
+    summary_writer,
     write_csv,
     write_json,
 )
@@ -176,8 +177,6 @@ class MetricsLog:
         start_step: int,
         log: Callable[[str], None],
     ):
-        from tensorboardX import SummaryWriter
-
         self.run_dir, self.cfg, self.T, self.start_step, self.log = (
             run_dir,
             cfg,
@@ -189,7 +188,7 @@ class MetricsLog:
         self.history: list[dict[str, float]] = []
         self.elapsed0 = self.rows[-1]["elapsed_s"] if self.rows else 0.0
         self.t0 = time.time()
-        self.tb = SummaryWriter(str(run_dir / "tb"))
+        self.tb = summary_writer(run_dir / "tb")
 
     @property
     def wall_s(self) -> float:

@@ -19,8 +19,10 @@
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
 #   tables23    on coldtrain's demos: the agent-aware, VIP and in-domain encoders, then Table II (all
-#               tasks) and Table III, through benchmarks/run_all.py (needs coldtrain's encoder)
-# Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree; git is not on the device)
+#               tasks; its expert frames rendered by two processes beside the pretraining) and
+#               Table III, through benchmarks/run_all.py (needs coldtrain's encoder)
+# Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
+#               Table II's expert frames; about 30 min of CPU on 2 cores, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
 #               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
 # Everything lands in $OUT/w and is packed to $OUT/results.tgz every 20 s; LIMIT (s) bounds it
@@ -31,6 +33,15 @@ if [ "${1:-}" = prepare ]; then
   rm -rf .cache/gpu/before && mkdir -p .cache/gpu/before
   git archive 4358e8b^ ag2jax | tar x -C .cache/gpu/before
   mkdir -p .cache/gpu/before/benchmarks && cp benchmarks/throughput.py .cache/gpu/before/benchmarks/
+  # Table II's expert frames (about 4 MB for the 24 tasks) rendered here, carried in .cache/gpu:
+  # the device then only embeds them (it spent 10-70 s per task compiling their rollouts)
+  mkdir -p .cache/gpu/pc_frames
+  for i in 0 1; do
+    .venv/bin/python -u benchmarks/progress_consistency.py --frames-only --worker $i/2 --resolution 128 \
+      --stride 2 --frames-cache .cache/gpu/pc_frames &
+  done; wait
+  # mujoco's viewer (mujoco-studio, 8.7 MB) is never imported by ag2jax: left out of the carry
+  rm -fv .whl/mujoco_studio-*.whl
   exit
 fi
 T0=$(date +%s); LIMIT=${LIMIT:-575}
@@ -107,9 +118,20 @@ for phase in "$@"; do
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     ST=data,pretrain_agent_aware,pretrain_vip,pretrain_in_domain
-    # Table II once, with every encoder (the in-domain one is the last made)
-    grep -qs '"in_domain"' .cache/ra23/progress_consistency/progress_consistency.json || ST=$ST,progress_consistency
-    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py --out $PWD/.cache/ra23 --stages $ST,table3 \
+    # Table II until complete with every encoder (the in-domain one is the last made); its
+    # expert frames render on two processes beside the pretraining stages (GPU memory split)
+    PC=.cache/ra23/progress_consistency/progress_consistency.json
+    if ! { grep -qs '"complete": true' $PC && grep -qs '"in_domain"' $PC; }; then
+      ST=$ST,progress_consistency; mkdir -p $W/frames .cache/ra23/frames_cache
+      cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null  # rendered by prepare
+      for i in 0 1; do
+        XLA_PYTHON_CLIENT_MEM_FRACTION=0.1 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
+          --frames-only --worker $i/2 --resolution 128 --stride 2 --frames-cache $PWD/.cache/ra23/frames_cache \
+          >> $W/frames/worker$i.log 2>&1 &
+      done
+    fi
+    XLA_PYTHON_CLIENT_MEM_FRACTION=0.7 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py \
+      --out $PWD/.cache/ra23 --stages $ST,table3 \
       --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee -a $W/ra23.log ;;
   esac
 done

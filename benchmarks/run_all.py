@@ -123,7 +123,9 @@ def build_stages(a: argparse.Namespace) -> list[Stage]:
             enc.append("--allow-seen-families")  # its rows say 'in-domain' (the ablation)
         cache = a.out / "frames_cache"  # outside the stage folder: rendered once per machine
         size = sized("--resolution", 128, "--stride", 2)
-        return [script("progress_consistency", *size, *enc, "--frames-cache", cache, "--out", d)]
+        resume = ["--resume"] if (d / "progress_consistency.json").is_file() else []
+        cmd = [*size, *enc, "--frames-cache", cache, "--out", d, *resume]  # a cut stage goes on
+        return [script("progress_consistency", *cmd)]
 
     def success(d: pathlib.Path) -> list[list[str]]:
         enc = a.encoder or (encoder_path(prof) if encoder_path(prof).is_dir() else None)

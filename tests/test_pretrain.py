@@ -94,6 +94,55 @@ def test_batches_are_pure_in_seed_and_step(dataset):
     assert make_batch(CFG, dataset, 5).shape == (4, 3, 32, 32, 3)
 
 
+class ClipsByCall:
+    """Only the protocol of ``inner`` (no ``array``): `gather_frames` reads it clip by clip."""
+
+    def __init__(self, inner: ClipDataset) -> None:
+        self.inner, self.num_clips, self.lengths = inner, inner.num_clips, inner.lengths
+
+    def frames(self, clip_index, frame_indices):
+        return self.inner.frames(clip_index, frame_indices)
+
+
+@pytest.mark.parametrize("loss", ["tcn", "vip"])
+def test_chunk_indices_are_the_per_update_formula(dataset, loss):
+    # one call for a chunk = key_s = fold_in(root_key(seed, DATA_STREAM), s) for each s
+    from ag2jax.vision.pretrain_config import DATA_STREAM, root_key
+    from ag2jax.vision.pretrain_data import _batch_indices, sample_chunk_indices
+
+    cfg = dataclasses.replace(CFG, loss=loss)
+    clip_ids, frame_idx = sample_chunk_indices(cfg, dataset.lengths, 7, 5)
+    assert clip_ids.shape == (5, 4) and frame_idx.shape[:2] == (5, 4)
+    for i, s in enumerate(range(7, 12)):
+        key = jax.random.fold_in(root_key(cfg.seed, DATA_STREAM), s)
+        want = _batch_indices(key, jax.numpy.asarray(dataset.lengths, "int32"), 4, loss)
+        np.testing.assert_array_equal(clip_ids[i], want[0])
+        np.testing.assert_array_equal(frame_idx[i], want[1])
+
+
+def test_gather_in_one_operation_equals_clip_by_clip(dataset):
+    ids, idx = (
+        np.array([[3, 0], [7, 7]]),
+        np.array([[[0, 4, 11], [1, 2, 3]], [[5, 6, 9], [0, 1, 2]]]),
+    )
+    got = gather_frames(dataset, ids, idx, 32)
+    assert got.shape == (2, 2, 3, 32, 32, 3)
+    np.testing.assert_array_equal(got, gather_frames(ClipsByCall(dataset), ids, idx, 32))
+    np.testing.assert_array_equal(got[0, 0], dataset.frames(3, np.array([0, 4, 11])))
+    with pytest.raises(IndexError):
+        gather_frames(dataset, np.array([1]), np.array([[0, 1, 12]]), 32)  # clip has 12 frames
+    with pytest.raises(IndexError):
+        gather_frames(dataset, np.array([8]), np.array([[0, 1, 2]]), 32)
+    # a padded chunk: n batches, then zeros, the same with either reader
+    from ag2jax.vision.pretrain_data import make_chunk
+
+    cfg = dataclasses.replace(CFG, updates_per_call=3)
+    chunk = make_chunk(cfg, dataset, 2, 2, (1, 3))
+    assert chunk.shape == (3, 2, 3, 32, 32, 3) and not chunk[2].any()
+    np.testing.assert_array_equal(chunk, make_chunk(cfg, ClipsByCall(dataset), 2, 2, (1, 3)))
+    np.testing.assert_array_equal(chunk[1], make_batch(CFG, dataset, 3)[1:3])
+
+
 def _fixed_loss(variables, frames) -> float:
     """Mean TCN loss (training-mode BatchNorm) of the fixed frames [8, 3, R, R, 3] under
     ``variables`` (None: the initial encoder), as two batches of 4 clips with the negatives of

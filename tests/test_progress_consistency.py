@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+import scripts
 
 from ag2jax.eval import progress as pc
 
@@ -29,12 +32,20 @@ def test_spearman_hand_computed():
         pc.spearman([1, 2], [1, 2, 3])
 
 
-def test_pipeline_on_one_task(tmp_path):
+FRAMES = dict(resolution=32, n_traj=2, stride=5)  # one render of pull_drawer for the module
+
+
+@pytest.fixture(scope="module")
+def frames_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("frames")
+
+
+def test_pipeline_on_one_task(frames_cache):
     # raw pixels as the "encoder": finite, and the distance to the goal image must shrink as
     # the expert opens the drawer, so rho must be clearly positive
     pixels = lambda im: im.reshape(len(im), -1).astype(np.float64)  # noqa: E731
-    cache = tmp_path / "frames"
-    args = dict(resolution=32, n_traj=2, stride=5, log=None, cache=cache)
+    cache = frames_cache
+    args = dict(**FRAMES, log=None, cache=cache)
     rows = pc.evaluate(["pull_drawer"], {"pixels": pixels}, **args)
     assert [p.name for p in cache.iterdir()] == ["pull_drawer-r32-n2-s5.npz"]
     # from the cache: the same frames, so the same rows
@@ -55,3 +66,43 @@ def test_random_encoder_embeds():
     enc = pc.load_encoders(None, random_depth=18, resolution=32)["random"]
     z = enc(np.random.default_rng(0).integers(0, 255, (4, 32, 32, 3), dtype=np.uint8))
     assert z.shape[0] == 4 and np.all(np.isfinite(z)) and np.ptp(z, axis=0).max() > 0
+
+
+def test_script_keeps_rows_and_resumes(frames_cache, tmp_path, monkeypatch):
+    # after test_pipeline_on_one_task, pull_drawer's frames are in the cache (else rendered)
+    mod = scripts.load("progress_consistency")
+    out = tmp_path / "pc"
+    argv = ["--tasks", "pull_drawer", "--resolution", "32", "--trajectories", "2"]
+    argv += ["--stride", "5", "--random-depth", "18", "--frames-cache", str(frames_cache)]
+    argv += ["--out", str(out)]
+    assert mod.main(argv) == 0
+    table = json.loads((out / "progress_consistency.json").read_text())
+    assert table["complete"] is True and len(table["rows"]) == 2
+    assert {r["encoder"] for r in table["rows"]} == {"random"}
+    with pytest.raises(SystemExit, match="pass --resume"):
+        mod.main(argv)  # the table is never overwritten
+    with pytest.raises(SystemExit, match="was made with"):
+        mod.main([*argv[:-4], "--stride", "4", *argv[-4:], "--resume"])
+    # a run cut short after no task: --resume makes exactly the missing rows
+    cut = {**table, "rows": [], "complete": False}
+    (out / "progress_consistency.json").write_text(json.dumps(cut))
+    assert mod.main([*argv, "--resume"]) == 0
+    again = json.loads((out / "progress_consistency.json").read_text())
+    assert again["rows"] == table["rows"] and again["complete"] is True
+    # nothing missing: nothing evaluated
+    monkeypatch.setattr(mod.progress, "evaluate", lambda *a, **k: pytest.fail("re-evaluated"))
+    assert mod.main([*argv, "--resume"]) == 0
+    assert json.loads((out / "progress_consistency.json").read_text())["rows"] == table["rows"]
+
+
+def test_frames_workers_split_the_tasks(tmp_path, monkeypatch):
+    mod = scripts.load("progress_consistency")
+    made = []
+    monkeypatch.setattr(mod.progress, "cached_expert_frames", lambda t, *a: made.append(t))
+    tasks = "pull_drawer,open_door,close_door,press_button,push_drawer"
+    for i in range(2):
+        argv = ["--frames-only", "--frames-cache", str(tmp_path), "--tasks", tasks]
+        assert mod.main([*argv, "--worker", f"{i}/2"]) == 0
+    assert made == ["pull_drawer", "close_door", "push_drawer", "open_door", "press_button"]
+    with pytest.raises(SystemExit):
+        mod.main([*argv, "--worker", "2/2"])

@@ -188,3 +188,42 @@ def test_cache_reuse_refuses_thresholds_that_are_not_seconds(tmp_path):
     with pytest.raises(SystemExit, match="--thresholds: comma-separated seconds, got 'x,0'"):
         scripts.load("cache_reuse").main(["--thresholds", "x,0", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())  # refused before anything was written
+
+
+# a fresh interpreter that records every attempt to import torch (not installed here: the
+# finder only notes the attempt; where torch is installed, tensorboardX loads it at import)
+_RECORD_TORCH = """
+import sys
+class Finder:
+    seen = []
+    def find_spec(self, name, path=None, target=None):
+        if name == "torch":
+            Finder.seen.append(name)
+        return None
+sys.meta_path.insert(0, Finder())
+"""
+
+
+def _torch_attempts(body: str, tmp_path) -> list[str]:
+    import subprocess
+    import sys
+
+    code = _RECORD_TORCH + body + "\nprint(Finder.seen)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    return eval(out.stdout.strip().splitlines()[-1])
+
+
+def test_summary_writer_does_not_import_torch(tmp_path):
+    # the plain import tries torch: the condition the helper avoids
+    assert _torch_attempts("import tensorboardX", tmp_path) == ["torch"]
+    body = (
+        "from ag2jax.io import summary_writer\nw = summary_writer('tb')\nw.add_scalar('x', 1.0, 1)"
+    )
+    body += "\nw.close()\nassert 'torch' not in sys.modules"
+    assert _torch_attempts(body, tmp_path) == []
+    assert list((tmp_path / "tb").iterdir()), "the writer wrote no event file"
+    # a later import of torch is not blocked: it reaches the finders as usual
+    assert _torch_attempts(
+        body + "\ntry:\n    import torch\nexcept ImportError:\n    pass", tmp_path
+    ) == ["torch"]

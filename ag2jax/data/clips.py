@@ -3,6 +3,11 @@ generator.
 
 A clip dataset exposes ``num_clips``, ``lengths`` (frames per clip, each >= 3) and
 ``frames(clip_index, frame_indices) -> uint8 [n, H, W, 3]`` at the training resolution.
+A dataset held in memory also exposes ``array`` (uint8 [sum(lengths), H, W, 3], the clips
+one after another) and ``offsets`` (int64 [num_clips + 1], clip ``c`` is
+``array[offsets[c]:offsets[c + 1]]``): :func:`gather_frames` then reads a whole batch with one
+indexing operation instead of one call per clip (which, beside a thread holding the
+interpreter lock, waits for the lock at every call).
 """
 
 from __future__ import annotations
@@ -68,10 +73,11 @@ class InMemoryClips:
                 "clips must share one square frame size (pass resolution=...), "
                 f"got {sorted(shapes)}"
             )
-        self._clips = stored
+        self.array = np.concatenate(stored)
         self.resolution = int(stored[0].shape[1])
         self.num_clips = len(stored)
         self.lengths = np.array([s.shape[0] for s in stored], np.int64)
+        self.offsets = np.concatenate([[0], np.cumsum(self.lengths)]).astype(np.int64)
 
     def frames(self, clip_index: int, frame_indices: np.ndarray) -> np.ndarray:
         if not 0 <= int(clip_index) < self.num_clips:
@@ -82,19 +88,35 @@ class InMemoryClips:
             raise IndexError(
                 f"frame indices {idx.tolist()} out of range [0, {n}) for clip {clip_index}"
             )
-        return self._clips[int(clip_index)][idx]
+        return self.array[self.offsets[int(clip_index)] + idx]
 
 
 def gather_frames(
     dataset: ClipDataset, clip_ids: np.ndarray, frame_idx: np.ndarray, resolution: int
 ) -> np.ndarray:
-    """Stack ``dataset.frames(clip_ids[b], frame_idx[b])`` into uint8
-    ``[B, F, resolution, resolution, 3]``."""
-    clip_ids = np.asarray(clip_ids)
-    frame_idx = np.asarray(frame_idx)
-    out = np.empty((len(clip_ids), frame_idx.shape[1], resolution, resolution, 3), np.uint8)
-    for b, c in enumerate(clip_ids):
-        f = np.asarray(dataset.frames(int(c), frame_idx[b]))
+    """uint8 ``[*S, F, resolution, resolution, 3]``: frames ``frame_idx[..., f]`` of clips
+    ``clip_ids`` (shape ``S``, e.g. ``[B]`` or ``[K, B]``; ``frame_idx`` is ``[*S, F]``).
+
+    One indexing operation over ``dataset.array`` for a dataset held in memory at
+    ``resolution`` (module docstring), else one ``dataset.frames`` call per clip."""
+    clip_ids = np.asarray(clip_ids, np.int64)
+    frame_idx = np.asarray(frame_idx, np.int64)
+    shape = (*frame_idx.shape, resolution, resolution, 3)
+    array = getattr(dataset, "array", None)
+    if array is not None and array.shape[1:] == shape[-3:] and array.dtype == np.uint8:
+        lengths = np.asarray(dataset.lengths)
+        if clip_ids.size and (
+            clip_ids.min() < 0
+            or clip_ids.max() >= len(lengths)
+            or frame_idx.min() < 0
+            or np.any(frame_idx >= lengths[clip_ids][..., None])
+        ):
+            raise IndexError(f"clip or frame indices out of range for clips of {lengths} frames")
+        flat = dataset.offsets[clip_ids][..., None] + frame_idx
+        return np.take(array, flat.reshape(-1), axis=0).reshape(shape)
+    out = np.empty(shape, np.uint8).reshape(-1, *shape[-4:])
+    for b, (c, idx) in enumerate(zip(clip_ids.reshape(-1), frame_idx.reshape(-1, shape[-4]))):
+        f = np.asarray(dataset.frames(int(c), idx))
         if f.shape != out.shape[1:] or f.dtype != np.uint8:
             raise ValueError(
                 f"dataset.frames({int(c)}, ...) returned {f.dtype} {f.shape}; "
@@ -102,7 +124,7 @@ def gather_frames(
                 f"(the dataset must serve frames at resolution {resolution})"
             )
         out[b] = f
-    return out
+    return out.reshape(shape)
 
 
 def moving_bar_clips(num_clips: int, length: int, size: int, seed: int = 0) -> list[np.ndarray]:

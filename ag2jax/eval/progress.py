@@ -18,6 +18,7 @@ Tables report mean +- std of rho over a suite's trajectories (``task.suite``) an
 from __future__ import annotations
 
 import functools
+import os
 import pathlib
 import time
 from collections.abc import Callable, Sequence
@@ -135,7 +136,7 @@ def cached_expert_frames(
     trajs, goal, suite, progress = expert_frames(task, resolution, EXPERT_VARIANTS[:n_traj], stride)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + ".tmp.npz")
+        tmp = path.with_name(f"{path.stem}.{os.getpid()}.tmp.npz")  # processes may share it
         np.savez_compressed(
             tmp,
             goal=goal,

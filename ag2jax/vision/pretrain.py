@@ -34,7 +34,7 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from ag2jax.data.clips import ClipDataset
 from ag2jax.distributed import barrier
-from ag2jax.io import read_float_csv, write_csv, write_json
+from ag2jax.io import read_float_csv, summary_writer, write_csv, write_json
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.pretrain_config import PretrainConfig, check_resumable
 from ag2jax.vision.pretrain_data import check_dataset, global_batch, make_chunk, process_rows
@@ -253,8 +253,6 @@ def pretrain(
     with ``num_steps`` already reached is just loaded.  With ``resume=False`` an ``out_dir`` holding
     checkpoints or an encoder is refused (``FileExistsError``) instead of overwritten.
     """
-    from tensorboardX import SummaryWriter  # local import: heavy, only needed for training
-
     t_setup = time.perf_counter()
     files = _RunFiles.under(pathlib.Path(out_dir))
     _refuse_overwrite(files, resume)
@@ -286,7 +284,8 @@ def pretrain(
         if primary:  # drop rows logged after the checkpoint we resumed from
             write_csv(files.metrics, rows, CSV_FIELDS)
         tb_dir = str(files.out / "tb")
-        writer = SummaryWriter(tb_dir, purge_step=start + 1 if start else None) if primary else None
+        purge = start + 1 if start else None
+        writer = summary_writer(tb_dir, purge_step=purge) if primary else None
         try:
             metrics_log = MetricsLog(cfg, rows, files.metrics if primary else None, writer, log)
             log(f"[pretrain] set up in {time.perf_counter() - t_setup:.1f}s (state, checkpoints)")

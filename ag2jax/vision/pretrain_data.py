@@ -25,8 +25,7 @@ from ag2jax.vision.losses import sample_frame_indices, sample_vip_indices
 from ag2jax.vision.pretrain_config import DATA_STREAM, PretrainConfig, root_key
 
 
-@functools.partial(jax.jit, static_argnames=("batch_clips", "loss"))
-def _sample_indices(
+def _batch_indices(
     key: jax.Array, lengths: jax.Array, batch_clips: int, loss: str
 ) -> tuple[jax.Array, jax.Array]:
     """``batch_clips`` distinct clips, then the loss's frame indices within each."""
@@ -34,6 +33,15 @@ def _sample_indices(
     clip_ids = jax.random.choice(k_clip, lengths.shape[0], (batch_clips,), replace=False)
     sampler = sample_frame_indices if loss == "tcn" else sample_vip_indices
     return clip_ids.astype(jnp.int32), sampler(k_frame, lengths[clip_ids])
+
+
+@functools.partial(jax.jit, static_argnames=("count", "batch_clips", "loss"))
+def _sample_indices(
+    root: jax.Array, first: jax.Array, lengths: jax.Array, count: int, batch_clips: int, loss: str
+) -> tuple[jax.Array, jax.Array]:
+    """:func:`_batch_indices` of updates ``first .. first+count-1`` (key ``fold_in(root, s)``)."""
+    keys = jax.vmap(lambda s: jax.random.fold_in(root, s))(first + jnp.arange(count))
+    return jax.vmap(lambda k: _batch_indices(k, lengths, batch_clips, loss))(keys)
 
 
 def _host_device() -> jax.Device:
@@ -44,14 +52,14 @@ def _host_device() -> jax.Device:
         return jax.local_devices()[0]
 
 
-def sample_batch_indices(
-    cfg: PretrainConfig, lengths: np.ndarray, step: int
+def sample_chunk_indices(
+    cfg: PretrainConfig, lengths: np.ndarray, first: int, count: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """``(clip_ids [B], frame_idx [B, F])`` for update ``step``, a pure function of
-    ``(cfg.seed, step, lengths)``.
+    """``(clip_ids [count, B], frame_idx [count, B, F])`` of updates ``first ..
+    first+count-1``, each a pure function of ``(cfg.seed, step, lengths)``, in one call on the
+    host CPU device (so it never waits behind the accelerator's queue).
 
     Clips are distinct within a batch (so in-batch negatives never come from the same clip).
-    Computed on the host CPU device.
     """
     if len(lengths) < cfg.batch_clips:
         raise ValueError(
@@ -59,11 +67,24 @@ def sample_batch_indices(
             "distinct clips are needed"
         )
     dev = _host_device()
-    key = jax.device_put(jax.random.fold_in(root_key(cfg.seed, DATA_STREAM), step), dev)
+    root = jax.device_put(root_key(cfg.seed, DATA_STREAM), dev)
     clip_ids, frame_idx = _sample_indices(
-        key, jax.device_put(np.asarray(lengths, np.int32), dev), cfg.batch_clips, cfg.loss
+        root,
+        jax.device_put(np.int32(first), dev),
+        jax.device_put(np.asarray(lengths, np.int32), dev),
+        count,
+        cfg.batch_clips,
+        cfg.loss,
     )
     return np.asarray(clip_ids), np.asarray(frame_idx)
+
+
+def sample_batch_indices(
+    cfg: PretrainConfig, lengths: np.ndarray, step: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(clip_ids [B], frame_idx [B, F])`` of update ``step`` (:func:`sample_chunk_indices`)."""
+    clip_ids, frame_idx = sample_chunk_indices(cfg, lengths, step, 1)
+    return clip_ids[0], frame_idx[0]
 
 
 def make_batch(
@@ -73,10 +94,7 @@ def make_batch(
 
     ``rows=(lo, hi)`` returns only rows ``lo:hi`` of the global batch (only those clips are read).
     """
-    clip_ids, frame_idx = sample_batch_indices(cfg, np.asarray(dataset.lengths), step)
-    if rows is not None:
-        clip_ids, frame_idx = clip_ids[rows[0] : rows[1]], frame_idx[rows[0] : rows[1]]
-    return gather_frames(dataset, clip_ids, frame_idx, cfg.resolution)
+    return make_chunk(cfg, dataset, step, 1, rows or (0, cfg.batch_clips), pad=False)[0]
 
 
 def process_rows(sharding: NamedSharding, batch_size: int) -> tuple[int, int]:
@@ -114,23 +132,24 @@ def global_batch(
 
 
 def make_chunk(
-    cfg: PretrainConfig, dataset: ClipDataset, first: int, n: int, rows: tuple[int, int]
+    cfg: PretrainConfig,
+    dataset: ClipDataset,
+    first: int,
+    n: int,
+    rows: tuple[int, int],
+    pad: bool = True,
 ) -> np.ndarray:
-    """Host batches of updates ``first .. first+n-1`` (``rows`` of each), stacked and padded
-    with zeros to ``cfg.updates_per_call``: uint8 [K, hi-lo, F, R, R, 3]."""
-    out = np.zeros(
-        (
-            cfg.updates_per_call,
-            rows[1] - rows[0],
-            cfg.frames_per_clip,
-            cfg.resolution,
-            cfg.resolution,
-            3,
-        ),
-        np.uint8,
-    )
-    for i in range(n):
-        out[i] = make_batch(cfg, dataset, first + i, rows)
+    """Host batches of updates ``first .. first+n-1`` (``rows`` of each), stacked, and padded
+    with zeros to ``cfg.updates_per_call`` (``pad``): uint8 [K, hi-lo, F, R, R, 3]. One index
+    call and one gather (`gather_frames`) for the whole chunk."""
+    count = cfg.updates_per_call if pad else n  # one index program for every chunk
+    clip_ids, frame_idx = sample_chunk_indices(cfg, np.asarray(dataset.lengths), first, count)
+    lo, hi = rows
+    frames = gather_frames(dataset, clip_ids[:n, lo:hi], frame_idx[:n, lo:hi], cfg.resolution)
+    if n == count:
+        return frames
+    out = np.zeros((count, *frames.shape[1:]), np.uint8)
+    out[:n] = frames
     return out
 
 
