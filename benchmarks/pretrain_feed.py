@@ -6,12 +6,13 @@ The cold start pretrains the default encoder while the run's programs compile on
 pretraining's feeder thread builds the next chunk of ``updates_per_call`` batches meanwhile, and
 every Python call it makes waits for the interpreter lock. This times building one chunk of the
 gpu profile's shape (10 updates x 64 clips x 3 frames at 128 px) from an in-memory dataset of
-``--clips`` clips x 48 frames (random pixels: the work does not depend on them) in four
-conditions interleaved ``--repeats`` times: ``per_update`` (the feeder before the twenty-sixth
-session: one index call per update and one ``frames`` call per clip) or ``per_chunk``
-(`ag2jax.vision.pretrain_data.make_chunk`: one index call and one gather per chunk), ``alone``
-or ``beside`` a thread tracing pull_drawer's env step in a loop (``jax.make_jaxpr``). Checks
-that both feeders build the same bytes. Writes ``pretrain_feed.{md,csv,json}`` to --out: the
+``--clips`` clips x 48 frames (random pixels: the work does not depend on them) with three
+feeders: ``per_update`` (before the twenty-sixth session: one index call per update and one
+``frames`` call per clip), ``per_chunk`` (`ag2jax.vision.pretrain_data.make_chunk`: one index
+call and one gather per chunk) and ``blocks`` (`ChunkFeeder`, what the pretraining runs: one
+index call per 50 chunks, one gather per chunk), each ``alone`` or ``beside`` a thread tracing
+pull_drawer's env step in a loop (``jax.make_jaxpr``), interleaved ``--repeats`` times. Checks
+that the feeders build the same bytes. Writes ``pretrain_feed.{md,csv,json}`` to --out: the
 median ms per chunk per condition.
 """
 
@@ -40,10 +41,12 @@ class ClipByClip:
         return self.inner.frames(clip_index, frame_indices)
 
 
-def _chunk(feeder: str, cfg, dataset, first: int) -> np.ndarray:
+def _chunk(feeder: str, cfg, dataset, first: int, blocks) -> np.ndarray:
     from ag2jax.vision.pretrain_data import make_chunk
 
     rows, k = (0, cfg.batch_clips), cfg.updates_per_call
+    if feeder == "blocks":
+        return blocks(first, k)
     if feeder == "per_chunk":
         return make_chunk(cfg, dataset, first, k, rows)
     slow = ClipByClip(dataset)
@@ -52,11 +55,14 @@ def _chunk(feeder: str, cfg, dataset, first: int) -> np.ndarray:
 
 def _time(feeder: str, cfg, dataset, chunks: int, beside: bool) -> tuple[float, np.ndarray]:
     """(ms per chunk over ``chunks`` chunks, the last chunk)."""
+    from ag2jax.vision.pretrain_data import ChunkFeeder
+
+    blocks = ChunkFeeder(cfg, dataset, (0, cfg.batch_clips))  # fresh: its first block is timed
     with bench.tracing_beside(beside):
         time.sleep(0.5 if beside else 0)  # the tracing thread is running
         t0 = time.perf_counter()
         for c in range(chunks):
-            last = _chunk(feeder, cfg, dataset, c * cfg.updates_per_call)
+            last = _chunk(feeder, cfg, dataset, c * cfg.updates_per_call, blocks)
         return 1e3 * (time.perf_counter() - t0) / chunks, last
 
 
@@ -76,8 +82,10 @@ def main() -> None:
     dataset = InMemoryClips(
         [rng.integers(0, 256, (48, 128, 128, 3), np.uint8) for _ in range(clips)]
     )
-    _chunk("per_chunk", cfg, dataset, 0), _chunk("per_update", cfg, dataset, 0)  # compile both
-    conds = [(f, c) for f in ("per_update", "per_chunk") for c in ("alone", "beside")]
+    feeders = ("per_update", "per_chunk", "blocks")
+    for f in feeders:  # compile each feeder's index program
+        _time(f, cfg, dataset, 1, False)
+    conds = [(f, c) for f in feeders for c in ("alone", "beside")]
     times: dict[tuple[str, str], list[float]] = {k: [] for k in conds}
     out = pathlib.Path(a.out)
     for r in range(repeats):
@@ -86,7 +94,7 @@ def main() -> None:
             ms, last[f] = _time(f, cfg, dataset, chunks, c == "beside")
             times[f, c].append(ms)
             print(f"[pretrain_feed] repeat {r + 1} {f} {c}: {ms:.1f} ms per chunk", flush=True)
-        if not np.array_equal(last["per_update"], last["per_chunk"]):
+        if any(not np.array_equal(last["per_update"], last[f]) for f in feeders):
             raise SystemExit("the feeders built different chunks")
         rows = [
             {"feeder": f, "condition": c, "clips": clips, "chunks": chunks, "repeats": len(v),

@@ -143,6 +143,16 @@ def test_gather_in_one_operation_equals_clip_by_clip(dataset):
     np.testing.assert_array_equal(chunk[1], make_batch(CFG, dataset, 3)[1:3])
 
 
+def test_feeder_blocks_are_the_chunks(dataset):
+    from ag2jax.vision.pretrain_data import ChunkFeeder, make_chunk
+
+    cfg = dataclasses.replace(CFG, updates_per_call=3)
+    feeder = ChunkFeeder(cfg, dataset, (0, 4), block_calls=2)  # blocks of 6 updates
+    for first, n in [(0, 3), (4, 3), (11, 2), (3, 3)]:  # within a block, across, padded, back
+        np.testing.assert_array_equal(feeder(first, n), make_chunk(cfg, dataset, first, n, (0, 4)))
+    assert len(feeder.blocks) <= 2
+
+
 def _fixed_loss(variables, frames) -> float:
     """Mean TCN loss (training-mode BatchNorm) of the fixed frames [8, 3, R, R, 3] under
     ``variables`` (None: the initial encoder), as two batches of 4 clips with the negatives of

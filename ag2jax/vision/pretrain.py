@@ -37,7 +37,7 @@ from ag2jax.distributed import barrier
 from ag2jax.io import read_float_csv, summary_writer, write_csv, write_json
 from ag2jax.vision.encoder_artifact import load_encoder, save_encoder
 from ag2jax.vision.pretrain_config import PretrainConfig, check_resumable
-from ag2jax.vision.pretrain_data import check_dataset, global_batch, make_chunk, process_rows
+from ag2jax.vision.pretrain_data import ChunkFeeder, check_dataset, global_batch, process_rows
 from ag2jax.vision.pretrain_log import CSV_FIELDS, Log, MetricsLog, Waits, make_logger
 from ag2jax.vision.pretrain_step import (
     DATA_AXIS,
@@ -159,6 +159,7 @@ def _train(
     repl = NamedSharding(mesh, PartitionSpec())
     rows_here = process_rows(NamedSharding(mesh, PartitionSpec(DATA_AXIS)), cfg.batch_clips)
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=1)
+    feeder = ChunkFeeder(cfg, dataset, rows_here)
 
     def chunk_end(step: int) -> int:
         """End of the call that starts at update ``step``: K updates on, but never past a
@@ -169,7 +170,7 @@ def _train(
     def prefetch(step: int) -> concurrent.futures.Future | None:
         if step >= cfg.num_steps:
             return None
-        return pool.submit(make_chunk, cfg, dataset, step, chunk_end(step) - step, rows_here)
+        return pool.submit(feeder, step, chunk_end(step) - step)
 
     try:
         pending = prefetch(start)

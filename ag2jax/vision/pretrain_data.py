@@ -138,19 +138,60 @@ def make_chunk(
     n: int,
     rows: tuple[int, int],
     pad: bool = True,
+    indices: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Host batches of updates ``first .. first+n-1`` (``rows`` of each), stacked, and padded
     with zeros to ``cfg.updates_per_call`` (``pad``): uint8 [K, hi-lo, F, R, R, 3]. One index
-    call and one gather (`gather_frames`) for the whole chunk."""
+    call (none when given the updates' ``indices``) and one gather (`gather_frames`)."""
     count = cfg.updates_per_call if pad else n  # one index program for every chunk
-    clip_ids, frame_idx = sample_chunk_indices(cfg, np.asarray(dataset.lengths), first, count)
-    lo, hi = rows
+    if indices is None:
+        indices = sample_chunk_indices(cfg, np.asarray(dataset.lengths), first, count)
+    (clip_ids, frame_idx), (lo, hi) = indices, rows
     frames = gather_frames(dataset, clip_ids[:n, lo:hi], frame_idx[:n, lo:hi], cfg.resolution)
     if n == count:
         return frames
     out = np.zeros((count, *frames.shape[1:]), np.uint8)
     out[:n] = frames
     return out
+
+
+class ChunkFeeder:
+    """``feeder(first, n)`` = ``make_chunk(cfg, dataset, first, n, rows)``, with the indices
+    sampled for ``block_calls`` device calls of updates per index call (aligned blocks of
+    ``block_calls * updates_per_call`` updates): an index call is a JAX dispatch, which beside a
+    thread holding the interpreter lock waits for it several times."""
+
+    def __init__(
+        self,
+        cfg: PretrainConfig,
+        dataset: ClipDataset,
+        rows: tuple[int, int],
+        block_calls: int = 50,
+    ) -> None:
+        self.cfg, self.dataset, self.rows = cfg, dataset, rows
+        self.size = block_calls * cfg.updates_per_call
+        self.lengths = np.asarray(dataset.lengths)
+        self.blocks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _block(self, b: int) -> tuple[np.ndarray, np.ndarray]:
+        if b not in self.blocks:
+            self.blocks = {k: v for k, v in self.blocks.items() if k == b - 1}  # one kept
+            self.blocks[b] = sample_chunk_indices(self.cfg, self.lengths, b * self.size, self.size)
+        return self.blocks[b]
+
+    def indices(self, first: int, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """(clip_ids [count, B], frame_idx [count, B, F]) of updates ``first ..``."""
+        parts, s = [], first
+        while s < first + count:
+            b = s // self.size
+            lo, hi = s - b * self.size, min(self.size, first + count - b * self.size)
+            parts.append(tuple(a[lo:hi] for a in self._block(b)))
+            s = b * self.size + hi
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+
+    def __call__(self, first: int, n: int) -> np.ndarray:
+        idx = self.indices(first, self.cfg.updates_per_call)
+        return make_chunk(self.cfg, self.dataset, first, n, self.rows, indices=idx)
 
 
 def check_dataset(cfg: PretrainConfig, dataset: ClipDataset) -> None:
