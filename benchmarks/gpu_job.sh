@@ -18,9 +18,11 @@
 #               time (a task's seeds share its executable), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
-#   tables23    on coldtrain's demos: the agent-aware, VIP and in-domain encoders, then Table II (all
-#               tasks; its expert frames rendered by two processes beside the pretraining) and
-#               Table III, through benchmarks/run_all.py (needs coldtrain's encoder)
+#   tables23    on coldtrain's demos: the agent-aware, VIP and in-domain encoders (pretrained at
+#               once, one process each; PRE_TOGETHER=0: one by one), then Table II (all tasks;
+#               its expert frames carried from prepare, missing ones rendered by two processes
+#               beside the pretraining) and Table III, through benchmarks/run_all.py (needs
+#               coldtrain's encoder)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames; about 30 min of CPU on 2 cores, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -129,6 +131,20 @@ for phase in "$@"; do
           --frames-only --worker $i/2 --resolution 128 --stride 2 --frames-cache $PWD/.cache/ra23/frames_cache \
           >> $W/frames/worker$i.log 2>&1 &
       done
+    fi
+    # the three baseline encoders pretrain at once, one process each (PRE_TOGETHER=0: one by one,
+    # in run_all's stages): a ResNet50 update of 64 clips leaves most of the GPU idle. A run
+    # that is cut resumes from its checkpoint; run_all's stages then find them finished.
+    if [ "${PRE_TOGETHER:-1}" = 1 ] && [ $(left) -gt 150 ]; then
+      P0=$(date +%s); PIDS=
+      for v in agent_aware vip in_domain; do
+        A="--variant $v"; [ $v = in_domain ] && A="--variant ours --demo-set in_domain"
+        XLA_PYTHON_CLIENT_MEM_FRACTION=0.18 timeout -k 5 $(( $(left) - 3 )) python3 -u -m ag2jax pretrain \
+          --profile gpu $A --workers 6 --steps 6000 --max-minutes 6 >> $W/pre_$v.log 2>&1 & PIDS="$PIDS $!"
+      done
+      wait $PIDS
+      echo "baseline encoders pretrained together: $(( $(date +%s) - P0 )) s" | tee -a $W/phases.txt
+      grep -h "step 6000/6000\|time budget\|already finished\|rror" $W/pre_*.log | tail -6
     fi
     XLA_PYTHON_CLIENT_MEM_FRACTION=0.7 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py \
       --out $PWD/.cache/ra23 --stages $ST,table3 \
