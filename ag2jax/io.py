@@ -277,9 +277,9 @@ def summary_writer(logdir: PathLike, **kwargs: Any) -> Any:
     """A ``tensorboardX.SummaryWriter`` for ``logdir``.
 
     tensorboardX imports torch at its own import when torch is installed, only to recognise
-    torch tensors (never logged here); that import costs seconds, more beside a compile thread
-    (5-8 s of the GPU cold start). So unless torch is loaded already, tensorboardX is imported
-    with torch hidden; a later ``import torch`` works as usual."""
+    torch tensors (never logged here), and importing torch takes seconds. So unless torch is
+    loaded already, tensorboardX is imported with torch hidden; a later ``import torch``
+    works as usual."""
     import sys
 
     if "tensorboardX.writer" not in sys.modules and "torch" not in sys.modules:

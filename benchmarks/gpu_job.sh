@@ -24,7 +24,7 @@
 #               beside the pretraining) and Table III, through benchmarks/run_all.py (needs
 #               coldtrain's encoder)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
-#               Table II's expert frames; about 30 min of CPU on 2 cores, resumable)
+#               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
 #               LIMIT=560 bash benchmarks/gpu_job.sh coldtrain throughput
 # Everything lands in $OUT/w and is packed to $OUT/results.tgz every 20 s; LIMIT (s) bounds it
@@ -35,14 +35,14 @@ if [ "${1:-}" = prepare ]; then
   rm -rf .cache/gpu/before && mkdir -p .cache/gpu/before
   git archive 4358e8b^ ag2jax | tar x -C .cache/gpu/before
   mkdir -p .cache/gpu/before/benchmarks && cp benchmarks/throughput.py .cache/gpu/before/benchmarks/
-  # Table II's expert frames (about 4 MB for the 24 tasks) rendered here, carried in .cache/gpu:
-  # the device then only embeds them (it spent 10-70 s per task compiling their rollouts)
+  # Table II's expert frames rendered here, carried in .cache/gpu: the device then only embeds
+  # them instead of compiling a rollout per task (measured: benchmarks/results, 26th session)
   mkdir -p .cache/gpu/pc_frames
   for i in 0 1; do
     .venv/bin/python -u benchmarks/progress_consistency.py --frames-only --worker $i/2 --resolution 128 \
       --stride 2 --frames-cache .cache/gpu/pc_frames &
   done; wait
-  # mujoco's viewer (mujoco-studio, 8.7 MB) is never imported by ag2jax: left out of the carry
+  # mujoco's viewer (the mujoco-studio wheel) is never imported by ag2jax: left out of the carry
   rm -fv .whl/mujoco_studio-*.whl
   exit
 fi

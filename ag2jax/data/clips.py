@@ -105,13 +105,13 @@ def gather_frames(
     array = getattr(dataset, "array", None)
     if array is not None and array.shape[1:] == shape[-3:] and array.dtype == np.uint8:
         lengths = np.asarray(dataset.lengths)
+        if clip_ids.size and (clip_ids.min() < 0 or clip_ids.max() >= len(lengths)):
+            raise IndexError(f"clip indices {clip_ids.min()}..{clip_ids.max()} out of range "
+                             f"[0, {len(lengths)})")  # fmt: skip
         if clip_ids.size and (
-            clip_ids.min() < 0
-            or clip_ids.max() >= len(lengths)
-            or frame_idx.min() < 0
-            or np.any(frame_idx >= lengths[clip_ids][..., None])
+            frame_idx.min() < 0 or np.any(frame_idx >= lengths[clip_ids][..., None])
         ):
-            raise IndexError(f"clip or frame indices out of range for clips of {lengths} frames")
+            raise IndexError("frame indices out of range of their clips' lengths")
         flat = dataset.offsets[clip_ids][..., None] + frame_idx
         return np.take(array, flat.reshape(-1), axis=0).reshape(shape)
     out = np.empty(shape, np.uint8).reshape(-1, *shape[-4:])
