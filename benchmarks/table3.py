@@ -7,12 +7,15 @@ detours, give-ups, misses; fixed dataset seed), then per encoder and seed a poli
 trained offline by AWR with weights exp(A / tau), A_t = S(z_{t+1}, z_g) - S(z_t, z_g),
 S = -||z - z_g||_2 (`ag2jax.imitation.awr`), and evaluated closed loop: successes out of 10.
 Rows: ours (agent removed), the agent-aware TCN (R3M analog), the VIP loss, a random-init
-ResNet50 (ImageNet analog) and BC (uniform weights) as the floor. Writes
-``table3.{md,csv,json}`` and ``table3.png`` to --out, the demonstrations to --data.
+ResNet of ours' architecture (ResNet50 on the gpu profile: the ImageNet analog) and BC
+(uniform weights) as the floor. Writes ``table3.{md,csv,json}`` and ``table3.png`` to --out,
+the demonstrations to --data.
 
     python -m ag2jax pretrain --profile gpu                 # and --variant agent_aware / vip
     python benchmarks/table3.py --out results/table3        # default encoder folders
     python benchmarks/table3.py --quick --out /tmp/t3       # CPU smoke run, tiny encoders
+    python benchmarks/table3.py --profile cpu --image-size 32 --seeds 0 --out /tmp/t3cpu
+                                            # CPU: the 'cpu' profile's pretrained encoders
 """
 
 from __future__ import annotations
@@ -39,7 +42,6 @@ QUICK = {
     "horizon": 150,
     "image_size": 32,
     "train_steps": 100,
-    "random_depth": 18,
 }
 
 
@@ -63,7 +65,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--horizon", type=int, default=260, help="control steps per episode")
     p.add_argument("--image-size", type=int, default=96)
     p.add_argument("--train-steps", type=int, default=3000)
-    p.add_argument("--random-depth", type=int, default=50, choices=(18, 34, 50))
+    p.add_argument(
+        "--random-depth",
+        type=int,
+        default=None,
+        choices=(18, 34, 50),
+        help="the random-init row's ResNet depth (default: the 'ours' encoder's architecture)",
+    )
     p.add_argument("--profile", default="gpu", help="pretrain profile of the default folders")
     p.add_argument("--data", default=None, metavar="DIR", help="demo datasets (default OUT/demos)")
     p.add_argument(
@@ -134,7 +142,7 @@ def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
 def main(argv: list[str] | None = None) -> int:
     from ag2jax.imitation import report
     from ag2jax.imitation.experiment import FIELDS, run_task
-    from ag2jax.imitation.features import QUICK_WIDTH, load_roles, random_encoder
+    from ag2jax.imitation.features import load_roles, random_encoder
     from ag2jax.imitation.tasks import task_config
 
     a = parse_args(argv)
@@ -146,9 +154,9 @@ def main(argv: list[str] | None = None) -> int:
         encoders = load_roles(paths)
     except (ValueError, FileNotFoundError) as e:
         raise SystemExit(str(e)) from None
-    dim = 1024 if a.random_depth == 50 else 128
-    width = QUICK_WIDTH if a.quick else 64
-    encoders["random"] = random_encoder(a.random_depth, dim, a.image_size, width=width)
+    ours = encoders["ours"].cfg  # the random-init row: ours' architecture, random weights
+    depth = a.random_depth or ours.depth
+    encoders["random"] = random_encoder(depth, ours.embed_dim, a.image_size, width=ours.width)
     cfg = config(a)
     out = pathlib.Path(a.out)
     meta = {
