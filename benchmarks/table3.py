@@ -77,7 +77,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--resume",
         action="store_true",
-        help="continue the table in --out (same settings): its rows are kept, not made again",
+        help="continue the table in --out (same settings; more --seeds or --tasks allowed): its "
+        "rows are kept, not made again",
     )
     bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 4 demos, 32 px")
     if p.parse_args(argv).quick:
@@ -127,14 +128,19 @@ def config(a: argparse.Namespace):
 def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
     """The rows of the table at ``path`` to continue (``resume``), or none for a fresh one;
     SystemExit in one line for a table there without ``resume`` (it is never overwritten) or
-    one made with other settings."""
+    one made with other settings. Seeds and tasks may differ: ``--resume --seeds 0,1,2``
+    extends a seed-0 table by the missing rows."""
     if not path.is_file():
         return []
     if not resume:
         raise SystemExit(f"{path} holds a Table III: pass --resume to continue it or choose --out")
     saved = json.loads(path.read_text())
+
+    def settings(config: dict) -> dict:
+        return {k: v for k, v in config.items() if k != "seeds"}
+
     now = json.loads(json.dumps(json_safe(meta["config"])))
-    if saved.get("config") != now:
+    if settings(saved.get("config", {})) != settings(now):
         raise SystemExit(f"{path} was made with other settings; choose another --out")
     return list(saved["rows"])
 

@@ -162,8 +162,8 @@ def test_table_script_writes_a_well_formed_table(quick_args, quick_demos):
     col = paper_task(a.tasks)
     ours = TABLE3["Ours"][TABLE3_TASKS.index(col)]
     assert f"| Ours (paper, real robot) | {ours} |" in md and f"{a.tasks} ({col})" in md
-    for r in rows:  # our rows: mean ± std over the one seed
-        assert f"| {r['method']} | {float(r['successes']):.1f} ± 0.0 |" in md
+    for r in rows:  # our rows: the one seed's count
+        assert f"| {r['method']} | {r['successes']} |" in md
     assert json.loads((out / "table3.json").read_text())["device"].startswith("cpu")
     assert (out / "table3.png").stat().st_size > 1000
     # the table is never overwritten; --resume keeps its rows and makes only the missing one
@@ -215,3 +215,35 @@ def test_quick_defaults_yield_to_explicit_flags(tmp_path):
     a = t3.parse_args(["--quick", "--episodes", "5", "--out", str(tmp_path)])
     assert a.episodes == 5 and a.demos == t3.QUICK["demos"] and a.tasks == t3.QUICK["tasks"]
     assert t3.parse_args(["--out", str(tmp_path)]).demos == 20
+
+
+def test_resume_may_add_seeds_but_not_change_settings(tmp_path):
+    t3 = _table3()
+    path = tmp_path / "table3.json"
+    row = {"task": "push_drawer", "encoder": "ours", "seed": 0}
+    path.write_text(json.dumps({"config": {"episodes": 10, "seeds": [0]}, "rows": [row]}))
+    more = {"config": {"episodes": 10, "seeds": (0, 1, 2)}}
+    assert t3.earlier_rows(path, more, resume=True) == [row]
+    with pytest.raises(SystemExit, match="other settings"):
+        t3.earlier_rows(path, {"config": {"episodes": 5, "seeds": (0,)}}, resume=True)
+    with pytest.raises(SystemExit, match="pass --resume"):
+        t3.earlier_rows(path, more, resume=False)
+
+
+def test_report_cells_name_their_seeds():
+    from ag2jax.imitation import report
+
+    def row(method, seed, k):
+        return {
+            "method": method,
+            "task": "push_drawer",
+            "paper_task": "PushDrawer",
+            "seed": seed,
+            "successes": k,
+            "episodes": 10,
+            "demos_succeeded": 18,
+            "demos": 20,
+        }
+
+    md = report.markdown([row("A", 0, 4), row("A", 1, 6), row("B", 0, 7)])
+    assert "| A | 5.0 ± 1.0 |" in md and "| B | 7 (n=1) |" in md

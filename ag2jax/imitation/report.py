@@ -2,7 +2,8 @@
 
 Per (method, task), over the seeds s = 1 .. S with k_s successes out of K episodes:
 
-    cell = mean_s k_s ± std_s k_s  (out of K)
+    cell = mean_s k_s ± std_s k_s  (out of K; k_1 alone for one seed; "(n=S)" after a cell
+                                    with fewer seeds than the table's most)
 
 The paper's rows (`ag2jax.eval.paper.TABLE3`, successes out of 10 on the real robot) are
 printed under ours, in the column of the paper task each simulated task stands for.
@@ -36,6 +37,14 @@ def _header(rows: Sequence[Row], tasks: list[str]) -> str:
     return " | ".join(f"{t} ({paper_of[t] or 'no paper task'})" for t in tasks)
 
 
+def _cell(v: list[int], most: int) -> str:
+    """One cell of the module docstring from its successes per seed ``v``."""
+    if not v:
+        return "—"
+    text = str(v[0]) if len(v) == 1 else f"{np.mean(v):.1f} ± {np.std(v):.1f}"
+    return text if len(v) == most else f"{text} (n={len(v)})"
+
+
 def markdown(rows: Sequence[Row]) -> str:
     """The table of the module docstring (plus the seeds and episodes it counts)."""
     methods, tasks, got = _cells(rows)
@@ -45,11 +54,9 @@ def markdown(rows: Sequence[Row]) -> str:
         f"| Method | {_header(rows, tasks)} |",
         "|" + "---|" * (len(tasks) + 1),
     ]
+    most = max(map(len, got.values()))
     for m in methods:
-        cells = []
-        for t in tasks:
-            v = got.get((m, t))
-            cells.append("—" if not v else f"{np.mean(v):.1f} ± {np.std(v):.1f}")
+        cells = [_cell(got.get((m, t), []), most) for t in tasks]
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
     paper_of = {r["task"]: r["paper_task"] for r in rows}
     for name, vals in TABLE3.items():
@@ -60,9 +67,8 @@ def markdown(rows: Sequence[Row]) -> str:
     lines += [
         "",
         f"Successes out of {'/'.join(map(str, k))} evaluation episodes, mean ± std over seeds "
-        f"{seeds}; paper: out of 10 on the real Franka. Demonstrations that succeeded: "
-        + ", ".join(f"{t} {v}" for t, v in demos.items())
-        + ".",
+        f"{seeds} (one seed: its count); paper: out of 10 on the real Franka. "
+        "Demonstrations that succeeded: " + ", ".join(f"{t} {v}" for t, v in demos.items()) + ".",
     ]
     return "\n".join(lines)
 
