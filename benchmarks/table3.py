@@ -128,20 +128,21 @@ def config(a: argparse.Namespace):
 def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
     """The rows of the table at ``path`` to continue (``resume``), or none for a fresh one;
     SystemExit in one line for a table there without ``resume`` (it is never overwritten) or
-    one made with other settings. Seeds and tasks may differ: ``--resume --seeds 0,1,2``
-    extends a seed-0 table by the missing rows."""
+    one made with other settings or encoders. Seeds and tasks may differ: ``--resume --seeds
+    0,1,2`` extends a seed-0 table by the missing rows."""
     if not path.is_file():
         return []
     if not resume:
         raise SystemExit(f"{path} holds a Table III: pass --resume to continue it or choose --out")
     saved = json.loads(path.read_text())
 
-    def settings(config: dict) -> dict:
-        return {k: v for k, v in config.items() if k != "seeds"}
+    def settings(m: dict) -> tuple:
+        config = {k: v for k, v in m.get("config", {}).items() if k != "seeds"}
+        return config, m.get("encoders")
 
-    now = json.loads(json.dumps(json_safe(meta["config"])))
-    if settings(saved.get("config", {})) != settings(now):
-        raise SystemExit(f"{path} was made with other settings; choose another --out")
+    now = json.loads(json.dumps(json_safe({k: meta.get(k) for k in ("config", "encoders")})))
+    if settings(saved) != settings(now):
+        raise SystemExit(f"{path} was made with other settings or encoders; choose another --out")
     return list(saved["rows"])
 
 
@@ -165,10 +166,11 @@ def main(argv: list[str] | None = None) -> int:
     encoders["random"] = random_encoder(depth, ours.embed_dim, a.image_size, width=ours.width)
     cfg = config(a)
     out = pathlib.Path(a.out)
+    random_arch = f"random init: ResNet{depth}, width {ours.width}, embedding {ours.embed_dim}"
     meta = {
         "device": bench.device_card(),
         "args": vars(a),
-        "encoders": {k: str(v) for k, v in paths.items()},
+        "encoders": {**{k: str(v) for k, v in paths.items()}, "random": random_arch},
         "config": dataclasses.asdict(cfg),
     }
     rows = earlier_rows(out / "table3.json", meta, a.resume)

@@ -221,11 +221,18 @@ def test_resume_may_add_seeds_but_not_change_settings(tmp_path):
     t3 = _table3()
     path = tmp_path / "table3.json"
     row = {"task": "push_drawer", "encoder": "ours", "seed": 0}
-    path.write_text(json.dumps({"config": {"episodes": 10, "seeds": [0]}, "rows": [row]}))
-    more = {"config": {"episodes": 10, "seeds": (0, 1, 2)}}
+    enc = {"ours": "/a", "random": "random init: ResNet18"}
+    saved = {"config": {"episodes": 10, "seeds": [0]}, "encoders": enc, "rows": [row]}
+    path.write_text(json.dumps(saved))
+    more = {"config": {"episodes": 10, "seeds": (0, 1, 2)}, "encoders": enc}
     assert t3.earlier_rows(path, more, resume=True) == [row]
-    with pytest.raises(SystemExit, match="other settings"):
-        t3.earlier_rows(path, {"config": {"episodes": 5, "seeds": (0,)}}, resume=True)
+    for other in (
+        {"config": {"episodes": 5, "seeds": (0,)}, "encoders": enc},
+        {**more, "encoders": {**enc, "ours": "/b"}},
+        {**more, "encoders": {**enc, "random": "random init: ResNet50"}},
+    ):
+        with pytest.raises(SystemExit, match="other settings or encoders"):
+            t3.earlier_rows(path, other, resume=True)
     with pytest.raises(SystemExit, match="pass --resume"):
         t3.earlier_rows(path, more, resume=False)
 
