@@ -30,7 +30,6 @@ import tempfile
 import time
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 FIELDS = ("threshold_s", "process", "wall_s", "programs", "compiled", "cached", "compile_s")
 STEPS = ("precompile", "train", "train")
@@ -128,9 +127,8 @@ def measure(a: argparse.Namespace, thresholds: list[float], scratch: pathlib.Pat
                 sys.stderr.write(res.stdout[-3000:] + res.stderr[-3000:])
                 raise SystemExit(f"cache_reuse: process {i + 1} ({step}) failed")
             rows.append({"threshold_s": t, "process": f"{i + 1} {step}", **json.loads(line[0][6:])})
-            md = markdown_table(FIELDS, [[r[f] for f in FIELDS] for r in rows])
-            md += f"\n\n{a.task}, {a.profile} profile, {bench.device_card()}; a process a row."
-            bench.write_table(a.out / "cache_reuse", rows, fields=FIELDS, markdown=md)
+            note = f"{a.task}, {a.profile} profile, {bench.device_card()}; a process a row."
+            md = bench.write_rows(a.out / "cache_reuse", rows, FIELDS, note=note)
             print(f"threshold {t:g} s, process {i + 1} ({step}): {rows[-1]}", flush=True)
     print(md)
     return 0

@@ -19,7 +19,6 @@ import sys
 import time
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 FIELDS = ("task", "mass_kg", "seed", "steps", "success", "episode_success_rate", "wall_s")
 
@@ -76,9 +75,8 @@ def main(argv: list[str] | None = None) -> int:
                 "wall_s": round(time.time() - t0, 1),
             }
         )
-        md = markdown_table(FIELDS, [[r[f] for f in FIELDS] for r in rows])
-        md += f"\n\nOracle reward, proxy agent, {a.profile} profile, on {bench.device_card()}."
-        bench.write_table(out / "object_mass", rows, fields=FIELDS, markdown=md)
+        note = f"Oracle reward, proxy agent, {a.profile} profile, on {bench.device_card()}."
+        md = bench.write_rows(out / "object_mass", rows, FIELDS, note=note)
         print(md)
     return 0
 

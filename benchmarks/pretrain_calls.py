@@ -22,7 +22,6 @@ import statistics
 import tempfile
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 FIELDS = ("updates_per_call", "condition", "repeats", "ms_per_update", "traces")
 
@@ -80,10 +79,9 @@ def main() -> None:
             for (k, c), v in times.items()
             if v
         ]
-        md = markdown_table(FIELDS, [[row[f] for f in FIELDS] for row in rows])
         meta = {"device": bench.device_card(), "steps": steps, "config": dataclasses.asdict(
             _config(a.k, steps))}  # fmt: skip
-        bench.write_table(out / "pretrain_calls", rows, fields=FIELDS, markdown=md, meta=meta)
+        md = bench.write_rows(out / "pretrain_calls", rows, FIELDS, meta=meta)
     print(md)
 
 

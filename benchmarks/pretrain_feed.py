@@ -26,7 +26,6 @@ import time
 import numpy as np
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 FIELDS = ("feeder", "condition", "clips", "chunks", "repeats", "ms_per_chunk")
 
@@ -101,9 +100,8 @@ def main() -> None:
              "ms_per_chunk": round(statistics.median(v), 1)}
             for (f, c), v in times.items() if v
         ]  # fmt: skip
-        md = markdown_table(FIELDS, [[row[f] for f in FIELDS] for row in rows])
-        bench.write_table(out / "pretrain_feed", rows, fields=FIELDS, markdown=md,
-                          meta={"device": bench.device_card()})  # fmt: skip
+        meta = {"device": bench.device_card()}
+        md = bench.write_rows(out / "pretrain_feed", rows, FIELDS, meta=meta)
     print(md)
 
 

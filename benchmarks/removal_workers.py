@@ -21,7 +21,6 @@ import tempfile
 import time
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 FIELDS = ("pool", "condition", "workers", "clips", "repeats", "seconds")
 
@@ -77,9 +76,8 @@ def main() -> None:
                  "repeats": len(v), "seconds": round(statistics.median(v), 2)}
                 for (p, c), v in times.items() if v
             ]  # fmt: skip
-            md = markdown_table(FIELDS, [[row[f] for f in FIELDS] for row in rows])
-            bench.write_table(out / "removal_workers", rows, fields=FIELDS, markdown=md,
-                              meta={"device": bench.device_card()})  # fmt: skip
+            meta = {"device": bench.device_card()}
+            md = bench.write_rows(out / "removal_workers", rows, FIELDS, meta=meta)
     print(md)
 
 

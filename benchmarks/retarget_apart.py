@@ -24,7 +24,6 @@ import threading
 import time
 
 from ag2jax.eval import bench
-from ag2jax.io import markdown_table
 
 DATA = pathlib.Path(__file__).resolve().parents[1] / "tests/data/pull_drawer_gpu_policy_s1.npz"
 CONDITIONS = ("alone", "thread", "process")
@@ -108,9 +107,8 @@ def main() -> None:
                 for c, v in times.items()
                 if v
             ]
-            md = markdown_table(FIELDS, [[r[f] for f in FIELDS] for r in rows])
             meta = {"device": bench.device_card(), "task": a.task}
-            bench.write_table(out / "retarget_apart", rows, fields=FIELDS, markdown=md, meta=meta)
+            md = bench.write_rows(out / "retarget_apart", rows, FIELDS, meta=meta)
     print(md)
 
 

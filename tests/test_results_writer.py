@@ -86,6 +86,18 @@ def test_write_table_files_and_json_shape(tmp_path):
     assert paths[0].read_text().splitlines() == ["a", "1"] and len(paths) == 2
 
 
+def test_write_rows_writes_the_fields_markdown_and_returns_it(tmp_path):
+    from ag2jax.eval import bench
+
+    rows = [{"a": 1, "b": 2.5, "c": "x"}, {"a": 3, "b": 4.0, "c": "y"}]
+    md = bench.write_rows(tmp_path / "r", rows, ("b", "a"), note="on cpu", meta={"k": 1})
+    assert md == (tmp_path / "r.md").read_text().rstrip("\n")
+    assert md.splitlines()[0].split("|")[1:3] == [" b ", " a "] and md.endswith("\n\non cpu")
+    assert "x" not in md and len(md.splitlines()) == 6  # header, rule, 2 rows, blank, note
+    assert (tmp_path / "r.csv").read_text().splitlines() == ["b,a", "2.5,1", "4.0,3"]
+    assert _strict_load(tmp_path / "r.json") == {"k": 1, "rows": rows}
+
+
 def test_median_time_blocks_and_takes_the_median():
     import jax.numpy as jnp
 

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
-from ag2jax.io import atomic_write_text, write_csv, write_json
+from ag2jax.io import atomic_write_text, markdown_table, write_csv, write_json
 
 # Relative to the working directory (the repository root in every documented command), so a
 # result lands beside the README that records it.
@@ -151,6 +151,22 @@ def write_table(
     if markdown is not None:
         paths.append(atomic_write_text(f"{stem}.md", markdown.rstrip("\n") + "\n"))
     return paths
+
+
+def write_rows(
+    stem: str | pathlib.Path,
+    rows: Sequence[Mapping[str, Any]],
+    fields: Sequence[str],
+    *,
+    note: str = "",
+    meta: Mapping[str, Any] | None = None,
+) -> str:
+    """`write_table` of ``rows`` with the markdown table of their ``fields`` (``note`` as a
+    paragraph under it); returns that markdown."""
+    md = markdown_table(fields, [[r[f] for f in fields] for r in rows])
+    md += f"\n\n{note}" if note else ""
+    write_table(stem, rows, fields=fields, markdown=md, meta=meta)
+    return md
 
 
 # ----------------------------------------------------------------------------- workload
