@@ -182,20 +182,15 @@ def make_demos(
     demo_set: str = DEFAULT_DEMO_SET,
 ) -> pathlib.Path:
     """Stage 1: the profile's demo videos + agent masks of ``demo_set`` in ``out`` (skipped if
-    present; a ValueError if ``out`` holds another set's demos or clips of a family that
-    ``exclude`` leaves out)."""
+    present; a ValueError if ``out`` holds another set's demos, clips of a family that
+    ``exclude`` leaves out or another ``seed``'s demos)."""
     from ag2jax.data import demos
-    from ag2jax.data.manifest import folder_families
+    from ag2jax.data.manifest import refuse_other_demos
 
     families = demo_families(exclude, demo_set)
     if (out / DEMO_MANIFEST).is_file():
         _refuse_other_set(out, demo_set)
-        have = folder_families(out) or ()
-        if set(have) & set(exclude):
-            raise ValueError(
-                f"{out} holds demos of {sorted(set(have) & set(exclude))}, which this chain "
-                "leaves out: choose another --out"
-            )
+        refuse_other_demos(out, exclude, seed)
         _say(log, f"[pipeline] demos: {out} exists, skipped")
         return out
     what = f" without {', '.join(sorted(exclude))}" if exclude else ""

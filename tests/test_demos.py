@@ -277,7 +277,7 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
     def fake_make_demos(out, profile, seed, log, workers, families):
         seen["families"] = families
         out.mkdir(parents=True)
-        (out / "demos.json").write_text(json.dumps({"families": list(families)}))
+        (out / "demos.json").write_text(json.dumps({"families": list(families), "seed": seed}))
 
     monkeypatch.setattr(demos, "make_demos", fake_make_demos)
     d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("knob",), log=None)
@@ -288,6 +288,9 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
         pipeline.make_demos("cpu", d, exclude=("lid",), log=None)
     with pytest.raises(ValueError, match="holds out_of_domain demos, not in_domain"):
         pipeline.make_demos("cpu", d, demo_set="in_domain", log=None)
+    # another seed's demos are never reused in its place (`pretrain --seed 1` on a default home)
+    with pytest.raises(ValueError, match=r"holds demos of seed 0, not 1: .*--seed 0\)"):
+        pipeline.make_demos("cpu", d, seed=1, exclude=("knob",), log=None)
     # a folder from before demo sets (families only, all evaluated) counts as in-domain
     old = pipeline.make_demos("cpu", tmp_path / "old", demo_set="in_domain", log=None)
     assert seen["families"] == S.EVALUATED_FAMILIES

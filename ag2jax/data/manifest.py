@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import pathlib
+from collections.abc import Sequence
 
 from ag2jax.io import atomic_write_text
 
@@ -86,6 +87,23 @@ def folder_families(folder: str | pathlib.Path) -> list[str] | None:
         except ValueError:  # not a demo clip: unknown provenance
             return None
     return sorted(families)
+
+
+def refuse_other_demos(folder: str | pathlib.Path, exclude: Sequence[str], seed: int) -> None:
+    """ValueError (one line) if the demo ``folder`` a chain would reuse holds clips of a family
+    it leaves out (``exclude``) or demos sampled with another ``seed`` than it asks for."""
+    left_in = set(folder_families(folder) or ()) & set(exclude)
+    if left_in:
+        raise ValueError(
+            f"{folder} holds demos of {sorted(left_in)}, which this chain leaves out: choose "
+            "another --out"
+        )
+    m = _folder_record(pathlib.Path(folder)) or {}
+    if m.get("seed", seed) != seed:
+        raise ValueError(
+            f"{folder} holds demos of seed {m['seed']}, not {seed}: choose another --out (or "
+            f"--seed {m['seed']})"
+        )
 
 
 def folder_demo_set(folder: str | pathlib.Path) -> str | None:
