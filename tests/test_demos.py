@@ -225,9 +225,10 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     shutil.copytree(out, root / "demos")
     from ag2jax.data.manifest import read_manifest
 
-    data = pipeline.prepare_data("cpu", root, variant="agent_aware", log=None)
+    seed = man["seed"]  # the copied demos' (another seed's folder is refused)
+    data = pipeline.prepare_data("cpu", root, seed, variant="agent_aware", log=None)
     assert data == root / "frames" and read_manifest(data)["agent_removed"] is False
-    removed = pipeline.prepare_data("cpu", root, variant="ours", log=None)
+    removed = pipeline.prepare_data("cpu", root, seed, variant="ours", log=None)
     assert removed == root / "agent_removed" and read_manifest(removed)["agent_removed"] is True
     # the dataset records its demos' set; the other set's chain refuses both folders
     rec = read_manifest(removed)
