@@ -105,7 +105,7 @@ def earlier_rows(
     # the JSON writes nan (a constant embedding distance) as null
     rows = [{**r, "rho": float("nan") if r["rho"] is None else r["rho"]} for r in old["rows"]]
     for task, spec in specs.items():
-        paths = dict(s.split("=", 1) for s in spec.split(",") if s)
+        paths = encoders_lib.spec_paths(spec)
         for r in rows:
             n = r["encoder"]
             if r["task"] == task and n in paths and r.get("encoder_path") != paths[n]:
@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         got = progress.evaluate(
             [task], todo, a.resolution, a.trajectories, a.stride, cache=a.frames_cache
         )
-        paths = dict(s.split("=", 1) for s in spec.split(",") if s)
+        paths = encoders_lib.spec_paths(spec)
         rows += [
             {
                 **r,

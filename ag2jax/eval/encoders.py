@@ -146,8 +146,13 @@ def task_specs(spec: str | None, tasks: list[str], allow_seen: bool) -> dict[str
     }
 
 
+def spec_paths(spec: str) -> dict[str, str]:
+    """name -> path of a checked ``name=path,...`` spec (one of :func:`task_specs`)."""
+    return dict(s.split("=", 1) for s in spec.split(",") if s)
+
+
 def spec_demos(spec: str, name: str, task: str) -> str:
     """The :func:`demos_label` of encoder ``name`` of ``spec`` on ``task`` ('' for one not in
     ``spec``, e.g. the random-init baseline)."""
-    paths = dict(s.split("=", 1) for s in spec.split(",") if s)
+    paths = spec_paths(spec)
     return task_demos(task, paths[name]) if name in paths else ""  # 'random': no demos
