@@ -12,6 +12,7 @@ import dataclasses
 import jax
 import numpy as np
 import pytest
+import scripts
 from jax.sharding import NamedSharding, PartitionSpec
 
 from ag2jax.data.clips import ClipDataset, InMemoryClips, gather_frames, moving_bar_clips
@@ -94,16 +95,6 @@ def test_batches_are_pure_in_seed_and_step(dataset):
     assert make_batch(CFG, dataset, 5).shape == (4, 3, 32, 32, 3)
 
 
-class ClipsByCall:
-    """Only the protocol of ``inner`` (no ``array``): `gather_frames` reads it clip by clip."""
-
-    def __init__(self, inner: ClipDataset) -> None:
-        self.inner, self.num_clips, self.lengths = inner, inner.num_clips, inner.lengths
-
-    def frames(self, clip_index, frame_indices):
-        return self.inner.frames(clip_index, frame_indices)
-
-
 @pytest.mark.parametrize("loss", ["tcn", "vip"])
 def test_chunk_indices_are_the_per_update_formula(dataset, loss):
     # one call for a chunk = key_s = fold_in(root_key(seed, DATA_STREAM), s) for each s
@@ -121,13 +112,15 @@ def test_chunk_indices_are_the_per_update_formula(dataset, loss):
 
 
 def test_gather_in_one_operation_equals_clip_by_clip(dataset):
+    # the benchmark's wrapper: only the protocol (no ``array``), so read clip by clip
+    by_clip = scripts.load("pretrain_feed").ClipByClip
     ids, idx = (
         np.array([[3, 0], [7, 7]]),
         np.array([[[0, 4, 11], [1, 2, 3]], [[5, 6, 9], [0, 1, 2]]]),
     )
     got = gather_frames(dataset, ids, idx, 32)
     assert got.shape == (2, 2, 3, 32, 32, 3)
-    np.testing.assert_array_equal(got, gather_frames(ClipsByCall(dataset), ids, idx, 32))
+    np.testing.assert_array_equal(got, gather_frames(by_clip(dataset), ids, idx, 32))
     np.testing.assert_array_equal(got[0, 0], dataset.frames(3, np.array([0, 4, 11])))
     with pytest.raises(IndexError):
         gather_frames(dataset, np.array([1]), np.array([[0, 1, 12]]), 32)  # clip has 12 frames
@@ -139,7 +132,7 @@ def test_gather_in_one_operation_equals_clip_by_clip(dataset):
     cfg = dataclasses.replace(CFG, updates_per_call=3)
     chunk = make_chunk(cfg, dataset, 2, 2, (1, 3))
     assert chunk.shape == (3, 2, 3, 32, 32, 3) and not chunk[2].any()
-    np.testing.assert_array_equal(chunk, make_chunk(cfg, ClipsByCall(dataset), 2, 2, (1, 3)))
+    np.testing.assert_array_equal(chunk, make_chunk(cfg, by_clip(dataset), 2, 2, (1, 3)))
     np.testing.assert_array_equal(chunk[1], make_batch(CFG, dataset, 3)[1:3])
 
 
