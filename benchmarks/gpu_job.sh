@@ -119,12 +119,16 @@ for phase in "$@"; do
     done ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
-    ST=data,pretrain_agent_aware,pretrain_vip,pretrain_in_domain
+    # run_all's data and pretraining stages only for encoders still missing (each stage that
+    # finds its encoder done still costs 10-13 s of start-up)
+    ST=; for v in agent_aware vip in-domain; do
+      [ -f $AG2JAX_HOME/pretrain-gpu-$v/encoder/encoder_config.json ] || ST=$ST,pretrain_${v/-/_}
+    done; [ -n "$ST" ] && ST=data$ST; PRE=$ST
     # Table II until complete with every encoder (the in-domain one is the last made); its
     # expert frames render on two processes beside the pretraining stages (GPU memory split)
     PC=.cache/ra23/progress_consistency/progress_consistency.json
     if ! { grep -qs '"complete": true' $PC && grep -qs '"in_domain"' $PC; }; then
-      ST=$ST,progress_consistency; mkdir -p $W/frames .cache/ra23/frames_cache
+      ST=${ST:+$ST,}progress_consistency; mkdir -p $W/frames .cache/ra23/frames_cache
       cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null  # rendered by prepare
       for i in 0 1; do
         XLA_PYTHON_CLIENT_MEM_FRACTION=0.1 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
@@ -135,7 +139,7 @@ for phase in "$@"; do
     # the three baseline encoders pretrain at once, one process each (PRE_TOGETHER=0: one by one,
     # in run_all's stages): a ResNet50 update of 64 clips leaves most of the GPU idle. A run
     # that is cut resumes from its checkpoint; run_all's stages then find them finished.
-    if [ "${PRE_TOGETHER:-1}" = 1 ] && [ $(left) -gt 150 ]; then
+    if [ "${PRE_TOGETHER:-1}" = 1 ] && [ -n "$PRE" ] && [ $(left) -gt 150 ]; then
       P0=$(date +%s); PIDS=
       for v in agent_aware vip in_domain; do
         A="--variant $v"; [ $v = in_domain ] && A="--variant ours --demo-set in_domain"
@@ -147,7 +151,7 @@ for phase in "$@"; do
       grep -h "step 6000/6000\|time budget\|already finished\|rror" $W/pre_*.log | tail -6
     fi
     XLA_PYTHON_CLIENT_MEM_FRACTION=0.7 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py \
-      --out $PWD/.cache/ra23 --stages $ST,table3 \
+      --out $PWD/.cache/ra23 --stages ${ST:+$ST,}table3 \
       --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee -a $W/ra23.log ;;
   esac
 done

@@ -66,7 +66,7 @@ ESTIMATES = {
     "progress_consistency": (150, 300),
     "success_table": (180, 300),
     "table1": (180, 300),
-    "table3": (400, 900),
+    "table3": (240, 900),
     "retarget_table": (120, 200),
     "scaling": (200, 300),
 }
