@@ -9,6 +9,7 @@ import json
 
 import numpy as np
 import pytest
+import scripts
 
 from ag2jax import pipeline
 from ag2jax.config import demo_profile
@@ -76,6 +77,35 @@ def test_frames_and_masks_match_the_avatar(tiny):
     # the file on disk is the same mask
     disk = np.stack([_load(out, "masks", man["clips"][0]["id"], t) > 0 for t in range(6)])
     np.testing.assert_array_equal(disk, mask)
+
+
+def test_hidden_render_is_the_scene_without_the_avatar():
+    """``make_clip_fn(hidden=True)``: the same visible frames and masks, plus frames with no
+    avatar pixel that do not change with the avatar's colours; the mask coverage of
+    `benchmarks/mask_coverage.py` on them counts erased and restored object pixels."""
+    s = demos.sample_demos(2, 3, (TINY_FAMILY,))[0]
+    v = demo_render.build_variant(s)
+    x = demo_render.clip_inputs(v, s, TINY_FRAMES)
+    rgb, mask = map(np.asarray, demo_render.make_clip_fn(v, TINY_RES, TINY_RES)(v.mx, x))
+    fn = demo_render.make_clip_fn(v, TINY_RES, TINY_RES, hidden=True)
+    rgb_v, mask_v, rgb_h, geom_h = map(np.asarray, fn(v.mx, x))
+    np.testing.assert_array_equal(rgb_v, rgb)
+    np.testing.assert_array_equal(mask_v, mask)
+    assert mask.any() and not np.isin(geom_h, v.avatar_geoms).any()
+    assert (rgb_h[mask] != rgb[mask]).any(-1).mean() > 0.5  # behind the hand: the scene
+    x2 = dict(x, albedo=x["albedo"].copy())
+    x2["albedo"][v.avatar_geoms] = 1.0 - x2["albedo"][v.avatar_geoms]
+    np.testing.assert_array_equal(np.asarray(fn(v.mx, x2)[2]), rgb_h)
+
+    coverage = scripts.load("mask_coverage").clip_coverage
+    obj = np.isin(geom_h, np.flatnonzero(v.m.geom_bodyid == v.object_body))
+    assert obj.any()
+    # nothing masked: every object pixel kept as it is
+    px, erased, restored, kept = coverage(rgb_h, np.zeros_like(mask), rgb_h, obj, tol=0)
+    assert (px, erased, kept) == (obj.sum() / len(obj), 0.0, 1.0)
+    # the object under the mask in every frame: erased, and no frame of the window restores it
+    px, erased, restored, kept = coverage(rgb_h, obj, rgb_h, obj, tol=0)
+    assert erased == 1.0 and restored < 0.5 and kept == restored
 
 
 def test_in_domain_samples_never_equal_benchmark_defaults():

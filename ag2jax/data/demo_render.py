@@ -24,6 +24,7 @@ avatar geom.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Callable
 from typing import Any
@@ -184,9 +185,20 @@ def _hand_motion(
     return wrist, R, curl
 
 
-def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8) -> Callable:
-    """jit(fn(mx, inputs) -> (rgb uint8 [T,H,W,3], mask bool [T,H,W])) for ``v``'s family."""
-    base = RayRenderer(v.m, v.mx, RenderConfig(height=height, width=width, ambient=BASE_AMBIENT))
+def make_clip_fn(
+    v: SceneVariant, height: int, width: int, frame_batch: int = 8, hidden: bool = False
+) -> Callable:
+    """jit(fn(mx, inputs) -> (rgb uint8 [T,H,W,3], mask bool [T,H,W])) for ``v``'s family;
+    with ``hidden``, also (rgb, geom id [T,H,W]) of the same frames rendered without the
+    avatar (its geoms transparent: neither seen nor casting shadows), the ground truth an agent
+    removal should reach (`benchmarks/mask_coverage.py`)."""
+    cfg = RenderConfig(height=height, width=width, ambient=BASE_AMBIENT)
+    base = RayRenderer(v.m, v.mx, cfg)
+    if hidden:
+        m_hidden = copy.deepcopy(v.m)
+        m_hidden.geom_rgba[v.avatar_geoms, 3] = 0.0
+        m_hidden.geom_matid[v.avatar_geoms] = -1
+        no_avatar = RayRenderer(m_hidden, v.mx, cfg)
     ob, oq, free = v.object_body, v.object_qadr, v.kind == "free"
     aq = jnp.asarray(v.avatar_qadr)
     av_ids = jnp.asarray(v.avatar_geoms)
@@ -195,7 +207,8 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
     )
 
     def fn(mx, x):
-        r = base.with_arrays(mx=mx, albedo=x["albedo"], geom_size=x["gsize"], light=x["light"])
+        arrays = dict(mx=mx, albedo=x["albedo"], geom_size=x["gsize"], light=x["light"])
+        r = base.with_arrays(**arrays)
         qpos = _object_qpos(x, oq, 3 if free else 1)
         d0 = mjx.make_data(mx, impl="jax")
         kin = jax.vmap(lambda qp: mjx.kinematics(mx, d0.replace(qpos=qp)))(qpos)
@@ -211,7 +224,12 @@ def make_clip_fn(v: SceneVariant, height: int, width: int, frame_batch: int = 8)
             )
             d = mjx.kinematics(mx, d)
             fr = r.render_pose(d, x["cam_pos"], x["cam_lookat"], x["fovy"])
-            return fr.rgb, jnp.isin(fr.geom_id, av_ids)
+            out = (fr.rgb, jnp.isin(fr.geom_id, av_ids))
+            if hidden:
+                h = no_avatar.with_arrays(**arrays)
+                h = h.render_pose(d, x["cam_pos"], x["cam_lookat"], x["fovy"])
+                out = out + (h.rgb, h.geom_id)
+            return out
 
         return jax.lax.map(one, (qpos, wrist, A.mat_to_quat(R)), batch_size=frame_batch)
 
