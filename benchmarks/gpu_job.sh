@@ -23,6 +23,11 @@
 #               its expert frames carried from prepare, missing ones rendered by two processes
 #               beside the pretraining) and Table III, through benchmarks/run_all.py (needs
 #               coldtrain's encoder)
+#   dilation    ours with the agent mask dilated by $DILATE px at 128 px (default 2; the agent
+#               removal's default is 5) on coldtrain's demos, in $AG2JAX_HOME/pretrain-gpu-dilate$DILATE,
+#               then its Table II row (frames from tables23's cache) into $W/table2_dilate$DILATE:
+#               the ablation of benchmarks/mask_coverage.py's finding (the dilation erases most of a
+#               carried or turned object in the demos)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -117,6 +122,18 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
+  dilation)
+    R=${DILATE:-2}; DD=$AG2JAX_HOME/pretrain-gpu-dilate$R
+    if [ ! -d $AG2JAX_HOME/demos-gpu ] || [ $(left) -lt 200 ]; then echo "dilation skipped" | tee -a $W/phases.txt; continue; fi
+    mkdir -p $DD; [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
+    [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/videos \
+      --masks $DD/demos/masks --out $DD/agent_removed --resolution 128 --dilate $R --workers 6 2>&1 | tail -3 | tee $W/dilation.log
+    timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps 6000 \
+      2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $W/dilation.log
+    mkdir -p .cache/ra23/frames_cache; cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null
+    [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
+      --resolution 128 --stride 2 --encoders ours_dilate$R=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
+      --out $W/table2_dilate$R 2>&1 | tail -12 | tee -a $W/dilation.log ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

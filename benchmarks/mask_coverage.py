@@ -17,7 +17,8 @@ object (its body's geoms in the hidden render) over the frames in which it moves
 
 Per family: the means over its clips, the object's mean pixel count, and the set it belongs
 to (out_of_domain: the default encoder's demos; in_domain: the ablation's). Writes
-``mask_coverage.{md,csv,json}`` to --out.
+``mask_coverage.{md,csv,json}`` to --out; ``--dilate R,...`` repeats the comparison with other
+mask dilation radii (the same renders).
 """
 
 from __future__ import annotations
@@ -29,17 +30,23 @@ import numpy as np
 
 from ag2jax.eval import bench
 
-FIELDS = ("family", "demo_set", "clips", "object_px", "erased", "restored", "kept")
+FIELDS = ("family", "demo_set", "dilate", "clips", "object_px", "erased", "restored", "kept")
 
 
 def clip_coverage(
-    rgb: np.ndarray, mask: np.ndarray, hidden_rgb: np.ndarray, obj: np.ndarray, tol: int
+    rgb: np.ndarray,
+    mask: np.ndarray,
+    hidden_rgb: np.ndarray,
+    obj: np.ndarray,
+    tol: int,
+    dilate: float | None = None,
 ) -> tuple[float, float, float, float]:
     """(object pixels per frame, erased, restored, kept) of one clip's moving frames: the
-    module docstring's formulas, ``obj`` [T,H,W] bool the object's pixels of the hidden render."""
+    module docstring's formulas, ``obj`` [T,H,W] bool the object's pixels of the hidden render;
+    ``dilate``: the mask's dilation radius at 128 px (None: the agent removal's default)."""
     from ag2jax.data.agent_removal import AgentRemovalConfig, dilate_masks, remove_agent
 
-    cfg = AgentRemovalConfig()
+    cfg = AgentRemovalConfig() if dilate is None else AgentRemovalConfig(dilate_radius=dilate)
     removed = remove_agent(rgb, mask, cfg)
     dil = dilate_masks(mask, cfg.dilation_px(*mask.shape[1:]))
     n_obj = int(obj.sum())
@@ -52,17 +59,30 @@ def clip_coverage(
     return n_obj / len(obj), float(erased), float(restored), float(1 - erased + erased * restored)
 
 
-def family_rows(clips: int, seed: int, resolution: int, frames: int, tol: int) -> list[dict]:
-    """One row per demo family (module docstring), rendering ``clips`` clips of each."""
+def family_rows(
+    clips: int,
+    seed: int,
+    resolution: int,
+    frames: int,
+    tol: int,
+    families: tuple[str, ...],
+    dilate: tuple[float | None, ...] = (None,),
+) -> list[dict]:
+    """One row per demo family of ``families`` and dilation radius (module docstring),
+    rendering ``clips`` clips of each family once."""
     import jax
 
     from ag2jax.data import demo_render as R
     from ag2jax.data import demo_scenes as S
+    from ag2jax.data.agent_removal import AgentRemovalConfig
     from ag2jax.data.demos import sample_demos
 
+    bad = [f for f in families if f not in S.FAMILIES]
+    if bad:
+        raise ValueError(f"unknown families {bad}; valid: {', '.join(S.FAMILIES)}")
     rows = []
-    for fam in S.FAMILIES:
-        per: list[tuple[float, float, float, float]] = []
+    for fam in families:
+        per: dict[float | None, list[tuple[float, float, float, float]]] = {r: [] for r in dilate}
         fn, template = None, None
         for s in sample_demos(clips, seed, (fam,)):
             v = R.build_variant(s)
@@ -75,21 +95,26 @@ def family_rows(clips: int, seed: int, resolution: int, frames: int, tol: int) -
             u = np.linspace(0.0, 1.0, frames)
             moving = (u >= s.timing[1]) & (u <= s.timing[2])
             obj = np.isin(hid_geom, np.flatnonzero(v.m.geom_bodyid == v.object_body))
-            per.append(clip_coverage(rgb[moving], mask[moving], hid_rgb[moving], obj[moving], tol))
-        px, er, rs, kp = (float(np.nanmean(c)) for c in zip(*per))
+            clip = (rgb[moving], mask[moving], hid_rgb[moving], obj[moving], tol)
+            for r in dilate:
+                per[r].append(clip_coverage(*clip, dilate=r))
         sets = [k for k, fams in S.DEMO_SETS.items() if fam in fams]
-        rows.append(
-            dict(
-                family=fam,
-                demo_set=",".join(sets),
-                clips=clips,
-                object_px=round(px, 1),
-                erased=round(er, 3),
-                restored=round(rs, 3),
-                kept=round(kp, 3),
+        for r in dilate:
+            px, er, rs, kp = (float(np.nanmean(c)) for c in zip(*per[r]))
+            rad = AgentRemovalConfig().dilate_radius if r is None else r
+            rows.append(
+                dict(
+                    family=fam,
+                    demo_set=",".join(sets),
+                    dilate=rad,
+                    clips=clips,
+                    object_px=round(px, 1),
+                    erased=round(er, 3),
+                    restored=round(rs, 3),
+                    kept=round(kp, 3),
+                )
             )
-        )
-        print(f"[mask-coverage] {fam}: erased {er:.3f}, restored {rs:.3f}, kept {kp:.3f}")
+            print(f"[mask-coverage] {fam} dilate {rad:g}: erased {er:.3f}, kept {kp:.3f}")
     return rows
 
 
@@ -100,10 +125,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resolution", type=int, default=128)
     ap.add_argument("--frames", type=int, default=48, help="frames per clip (the demo sets')")
     ap.add_argument("--tol", type=int, default=24, help="colour tolerance, 0-255 per channel")
+    ap.add_argument("--families", default=None, help="comma-separated (default: every family)")
+    ap.add_argument(
+        "--dilate",
+        default=None,
+        help="comma-separated mask dilation radii at 128 px (default: the agent removal's)",
+    )
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
+    from ag2jax.data import demo_scenes as S
+
+    fams = tuple(a.families.split(",")) if a.families else S.FAMILIES
+    radii = tuple(float(r) for r in a.dilate.split(",")) if a.dilate else (None,)
     t0 = time.perf_counter()
-    rows = family_rows(a.clips, a.seed, a.resolution, a.frames, a.tol)
+    try:
+        rows = family_rows(a.clips, a.seed, a.resolution, a.frames, a.tol, fams, radii)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
     note = (
         f"{a.clips} clips per family at {a.resolution} px, seed {a.seed}, frames in which the "
         f"object moves; tolerance {a.tol}/255; {time.perf_counter() - t0:.0f} s"

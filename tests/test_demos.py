@@ -106,6 +106,14 @@ def test_hidden_render_is_the_scene_without_the_avatar():
     # the object under the mask in every frame: erased, and no frame of the window restores it
     px, erased, restored, kept = coverage(rgb_h, obj, rgb_h, obj, tol=0)
     assert erased == 1.0 and restored < 0.5 and kept == restored
+    # a mask on one row of the object: without dilation only that row is erased
+    row = int(np.median(np.nonzero(obj[0])[0]))
+    thin = np.zeros_like(mask)
+    thin[:, row] = obj[:, row]
+    undilated = coverage(rgb_h, thin, rgb_h, obj, 0, dilate=0)[1]
+    assert undilated == thin.sum() / obj.sum() < coverage(rgb_h, thin, rgb_h, obj, 0)[1]
+    with pytest.raises(SystemExit, match="unknown families.*valid: drawer"):
+        scripts.load("mask_coverage").main(["--families", "bogus", "--out", "/nonexistent"])
 
 
 def test_in_domain_samples_never_equal_benchmark_defaults():
