@@ -22,7 +22,8 @@
 #               once, one process each; PRE_TOGETHER=0: one by one), then Table II (all tasks;
 #               its expert frames carried from prepare, missing ones rendered by two processes
 #               beside the pretraining) and Table III, through benchmarks/run_all.py (needs
-#               coldtrain's encoder)
+#               coldtrain's encoder); T2=0: Table III only; T3_TASKS=a,b: Table III of those
+#               tasks alone, in .cache/ra23/table3_a_b
 #   dilation    ours with the agent mask dilated by $DILATE px at 128 px (default 2; the agent
 #               removal's default is 5) on coldtrain's demos, in $AG2JAX_HOME/pretrain-gpu-dilate$DILATE,
 #               then its Table II row (frames from tables23's cache) into $W/table2_dilate$DILATE:
@@ -138,13 +139,15 @@ for phase in "$@"; do
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that
     # finds its encoder done still costs 10-13 s of start-up)
-    ST=; for v in agent_aware vip in-domain; do
+    # T2=0: no Table II (nor its in-domain encoder), Table III only
+    BASE="agent_aware vip"; [ "${T2:-1}" = 1 ] && BASE="$BASE in-domain"
+    ST=; for v in $BASE; do
       [ -f $AG2JAX_HOME/pretrain-gpu-$v/encoder/encoder_config.json ] || ST=$ST,pretrain_${v/-/_}
     done; [ -n "$ST" ] && ST=data$ST; PRE=$ST
     # Table II until complete with every encoder (the in-domain one is the last made); its
     # expert frames render on two processes beside the pretraining stages (GPU memory split)
     PC=.cache/ra23/progress_consistency/progress_consistency.json
-    if ! { grep -qs '"complete": true' $PC && grep -qs '"in_domain"' $PC; }; then
+    if [ "${T2:-1}" = 1 ] && ! { grep -qs '"complete": true' $PC && grep -qs '"in_domain"' $PC; }; then
       ST=${ST:+$ST,}progress_consistency; mkdir -p $W/frames .cache/ra23/frames_cache
       cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null  # rendered by prepare
       for i in 0 1; do
@@ -158,7 +161,7 @@ for phase in "$@"; do
     # that is cut resumes from its checkpoint; run_all's stages then find them finished.
     if [ "${PRE_TOGETHER:-1}" = 1 ] && [ -n "$PRE" ] && [ $(left) -gt 150 ]; then
       P0=$(date +%s); PIDS=
-      for v in agent_aware vip in_domain; do
+      for v in ${BASE/in-domain/in_domain}; do
         A="--variant $v"; [ $v = in_domain ] && A="--variant ours --demo-set in_domain"
         XLA_PYTHON_CLIENT_MEM_FRACTION=0.18 timeout -k 5 $(( $(left) - 3 )) python3 -u -m ag2jax pretrain \
           --profile gpu $A --workers 6 --steps 6000 --max-minutes 6 >> $W/pre_$v.log 2>&1 & PIDS="$PIDS $!"
@@ -167,9 +170,18 @@ for phase in "$@"; do
       echo "baseline encoders pretrained together: $(( $(date +%s) - P0 )) s" | tee -a $W/phases.txt
       grep -h "step 6000/6000\|time budget\|already finished\|rror" $W/pre_*.log | tail -6
     fi
-    XLA_PYTHON_CLIENT_MEM_FRACTION=0.7 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py \
-      --out $PWD/.cache/ra23 --stages ${ST:+$ST,}table3 \
-      --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee -a $W/ra23.log ;;
+    # T3_TASKS=a,b: Table III of those tasks only, its own table (these encoders' training),
+    # after run_all's other stages
+    T3=table3; [ -n "${T3_TASKS:-}" ] && T3=
+    ST=${ST:+$ST${T3:+,}}$T3
+    [ -n "$ST" ] && XLA_PYTHON_CLIENT_MEM_FRACTION=0.7 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/run_all.py \
+      --out $PWD/.cache/ra23 --stages $ST \
+      --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee -a $W/ra23.log
+    if [ -n "${T3_TASKS:-}" ] && [ $(left) -gt 60 ]; then
+      D3=.cache/ra23/table3_${T3_TASKS//,/_}; R3=; [ -f $D3/table3.json ] && R3=--resume
+      timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/table3.py --profile gpu --tasks $T3_TASKS \
+        --out $D3 $R3 2>&1 | grep -v cuda_timer | tee -a $W/t3.log
+    fi ;;
   esac
 done
 echo "== done at $(( $(date +%s) - T0 )) s" | tee -a $W/phases.txt
