@@ -62,10 +62,15 @@ def test_pipeline_on_one_task(frames_cache):
     assert "| seen (in-domain demos; measured here) |" in pc.markdown(rows + seen, ["partmanip"])
 
 
-def test_random_encoder_embeds():
-    enc = pc.load_encoders(None, random_depth=18, resolution=32)["random"]
-    z = enc(np.random.default_rng(0).integers(0, 255, (4, 32, 32, 3), dtype=np.uint8))
+def test_reference_encoders_embed():
+    encs = pc.load_encoders(None, random_depth=18, resolution=32)
+    images = np.random.default_rng(0).integers(0, 255, (4, 32, 32, 3), dtype=np.uint8)
+    z = encs["random"](images)
     assert z.shape[0] == 4 and np.all(np.isfinite(z)) and np.ptp(z, axis=0).max() > 0
+    np.testing.assert_array_equal(encs["pixels"](images), images.reshape(4, -1).astype(np.float32))
+    for name in pc.RESERVED:
+        with pytest.raises(ValueError, match="reserved"):
+            pc.load_encoders(f"{name}=/nowhere", random_depth=18, resolution=32)
 
 
 def test_script_keeps_rows_and_resumes(frames_cache, tmp_path, monkeypatch):
@@ -77,8 +82,8 @@ def test_script_keeps_rows_and_resumes(frames_cache, tmp_path, monkeypatch):
     argv += ["--out", str(out)]
     assert mod.main(argv) == 0
     table = json.loads((out / "progress_consistency.json").read_text())
-    assert table["complete"] is True and len(table["rows"]) == 2
-    assert {r["encoder"] for r in table["rows"]} == {"random"}
+    assert table["complete"] is True and len(table["rows"]) == 4
+    assert {r["encoder"] for r in table["rows"]} == {"random", "pixels"}
     with pytest.raises(SystemExit, match="pass --resume"):
         mod.main(argv)  # the table is never overwritten
     with pytest.raises(SystemExit, match="was made with"):

@@ -11,7 +11,9 @@ Spearman's rho is the Pearson correlation of the ranks, ties given their average
 
     rho = cov(r(x), r(y)) / (sd(r(x)) sd(r(y)))      (nan if either input is constant)
 
-A good encoder's distance to the goal falls as the expert makes progress (rho near 1).
+A good encoder's distance to the goal falls as the expert makes progress (rho near 1). Two
+reference rows come with every table: ``random`` (a random-init ResNet) and ``pixels`` (f the
+frame itself, flattened: how far the raw image moves towards the goal image; not in the paper).
 Tables report mean +- std of rho over a suite's trajectories (``task.suite``) and over all.
 """
 
@@ -29,6 +31,7 @@ import numpy as np
 from ag2jax.eval.paper import TABLE2_OVERALL as PAPER_OVERALL
 
 Embed = Callable[[np.ndarray], np.ndarray]  # uint8 [N, R, R, 3] -> [N, D]
+RESERVED = ("random", "pixels")  # the reference rows' names (module docstring)
 Frames = tuple[list[np.ndarray], np.ndarray, str, list[float]]  # trajs, goal, suite, progress
 
 # Expert variants: (k_p, k_e, k_d) gains and proxy start offsets (m). Different speeds and start
@@ -179,8 +182,10 @@ def load_encoders(
         if "=" not in item:
             raise ValueError(f"--encoders item {item!r} must be name=path")
         name, path = item.split("=", 1)
-        if name in out or name == "random":
-            raise ValueError(f"encoder name {name!r} used twice (or reserved: 'random')")
+        if name in out or name in RESERVED:
+            raise ValueError(
+                f"encoder name {name!r} used twice (or reserved: {', '.join(RESERVED)})"
+            )
         out[name] = wrap(*load_encoder(pathlib.Path(path).expanduser()))
     cfg = EncoderConfig(depth=random_depth, embed_dim=256, dtype="float32")
     variables = init_encoder(cfg, jax.random.PRNGKey(seed), resolution)
@@ -189,6 +194,7 @@ def load_encoders(
     # normalises with the statistics of the evaluated batch (one trajectory + its goal image).
     f = jax.jit(lambda im: embed_train(variables, im, cfg)[0])
     out["random"] = lambda images: np.asarray(f(images))
+    out["pixels"] = lambda images: np.asarray(images, np.float32).reshape(len(images), -1)
     return out
 
 
