@@ -60,6 +60,8 @@ pack() {
     --exclude=demos -C $OUT w -C $PWD/.cache t1 ra23 2>/dev/null; mv -f $OUT/.r.tgz $OUT/results.tgz
 }
 ( while true; do sleep 20; pack; done ) & PACKER=$!
+# Table II's expert frames rendered by prepare, into the device's frame cache (kept if there)
+seed_frames() { mkdir -p .cache/ra23/frames_cache; cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null; }
 trap 'kill $PACKER; pack' EXIT
 mkdir -p .cache/t1 .cache/ra23
 # the store starts from the committed cells (a carried .cache/t1/store wins): stored cells are
@@ -131,7 +133,7 @@ for phase in "$@"; do
       --masks $DD/demos/masks --out $DD/agent_removed --resolution 128 --dilate $R --workers 6 2>&1 | tail -3 | tee $W/dilation.log
     timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps 6000 \
       2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $W/dilation.log
-    mkdir -p .cache/ra23/frames_cache; cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null
+    seed_frames
     [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
       --resolution 128 --stride 2 --encoders ours_dilate$R=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
       --out $W/table2_dilate$R 2>&1 | tail -12 | tee -a $W/dilation.log ;;
@@ -148,8 +150,7 @@ for phase in "$@"; do
     # expert frames render on two processes beside the pretraining stages (GPU memory split)
     PC=.cache/ra23/progress_consistency/progress_consistency.json
     if [ "${T2:-1}" = 1 ] && ! { grep -qs '"complete": true' $PC && grep -qs '"in_domain"' $PC; }; then
-      ST=${ST:+$ST,}progress_consistency; mkdir -p $W/frames .cache/ra23/frames_cache
-      cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null  # rendered by prepare
+      ST=${ST:+$ST,}progress_consistency; mkdir -p $W/frames; seed_frames
       for i in 0 1; do
         XLA_PYTHON_CLIENT_MEM_FRACTION=0.1 timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
           --frames-only --worker $i/2 --resolution 128 --stride 2 --frames-cache $PWD/.cache/ra23/frames_cache \

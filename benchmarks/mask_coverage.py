@@ -75,11 +75,9 @@ def family_rows(
     from ag2jax.data import demo_render as R
     from ag2jax.data import demo_scenes as S
     from ag2jax.data.agent_removal import AgentRemovalConfig
-    from ag2jax.data.demos import sample_demos
+    from ag2jax.data.demos import check_families, sample_demos
 
-    bad = [f for f in families if f not in S.FAMILIES]
-    if bad:
-        raise ValueError(f"unknown families {bad}; valid: {', '.join(S.FAMILIES)}")
+    check_families(families)  # before any family renders
     rows = []
     for fam in families:
         per: dict[float | None, list[tuple[float, float, float, float]]] = {r: [] for r in dilate}

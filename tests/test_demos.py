@@ -97,7 +97,8 @@ def test_hidden_render_is_the_scene_without_the_avatar():
     x2["albedo"][v.avatar_geoms] = 1.0 - x2["albedo"][v.avatar_geoms]
     np.testing.assert_array_equal(np.asarray(fn(v.mx, x2)[2]), rgb_h)
 
-    coverage = scripts.load("mask_coverage").clip_coverage
+    mask_coverage = scripts.load("mask_coverage")
+    coverage = mask_coverage.clip_coverage
     obj = np.isin(geom_h, np.flatnonzero(v.m.geom_bodyid == v.object_body))
     assert obj.any()
     # nothing masked: every object pixel kept as it is
@@ -113,7 +114,7 @@ def test_hidden_render_is_the_scene_without_the_avatar():
     undilated = coverage(rgb_h, thin, rgb_h, obj, 0, dilate=0)[1]
     assert undilated == thin.sum() / obj.sum() < coverage(rgb_h, thin, rgb_h, obj, 0)[1]
     with pytest.raises(SystemExit, match="unknown families.*valid: drawer"):
-        scripts.load("mask_coverage").main(["--families", "bogus", "--out", "/nonexistent"])
+        mask_coverage.main(["--families", "bogus", "--out", "/nonexistent"])
 
 
 def test_in_domain_samples_never_equal_benchmark_defaults():

@@ -66,13 +66,18 @@ def _jsonable(s: S.DemoSample) -> dict:
 DEFAULT_FAMILIES = S.DEMO_SETS[S.DEFAULT_DEMO_SET]
 
 
+def check_families(families: tuple[str, ...]) -> None:
+    """ValueError (one line naming the valid ones) unless ``families`` are demo families."""
+    bad = [f for f in families if f not in S.FAMILIES]
+    if bad or not families:
+        raise ValueError(f"unknown families {bad or '()'}; valid: {', '.join(S.FAMILIES)}")
+
+
 def sample_demos(
     num_clips: int, seed: int, families: tuple[str, ...] = DEFAULT_FAMILIES
 ) -> list[S.DemoSample]:
     """``num_clips`` samples cycling through ``families`` (balanced), deterministic in ``seed``."""
-    bad = [f for f in families if f not in S.FAMILIES]
-    if bad or not families:
-        raise ValueError(f"unknown families {bad or '()'}; valid: {', '.join(S.FAMILIES)}")
+    check_families(families)
     rng = np.random.default_rng(seed)
     mats = {}
     out = []
