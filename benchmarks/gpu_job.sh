@@ -29,6 +29,9 @@
 #               then its Table II row (frames from tables23's cache) into $W/table2_dilate$DILATE:
 #               the ablation of benchmarks/mask_coverage.py's finding (the dilation erases most of a
 #               carried or turned object in the demos)
+#   oracle      ours on the same demos rendered without the hand (make-demos --hidden-copy: a
+#               perfect agent removal, the bound of what a better removal can give), in
+#               $AG2JAX_HOME/pretrain-gpu-oracle, its Table II row into $W/table2_oracle
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -125,18 +128,27 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
-  dilation)
-    R=${DILATE:-2}; DD=$AG2JAX_HOME/pretrain-gpu-dilate$R
-    if [ ! -d $AG2JAX_HOME/demos-gpu ] || [ $(left) -lt 200 ]; then echo "dilation skipped" | tee -a $W/phases.txt; continue; fi
-    mkdir -p $DD; [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
-    [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/videos \
-      --masks $DD/demos/masks --out $DD/agent_removed --resolution 128 --dilate $R --workers 6 2>&1 | tail -3 | tee $W/dilation.log
+  dilation|oracle)  # ablations of ours' agent removal, each its own encoder and Table II row
+    if [ $phase = dilation ]; then N=dilate${DILATE:-2}; else N=oracle; fi
+    DD=$AG2JAX_HOME/pretrain-gpu-$N; LOG=$W/$N.log
+    if [ ! -d $AG2JAX_HOME/demos-gpu ] || [ $(left) -lt 200 ]; then echo "$phase skipped" | tee -a $W/phases.txt; continue; fi
+    mkdir -p $DD
+    if [ $phase = dilation ]; then
+      [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
+      [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/videos \
+        --masks $DD/demos/masks --out $DD/agent_removed --resolution 128 --dilate ${DILATE:-2} --workers 6 2>&1 | tail -3 | tee $LOG
+    else  # the default demos again (same seed: the same clips), each also rendered without the hand
+      [ -f $DD/demos/demos.json ] || { rm -rf $DD/demos; python3 -u -m ag2jax make-demos --profile gpu --seed 0 --workers 6 \
+        --hidden-copy --out $DD/demos 2>&1 | grep -v "make-demos\] [0-9]*/" | tee $LOG; }
+      [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/hidden \
+        --masks none --out $DD/agent_removed --resolution 128 --workers 6 2>&1 | tail -3 | tee -a $LOG
+    fi
     timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps 6000 \
-      2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $W/dilation.log
+      2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $LOG
     seed_frames
     [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
-      --resolution 128 --stride 2 --encoders ours_dilate$R=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
-      --out $W/table2_dilate$R 2>&1 | tail -12 | tee -a $W/dilation.log ;;
+      --resolution 128 --stride 2 --encoders ours_$N=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
+      --out $W/table2_$N 2>&1 | tail -12 | tee -a $LOG ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

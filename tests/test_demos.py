@@ -16,6 +16,7 @@ from ag2jax.config import demo_profile
 from ag2jax.data import demo_cameras, demo_render, demo_tasks, demos
 from ag2jax.data import demo_scenes as S
 from ag2jax.data.decode import read_image
+from ag2jax.data.preprocess import preprocess
 from ag2jax.tasks import registry
 
 TINY_FAMILY = "lid"  # a demo-only family: the tiny dataset is of the default (out-of-domain) set
@@ -42,7 +43,7 @@ def tiny(tmp_path_factory):
 
 
 def _load(out, sub, cid, t):
-    return read_image(out / sub / cid / f"{t:05d}.png", color=(sub == "videos"))
+    return read_image(out / sub / cid / f"{t:05d}.png", color=(sub != "masks"))
 
 
 def test_frames_and_masks_match_the_avatar(tiny):
@@ -79,7 +80,7 @@ def test_frames_and_masks_match_the_avatar(tiny):
     np.testing.assert_array_equal(disk, mask)
 
 
-def test_hidden_render_is_the_scene_without_the_avatar():
+def test_hidden_render_is_the_scene_without_the_avatar(tmp_path):
     """``make_clip_fn(hidden=True)``: the same visible frames and masks, plus frames with no
     avatar pixel that do not change with the avatar's colours; the mask coverage of
     `benchmarks/mask_coverage.py` on them counts erased and restored object pixels."""
@@ -96,6 +97,20 @@ def test_hidden_render_is_the_scene_without_the_avatar():
     x2 = dict(x, albedo=x["albedo"].copy())
     x2["albedo"][v.avatar_geoms] = 1.0 - x2["albedo"][v.avatar_geoms]
     np.testing.assert_array_equal(np.asarray(fn(v.mx, x2)[2]), rgb_h)
+    # make-demos --hidden-copy writes these frames beside the visible ones (the same renderer:
+    # no new compile), and they go through preprocess unchanged as a perfect agent removal
+    out = tmp_path / "demos"
+    kw = dict(frames=TINY_FRAMES, resolution=TINY_RES, seed=3, families=(TINY_FAMILY,), log=None)
+    man = demos.make_demos(out, "cpu", clips=1, hidden_copy=True, **kw)
+    cid = man["clips"][0]["id"]
+    assert man["hidden_copy"] is True
+    for t in range(TINY_FRAMES):
+        np.testing.assert_array_equal(_load(out, "hidden", cid, t), rgb_h[t])
+        np.testing.assert_array_equal(_load(out, "videos", cid, t), rgb[t])
+    summary = preprocess(str(out / "hidden"), None, str(tmp_path / "ds"), TINY_RES, TINY_FRAMES)
+    assert not summary.agent_removed and [c["num_frames"] for c in summary.clips] == [TINY_FRAMES]
+    demos.make_demos(tmp_path / "plain", "cpu", clips=1, **kw)
+    assert not (tmp_path / "plain" / "hidden").exists()
 
     mask_coverage = scripts.load("mask_coverage")
     coverage = mask_coverage.clip_coverage

@@ -63,6 +63,12 @@ def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="replace an existing demo dataset in --out (never other content)",
     )
+    p.add_argument(
+        "--hidden-copy",
+        action="store_true",
+        help="also write every clip rendered without the hand (hidden/): a perfect agent "
+        "removal, for the ablation `preprocess --videos OUT/hidden --masks none`",
+    )
     p.set_defaults(func=_make_demos)
 
 
@@ -157,6 +163,7 @@ def _make_demos(args: argparse.Namespace) -> int:
         args.overwrite,
         workers=args.workers,
         families=pipeline.demo_families((), args.demo_set),
+        hidden_copy=args.hidden_copy,
     )
     return 0
 

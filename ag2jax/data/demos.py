@@ -5,6 +5,9 @@ Layout written by :func:`make_demos` (read by ``python -m ag2jax preprocess``)::
 
     OUT/videos/<clip_id>/00000.png ...   RGB frames with the hand visible (agent-aware copy)
     OUT/masks/<clip_id>/00000.png ...    0/255 agent masks, same names
+    OUT/hidden/<clip_id>/00000.png ...   with ``hidden_copy``: the same frames rendered without
+                                         the hand (its geoms transparent, casting no shadow):
+                                         a perfect agent removal, the ablation's upper bound
     OUT/demos.json                       profile, demo set, families + every clip's parameters
 
 The default families are the out-of-domain demo set (``demo_scenes.DEMO_SETS``): demo-only
@@ -50,7 +53,7 @@ def _prepare_out(out: pathlib.Path, overwrite: bool) -> None:
                 f"{out} is not empty and holds no {MANIFEST}: refusing to delete "
                 "non-demo content; choose another --out"
             )
-        for sub in ("videos", "masks"):
+        for sub in ("videos", "masks", "hidden"):
             shutil.rmtree(out / sub, ignore_errors=True)
         (out / MANIFEST).unlink()
     (out / "videos").mkdir(parents=True, exist_ok=True)
@@ -95,13 +98,18 @@ def sample_demos(
     return out
 
 
-def _write_clip(out: pathlib.Path, cid: str, rgb: np.ndarray, mask: np.ndarray) -> None:
-    """Frames ``OUT/videos/<cid>/00000.png ...`` and masks ``OUT/masks/<cid>/...`` (0/255)."""
-    for sub in ("videos", "masks"):
-        (out / sub / cid).mkdir()
-    for t in range(len(rgb)):
-        write_png(out / "videos" / cid / f"{t:05d}.png", np.asarray(rgb[t]))
-        write_png(out / "masks" / cid / f"{t:05d}.png", np.asarray(mask[t], np.uint8) * 255)
+def _write_clip(
+    out: pathlib.Path, cid: str, rgb: np.ndarray, mask: np.ndarray, hidden: np.ndarray | None
+) -> None:
+    """Frames ``OUT/videos/<cid>/00000.png ...``, masks ``OUT/masks/<cid>/...`` (0/255) and,
+    unless ``hidden`` is None, the avatar-free frames ``OUT/hidden/<cid>/...``."""
+    frames = {"videos": rgb, "masks": np.asarray(mask, np.uint8) * 255}
+    if hidden is not None:
+        frames["hidden"] = hidden
+    for sub, arr in frames.items():
+        (out / sub / cid).mkdir(parents=True)
+        for t in range(len(arr)):
+            write_png(out / sub / cid / f"{t:05d}.png", np.asarray(arr[t]))
 
 
 def _render_clips(
@@ -111,6 +119,7 @@ def _render_clips(
     log: Callable[[str], None] | None = None,
     total: int | None = None,
     t0: float | None = None,
+    hidden_copy: bool = False,
 ) -> list[dict]:
     """Renders and writes the clips ``items`` ((index, sample) pairs); returns their records."""
     templates: dict[str, Any] = {}
@@ -122,10 +131,10 @@ def _render_clips(
         mx = same_structure(v.mx, templates.setdefault(s.family, v.mx))
         key = (s.family, jax.tree.structure(mx))
         if key not in fns:
-            fns[key] = make_clip_fn(v, prof.resolution, prof.resolution)
-        rgb, mask = jax.device_get(fns[key](mx, clip_inputs(v, s, prof.frames)))
+            fns[key] = make_clip_fn(v, prof.resolution, prof.resolution, hidden=hidden_copy)
+        rgb, mask, *rest = jax.device_get(fns[key](mx, clip_inputs(v, s, prof.frames)))
         cid = f"{i:04d}_{s.task}"
-        _write_clip(out, cid, rgb, mask)
+        _write_clip(out, cid, rgb, mask, rest[0] if hidden_copy else None)
         records.append({"id": cid, "mask_fraction": float(np.mean(mask)), **_jsonable(s)})
         if log and total and (n + 1) % max(1, total // 10) == 0:
             log(f"[make-demos] {n + 1}/{total} clips ({time.perf_counter() - t0:.0f}s)")
@@ -151,6 +160,7 @@ def _render_parallel(
     jobs: list[list],
     log: Callable[[str], None] | None,
     t0: float,
+    hidden_copy: bool = False,
 ) -> list[dict]:
     """:func:`_render_clips` of every job in its own spawned process (a fresh JAX each)."""
     ctx = multiprocessing.get_context("spawn")
@@ -159,7 +169,7 @@ def _render_parallel(
     os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] = "false"
     try:
         pool = concurrent.futures.ProcessPoolExecutor(len(jobs), mp_context=ctx)
-        futs = [pool.submit(_render_clips, out, prof, job) for job in jobs]
+        futs = [pool.submit(_render_clips, out, prof, job, hidden_copy=hidden_copy) for job in jobs]
     finally:
         if old_env is None:
             os.environ.pop("XLA_PYTHON_CLIENT_PREALLOCATE", None)
@@ -186,6 +196,7 @@ def make_demos(
     families: tuple[str, ...] = DEFAULT_FAMILIES,
     log: Callable[[str], None] | None = print,
     workers: int = 1,
+    hidden_copy: bool = False,
 ) -> dict:
     """Renders and writes the demo dataset (layout in the module docstring); returns the manifest.
 
@@ -193,6 +204,7 @@ def make_demos(
     that holds them (``demo_set``: 'out_of_domain', 'in_domain', or null for a mix).
     ``workers > 1`` renders the families in that many spawned processes (each compiles only its
     own families' renderers; the output is the same as with one worker, clip for clip).
+    ``hidden_copy`` also writes every clip rendered without the hand (``OUT/hidden``).
     """
     prof = demo_profile(profile, clips=clips, frames=frames, resolution=resolution)
     if prof.clips < 1 or prof.frames < 3 or prof.resolution < 8:
@@ -205,9 +217,9 @@ def make_demos(
     items = list(enumerate(sample_demos(prof.clips, seed, families)))
     jobs = _family_jobs(items, workers)
     if len(jobs) == 1:
-        records = _render_clips(out, prof, items, log, prof.clips, t0)
+        records = _render_clips(out, prof, items, log, prof.clips, t0, hidden_copy)
     else:
-        records = _render_parallel(out, prof, jobs, log, t0)
+        records = _render_parallel(out, prof, jobs, log, t0, hidden_copy)
     manifest = {
         "profile": profile,
         "config": dataclasses.asdict(prof),
@@ -217,6 +229,7 @@ def make_demos(
         "min_param_dist": S.MIN_PARAM_DIST,
         "min_camera_dist": S.MIN_CAMERA_DIST,
         "excluded_camera_radius": demo_cameras.EXCLUDED_CAMERA_RADIUS,
+        "hidden_copy": hidden_copy,
         "seconds": time.perf_counter() - t0,
         "clips": records,
     }
