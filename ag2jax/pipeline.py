@@ -152,9 +152,10 @@ def default_paths(
 
 
 def pretrain_config(
-    profile: str, steps: int | None = None, variant: str = "ours"
+    profile: str, steps: int | None = None, variant: str = "ours", seed: int = 0
 ) -> PretrainConfig:
-    """The ``PretrainConfig`` of a profile's default encoder (``steps`` overrides its count)."""
+    """The ``PretrainConfig`` of a profile's default encoder (``steps`` overrides its count;
+    ``seed`` seeds its initialisation, batches and negatives)."""
     from ag2jax.vision.pretrain_config import PretrainConfig
 
     check_variant(variant)
@@ -168,6 +169,7 @@ def pretrain_config(
         log_every=max(1, min(100, n // 10)),
         ckpt_every=max(1, min(1000, n)),
         loss="vip" if variant == "vip" else "tcn",
+        seed=seed,
     )
 
 
@@ -272,13 +274,14 @@ def pretrain_encoder(
     encoder directory, which records its demo set and families (`ag2jax.eval.encoders`).
     Unless the encoder exists, the update compiles on a thread during stages 1-2, then
     ``after_update_compile`` (`train`'s run programs) on that thread: the two never compete;
-    the chain returns once both are done. ``max_seconds`` bounds the updates."""
+    the chain returns once both are done. ``max_seconds`` bounds the updates; ``seed`` samples
+    the demos and seeds the pretraining (its init, batches and negatives)."""
     from ag2jax.data.dataset import load_clip_dataset
     from ag2jax.eval.encoders import write_provenance
     from ag2jax.vision.pretrain import pretrain
     from ag2jax.vision.pretrain_step import precompile_train_step
 
-    cfg = pretrain_config(profile, steps, variant)
+    cfg = pretrain_config(profile, steps, variant, seed)
     paths = chain_paths(profile, out, variant, exclude, demo_set)
     cold = not (paths["encoder"] / ENCODER_CONFIG).is_file()
     update = (lambda: precompile_train_step(cfg)) if cold else None

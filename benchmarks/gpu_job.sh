@@ -32,6 +32,11 @@
 #   oracle      ours on the same demos rendered without the hand (make-demos --hidden-copy: a
 #               perfect agent removal, the bound of what a better removal can give), in
 #               $AG2JAX_HOME/pretrain-gpu-oracle, its Table II row into $W/table2_oracle
+#   seeds       ours and the agent-aware TCN pretrained again at each of $SEEDS (default "1 2";
+#               each seed its own demos: `pretrain --seed` samples them and seeds the
+#               pretraining), four processes at once, then one Table II of them with seed 0's
+#               (coldtrain's, tables23's) into $W/table2_seeds: its "Over pretraining seeds"
+#               table says whether the bar (ours ahead of the agent-aware TCN) holds beyond one seed
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -149,6 +154,25 @@ for phase in "$@"; do
     [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
       --resolution 128 --stride 2 --encoders ours_$N=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
       --out $W/table2_$N 2>&1 | tail -12 | tee -a $LOG ;;
+  seeds)  # Table II over pretraining seeds: ours and the agent-aware TCN again at $SEEDS
+    if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "seeds skipped" | tee -a $W/phases.txt; continue; fi
+    M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=
+    for S in ${SEEDS:-1 2}; do  # each seed its own demos (--seed samples them and seeds the pretraining)
+      D=$AG2JAX_HOME/seed$S; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
+      ( python3 -u -m ag2jax pretrain --profile gpu --seed $S --out $D --data-only --workers 6
+        for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
+          XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
+            --profile gpu --variant $v --seed $S --out $O --steps 6000 --workers 6 --max-minutes $M &
+        done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/seed$S.log &
+      PIDS="$PIDS $!"
+    done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/seed*.log | tail -8
+    E=ours=$ENC; A=$AG2JAX_HOME/pretrain-gpu-agent_aware/encoder; [ -f $A/encoder_config.json ] && E=$E,agent_aware=$A
+    for S in ${SEEDS:-1 2}; do D=$AG2JAX_HOME/seed$S
+      [ -f $D/encoder/encoder_config.json ] && E=$E,ours@s$S=$D/encoder
+      [ -f $D-aa/encoder/encoder_config.json ] && E=$E,agent_aware@s$S=$D-aa/encoder
+    done; seed_frames
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py --resolution 128 --stride 2 \
+      --encoders $E --frames-cache $PWD/.cache/ra23/frames_cache --out $W/table2_seeds 2>&1 | tail -22 | tee $W/table2_seeds.log ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

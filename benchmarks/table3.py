@@ -16,6 +16,7 @@ the demonstrations to --data.
     python benchmarks/table3.py --quick --out /tmp/t3       # CPU smoke run, tiny encoders
     python benchmarks/table3.py --profile cpu --image-size 32 --seeds 0 --out /tmp/t3cpu
                                             # CPU: the 'cpu' profile's pretrained encoders
+    python benchmarks/table3.py --merge A,B --out C  # tables of the same settings in one
 """
 
 from __future__ import annotations
@@ -80,6 +81,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="continue the table in --out (same settings; more --seeds or --tasks allowed): its "
         "rows are kept, not made again",
     )
+    p.add_argument(
+        "--merge",
+        default=None,
+        metavar="DIR,...",
+        help="only join these tables (same settings and encoder folders, e.g. one table's "
+        "tasks measured in several calls) into a new table in --out, each row with its device",
+    )
     bench.add_common_args(p, quick_help="CPU smoke run: tiny encoders, 1 task, 4 demos, 32 px")
     if p.parse_args(argv).quick:
         p.set_defaults(**QUICK)
@@ -125,6 +133,12 @@ def config(a: argparse.Namespace):
     )
 
 
+def _settings(m: dict) -> tuple:
+    """What two tables must share to be one table: the config but its seeds, the encoders."""
+    m = json.loads(json.dumps(json_safe({k: m.get(k) for k in ("config", "encoders")})))
+    return {k: v for k, v in (m["config"] or {}).items() if k != "seeds"}, m["encoders"]
+
+
 def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
     """The rows of the table at ``path`` to continue (``resume``), or none for a fresh one;
     SystemExit in one line for a table there without ``resume`` (it is never overwritten) or
@@ -135,15 +149,59 @@ def earlier_rows(path: pathlib.Path, meta: dict, resume: bool) -> list[dict]:
     if not resume:
         raise SystemExit(f"{path} holds a Table III: pass --resume to continue it or choose --out")
     saved = json.loads(path.read_text())
-
-    def settings(m: dict) -> tuple:
-        config = {k: v for k, v in m.get("config", {}).items() if k != "seeds"}
-        return config, m.get("encoders")
-
-    now = json.loads(json.dumps(json_safe({k: meta.get(k) for k in ("config", "encoders")})))
-    if settings(saved) != settings(now):
+    if _settings(saved) != _settings(meta):
         raise SystemExit(f"{path} was made with other settings or encoders; choose another --out")
     return list(saved["rows"])
+
+
+def merge(sources: list[str], out: pathlib.Path) -> int:
+    """``--merge``: the rows of ``sources``' tables in one new table at ``out``, each row with
+    its table's device. SystemExit in one line for a table of other settings or encoder
+    folders, a cell measured twice with different results, or a table already at ``out``.
+    The folders are compared by path: an encoder pretrained again in the same folder (a bare
+    machine's chain) counts as the same, so the merged table lists where each row came from."""
+    from ag2jax.imitation import report
+    from ag2jax.imitation.experiment import FIELDS
+
+    if (out / "table3.json").is_file():
+        raise SystemExit(f"{out} holds a Table III: choose another --out")
+    rows, cells, devices = [], {}, {}
+    first = None
+    for src in sources:
+        path = pathlib.Path(src) / "table3.json"
+        if not path.is_file():
+            raise SystemExit(f"--merge: no table3.json in {src}")
+        t = json.loads(path.read_text())
+        first = first or t
+        if _settings(t) != _settings(first):
+            raise SystemExit(
+                f"--merge: {src} was made with other settings or encoders than {sources[0]}"
+            )
+        devices[src] = t.get("device", "")
+        for r in t["rows"]:
+            r = {**r, "device": r.get("device", devices[src])}
+            key = (r["task"], r["encoder"], r["seed"])
+            if key in cells and cells[key]["successes"] != r["successes"]:
+                raise SystemExit(
+                    f"--merge: {key} differs between the tables: "
+                    f"{cells[key]['successes']} vs {r['successes']}"
+                )
+            if key not in cells:
+                cells[key] = r
+                rows.append(r)
+    meta = {k: first.get(k) for k in ("encoders", "config")} | {"merged_from": devices}
+    md = (
+        report.markdown(rows)
+        + "\n\nRows from: "
+        + "; ".join(f"{s} ({d})" for s, d in devices.items())
+        + "."
+    )
+    bench.write_table(
+        out / "table3", rows, fields=(*FIELDS, "device"), markdown=md, meta=meta, indent=1
+    )
+    report.plot(rows, out / "table3.png")
+    print(md)
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -153,6 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     from ag2jax.imitation.tasks import task_config
 
     a = parse_args(argv)
+    if a.merge:
+        return merge([d for d in a.merge.split(",") if d], pathlib.Path(a.out))
     tasks = [t for t in a.tasks.split(",") if t]
     try:
         for t in tasks:

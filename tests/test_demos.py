@@ -271,6 +271,8 @@ def test_chain_variants_layout_and_agent_aware_data(tiny, tmp_path, monkeypatch)
     assert len({p["demos"] for p in (ours, aa, vip)}) == 1  # one demo set for all three
     assert pipeline.pretrain_config("cpu", 5, "vip").loss == "vip"
     assert pipeline.pretrain_config("cpu", 5, "agent_aware").loss == "tcn"
+    assert pipeline.pretrain_config("cpu", 5).seed == 0  # the default encoder's
+    assert pipeline.pretrain_config("cpu", 5, "ours", seed=2).seed == 2
     with pytest.raises(ValueError, match="valid: ours, agent_aware, vip"):
         pipeline.default_paths("gpu", "r3m")
     # prepare_data reuses existing demos; 'agent_aware' keeps the frames exactly as rendered

@@ -111,3 +111,29 @@ def test_frames_workers_split_the_tasks(tmp_path, monkeypatch):
     assert made == ["pull_drawer", "close_door", "push_drawer", "open_door", "press_button"]
     with pytest.raises(SystemExit):
         mod.main([*argv, "--worker", "2/2"])
+
+
+def test_seed_summary_groups_encoders_of_one_recipe():
+    """Encoders named recipe@seed form one recipe: each one's overall rho, their mean ± std,
+    and the tasks on which a recipe's mean leads the other recipe of as many encoders."""
+
+    def rows_of(name, rhos):
+        return [{"encoder": name, "task": t, "suite": "s", "rho": v} for t, v in zip("abc", rhos)]
+
+    rows = (
+        rows_of("ours", [0.9, 0.1, 0.5])
+        + rows_of("ours@s1", [0.7, 0.3, 0.5])
+        + rows_of("tcn", [0.2, 0.8, 0.4])
+        + rows_of("tcn@s1", [0.4, 0.6, float("nan")])
+        + rows_of("random", [0.0, 0.0, 0.0])
+    )
+    assert pc.seed_summary([r for r in rows if "@" not in r["encoder"]]) == []
+    lines = pc.seed_summary(rows)
+    ours = next(ln for ln in lines if ln.startswith("| ours |"))
+    tcn = next(ln for ln in lines if ln.startswith("| tcn |"))
+    # ours: overall 0.5 and 0.5; tcn: 0.467 and 0.5 (nan left out); per task ours leads on a
+    # (0.8 vs 0.3) and c (0.5 vs 0.4), tcn on b (0.7 vs 0.2)
+    assert ours == "| ours | 2 | 0.500 / 0.500 | 0.500 ± 0.000 | 2 of 3 |"
+    assert tcn == "| tcn | 2 | 0.467 / 0.500 | 0.483 ± 0.017 | 1 of 3 |"
+    assert not any(ln.startswith("| random |") for ln in lines)  # a single encoder: no row
+    assert "Over pretraining seeds" in pc.markdown(rows, ["s"])

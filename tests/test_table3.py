@@ -254,3 +254,49 @@ def test_report_cells_name_their_seeds():
 
     md = report.markdown([row("A", 0, 4), row("A", 1, 6), row("B", 0, 7)])
     assert "| A | 5.0 ± 1.0 |" in md and "| B | 7 (n=1) |" in md
+
+
+def test_merge_joins_tables_of_one_setting(tmp_path):
+    """``--merge``: two tables of the same settings and encoder folders become one, each row
+    with its table's device; other settings, a cell that differs, or a table already in
+    --out stop with one line."""
+    t3 = _table3()
+    meta = {"encoders": {"ours": "/e/ours"}, "config": {"episodes": 10, "seeds": [0]}}
+
+    def row(task, seed, successes):
+        return {
+            "task": task,
+            "paper_task": task,
+            "encoder": "ours",
+            "method": "Ours",
+            "seed": seed,
+            "successes": successes,
+            "episodes": 10,
+            "demos_succeeded": 9,
+            "demos": 10,
+        }
+
+    def table(name, rows, device, **over):
+        d = tmp_path / name
+        d.mkdir()
+        t = {**meta, **over, "device": device, "rows": rows}
+        (d / "table3.json").write_text(json.dumps(t))
+        return str(d)
+
+    a = table("a", [row("push_drawer", 0, 4)], "gpu:H100")
+    b = table("b", [row("carry_cube", 0, 1), row("push_drawer", 0, 4)], "gpu:H200")
+    assert t3.main(["--merge", f"{a},{b}", "--out", str(tmp_path / "ab")]) == 0
+    got = json.loads((tmp_path / "ab" / "table3.json").read_text())
+    assert [(r["task"], r["device"]) for r in got["rows"]] == [
+        ("push_drawer", "gpu:H100"),
+        ("carry_cube", "gpu:H200"),
+    ]
+    assert "carry_cube" in (tmp_path / "ab" / "table3.md").read_text()
+    with pytest.raises(SystemExit, match="holds a Table III"):
+        t3.main(["--merge", f"{a},{b}", "--out", str(tmp_path / "ab")])
+    c = table("c", [row("push_drawer", 0, 5)], "gpu:H200")
+    with pytest.raises(SystemExit, match="differs between the tables: 4 vs 5"):
+        t3.main(["--merge", f"{a},{c}", "--out", str(tmp_path / "ac")])
+    d = table("d", [row("close_door", 0, 5)], "gpu:H200", encoders={"ours": "/other"})
+    with pytest.raises(SystemExit, match="other settings or encoders"):
+        t3.main(["--merge", f"{a},{d}", "--out", str(tmp_path / "ad")])

@@ -99,7 +99,9 @@ def _add_pretrain(subparsers: argparse._SubParsersAction) -> None:
         default=True,
         help="continue an interrupted run in --out (default on)",
     )
-    q.add_argument("--seed", type=int, default=0, help="demo sampling seed")
+    q.add_argument(
+        "--seed", type=int, default=0, help="seed of the demo sampling and of the pretraining"
+    )
     _add_demo_set(q)
     q.add_argument(
         "--variant",

@@ -230,7 +230,56 @@ def markdown(rows: list[dict], suites: list[str]) -> str:
         )
     for n, v in PAPER_OVERALL.items():
         lines.append(f"| {n} (paper) | " + " | ".join("—" for _ in suites) + f" | {v:.3f} |")
-    return "\n".join(lines)
+    return "\n".join(lines + seed_summary(rows))
+
+
+def recipe_of(name: str) -> str:
+    """An encoder's recipe: its name before ``@`` (``ours@s1`` and ``ours`` are both 'ours')."""
+    return name.split("@", 1)[0]
+
+
+def seed_summary(rows: list[dict]) -> list[str]:
+    """Markdown lines (none unless a recipe has several encoders, e.g. ``ours``, ``ours@s1``,
+    ``ours@s2``: one per pretraining seed): per recipe, each encoder's overall mean rho, their
+    mean +- std, and on how many tasks the recipe's mean over its encoders leads every other
+    such recipe's with as many encoders (single encoders, e.g. the reference rows, are left
+    out)."""
+    names = list(dict.fromkeys(r["encoder"] for r in rows))
+    groups: dict[str, list[str]] = {}
+    for n in names:
+        groups.setdefault(recipe_of(n), []).append(n)
+    if all(len(g) < 2 for g in groups.values()):
+        return []
+
+    def overall(n: str) -> float:
+        return float(np.nanmean([r["rho"] for r in rows if r["encoder"] == n]))
+
+    def task_mean(g: list[str], task: str) -> float:
+        v = [r["rho"] for r in rows if r["encoder"] in g and r["task"] == task]
+        return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
+
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    out = ["", "Over pretraining seeds (encoders named recipe@seed):", ""]
+    out += [
+        "| Recipe | encoders | overall of each | mean ± std | tasks ahead |",
+        "|---|---|---|---|---|",
+    ]
+    for rec, g in groups.items():
+        if len(g) < 2:
+            continue
+        vals = [overall(n) for n in g]
+        rivals = [h for r2, h in groups.items() if r2 != rec and len(h) == len(g)]
+        ahead = (
+            sum(all(task_mean(g, t) > task_mean(h, t) for h in rivals) for t in tasks)
+            if rivals
+            else None
+        )
+        out.append(
+            f"| {rec} | {len(g)} | {' / '.join(f'{v:.3f}' for v in vals)} | "
+            f"{np.mean(vals):.3f} ± {np.std(vals):.3f} | "
+            f"{'—' if ahead is None else f'{ahead} of {len(tasks)}'} |"
+        )
+    return out
 
 
 def evaluate(
