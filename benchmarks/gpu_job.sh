@@ -29,13 +29,17 @@
 #               then its Table II row (frames from tables23's cache) into $W/table2_dilate$DILATE:
 #               the ablation of benchmarks/mask_coverage.py's finding (the dilation erases most of a
 #               carried or turned object in the demos)
+#   short       ours' recipe with $SHORT_STEPS updates (default 3000, the default encoder 6000) on
+#               the cold start's demos and dataset, in $AG2JAX_HOME/pretrain-gpu-steps$SHORT_STEPS, its
+#               Table II row into $W/table2_steps$SHORT_STEPS: what a shorter pretraining (the cold
+#               start's largest stage) costs
 #   oracle      ours on the same demos rendered without the hand (make-demos --hidden-copy: a
 #               perfect agent removal, the bound of what a better removal can give), in
 #               $AG2JAX_HOME/pretrain-gpu-oracle, its Table II row into $W/table2_oracle
 #   seeds       ours and the agent-aware TCN pretrained again at each of $SEEDS (default "1 2";
 #               each seed its own demos: `pretrain --seed` samples them and seeds the
-#               pretraining), four processes at once, then one Table II of them with seed 0's
-#               (coldtrain's, tables23's) into $W/table2_seeds: its "Over pretraining seeds"
+#               pretraining), four processes at once (five with seed 0's agent-aware TCN when
+#               tables23 has not made it), then one Table II of them with seed 0's into $W/table2_seeds: its "Over pretraining seeds"
 #               table says whether the bar (ours ahead of the agent-aware TCN) holds beyond one seed
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
@@ -133,12 +137,15 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
-  dilation|oracle)  # ablations of ours' agent removal, each its own encoder and Table II row
-    if [ $phase = dilation ]; then N=dilate${DILATE:-2}; else N=oracle; fi
+  dilation|oracle|short)  # ablations of ours' encoder, each its own encoder and Table II row
+    ST=6000; case $phase in dilation) N=dilate${DILATE:-2};; oracle) N=oracle;; short) ST=${SHORT_STEPS:-3000}; N=steps$ST;; esac
     DD=$AG2JAX_HOME/pretrain-gpu-$N; LOG=$W/$N.log
     if [ ! -d $AG2JAX_HOME/demos-gpu ] || [ $(left) -lt 200 ]; then echo "$phase skipped" | tee -a $W/phases.txt; continue; fi
     mkdir -p $DD
-    if [ $phase = dilation ]; then
+    if [ $phase = short ]; then  # the default encoder's demos and dataset, fewer updates
+      [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
+      [ -e $DD/agent_removed ] || ln -s $AG2JAX_HOME/pretrain-gpu/agent_removed $DD/agent_removed
+    elif [ $phase = dilation ]; then
       [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
       [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/videos \
         --masks $DD/demos/masks --out $DD/agent_removed --resolution 128 --dilate ${DILATE:-2} --workers 6 2>&1 | tail -3 | tee $LOG
@@ -148,7 +155,7 @@ for phase in "$@"; do
       [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax preprocess --videos $DD/demos/hidden \
         --masks none --out $DD/agent_removed --resolution 128 --workers 6 2>&1 | tail -3 | tee -a $LOG
     fi
-    timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps 6000 \
+    timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps $ST \
       2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $LOG
     seed_frames
     [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
@@ -156,17 +163,22 @@ for phase in "$@"; do
       --out $W/table2_$N 2>&1 | tail -12 | tee -a $LOG ;;
   seeds)  # Table II over pretraining seeds: ours and the agent-aware TCN again at $SEEDS
     if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "seeds skipped" | tee -a $W/phases.txt; continue; fi
-    M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=
+    M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=; A=$AG2JAX_HOME/pretrain-gpu-agent_aware/encoder
+    if [ ! -f $A/encoder_config.json ]; then  # seed 0's agent-aware TCN (tables23's), beside the others
+      XLA_PYTHON_CLIENT_MEM_FRACTION=0.15 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain --profile gpu \
+        --variant agent_aware --steps 6000 --workers 6 --max-minutes $M 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" > $W/seed0_aa.log &
+      PIDS=$!
+    fi
     for S in ${SEEDS:-1 2}; do  # each seed its own demos (--seed samples them and seeds the pretraining)
       D=$AG2JAX_HOME/seed$S; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
       ( python3 -u -m ag2jax pretrain --profile gpu --seed $S --out $D --data-only --workers 6
         for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
-          XLA_PYTHON_CLIENT_MEM_FRACTION=0.2 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
+          XLA_PYTHON_CLIENT_MEM_FRACTION=0.15 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
             --profile gpu --variant $v --seed $S --out $O --steps 6000 --workers 6 --max-minutes $M &
         done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/seed$S.log &
       PIDS="$PIDS $!"
     done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/seed*.log | tail -8
-    E=ours=$ENC; A=$AG2JAX_HOME/pretrain-gpu-agent_aware/encoder; [ -f $A/encoder_config.json ] && E=$E,agent_aware=$A
+    E=ours=$ENC; [ -f $A/encoder_config.json ] && E=$E,agent_aware=$A
     for S in ${SEEDS:-1 2}; do D=$AG2JAX_HOME/seed$S
       [ -f $D/encoder/encoder_config.json ] && E=$E,ours@s$S=$D/encoder
       [ -f $D-aa/encoder/encoder_config.json ] && E=$E,agent_aware@s$S=$D-aa/encoder
