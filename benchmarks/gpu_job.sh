@@ -33,9 +33,17 @@
 #               the cold start's demos and dataset, in $AG2JAX_HOME/pretrain-gpu-steps$SHORT_STEPS, its
 #               Table II row into $W/table2_steps$SHORT_STEPS: what a shorter pretraining (the cold
 #               start's largest stage) costs
+#   trim        ours on the default dataset with each clip's still frames cut off
+#               (`python -m ag2jax.data.static_trim`: about half of a clip is still once the
+#               hand is removed, `benchmarks/static_frames.py`), in $AG2JAX_HOME/pretrain-gpu-trim,
+#               its Table II row into $W/table2_trim
 #   oracle      ours on the same demos rendered without the hand (make-demos --hidden-copy: a
 #               perfect agent removal, the bound of what a better removal can give), in
 #               $AG2JAX_HOME/pretrain-gpu-oracle, its Table II row into $W/table2_oracle
+#   near        ours and the agent-aware TCN (at once) on the default demos' clips with the
+#               cameras drawn at arm's length (`make-demos --cameras near`: 0.35-0.9 m instead of
+#               0.5-1.6 m), in $AG2JAX_HOME/near(-aa), their Table II rows into $W/table2_near:
+#               whether demos in which small parts are visible close the gap on small-object tasks
 #   seeds       ours and the agent-aware TCN pretrained again at each of $SEEDS (default "1 2";
 #               each seed its own demos: `pretrain --seed` samples them and seeds the
 #               pretraining), four processes at once (five with seed 0's agent-aware TCN when
@@ -137,12 +145,17 @@ for phase in "$@"; do
         --cameras front --seeds 0,1,2 --steps 1966080 --store .cache/ab$k/store --runs .cache/ab$k/runs \
         --out $W/ab$k --batch-runs $k --no-encoder-bound 2>&1 | tee $W/ab$k.log
     done ;;
-  dilation|oracle|short)  # ablations of ours' encoder, each its own encoder and Table II row
-    ST=6000; case $phase in dilation) N=dilate${DILATE:-2};; oracle) N=oracle;; short) ST=${SHORT_STEPS:-3000}; N=steps$ST;; esac
+  dilation|oracle|short|trim)  # ablations of ours' encoder, each its own encoder and Table II row
+    ST=6000; case $phase in dilation) N=dilate${DILATE:-2};; oracle) N=oracle;; trim) N=trim;;
+      short) ST=${SHORT_STEPS:-3000}; N=steps$ST;; esac
     DD=$AG2JAX_HOME/pretrain-gpu-$N; LOG=$W/$N.log
     if [ ! -d $AG2JAX_HOME/demos-gpu ] || [ $(left) -lt 200 ]; then echo "$phase skipped" | tee -a $W/phases.txt; continue; fi
     mkdir -p $DD
-    if [ $phase = short ]; then  # the default encoder's demos and dataset, fewer updates
+    if [ $phase = trim ]; then  # the default encoder's dataset, its clips' still frames cut off
+      [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
+      [ -f $DD/agent_removed/manifest.json ] || python3 -u -m ag2jax.data.static_trim \
+        --data $AG2JAX_HOME/pretrain-gpu/agent_removed --out $DD/agent_removed 2>&1 | tee $LOG
+    elif [ $phase = short ]; then  # the default encoder's demos and dataset, fewer updates
       [ -e $DD/demos ] || ln -s $AG2JAX_HOME/demos-gpu $DD/demos
       [ -e $DD/agent_removed ] || ln -s $AG2JAX_HOME/pretrain-gpu/agent_removed $DD/agent_removed
     elif [ $phase = dilation ]; then
@@ -161,6 +174,22 @@ for phase in "$@"; do
     [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
       --resolution 128 --stride 2 --encoders ours_$N=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
       --out $W/table2_$N 2>&1 | tail -12 | tee -a $LOG ;;
+  near)  # ours and the agent-aware TCN on demos seen from near cameras (make-demos --cameras near)
+    if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "near skipped" | tee -a $W/phases.txt; continue; fi
+    D=$AG2JAX_HOME/near; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
+    M=$(python3 -c "print(max(1.0, ($(left) - 120) / 60))")
+    [ -f $D/demos/demos.json ] || { rm -rf $D/demos; python3 -u -m ag2jax make-demos --profile gpu --seed 0 \
+      --workers 6 --cameras near --out $D/demos 2>&1 | grep -v "make-demos\] [0-9]*/" | tee $W/near.log; }
+    for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
+      XLA_PYTHON_CLIENT_MEM_FRACTION=0.3 timeout -k 5 $(( $(left) - 80 )) python3 -u -m ag2jax pretrain \
+        --profile gpu --variant $v --out $O --steps 6000 --workers 6 --max-minutes $M 2>&1 \
+        | grep -v "pretrain\] step [0-9]*[1-9]00/" >> $W/near_$v.log &
+    done; wait; grep -h "step 6000/6000\|time budget\|rror" $W/near_*.log | tail -4
+    E=; [ -f $D/encoder/encoder_config.json ] && E=ours_near=$D/encoder
+    [ -f $D-aa/encoder/encoder_config.json ] && E=${E:+$E,}agent_aware_near=$D-aa/encoder
+    seed_frames; [ -n "$E" ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
+      --resolution 128 --stride 2 --encoders $E --frames-cache $PWD/.cache/ra23/frames_cache \
+      --out $W/table2_near 2>&1 | tail -12 | tee -a $W/near.log ;;
   seeds)  # Table II over pretraining seeds: ours and the agent-aware TCN again at $SEEDS
     if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "seeds skipped" | tee -a $W/phases.txt; continue; fi
     M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=; A=$AG2JAX_HOME/pretrain-gpu-agent_aware/encoder

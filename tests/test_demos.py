@@ -103,7 +103,7 @@ def test_hidden_render_is_the_scene_without_the_avatar(tmp_path):
     kw = dict(frames=TINY_FRAMES, resolution=TINY_RES, seed=3, families=(TINY_FAMILY,), log=None)
     man = demos.make_demos(out, "cpu", clips=1, hidden_copy=True, **kw)
     cid = man["clips"][0]["id"]
-    assert man["hidden_copy"] is True
+    assert man["hidden_copy"] is True and man["cameras"] == "wide"
     for t in range(TINY_FRAMES):
         np.testing.assert_array_equal(_load(out, "hidden", cid, t), rgb_h[t])
         np.testing.assert_array_equal(_load(out, "videos", cid, t), rgb[t])
@@ -398,6 +398,19 @@ def test_default_demos_never_show_an_evaluated_family_or_a_benchmark_camera(monk
         lo, hi = s.params.bounds()
         assert not np.all((np.array(s.cam_pos) > lo) & (np.array(s.cam_pos) < hi))
         assert s.cam_pos[1] < s.params.room.back_y and s.cam_pos[2] > 0
+    # the 'near' distribution (ablation): the same rules, at arm's length; the other draws
+    # of a sample (family, task, colours) are the same as the default's
+    near = demos.sample_demos(60, 0, cameras="near")
+    pos_n = np.array([s.cam_pos for s in near])
+    r_n = np.linalg.norm(pos_n - np.array([s.cam_lookat for s in near]), axis=-1)
+    assert 0.35 - 1e-9 <= r_n.min() < 0.45 and 0.8 < r_n.max() <= 0.9 + 1e-9
+    dist_n = np.linalg.norm(pos_n[:, None] - cams[None], axis=-1).min(1)
+    assert dist_n.min() >= demo_cameras.EXCLUDED_CAMERA_RADIUS
+    assert [s.family for s in near] == [s.family for s in samples[:60]]
+    with pytest.raises(ValueError, match="unknown demo cameras 'far'; valid: wide, near"):
+        demos.sample_demos(2, 0, cameras="far")
+    with pytest.raises(ValueError, match="apply to demo-only families"):
+        demos.sample_demos(2, 0, families=("drawer",), cameras="near")
     # a ball that swallows every camera cannot be sampled around
     monkeypatch.setattr(demo_cameras, "EXCLUDED_CAMERA_RADIUS", 100.0)
     with pytest.raises(RuntimeError, match="EXCLUDED_CAMERA_RADIUS=100.0"):

@@ -20,7 +20,7 @@ import pathlib
 
 from ag2jax import pipeline
 from ag2jax.config import PROFILES
-from ag2jax.data import demos
+from ag2jax.data import demo_cameras, demos
 
 
 def add_subcommand(subparsers: argparse._SubParsersAction) -> None:
@@ -62,6 +62,13 @@ def _add_make_demos(subparsers: argparse._SubParsersAction) -> None:
         "--overwrite",
         action="store_true",
         help="replace an existing demo dataset in --out (never other content)",
+    )
+    p.add_argument(
+        "--cameras",
+        choices=tuple(demo_cameras.CAMERA_DISTANCES),
+        default=demo_cameras.DEFAULT_CAMERAS,
+        help="the demo-only families' camera distance: wide 0.5-1.6 m (default) or near "
+        "0.35-0.9 m (ablation)",
     )
     p.add_argument(
         "--hidden-copy",
@@ -166,6 +173,7 @@ def _make_demos(args: argparse.Namespace) -> int:
         workers=args.workers,
         families=pipeline.demo_families((), args.demo_set),
         hidden_copy=args.hidden_copy,
+        cameras=args.cameras,
     )
     return 0
 

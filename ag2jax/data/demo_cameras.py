@@ -3,8 +3,13 @@ camera distribution and the rule that keeps every sample away from the benchmark
 
 Distribution (``a`` = the scene's ``params.anchor()``, front = -y; U uniform, N normal):
 
-    lookat = a + N(0, 0.05^2 I),   r ~ U(0.5, 1.6) m,   az ~ U(-80, 80) deg,  el ~ U(0, 60) deg
+    lookat = a + N(0, 0.05^2 I),   r ~ U(r_lo, r_hi),   az ~ U(-80, 80) deg,  el ~ U(0, 60) deg
     pos    = lookat + r (sin az cos el, -cos az cos el, sin el),   fovy ~ U(45, 95) deg
+
+with ``(r_lo, r_hi)`` of the distribution (:data:`CAMERA_DISTANCES`): 'wide' (the default)
+0.5-1.6 m; 'near' 0.35-0.9 m, at arm's length as egocentric video sees what the hands touch (a
+small part, a knob's bar or a carried canister, then changes several times more pixels:
+`benchmarks/static_frames.py`).
 
 Exclusion ball: a camera is kept (:func:`camera_ok`) only if
 ``min_k |pos - c_k| >= EXCLUDED_CAMERA_RADIUS`` (0.25 m) over every camera ``c_k`` of every
@@ -25,6 +30,8 @@ import numpy.typing as npt
 from ag2jax.tasks import registry
 
 EXCLUDED_CAMERA_RADIUS = 0.25  # m, around every benchmark camera
+CAMERA_DISTANCES = {"wide": (0.5, 1.6), "near": (0.35, 0.9)}  # m, the range of r (module doc)
+DEFAULT_CAMERAS = "wide"
 CAMERA_CLEARANCE = 0.05  # m, from walls, floor and furniture
 
 
@@ -43,10 +50,21 @@ def excluded_distance(pos: npt.ArrayLike) -> float:
     return float(np.min(np.linalg.norm(benchmark_cameras() - np.asarray(pos)[None], axis=-1)))
 
 
-def wide_camera(params: Any, rng: np.random.Generator) -> tuple[tuple, tuple, float]:
-    """``(pos, lookat, fovy)`` looking at ``params.anchor()`` (distribution: module doc)."""
+def check_cameras(cameras: str) -> str:
+    """``cameras`` if it names a distribution of :data:`CAMERA_DISTANCES`, else a one-line
+    ValueError naming them."""
+    if cameras not in CAMERA_DISTANCES:
+        raise ValueError(f"unknown demo cameras {cameras!r}; valid: {', '.join(CAMERA_DISTANCES)}")
+    return cameras
+
+
+def wide_camera(
+    params: Any, rng: np.random.Generator, cameras: str = DEFAULT_CAMERAS
+) -> tuple[tuple, tuple, float]:
+    """``(pos, lookat, fovy)`` looking at ``params.anchor()`` (distribution ``cameras``: module
+    doc)."""
     look = np.asarray(params.anchor()) + rng.normal(0.0, 0.05, 3)
-    r = _u(rng, 0.5, 1.6)
+    r = _u(rng, *CAMERA_DISTANCES[check_cameras(cameras)])
     az, el = np.deg2rad(_u(rng, -80.0, 80.0)), np.deg2rad(_u(rng, 0.0, 60.0))
     pos = look + r * np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])
     return tuple(map(float, pos)), tuple(map(float, look)), _u(rng, 45.0, 95.0)

@@ -199,9 +199,11 @@ def sample_demo(
     material_rgb: dict[str, tuple],
     seed: int = 0,
     vary: Callable[[Any, np.random.Generator], Any] | None = None,
+    cameras: str = demo_cameras.DEFAULT_CAMERAS,
 ) -> DemoSample:
     """One rejection-sampled demo of ``family`` (see the module docstring): in-domain for an
-    evaluated family, out-of-domain for a demo-only one.
+    evaluated family, out-of-domain for a demo-only one (its camera from the distribution
+    ``cameras`` of `demo_cameras`; in-domain cameras are the benchmark's, jittered).
 
     ``vary(default_params, rng)`` overrides the family's parameter sampler (tests use it to
     force rejections).
@@ -209,12 +211,15 @@ def sample_demo(
     if family not in FAMILIES:
         raise ValueError(f"unknown family {family!r}; valid: {', '.join(FAMILIES)}")
     ood = family in OOD_FAMILIES
+    demo_cameras.check_cameras(cameras)
+    if not ood and cameras != demo_cameras.DEFAULT_CAMERAS:
+        raise ValueError(f"demo cameras {cameras!r} apply to demo-only families, not {family!r}")
     tasks = family_tasks(family)
     for _ in range(MAX_TRIES):
         task = tasks[int(rng.integers(len(tasks)))]
         if ood:
             params = vary(task.params, rng) if vary else demo_tasks.sample_params(task, rng)
-            pos, look, fovy = demo_cameras.wide_camera(params, rng)
+            pos, look, fovy = demo_cameras.wide_camera(params, rng, cameras)
             if not demo_cameras.camera_ok(pos, params):
                 continue
             q0, q1, lift = demo_tasks.trajectory(task, params, rng)

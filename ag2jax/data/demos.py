@@ -77,10 +77,15 @@ def check_families(families: tuple[str, ...]) -> None:
 
 
 def sample_demos(
-    num_clips: int, seed: int, families: tuple[str, ...] = DEFAULT_FAMILIES
+    num_clips: int,
+    seed: int,
+    families: tuple[str, ...] = DEFAULT_FAMILIES,
+    cameras: str = demo_cameras.DEFAULT_CAMERAS,
 ) -> list[S.DemoSample]:
-    """``num_clips`` samples cycling through ``families`` (balanced), deterministic in ``seed``."""
+    """``num_clips`` samples cycling through ``families`` (balanced), deterministic in ``seed``;
+    demo-only families' cameras from the distribution ``cameras`` (`demo_cameras`)."""
     check_families(families)
+    demo_cameras.check_cameras(cameras)
     rng = np.random.default_rng(seed)
     mats = {}
     out = []
@@ -94,7 +99,9 @@ def sample_demos(
                 mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MATERIAL, j): tuple(m.mat_rgba[j, :3])
                 for j in range(m.nmat)
             }
-        out.append(S.sample_demo(fam, rng, mats[fam], seed=int(rng.integers(2**31))))
+        out.append(
+            S.sample_demo(fam, rng, mats[fam], seed=int(rng.integers(2**31)), cameras=cameras)
+        )
     return out
 
 
@@ -197,6 +204,7 @@ def make_demos(
     log: Callable[[str], None] | None = print,
     workers: int = 1,
     hidden_copy: bool = False,
+    cameras: str = demo_cameras.DEFAULT_CAMERAS,
 ) -> dict:
     """Renders and writes the demo dataset (layout in the module docstring); returns the manifest.
 
@@ -204,7 +212,8 @@ def make_demos(
     that holds them (``demo_set``: 'out_of_domain', 'in_domain', or null for a mix).
     ``workers > 1`` renders the families in that many spawned processes (each compiles only its
     own families' renderers; the output is the same as with one worker, clip for clip).
-    ``hidden_copy`` also writes every clip rendered without the hand (``OUT/hidden``).
+    ``hidden_copy`` also writes every clip rendered without the hand (``OUT/hidden``);
+    ``cameras`` is the demo-only families' camera distribution (`demo_cameras`).
     """
     prof = demo_profile(profile, clips=clips, frames=frames, resolution=resolution)
     if prof.clips < 1 or prof.frames < 3 or prof.resolution < 8:
@@ -212,9 +221,9 @@ def make_demos(
     if not is_positive_int(workers):
         raise ValueError(f"workers must be a positive int, got {workers!r}")
     out = pathlib.Path(out)
+    items = list(enumerate(sample_demos(prof.clips, seed, families, cameras)))  # checks first
     _prepare_out(out, overwrite)
     t0 = time.perf_counter()
-    items = list(enumerate(sample_demos(prof.clips, seed, families)))
     jobs = _family_jobs(items, workers)
     if len(jobs) == 1:
         records = _render_clips(out, prof, items, log, prof.clips, t0, hidden_copy)
@@ -229,6 +238,7 @@ def make_demos(
         "min_param_dist": S.MIN_PARAM_DIST,
         "min_camera_dist": S.MIN_CAMERA_DIST,
         "excluded_camera_radius": demo_cameras.EXCLUDED_CAMERA_RADIUS,
+        "cameras": cameras,
         "hidden_copy": hidden_copy,
         "seconds": time.perf_counter() - t0,
         "clips": records,
