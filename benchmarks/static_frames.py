@@ -11,7 +11,8 @@ with the span :func:`~ag2jax.data.static_trim.moving_span` keeps, on the agent-r
 and on the hand-free render. Per family: the still fraction (frames outside the motion), the
 kept fraction, the share of the motion's frames kept (``motion kept``) and the share of the kept
 frames that are still (``still kept``), and the ``peak change``: the share of the frame's
-pixels that change in the clip's largest step (how visible the object's motion is). Also: the
+pixels that change in the clip's largest step, and the ``total change``, from its first frame
+to its last (how visible the object's motion is, per frame and in all). Also: the
 share of TCN triplets (i < j < k uniform, as `ag2jax.vision.losses.sample_frame_indices`)
 whose three frames all lie in still parts, before and after trimming. Writes
 ``static_frames.{md,csv,json}``.
@@ -50,21 +51,22 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--cameras", default="wide", help="the demo camera distribution (wide, near)")
+    p.add_argument("--families", default=",".join(demos.DEFAULT_FAMILIES), help="demo families")
     p.add_argument("--out", required=True, metavar="DIR")
     a = p.parse_args(argv)
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)
+        families = tuple(f for f in a.families.split(",") if f)
+        size = dict(clips=a.clips, frames=a.frames, resolution=a.resolution, seed=a.seed)
         man = demos.make_demos(
             tmp / "demos",
             "gpu",
-            a.clips,
-            a.frames,
-            a.resolution,
-            a.seed,
+            **size,
             workers=a.workers,
             hidden_copy=True,
             cameras=a.cameras,
+            families=families,
             log=None,
         )
         kw = dict(resolution=a.resolution, max_frames=a.frames, workers=a.workers)
@@ -90,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 row[f"{name}_still_kept"] = float((kept & ~motion).sum() / kept.sum())
                 row[f"{name}_still_triplets_after"] = still_triplets(~motion[s:e], rng)
                 row[f"{name}_peak_change"] = float(static_trim.step_changes(frames).max())
+                row[f"{name}_total_change"] = float(static_trim.step_changes(frames[[0, -1]])[0])
             row["still_triplets_before"] = still_triplets(~motion, rng)
             rows.append(row)
     fams = list(dict.fromkeys(r["family"] for r in rows))

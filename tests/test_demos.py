@@ -131,6 +131,21 @@ def test_hidden_render_is_the_scene_without_the_avatar(tmp_path):
     with pytest.raises(SystemExit, match="unknown families.*valid: drawer"):
         mask_coverage.main(["--families", "bogus", "--out", "/nonexistent"])
 
+    # benchmarks/static_frames.py on the same clip (its renderer again): the lid's motion
+    # lies inside the timing's span, and the still triplets are counted
+    static_frames = scripts.load("static_frames")
+    rng = np.random.default_rng(0)
+    assert static_frames.still_triplets(np.ones(6, bool), rng, 50) == 1.0
+    assert static_frames.still_triplets(np.array([1, 0, 0, 0, 0, 1], bool), rng, 50) == 0.0
+    args = ["--clips", "1", "--frames", str(TINY_FRAMES), "--resolution", str(TINY_RES)]
+    args += ["--seed", "3", "--families", TINY_FAMILY, "--workers", "1"]
+    assert static_frames.main([*args, "--out", str(tmp_path / "sf")]) == 0
+    got = json.loads((tmp_path / "sf" / "static_frames.json").read_text())
+    (row,) = got["clips"]
+    assert row["family"] == TINY_FAMILY and 0.0 < row["still"] < 1.0
+    assert row["hidden_total_change"] > 0.0 and 0.0 < row["hidden_motion_kept"] <= 1.0
+    assert [r["family"] for r in got["rows"]] == [TINY_FAMILY, "all"]
+
 
 def test_in_domain_samples_never_equal_benchmark_defaults():
     rng = np.random.default_rng(0)

@@ -194,8 +194,10 @@ def _knob(task, rng) -> D.KnobParams:
         panel_half=half,
         depth=_u(rng, 0.2, 0.5),
         knob_x=_u(rng, -0.6, 0.6) * (half[0] - 0.06),
-        hub_half=_u(rng, 0.014, 0.028),
-        bar_half=(_u(rng, 0.03, 0.06), _u(rng, 0.008, 0.014), _u(rng, 0.006, 0.012)),
+        hub_half=_u(rng, 0.02, 0.035),
+        # a lever as long as the other families' handles: a shorter bar's turn hardly changes
+        # the frames once the hand is removed (`benchmarks/static_frames.py`)
+        bar_half=(_u(rng, 0.08, 0.14), _u(rng, 0.012, 0.02), _u(rng, 0.008, 0.014)),
         travel=_u(rng, 1.0, 2.2),
     )
 

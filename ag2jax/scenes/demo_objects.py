@@ -183,8 +183,8 @@ class KnobParams:
     panel_half: Vec3 = (0.25, 0.02, 0.08)
     depth: float = 0.3  # cabinet depth behind the panel (m)
     knob_x: float = 0.0  # knob offset along the panel
-    hub_half: float = 0.02
-    bar_half: Vec3 = (0.045, 0.012, 0.012)
+    hub_half: float = 0.027
+    bar_half: Vec3 = (0.11, 0.016, 0.011)
     travel: float = 1.6
     damping: float = 1.0
     friction: float = 0.05
