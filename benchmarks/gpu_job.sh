@@ -34,7 +34,7 @@
 #               Table II row into $W/table2_steps$SHORT_STEPS: what a shorter pretraining (the cold
 #               start's largest stage) costs
 #   trim        ours on the default dataset with each clip's still frames cut off
-#               (`python -m ag2jax.data.static_trim`: about half of a clip is still once the
+#               (`python -m ag2jax.data.static_trim`: much of a clip is still once the
 #               hand is removed, `benchmarks/static_frames.py`), in $AG2JAX_HOME/pretrain-gpu-trim,
 #               its Table II row into $W/table2_trim
 #   oracle      ours on the same demos rendered without the hand (make-demos --hidden-copy: a
