@@ -392,6 +392,57 @@ def test_ctrl_c_on_the_real_cli_exits_130_with_the_resume_command(tmp_path):
     assert "Traceback" not in err
 
 
+def test_a_ctrl_c_python_would_lose_is_sent_again_and_stops_the_run(monkeypatch, tmp_path, capsys):
+    """Ctrl-C raised where Python does not propagate it (a finaliser: it goes to
+    ``sys.unraisablehook``) is taken silently and sent again a moment later, and the run stops
+    at its next log line in any case: exit 130 and the message; SIGINT's handler and the hook
+    are restored after the run."""
+    from ag2jax.cli import ctrl_c
+    from ag2jax.cli import train as cli_train
+
+    run, lines, sent = tmp_path / "run", [], []
+    hook = sys.unraisablehook
+
+    class Timer:  # records the re-sent signal instead of sending it to this test process
+        def __init__(self, delay, fn, args):
+            self.call = (delay, fn, args)
+
+        def start(self):
+            sent.append(self.call)
+
+        def cancel(self):
+            sent.append("cancelled")
+
+    class Finalised:
+        def __del__(self):  # where Python hands the exception to sys.unraisablehook
+            signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
+
+    def fake_train(on_start, on_checkpoint, log, **kw):
+        on_start(run)
+        log("set up")
+        obj = Finalised()
+        del obj  # Ctrl-C lands in its finaliser: lost to the run
+        for step in range(3):
+            log(f"step {step}")
+            lines.append(step)
+        raise AssertionError("the run went on after Ctrl-C")
+
+    monkeypatch.setattr(api, "train", fake_train)
+    monkeypatch.setattr(ctrl_c.threading, "Timer", Timer)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)  # a terminal's handler
+    try:
+        assert cli_train._train_reporting(cli_train._Progress()) == 130
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, before)
+    assert sys.unraisablehook is hook and lines == []
+    # sent again once, and that timer cancelled when the run ended
+    assert sent == [(ctrl_c.CtrlC.RETRY_S, os.kill, (os.getpid(), signal.SIGINT)), "cancelled"]
+    out, err = capsys.readouterr()
+    assert "set up" in out and "step 0" not in out and "Exception ignored" not in err
+    assert f"interrupted: no checkpoint was written yet in {run}" in err
+
+
 def test_retargeting_uses_the_runs_own_task(tmp_path):
     """``retarget RUN_DIR`` rebuilds the task the run stored (a custom camera and travel
     here), not the registry's task of that name; a plan refuses a task of another name."""

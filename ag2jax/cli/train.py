@@ -10,6 +10,7 @@ import pathlib
 import sys
 import tempfile
 
+from ag2jax.cli.ctrl_c import CtrlC
 from ag2jax.tasks.config import CAMERA_NAMES
 
 _RESUME_EXCLUSIVE = (
@@ -209,8 +210,17 @@ def _train_reporting(progress: _Progress, **kw) -> int:
     from ag2jax.api import train
     from ag2jax.run_status import format_run_summary
 
+    def checkpoint(step: int, path: pathlib.Path) -> None:
+        progress.checkpoint(step, path)
+        ctrl_c.check()
+
+    def log(msg: str) -> None:
+        ctrl_c.check()
+        print(msg)
+
     try:
-        result = train(on_start=progress.started, on_checkpoint=progress.checkpoint, **kw)
+        with CtrlC() as ctrl_c:
+            result = train(on_start=progress.started, on_checkpoint=checkpoint, log=log, **kw)
     except KeyboardInterrupt:
         print(f"\ninterrupted: {progress.kept(interrupted=True)}", file=sys.stderr)
         return 130
