@@ -15,7 +15,9 @@ pixels that change in the clip's largest step, and the ``total change``, from it
 to its last (how visible the object's motion is, per frame and in all). Also: the
 share of TCN triplets (i < j < k uniform, as `ag2jax.vision.losses.sample_frame_indices`)
 whose three frames all lie in still parts, before and after trimming. Writes
-``static_frames.{md,csv,json}``.
+``static_frames.{md,csv,json}``. With ``--expert-frames DIR`` (a Table II frames cache) it
+reports instead the peak and total change of the benchmark's own expert trajectories
+(``expert_frames.{md,csv,json}``), the scale the demo families are compared with.
 """
 
 from __future__ import annotations
@@ -41,6 +43,29 @@ def still_triplets(still: np.ndarray, rng: np.random.Generator, n: int = 2000) -
     return float(still[idx].all(axis=1).mean())
 
 
+def expert_visibility(cache: pathlib.Path) -> list[dict]:
+    """Per task of a Table II frames cache (`ag2jax.eval.progress.cached_expert_frames`'s
+    ``<task>-r<res>-n<n>-s<stride>.npz``): the same peak and total change over its expert
+    trajectories (agent hidden), as the reference for the demo families'."""
+    rows = []
+    for path in sorted(cache.glob("*-r*-n*-s*.npz")):
+        z = np.load(path)
+        trajs = [z[k] for k in z.files if k.startswith("traj")]
+        rows.append(
+            {
+                "task": path.name.split("-r")[0],
+                "suite": str(z["suite"]),
+                "peak_change": float(np.mean([static_trim.step_changes(t).max() for t in trajs])),
+                "total_change": float(
+                    np.mean([static_trim.step_changes(t[[0, -1]])[0] for t in trajs])
+                ),
+            }
+        )
+    if not rows:
+        raise SystemExit(f"no Table II frames (<task>-r*-n*-s*.npz) in {cache}")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -52,8 +77,24 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--cameras", default="wide", help="the demo camera distribution (wide, near)")
     p.add_argument("--families", default=",".join(demos.DEFAULT_FAMILIES), help="demo families")
+    p.add_argument(
+        "--expert-frames",
+        default=None,
+        metavar="DIR",
+        help="instead: the same changes of the benchmark's expert trajectories in this Table II "
+        "frames cache (progress_consistency.py --frames-cache)",
+    )
     p.add_argument("--out", required=True, metavar="DIR")
     a = p.parse_args(argv)
+    if a.expert_frames:
+        rows = expert_visibility(pathlib.Path(a.expert_frames))
+        keys = ("task", "suite", "peak_change", "total_change")
+        md = markdown_table(
+            keys, [[r["task"], r["suite"], *(f"{r[k]:.4f}" for k in keys[2:])] for r in rows]
+        )
+        bench.write_table(pathlib.Path(a.out) / "expert_frames", rows, markdown=md)
+        print(md)
+        return 0
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = pathlib.Path(tmp)

@@ -65,3 +65,26 @@ def test_trim_dataset_copies_the_span_and_records_it(tmp_path, capsys):
         static_trim.main(
             ["--data", str(tmp_path / "d"), "--out", str(tmp_path / "u"), "--rel", "2"]
         )
+
+
+def test_static_frames_reports_the_expert_trajectories_changes(tmp_path):
+    """``static_frames.py --expert-frames``: per task of a Table II frames cache, the peak
+    and first-to-last change of its trajectories; an empty cache stops with one line."""
+    import scripts
+
+    sf = scripts.load("static_frames")
+    traj = _clip(10, 20, 12)
+    np.savez_compressed(
+        tmp_path / "pull_drawer-r32-n1-s1.npz",
+        goal=traj[-1],
+        suite="partmanip",
+        progress=np.ones(1),
+        traj0=traj,
+    )
+    assert sf.main(["--expert-frames", str(tmp_path), "--out", str(tmp_path / "o")]) == 0
+    (row,) = json.loads((tmp_path / "o" / "expert_frames.json").read_text())
+    assert row["task"] == "pull_drawer" and row["suite"] == "partmanip"
+    assert row["peak_change"] == static_trim.step_changes(traj).max() > 0.0
+    assert row["total_change"] == static_trim.step_changes(traj[[0, -1]])[0] > 0.0
+    with pytest.raises(SystemExit, match="no Table II frames"):
+        sf.main(["--expert-frames", str(tmp_path / "o"), "--out", str(tmp_path / "p")])
