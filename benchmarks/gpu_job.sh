@@ -82,6 +82,12 @@ pack() {
 ( while true; do sleep 20; pack; done ) & PACKER=$!
 # Table II's expert frames rendered by prepare, into the device's frame cache (kept if there)
 seed_frames() { mkdir -p .cache/ra23/frames_cache; cp -n .cache/gpu/pc_frames/*.npz .cache/ra23/frames_cache/ 2>/dev/null; }
+# table2_row NAME ENCODERS LINES: Table II of ENCODERS (name=dir,...) on those frames into
+# $W/table2_NAME, its last LINES lines shown and appended to $W/NAME.log
+table2_row() {
+  seed_frames; timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py --resolution 128 \
+    --stride 2 --encoders $2 --frames-cache $PWD/.cache/ra23/frames_cache --out $W/table2_$1 2>&1 | tail -$3 | tee -a $W/$1.log
+}
 trap 'kill $PACKER; pack' EXIT
 mkdir -p .cache/t1 .cache/ra23
 # the store starts from the committed cells (a carried .cache/t1/store wins): stored cells are
@@ -170,10 +176,7 @@ for phase in "$@"; do
     fi
     timeout -k 5 $(( $(left) - 40 )) python3 -u -m ag2jax pretrain --profile gpu --out $DD --steps $ST \
       2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/" | tee -a $LOG
-    seed_frames
-    [ -f $DD/encoder/encoder_config.json ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
-      --resolution 128 --stride 2 --encoders ours_$N=$DD/encoder --frames-cache $PWD/.cache/ra23/frames_cache \
-      --out $W/table2_$N 2>&1 | tail -12 | tee -a $LOG ;;
+    [ -f $DD/encoder/encoder_config.json ] && table2_row $N ours_$N=$DD/encoder 12 ;;
   near)  # ours and the agent-aware TCN on demos seen from near cameras (make-demos --cameras near)
     if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "near skipped" | tee -a $W/phases.txt; continue; fi
     D=$AG2JAX_HOME/near; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
@@ -187,9 +190,7 @@ for phase in "$@"; do
     done; wait; grep -h "step 6000/6000\|time budget\|rror" $W/near_*.log | tail -4
     E=; [ -f $D/encoder/encoder_config.json ] && E=ours_near=$D/encoder
     [ -f $D-aa/encoder/encoder_config.json ] && E=${E:+$E,}agent_aware_near=$D-aa/encoder
-    seed_frames; [ -n "$E" ] && timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py \
-      --resolution 128 --stride 2 --encoders $E --frames-cache $PWD/.cache/ra23/frames_cache \
-      --out $W/table2_near 2>&1 | tail -12 | tee -a $W/near.log ;;
+    [ -n "$E" ] && table2_row near $E 12 ;;
   seeds)  # Table II over pretraining seeds: ours and the agent-aware TCN again at $SEEDS
     if [ ! -d $ENC ] || [ $(left) -lt 300 ]; then echo "seeds skipped" | tee -a $W/phases.txt; continue; fi
     M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=; A=$AG2JAX_HOME/pretrain-gpu-agent_aware/encoder
@@ -211,9 +212,7 @@ for phase in "$@"; do
     for S in ${SEEDS:-1 2}; do D=$AG2JAX_HOME/seed$S
       [ -f $D/encoder/encoder_config.json ] && E=$E,ours@s$S=$D/encoder
       [ -f $D-aa/encoder/encoder_config.json ] && E=$E,agent_aware@s$S=$D-aa/encoder
-    done; seed_frames
-    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py --resolution 128 --stride 2 \
-      --encoders $E --frames-cache $PWD/.cache/ra23/frames_cache --out $W/table2_seeds 2>&1 | tail -22 | tee $W/table2_seeds.log ;;
+    done; table2_row seeds $E 22 ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

@@ -30,7 +30,7 @@ import tempfile
 import numpy as np
 
 from ag2jax.data import demos, static_trim
-from ag2jax.data.decode import read_image
+from ag2jax.data.dataset import load_clip_dataset
 from ag2jax.data.preprocess import preprocess
 from ag2jax.eval import bench
 from ag2jax.io import markdown_table
@@ -115,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
             str(tmp / "demos" / "videos"), str(tmp / "demos" / "masks"), str(tmp / "removed"), **kw
         )
         preprocess(str(tmp / "demos" / "hidden"), None, str(tmp / "hidden"), **kw)
+        sets = {name: load_clip_dataset(tmp / name) for name in ("removed", "hidden")}
         rows = []
         for c in man["clips"]:
             t = a.frames
@@ -123,8 +124,8 @@ def main(argv: list[str] | None = None) -> int:
             motion[g : m + 1] = True
             row = {"clip": c["id"], "family": c["family"], "still": float(1 - motion.mean())}
             for name in ("removed", "hidden"):
-                folder = tmp / name / "clips" / c["id"]
-                frames = np.stack([read_image(folder / f"{i:06d}.png") for i in range(t)])
+                ds = sets[name]
+                frames = ds.frames(ds.clip_ids.index(c["id"]), np.arange(t))
                 s, e = static_trim.moving_span(frames)
                 kept = np.zeros(t, bool)
                 kept[s:e] = True

@@ -61,10 +61,10 @@ def check_cameras(cameras: str) -> str:
 def wide_camera(
     params: Any, rng: np.random.Generator, cameras: str = DEFAULT_CAMERAS
 ) -> tuple[tuple, tuple, float]:
-    """``(pos, lookat, fovy)`` looking at ``params.anchor()`` (distribution ``cameras``: module
-    doc)."""
+    """``(pos, lookat, fovy)`` looking at ``params.anchor()`` (distribution ``cameras``, checked
+    by its caller `demo_scenes.sample_demo`: module doc)."""
     look = np.asarray(params.anchor()) + rng.normal(0.0, 0.05, 3)
-    r = _u(rng, *CAMERA_DISTANCES[check_cameras(cameras)])
+    r = _u(rng, *CAMERA_DISTANCES[cameras])
     az, el = np.deg2rad(_u(rng, -80.0, 80.0)), np.deg2rad(_u(rng, 0.0, 60.0))
     pos = look + r * np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])
     return tuple(map(float, pos)), tuple(map(float, look)), _u(rng, 45.0, 95.0)

@@ -85,7 +85,6 @@ def sample_demos(
     """``num_clips`` samples cycling through ``families`` (balanced), deterministic in ``seed``;
     demo-only families' cameras from the distribution ``cameras`` (`demo_cameras`)."""
     check_families(families)
-    demo_cameras.check_cameras(cameras)
     rng = np.random.default_rng(seed)
     mats = {}
     out = []

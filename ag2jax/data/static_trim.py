@@ -27,7 +27,7 @@ import tempfile
 
 import numpy as np
 
-from ag2jax.data.decode import read_image
+from ag2jax.data.dataset import load_clip_dataset
 from ag2jax.data.manifest import FRAME_NAME, MANIFEST_NAME, read_manifest
 from ag2jax.data.video_io import MIN_FRAMES
 from ag2jax.io import atomic_write_text
@@ -66,10 +66,6 @@ def moving_span(
     return start, stop
 
 
-def _frames(folder: pathlib.Path, n: int) -> np.ndarray:
-    return np.stack([read_image(folder / FRAME_NAME.format(i)) for i in range(n)])
-
-
 def trim_dataset(
     data: str | pathlib.Path,
     out: str | pathlib.Path,
@@ -83,16 +79,17 @@ def trim_dataset(
     data, out = pathlib.Path(data), pathlib.Path(out)
     if not 0.0 < rel < 1.0 or floor < 0.0:
         raise ValueError(f"need 0 < rel < 1 and floor >= 0, got rel={rel}, floor={floor}")
-    manifest = read_manifest(data)
+    dataset = load_clip_dataset(data)
+    manifest = dataset.manifest
     if out.exists() and any(out.iterdir()):
         raise FileExistsError(f"{out} is not empty: choose another --out")
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = pathlib.Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
     try:
         clips = []
-        for c in manifest["clips"]:
+        for k, c in enumerate(manifest["clips"]):
             src = data / "clips" / c["id"]
-            start, stop = moving_span(_frames(src, c["num_frames"]), rel, floor)
+            start, stop = moving_span(dataset.frames(k, np.arange(c["num_frames"])), rel, floor)
             dst = tmp / "clips" / c["id"]
             dst.mkdir(parents=True)
             for i in range(start, stop):
