@@ -89,6 +89,8 @@ table2_row() {
     --stride 2 --encoders $2 --frames-cache $PWD/.cache/ra23/frames_cache --out $W/table2_$1 2>&1 | tail -$3 | tee -a $W/$1.log
 }
 trap 'kill $PACKER; pack' EXIT
+# trained DIR: the pretraining in DIR has its encoder and reached 6000 updates (its metrics' last step)
+trained() { [ -f $1/encoder/encoder_config.json ] && tail -1 $1/metrics.csv 2>/dev/null | awk -F, '{exit !($1 >= 6000)}'; }
 mkdir -p .cache/t1 .cache/ra23
 # the store starts from the committed cells (a carried .cache/t1/store wins): stored cells are
 # never trained again; merge $OUT's t1/store back with `table1.py --merge` afterwards
@@ -208,11 +210,15 @@ for phase in "$@"; do
         done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/seed$S.log &
       PIDS="$PIDS $!"
     done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/seed*.log | tail -8
-    E=ours=$ENC; [ -f $A/encoder_config.json ] && E=$E,agent_aware=$A
+    # a pretraining cut by its time budget writes its encoder at the step reached: Table II
+    # waits until every one has all 6000 updates (the next call resumes the cut ones)
+    E=ours=$ENC; CUT=; trained ${A%/encoder} && E=$E,agent_aware=$A || CUT="$CUT seed0-aa"
     for S in ${SEEDS:-1 2}; do D=$AG2JAX_HOME/seed$S
-      [ -f $D/encoder/encoder_config.json ] && E=$E,ours@s$S=$D/encoder
-      [ -f $D-aa/encoder/encoder_config.json ] && E=$E,agent_aware@s$S=$D-aa/encoder
-    done; table2_row seeds $E 22 ;;
+      trained $D && E=$E,ours@s$S=$D/encoder || CUT="$CUT seed$S"
+      trained $D-aa && E=$E,agent_aware@s$S=$D-aa/encoder || CUT="$CUT seed$S-aa"
+    done
+    if [ -n "$CUT" ]; then echo "seeds: Table II waits, not at 6000 updates yet:$CUT" | tee -a $W/phases.txt
+    else table2_row seeds $E 22; fi ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that
