@@ -104,6 +104,7 @@ def test_hidden_render_is_the_scene_without_the_avatar(tmp_path):
     man = demos.make_demos(out, "cpu", clips=1, hidden_copy=True, **kw)
     cid = man["clips"][0]["id"]
     assert man["hidden_copy"] is True and man["cameras"] == "wide"
+    assert man["demo_version"] == S.DEMO_VERSION  # the generator's version, refused if older
     for t in range(TINY_FRAMES):
         np.testing.assert_array_equal(_load(out, "hidden", cid, t), rgb_h[t])
         np.testing.assert_array_equal(_load(out, "videos", cid, t), rgb[t])
@@ -349,7 +350,8 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
     def fake_make_demos(out, profile, seed, log, workers, families):
         seen["families"] = families
         out.mkdir(parents=True)
-        (out / "demos.json").write_text(json.dumps({"families": list(families), "seed": seed}))
+        rec = {"families": list(families), "seed": seed, "demo_version": S.DEMO_VERSION}
+        (out / "demos.json").write_text(json.dumps(rec))
 
     monkeypatch.setattr(demos, "make_demos", fake_make_demos)
     d = pipeline.make_demos("cpu", tmp_path / "d", exclude=("knob",), log=None)
@@ -363,6 +365,11 @@ def test_leave_family_out_demos_and_paths(monkeypatch, tmp_path):
     # another seed's demos are never reused in its place (`pretrain --seed 1` on a default home)
     with pytest.raises(ValueError, match=r"holds demos of seed 0, not 1: .*--seed 0\)"):
         pipeline.make_demos("cpu", d, seed=1, exclude=("knob",), log=None)
+    # nor demos of an older generator (no version recorded: 1, the knob's short bar)
+    rec = json.loads((d / "demos.json").read_text())
+    (d / "demos.json").write_text(json.dumps({k: v for k, v in rec.items() if k != "demo_version"}))
+    with pytest.raises(ValueError, match=f"generator version 1, not {S.DEMO_VERSION}: move it"):
+        pipeline.make_demos("cpu", d, exclude=("knob",), log=None)
     # a folder from before demo sets (families only, all evaluated) counts as in-domain
     old = pipeline.make_demos("cpu", tmp_path / "old", demo_set="in_domain", log=None)
     assert seen["families"] == S.EVALUATED_FAMILIES

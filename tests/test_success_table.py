@@ -175,9 +175,10 @@ def test_table2_specs_per_task(tmp_path):
 
 
 def test_default_encoder_must_record_the_out_of_domain_set(tmp_path):
-    """A default encoder from before demo sets (no record) or of the in-domain set is refused
-    with the fix; one recording the out-of-domain set is accepted."""
-    from ag2jax.eval.encoders import check_default_encoder, write_provenance
+    """A default encoder from before demo sets (no record), of the in-domain set or of an older
+    demo generator is refused with the fix; one recording today's out-of-domain set is accepted."""
+    from ag2jax.data.demo_scenes import DEMO_VERSION
+    from ag2jax.eval.encoders import check_default_encoder, read_provenance, write_provenance
 
     enc = tmp_path / "pretrain-cpu" / "encoder"
     enc.mkdir(parents=True)
@@ -187,4 +188,10 @@ def test_default_encoder_must_record_the_out_of_domain_set(tmp_path):
     with pytest.raises(ValueError, match="records demo set 'in_domain'"):
         check_default_encoder(enc, "cpu")
     write_provenance(enc, "out_of_domain", ["lid"])
+    assert read_provenance(enc)["demo_version"] == DEMO_VERSION
     check_default_encoder(enc, "cpu")
+    # pretrained on an older demo generator's clips (no version recorded: 1): refused
+    prov = enc / "demo_families.json"
+    prov.write_text(json.dumps({"demo_set": "out_of_domain", "families": ["lid"]}))
+    with pytest.raises(ValueError, match=r"generator version 1, not \d+: move .*pretrain"):
+        check_default_encoder(enc, "cpu")

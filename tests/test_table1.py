@@ -626,3 +626,27 @@ def test_while_a_new_task_compiles_the_seeds_of_a_trained_one_train_first(home, 
     ]
     assert [e[1] for e in events if e[0] == "compile"] == ["open_door", "press_button"]
     assert sum("compiled ahead in" in m for m in said) == 2
+
+
+def test_cells_of_an_older_demo_generator_are_refused(tmp_path):
+    """An encoder pretrained on today's demos records the generator's version in its recipe,
+    so a stored cell of an encoder made from older demos (no version) is refused, in one line
+    naming the field, instead of counting as the same row."""
+    from ag2jax.data.demo_scenes import DEMO_VERSION
+    from ag2jax.eval.encoders import write_provenance
+
+    enc = tmp_path / "encoder"
+    enc.mkdir()
+    (enc / "encoder_config.json").write_text(json.dumps({"config": {"depth": 18}}))
+    write_provenance(enc, "out_of_domain", ["lid"])
+    record = {"encoder": cells_lib.encoder_recipe(enc, "default"), "task": "pull_drawer"}
+    assert record["encoder"]["provenance"]["demo_version"] == DEMO_VERSION
+    old = json.loads(json.dumps(record))
+    del old["encoder"]["provenance"]["demo_version"]
+    cell = {"config": old, "config_hash": cells_lib.config_hash(old)}
+    same = {"config": record, "config_hash": cells_lib.config_hash(record)}
+    assert cells_lib.check_same_config(same, record, "x") == []
+    with pytest.raises(
+        ValueError, match=rf"encoder.provenance.demo_version: \(none\) -> {DEMO_VERSION}"
+    ):
+        cells_lib.check_same_config(cell, record, "x")

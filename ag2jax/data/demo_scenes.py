@@ -54,6 +54,11 @@ OOD_FAMILIES = ("lid", "flap", "knob", "sash", "push_box", "carry")
 FAMILIES = EVALUATED_FAMILIES + OOD_FAMILIES  # every family a demo can show
 DEMO_SETS = {"out_of_domain": OOD_FAMILIES, "in_domain": EVALUATED_FAMILIES}
 DEFAULT_DEMO_SET = "out_of_domain"
+# What the generated clips show: raised when a family's geometry or sampling changes them
+# (1: the knob's short bar; 2: the knob as a lever). Recorded in demos.json and in an
+# encoder's provenance, so an older demo folder is not reused and Table I cells of encoders
+# made from other versions never count as one row.
+DEMO_VERSION = 2
 # Where each evaluated family's scene sits (its placement field, one table for demos and task
 # variants): the camera follows this point when the scene moves.
 _ANCHOR = POSITION_FIELDS

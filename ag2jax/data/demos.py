@@ -233,6 +233,7 @@ def make_demos(
         "config": dataclasses.asdict(prof),
         "seed": seed,
         "demo_set": S.demo_set_of(families),
+        "demo_version": S.DEMO_VERSION,
         "families": list(families),
         "min_param_dist": S.MIN_PARAM_DIST,
         "min_camera_dist": S.MIN_CAMERA_DIST,

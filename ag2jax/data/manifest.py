@@ -91,19 +91,35 @@ def folder_families(folder: str | pathlib.Path) -> list[str] | None:
 
 def refuse_other_demos(folder: str | pathlib.Path, exclude: Sequence[str], seed: int) -> None:
     """ValueError (one line) if the demo ``folder`` a chain would reuse holds clips of a family
-    it leaves out (``exclude``) or demos sampled with another ``seed`` than it asks for."""
+    it leaves out (``exclude``), demos of another generator version (``DEMO_VERSION``) or demos
+    sampled with another ``seed`` than it asks for."""
     left_in = set(folder_families(folder) or ()) & set(exclude)
     if left_in:
         raise ValueError(
             f"{folder} holds demos of {sorted(left_in)}, which this chain leaves out: choose "
             "another --out"
         )
+    from ag2jax.data.demo_scenes import DEMO_VERSION
+
     m = _folder_record(pathlib.Path(folder)) or {}
+    if folder_demo_version(folder) not in (None, DEMO_VERSION):
+        raise ValueError(
+            f"{folder} holds demos of generator version {folder_demo_version(folder)}, not "
+            f"{DEMO_VERSION}: move it aside (its encoders keep their own record) or choose "
+            "another --out"
+        )
     if m.get("seed", seed) != seed:
         raise ValueError(
             f"{folder} holds demos of seed {m['seed']}, not {seed}: choose another --out (or "
             f"--seed {m['seed']})"
         )
+
+
+def folder_demo_version(folder: str | pathlib.Path) -> int | None:
+    """The demo generator version of a demo folder (``demos.json``): recorded, else 1 (made
+    before versions); None for a folder without one (e.g. a user's videos)."""
+    path = pathlib.Path(folder) / DEMO_MANIFEST_NAME
+    return int(json.loads(path.read_text()).get("demo_version", 1)) if path.is_file() else None
 
 
 def folder_demo_set(folder: str | pathlib.Path) -> str | None:

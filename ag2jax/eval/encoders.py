@@ -30,10 +30,15 @@ def write_provenance(
     encoder_dir: str | pathlib.Path, demo_set: str, families: Iterable[str], **extra: str
 ) -> None:
     """Records the demo set and families an encoder was pretrained on (``extra``: e.g. the
-    source folder of a user's videos, whose families are none of ours)."""
+    source folder of a user's videos, whose families are none of ours); a demo set the chain
+    generates (``DEMO_SETS``) also records the generator's ``DEMO_VERSION``, the version of
+    the demos the chain pretrains on (it refuses a demo folder of another)."""
+    from ag2jax.data.demo_scenes import DEMO_SETS, DEMO_VERSION
     from ag2jax.io import atomic_write_text
 
     d = {"demo_set": demo_set, "families": sorted(families), **extra}
+    if demo_set in DEMO_SETS:
+        d["demo_version"] = DEMO_VERSION
     atomic_write_text(pathlib.Path(encoder_dir) / PROVENANCE, json.dumps(d, indent=1) + "\n")
 
 
@@ -64,10 +69,18 @@ def demo_set_of_encoder(encoder_dir: str | pathlib.Path) -> str | None:
 
 def check_default_encoder(path: pathlib.Path, profile: str) -> None:
     """A ValueError unless the default encoder at ``path`` records the default (out-of-domain)
-    demo set: a folder pretrained before demo sets holds the in-domain encoder."""
-    from ag2jax.data.demo_scenes import DEFAULT_DEMO_SET
+    demo set of today's generator (``DEMO_VERSION``): a folder pretrained before demo sets
+    holds the in-domain encoder, one before the version's last change other demos."""
+    from ag2jax.data.demo_scenes import DEFAULT_DEMO_SET, DEMO_VERSION
 
     got = demo_set_of_encoder(path)
+    version = (read_provenance(path) or {}).get("demo_version", 1)
+    if got == DEFAULT_DEMO_SET and version != DEMO_VERSION:
+        raise ValueError(
+            f"the default '{profile}' encoder {path} was pretrained on demos of generator "
+            f"version {version}, not {DEMO_VERSION}: move its folder {path.parent} and its "
+            f"demos aside and rerun `python -m ag2jax pretrain --profile {profile}`"
+        )
     if got != DEFAULT_DEMO_SET:
         what = (
             f"has no {PROVENANCE} (made before demo sets, on the evaluated families)"
