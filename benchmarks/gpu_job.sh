@@ -7,7 +7,10 @@
 #               COLD_STEPS (env steps, default 2293760: two PPO epochs, so that the encoder
 #               always ends and the next phases get the call; 0: the profile's whole run)
 #   coldnopre   the same with --no-precompile on its own empty home and compilation cache
-#               (.cache/ag2home-nopre, .cache/jax-nopre): the A/B beside coldtrain in one call
+#               (.cache/ag2home-coldnopre, .cache/jax-coldnopre): the A/B beside coldtrain in one call
+#   coldxla     coldtrain again on its own empty home and cache with $COLD_XLA_FLAGS added to
+#               XLA_FLAGS (default --xla_gpu_autotune_level=0: whether XLA's autotuning is what
+#               the two compile waits of the cold start cost, and what the kernels then lose)
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
@@ -111,13 +114,15 @@ for phase in "$@"; do
     timeout $CL python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
       --profile gpu --out $W/cold_runs $STEPS ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
-  coldnopre)  # coldtrain's A/B: the run's programs compile when the run starts
-    if [ $(left) -lt 200 ]; then echo "coldnopre skipped: $(left) s left" | tee -a $W/phases.txt; continue; fi
+  coldnopre|coldxla)  # coldtrain's A/Bs, each on its own empty home and compilation cache
+    if [ $(left) -lt 200 ]; then echo "$phase skipped: $(left) s left" | tee -a $W/phases.txt; continue; fi
     C0=$(date +%s); CL=$(( $(left) - 10 )); [ -n "${COLD_LIMIT:-}" ] && [ $COLD_LIMIT -lt $CL ] && CL=$COLD_LIMIT
-    AG2JAX_HOME=$PWD/.cache/ag2home-nopre JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax-nopre timeout $CL \
+    F=--no-precompile; X=${XLA_FLAGS:-}
+    [ $phase = coldxla ] && { F="--steps ${COLD_STEPS:-2293760}"; X="$X ${COLD_XLA_FLAGS:---xla_gpu_autotune_level=0}"; }
+    XLA_FLAGS="$X" AG2JAX_HOME=$PWD/.cache/ag2home-$phase JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax-$phase timeout $CL \
       python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 --profile gpu \
-      --out $W/cold_nopre_runs --no-precompile 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
-      | tee $W/coldnopre.log | grep -v "make-demos\] [0-9]*/" ;;
+      --out $W/${phase}_runs $F 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
+      | tee $W/$phase.log | grep -v "make-demos\] [0-9]*/" ;;
   setup)
     if [ -d $ENC ]; then echo "encoder present" | tee -a $W/phases.txt;
     elif [ $(left) -lt 300 ]; then echo "setup skipped: $(left) s left" | tee -a $W/phases.txt; else
