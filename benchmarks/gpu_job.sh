@@ -11,6 +11,8 @@
 #   coldxla     coldtrain again on its own empty home and cache with $COLD_XLA_FLAGS added to
 #               XLA_FLAGS (default --xla_gpu_autotune_level=0: whether XLA's autotuning is what
 #               the two compile waits of the cold start cost, and what the kernels then lose)
+#   encoder     the reward encoder's inference img/s at 128 px (reference, folded, fp8 in
+#               stages 3-4), with XLA's default autotuning and with it off, into $W/enc_autotune{4,0}
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
 #               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
@@ -123,6 +125,15 @@ for phase in "$@"; do
       python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 --profile gpu \
       --out $W/${phase}_runs $F 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/$phase.log | grep -v "make-demos\] [0-9]*/" ;;
+  encoder)  # inference img/s at 128 px, bf16, batch 2048: reference, folded, fp8 (stages 34),
+    # with XLA's autotuning (its fp8 compile never ended in 230 s) and again without it
+    for a in 4 0; do
+      [ $(left) -lt 120 ] && { echo "encoder autotune $a skipped" | tee -a $W/phases.txt; continue; }
+      XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_autotune_level=$a" timeout -k 5 $(( $(left) < 300 ? $(left) - 10 : 290 )) \
+        python3 -u benchmarks/encoder_throughput.py --resolutions 128 --dtypes bfloat16 --batch 2048 \
+        --paths reference,folded,fp8 --fp8-stages 34 --skip-pretrain --out $W/enc_autotune$a 2>&1 \
+        | grep -v cuda_timer | tee $W/enc_autotune$a.log
+    done ;;
   setup)
     if [ -d $ENC ]; then echo "encoder present" | tee -a $W/phases.txt;
     elif [ $(left) -lt 300 ]; then echo "setup skipped: $(left) s left" | tee -a $W/phases.txt; else
