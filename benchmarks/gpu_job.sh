@@ -15,7 +15,8 @@
 #               stages 3-4), with XLA's default autotuning and with it off, into $W/enc_autotune{4,0}
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
 #   throughput  renderer throughput now and at .cache/gpu/before (the tree before the mesh and
-#               cylinder renderer), pull_drawer, then the real kitchen (open_microwave)
+#               cylinder renderer), pull_drawer, alternated TP_ROUNDS times (default 2), then
+#               the real kitchen (open_microwave)
 #   table1      Table I cells (Ours, Ours (Proxy)) of $TASKS (default: the 18 new or rebuilt
 #               tasks), front camera, seed 0, into the cell store .cache/t1/store (seeded from
 #               benchmarks/results/table1 when absent), resumable
@@ -141,12 +142,15 @@ for phase in "$@"; do
         --budget-minutes $(python3 -c "print(($(left) - 20) / 60)") 2>&1 | tee $W/ra.log
     fi ;;
   throughput)
-    for tk in pull_drawer; do
-      timeout 110 python3 -u benchmarks/throughput.py --task $tk --physics-envs 2048 --render-envs 2048,4096 \
-        --resolutions 128 --variants fused --steps 50 --repeats 5 --out $W/tp_after 2>&1 | tee $W/tp_after.log
-      (cd .cache/gpu/before && PYTHONPATH=$PWD:$PYTHONPATH timeout 110 python3 -u benchmarks/throughput.py --task $tk \
+    # after / before alternated ${TP_ROUNDS:-2} times (ABAB): the spread of one tree's rounds is
+    # the run-to-run variation the before/after difference is read against
+    for r in $(seq ${TP_ROUNDS:-2}); do
+      [ $(left) -lt 150 ] && { echo "throughput round $r skipped" | tee -a $W/phases.txt; break; }
+      timeout 110 python3 -u benchmarks/throughput.py --task pull_drawer --physics-envs 2048 --render-envs 2048,4096 \
+        --resolutions 128 --variants fused --steps 50 --repeats 5 --out $W/tp_after_r$r 2>&1 | tee $W/tp_after_r$r.log
+      (cd .cache/gpu/before && PYTHONPATH=$PWD:$PYTHONPATH timeout 110 python3 -u benchmarks/throughput.py --task pull_drawer \
         --physics-envs 2048 --render-envs 2048,4096 --resolutions 128 --variants fused --steps 50 --repeats 5 \
-        --out $W/tp_before) 2>&1 | tee $W/tp_before.log
+        --out $W/tp_before_r$r) 2>&1 | tee $W/tp_before_r$r.log
     done
     [ $(left) -lt 60 ] && { echo "kitchen throughput skipped" | tee -a $W/phases.txt; continue; }
     timeout $(( $(left) < 150 ? $(left) : 150 )) python3 -u benchmarks/throughput.py --task open_microwave --physics-envs 2048 --render-envs 2048,4096 \
