@@ -114,8 +114,9 @@ def test_frames_workers_split_the_tasks(tmp_path, monkeypatch):
 
 
 def test_seed_summary_groups_encoders_of_one_recipe():
-    """Encoders named recipe@seed form one recipe: each one's overall rho, their mean ± std,
-    and the tasks on which a recipe's mean leads the other recipe of as many encoders."""
+    """Encoders named recipe@seed form one recipe: each one's overall rho, their mean ± sample
+    std, the tasks on which a recipe's mean leads the other recipe of as many encoders, and the
+    difference of the recipes' means with its standard error."""
 
     def rows_of(name, rhos):
         return [{"encoder": name, "task": t, "suite": "s", "rho": v} for t, v in zip("abc", rhos)]
@@ -134,6 +135,8 @@ def test_seed_summary_groups_encoders_of_one_recipe():
     # ours: overall 0.5 and 0.5; tcn: 0.467 and 0.5 (nan left out); per task ours leads on a
     # (0.8 vs 0.3) and c (0.5 vs 0.4), tcn on b (0.7 vs 0.2)
     assert ours == "| ours | 2 | 0.500 / 0.500 | 0.500 ± 0.000 | 2 of 3 |"
-    assert tcn == "| tcn | 2 | 0.467 / 0.500 | 0.483 ± 0.017 | 1 of 3 |"
+    assert tcn == "| tcn | 2 | 0.467 / 0.500 | 0.483 ± 0.024 | 1 of 3 |"  # sample std (n - 1)
+    # the first recipe's mean minus the other's, ± sqrt(0^2 / 2 + 0.0236^2 / 2)
+    assert lines[-1] == "Difference of the means ± its standard error: ours − tcn +0.017 ± 0.017"
     assert not any(ln.startswith("| random |") for ln in lines)  # a single encoder: no row
     assert "Over pretraining seeds" in pc.markdown(rows, ["s"])

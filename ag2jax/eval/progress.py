@@ -241,9 +241,10 @@ def recipe_of(name: str) -> str:
 def seed_summary(rows: list[dict]) -> list[str]:
     """Markdown lines (none unless a recipe has several encoders, e.g. ``ours``, ``ours@s1``,
     ``ours@s2``: one per pretraining seed): per recipe, each encoder's overall mean rho, their
-    mean +- std, and on how many tasks the recipe's mean over its encoders leads every other
-    such recipe's with as many encoders (single encoders, e.g. the reference rows, are left
-    out)."""
+    mean +- sample std s (n - 1), and on how many tasks the recipe's mean over its encoders leads
+    every other such recipe's with as many encoders (single encoders, e.g. the reference rows,
+    are left out); then the first recipe's mean minus each other's, +- the standard error of
+    that difference, sqrt(s_1^2 / n_1 + s_2^2 / n_2)."""
     names = list(dict.fromkeys(r["encoder"] for r in rows))
     groups: dict[str, list[str]] = {}
     for n in names:
@@ -264,10 +265,12 @@ def seed_summary(rows: list[dict]) -> list[str]:
         "| Recipe | encoders | overall of each | mean ± std | tasks ahead |",
         "|---|---|---|---|---|",
     ]
+    stats = {}  # recipe -> (mean, sample std, encoders)
     for rec, g in groups.items():
         if len(g) < 2:
             continue
         vals = [overall(n) for n in g]
+        stats[rec] = (float(np.mean(vals)), float(np.std(vals, ddof=1)), len(vals))
         rivals = [h for r2, h in groups.items() if r2 != rec and len(h) == len(g)]
         ahead = (
             sum(all(task_mean(g, t) > task_mean(h, t) for h in rivals) for t in tasks)
@@ -276,9 +279,16 @@ def seed_summary(rows: list[dict]) -> list[str]:
         )
         out.append(
             f"| {rec} | {len(g)} | {' / '.join(f'{v:.3f}' for v in vals)} | "
-            f"{np.mean(vals):.3f} ± {np.std(vals):.3f} | "
+            f"{stats[rec][0]:.3f} ± {stats[rec][1]:.3f} | "
             f"{'—' if ahead is None else f'{ahead} of {len(tasks)}'} |"
         )
+    (first, (m1, s1, n1)), *others = stats.items()
+    diffs = [
+        f"{first} − {r} {m1 - m:+.3f} ± {np.sqrt(s1**2 / n1 + s**2 / n):.3f}"
+        for r, (m, s, n) in others
+    ]
+    if diffs:
+        out += ["", "Difference of the means ± its standard error: " + "; ".join(diffs)]
     return out
 
 
