@@ -102,9 +102,10 @@ def refuse_other_demos(folder: str | pathlib.Path, exclude: Sequence[str], seed:
     from ag2jax.data.demo_scenes import DEMO_VERSION
 
     m = _folder_record(pathlib.Path(folder)) or {}
-    if folder_demo_version(folder) not in (None, DEMO_VERSION):
+    version = folder_demo_version(folder)
+    if version not in (None, DEMO_VERSION):
         raise ValueError(
-            f"{folder} holds demos of generator version {folder_demo_version(folder)}, not "
+            f"{folder} holds demos of generator version {version}, not "
             f"{DEMO_VERSION}: move it aside (its encoders keep their own record) or choose "
             "another --out"
         )

@@ -61,20 +61,14 @@ def seen_families(encoder_dir: str | pathlib.Path) -> tuple[str, ...] | None:
     return None if record is None else tuple(record["families"])
 
 
-def demo_set_of_encoder(encoder_dir: str | pathlib.Path) -> str | None:
-    """The demo set ``encoder_dir`` recorded; None without a provenance file."""
-    record = read_provenance(encoder_dir)
-    return None if record is None else record.get("demo_set")
-
-
 def check_default_encoder(path: pathlib.Path, profile: str) -> None:
     """A ValueError unless the default encoder at ``path`` records the default (out-of-domain)
     demo set of today's generator (``DEMO_VERSION``): a folder pretrained before demo sets
     holds the in-domain encoder, one before the version's last change other demos."""
     from ag2jax.data.demo_scenes import DEFAULT_DEMO_SET, DEMO_VERSION
 
-    got = demo_set_of_encoder(path)
-    version = (read_provenance(path) or {}).get("demo_version", 1)
+    record = read_provenance(path) or {}
+    got, version = record.get("demo_set"), record.get("demo_version", 1)
     if got == DEFAULT_DEMO_SET and version != DEMO_VERSION:
         raise ValueError(
             f"the default '{profile}' encoder {path} was pretrained on demos of generator "
