@@ -23,7 +23,6 @@ from ag2jax.vision.pretrain_data import make_batch, sample_batch_indices
 from ag2jax.vision.pretrain_step import (
     DATA_AXIS,
     chunk_frames_spec,
-    final_params,
     init_state,
     make_mesh,
     make_train_chunk,
@@ -253,30 +252,6 @@ def test_vip_objective_step(dataset):
         and np.isfinite(float(m["grad_norm"]))
     )
     assert not np.array_equal(np.asarray(state.params["head"]["kernel"]), head0)
-
-
-def test_weight_average_is_the_warmed_up_formula(dataset):
-    """With ``ema_decay`` the state carries ``ema_t = d_t ema + (1 - d_t) params_t``,
-    ``d_t = min(ema_decay, (1 + t) / (10 + t))`` from the initial weights, and it is what a run
-    writes; without it no average is kept and the last weights are written."""
-    assert init_state(CFG).ema_params is None
-    cfg = dataclasses.replace(CFG, ema_decay=0.5)
-    state, step = init_state(cfg), make_train_step(cfg)
-
-    def kernel(tree):
-        return np.array(tree["head"]["kernel"], np.float64)
-
-    ema = kernel(state.params)
-    np.testing.assert_array_equal(kernel(state.ema_params), ema)
-    for t in range(3):
-        state, _ = step(state, {"frames": make_batch(cfg, dataset, t)})
-        d = min(0.5, (1 + t) / (10 + t))
-        ema = d * ema + (1 - d) * kernel(state.params)
-        np.testing.assert_allclose(kernel(state.ema_params), ema, rtol=1e-5, atol=1e-7)
-    assert not np.allclose(ema, kernel(state.params))
-    assert final_params(state) is state.ema_params
-    with pytest.raises(ValueError, match=r"ema_decay=1.0 must lie in \[0, 1\)"):
-        PretrainConfig(ema_decay=1.0)
 
 
 def test_precompiled_update_is_not_compiled_again(dataset):

@@ -44,7 +44,6 @@ from ag2jax.vision.pretrain_step import (
     PretrainState,
     TrainChunk,
     abstract_state,
-    final_params,
     init_state,
     make_mesh,
     make_train_chunk,
@@ -218,7 +217,7 @@ def _save_final(
     state: PretrainState, cfg: PretrainConfig, files: _RunFiles, primary: bool, log: Log
 ) -> dict[str, Any]:
     """The final variables (host arrays), written to ``encoder/`` by process 0."""
-    variables = jax.device_get({"params": final_params(state), "batch_stats": state.batch_stats})
+    variables = jax.device_get({"params": state.params, "batch_stats": state.batch_stats})
     barrier("ag2jax_pretrain_trained")  # all processes saw the old encoder before it is replaced
     if primary:
         enc = files.encoder

@@ -46,7 +46,6 @@ class PretrainConfig:
     lambda_l2: float = 1e-5
     num_negatives: int = 3
     gamma: float = 0.98
-    ema_decay: float = 0.0  # 0: the encoder written is the last update's (the paper's code)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -76,8 +75,6 @@ class PretrainConfig:
             )
         if not self.lr > 0:
             raise ValueError(f"PretrainConfig.lr={self.lr!r} must be > 0")
-        if not 0.0 <= self.ema_decay < 1.0:
-            raise ValueError(f"PretrainConfig.ema_decay={self.ema_decay!r} must lie in [0, 1)")
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"PretrainConfig.gamma={self.gamma!r} must lie in (0, 1)")
 

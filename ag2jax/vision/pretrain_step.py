@@ -7,10 +7,6 @@ replicated; the batch ``uint8 [B, F, R, R, 3]`` is sharded on the clip axis ``B`
     z, stats'     = embed_train(params, frames)                # BN statistics over the global batch
     L             = objective(cfg, z, neg_idx)                 # TCN or VIP + L1/L2 (losses.py)
     params'       = Adam(params, grad_params L)
-    ema'          = d_t ema + (1 - d_t) params',  d_t = min(ema_decay, (1 + t) / (10 + t))
-
-The average ``ema`` (kept only when ``cfg.ema_decay > 0``) is the encoder a run writes; the
-warm-up ``d_t`` keeps the initial weights from lingering in it early on.
 
 GSPMD inserts the cross-device reductions of the BatchNorm statistics and of the gradient, so
 the update is the same function of the global batch on any number of devices.
@@ -53,7 +49,6 @@ class PretrainState:
     opt_state: Any
     step: jax.Array  # int32 scalar: number of updates applied
     rng: jax.Array  # uint32[2] key for the in-step negative sampling
-    ema_params: Any = None  # the parameters' moving average; None when ``ema_decay`` is 0
 
 
 TrainStep = Callable[
@@ -114,23 +109,7 @@ def _init_state(cfg: PretrainConfig) -> PretrainState:
         opt_state=make_optimizer(cfg).init(params),
         step=jnp.zeros((), jnp.int32),
         rng=root_key(cfg.seed, NEGATIVE_STREAM),
-        ema_params=params if cfg.ema_decay > 0 else None,
     )
-
-
-def moving_average(decay: float, step: jax.Array, ema: Any, params: Any) -> Any:
-    """``ema`` moved towards ``params`` after update ``step`` (the module docstring's last
-    line); ``None`` when ``decay`` is 0 (no average kept)."""
-    if ema is None:
-        return None
-    t = step.astype(jnp.float32)
-    d = jnp.minimum(decay, (1.0 + t) / (10.0 + t))
-    return jax.tree.map(lambda e, p: (d * e + (1.0 - d) * p).astype(e.dtype), ema, params)
-
-
-def final_params(state: PretrainState) -> Any:
-    """The parameters a run writes as its encoder: the moving average if kept, else the last."""
-    return state.params if state.ema_params is None else state.ema_params
 
 
 def _compile_key(cfg: PretrainConfig, **fields: Any) -> PretrainConfig:
@@ -172,14 +151,12 @@ def _update(
 
     (loss, (metrics, new_stats)), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     updates, opt_state = tx.update(grads, state.opt_state, state.params)
-    params = optax.apply_updates(state.params, updates)
     new_state = PretrainState(
-        params=params,
+        params=optax.apply_updates(state.params, updates),
         batch_stats=new_stats,
         opt_state=opt_state,
         step=state.step + 1,
         rng=rng,
-        ema_params=moving_average(cfg.ema_decay, state.step, state.ema_params, params),
     )
     grad_norm = jnp.sqrt(sum(jnp.sum(jnp.square(g)) for g in jax.tree.leaves(grads)))
     return new_state, {"loss": loss, "grad_norm": grad_norm, **metrics}
