@@ -10,11 +10,25 @@ a random-init encoder of the architecture the default encoder will have, on a th
 encoder is built (the train CLI passes it to `ag2jax.pipeline.default_encoder` as
 ``after_update_compile``: it compiles after the pretraining update, on the same thread, so the
 two compiles never compete), and the run then finds them compiled (`ag2jax.rl.loop.precompile`).
+
+`train --compile-process` compiles them in a child process instead (`start_compile_process`,
+from the chain's start: beside the demos, not after the update's compile, and off this
+process's interpreter lock), which writes them to JAX's persistent compilation cache; the
+chain's thread then waits for the child and compiles them here, where each is read from that
+cache (`compile_from_process`).
 """
 
 from __future__ import annotations
 
+import atexit
 import dataclasses
+import json
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
 
 import jax
 
@@ -52,3 +66,53 @@ def precompile_run(cfg: TrainConfig, own_encoder: bool = False, end: bool = True
     params = loop.precompile(env, eval_env, cfg.ppo, cfg.seed)
     if end:
         compile_run_end(cfg, env, eval_env, params)
+
+
+def start_compile_process(cfg: TrainConfig) -> Callable[[], None]:
+    """Starts ``python -m ag2jax.run_precompile`` compiling ``precompile_run(cfg, end=False)``
+    into JAX's persistent compilation cache (it must be configured, e.g. by
+    ``JAX_COMPILATION_CACHE_DIR`` as ``make train`` sets it: a ValueError otherwise) and returns
+    the job that waits for it and then compiles the same programs here, from that cache. The
+    child allocates GPU memory only as it needs it; it is stopped if this process exits first."""
+    from ag2jax.tasks.config import task_to_dict
+
+    cache = jax.config.jax_compilation_cache_dir
+    if not cache:
+        raise ValueError(
+            "--compile-process needs JAX's persistent compilation cache: set "
+            "JAX_COMPILATION_CACHE_DIR (make train does), or leave --compile-process out"
+        )
+    fd, path = tempfile.mkstemp(prefix="ag2jax-precompile-", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        json.dump({**cfg.to_dict(), "_task": task_to_dict(cfg.task)}, f)
+    env = {
+        **os.environ,
+        "JAX_COMPILATION_CACHE_DIR": str(cache),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        "XLA_PYTHON_CLIENT_PREALLOCATE": "false",
+    }
+    child = subprocess.Popen([sys.executable, "-m", "ag2jax.run_precompile", path], env=env)
+    atexit.register(child.kill)
+
+    def compile_from_process() -> None:
+        code = child.wait()
+        pathlib.Path(path).unlink(missing_ok=True)
+        if code:
+            raise RuntimeError(f"the compile process of the run's programs exited with {code}")
+        precompile_run(cfg, end=False)
+
+    return compile_from_process
+
+
+def _main(config_path: str) -> None:
+    """The child of :func:`start_compile_process`: the run's programs of the stored config."""
+    from ag2jax.tasks.config import task_from_dict
+
+    d = json.loads(pathlib.Path(config_path).read_text())
+    task = task_from_dict(d.pop("_task"), config_path)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    precompile_run(TrainConfig.from_dict({**d, "task": task}), end=False)
+
+
+if __name__ == "__main__":
+    _main(sys.argv[1])

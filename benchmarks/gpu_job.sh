@@ -11,6 +11,9 @@
 #   coldxla     coldtrain again on its own empty home and cache with $COLD_XLA_FLAGS added to
 #               XLA_FLAGS (default --xla_gpu_autotune_level=0: whether XLA's autotuning is what
 #               the two compile waits of the cold start cost, and what the kernels then lose)
+#   coldproc    coldtrain again on its own empty home and cache with --compile-process (the run's
+#               programs compiled by a child process from the chain's start, read back from the
+#               persistent cache, instead of on the chain's thread after the update's compile)
 #   encoder     the reward encoder's inference img/s at 128 px (reference, folded, fp8 in
 #               stages 3-4), with XLA's default autotuning and with it off, into $W/enc_autotune{4,0}
 #   setup       demos + default encoder through benchmarks/run_all.py (if coldtrain did not)
@@ -55,6 +58,12 @@
 #               pretraining), four processes at once (five with seed 0's agent-aware TCN when
 #               tables23 has not made it), then one Table II of them with seed 0's into $W/table2_seeds: its "Over pretraining seeds"
 #               table says whether the bar (ours ahead of the agent-aware TCN) holds beyond one seed
+#   clips       the seeds phase's pair (ours, agent-aware) at each of $SEEDS (default "0 1 2") on
+#               $CLIPS (default 1080, three times the default) demo clips per seed, six
+#               pretrainings at once, in $AG2JAX_HOME/clips$CLIPS-s<seed>(-aa), one Table II into
+#               $W/table2_clips$CLIPS: ours' spread over seeds comes from its demo sample (CPU,
+#               thirty-first session), so whether more clips steady it at the paper's scale
+#               (resumable: a cut pretraining resumes from its checkpoint on the next call)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -117,11 +126,12 @@ for phase in "$@"; do
     timeout $CL python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 \
       --profile gpu --out $W/cold_runs $STEPS ${COLD_FLAGS:-} 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
       | tee $W/coldtrain.log | grep -v "make-demos\] [0-9]*/" ;;
-  coldnopre|coldxla)  # coldtrain's A/Bs, each on its own empty home and compilation cache
+  coldnopre|coldxla|coldproc)  # coldtrain's A/Bs, each on its own empty home and compilation cache
     if [ $(left) -lt 200 ]; then echo "$phase skipped: $(left) s left" | tee -a $W/phases.txt; continue; fi
     C0=$(date +%s); CL=$(( $(left) - 10 )); [ -n "${COLD_LIMIT:-}" ] && [ $COLD_LIMIT -lt $CL ] && CL=$COLD_LIMIT
     F=--no-precompile; X=${XLA_FLAGS:-}
     [ $phase = coldxla ] && { F="--steps ${COLD_STEPS:-2293760}"; X="$X ${COLD_XLA_FLAGS:---xla_gpu_autotune_level=0}"; }
+    [ $phase = coldproc ] && F="--steps ${COLD_STEPS:-2293760} --compile-process"
     XLA_FLAGS="$X" AG2JAX_HOME=$PWD/.cache/ag2home-$phase JAX_COMPILATION_CACHE_DIR=$PWD/.cache/jax-$phase timeout $CL \
       python3 -u -m ag2jax train --task pull_drawer --camera front --seed 0 --profile gpu \
       --out $W/${phase}_runs $F 2>&1 | while IFS= read -r l; do echo "[$(( $(date +%s) - C0 ))s] $l"; done \
@@ -239,6 +249,24 @@ for phase in "$@"; do
     done
     if [ -n "$CUT" ]; then echo "seeds: Table II waits, not at 6000 updates yet:$CUT" | tee -a $W/phases.txt
     else table2_row seeds $E 22; fi ;;
+  clips)  # ours and the agent-aware TCN at $SEEDS (default "0 1 2") on $CLIPS demo clips per seed
+    N=${CLIPS:-1080}; if [ $(left) -lt 300 ]; then echo "clips skipped" | tee -a $W/phases.txt; continue; fi
+    M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=
+    for S in ${SEEDS:-0 1 2}; do D=$AG2JAX_HOME/clips$N-s$S; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
+      ( [ -f $D/demos/demos.json ] || python3 -u -m ag2jax make-demos --profile gpu --clips $N --seed $S --workers 5 --out $D/demos
+        python3 -u -m ag2jax pretrain --profile gpu --seed $S --out $D --data-only --workers 5
+        for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
+          XLA_PYTHON_CLIENT_MEM_FRACTION=0.14 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
+            --profile gpu --variant $v --seed $S --out $O --steps 6000 --workers 5 --max-minutes $M &
+        done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/clips$N-s$S.log &
+      PIDS="$PIDS $!"
+    done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/clips$N-s*.log | tail -8
+    E=; CUT=; for S in ${SEEDS:-0 1 2}; do D=$AG2JAX_HOME/clips$N-s$S
+      trained $D && E=$E,ours@s$S=$D/encoder || CUT="$CUT s$S"
+      trained $D-aa && E=$E,agent_aware@s$S=$D-aa/encoder || CUT="$CUT s$S-aa"
+    done
+    if [ -n "$CUT" ]; then echo "clips: Table II waits, not at 6000 updates yet:$CUT" | tee -a $W/phases.txt
+    else table2_row clips$N ${E#,} 22; fi ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

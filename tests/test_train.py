@@ -199,6 +199,9 @@ def test_cli_errors(capsys, tmp_path):
         == 2
     )
     assert "encoder path" in capsys.readouterr().err
+    both = ["train", "--task", "pull_drawer", "--no-precompile", "--compile-process"]
+    assert main([*both, "--out", str(tmp_path)]) == 2
+    assert "exclude each other" in capsys.readouterr().err
 
 
 def test_run_dirs_are_absolute_and_never_reused(tmp_path, monkeypatch):

@@ -2,7 +2,10 @@
 file, so ``make test`` can run it on one worker while ``test_train.py`` runs on the other."""
 
 import json
+import os
 import pathlib
+import subprocess
+import sys
 
 import jax
 import numpy as np
@@ -122,6 +125,51 @@ def test_a_run_compiled_before_its_encoder_exists_compiles_nothing_again(tmp_pat
     finally:
         loop.precompile = real
     assert made == [env.structure()]
+
+
+_FROM_PROCESS = """
+import json, sys
+from ag2jax.config import load_config
+from ag2jax.eval import compiles
+from ag2jax.run_precompile import start_compile_process
+cfg = load_config("pull_drawer", "cpu", json.loads(sys.argv[1]))
+job = start_compile_process(cfg)  # the child compiles while this process waits
+c0 = compiles.counts()
+job()
+c = compiles.counts() - c0
+print(json.dumps({"programs": c.programs, "cached": c.cached}))
+"""
+
+
+def test_the_compile_process_leaves_nothing_to_compile_here(tmp_path):
+    """`train --compile-process`: the child compiles the run's programs into a fresh
+    persistent cache; the parent, a fresh process too, then compiles the same programs and
+    XLA compiles none of them: every one is read from the cache the child wrote."""
+    over = {**TINY, "unroll_length": 6, "out_dir": str(tmp_path / "runs")}
+    env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "cache")}
+    env.pop("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", None)  # the child sets its own
+    out = subprocess.run(
+        [sys.executable, "-c", _FROM_PROCESS, json.dumps(over)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    counts = json.loads(out.stdout.strip().splitlines()[-1])
+    assert counts["programs"] >= 3 and counts["cached"] == counts["programs"], counts
+
+
+def test_the_compile_process_needs_the_persistent_cache():
+    from ag2jax.run_precompile import start_compile_process
+
+    cache = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", None)
+    try:
+        with pytest.raises(ValueError, match="JAX_COMPILATION_CACHE_DIR"):
+            start_compile_process(load_config("pull_drawer", "cpu", TINY))
+    finally:
+        jax.config.update("jax_compilation_cache_dir", cache)
 
 
 class _Recorded(Exception):

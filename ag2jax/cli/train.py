@@ -111,6 +111,12 @@ def add_subcommand(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         help="while the default encoder is pretrained (first run on a machine), do not compile "
         "the run's programs beside it (`ag2jax.run_precompile`); they compile when the run starts",
     )
+    p.add_argument(
+        "--compile-process",
+        action="store_true",
+        help="compile those programs in a child process from the chain's start instead, "
+        "through JAX's persistent compilation cache (`ag2jax.run_precompile`)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -243,10 +249,16 @@ def check_resume_task(run_dir: pathlib.Path, task_name: str) -> None:
     check_same_task(stored, tasks.get(task_name), f"--resume {run_dir} --task {task_name}")
 
 
+def _has_default_encoder(profile: str) -> bool:
+    from ag2jax import pipeline
+
+    return (pipeline.default_paths(profile)["encoder"] / pipeline.ENCODER_CONFIG).is_file()
+
+
 def run(args: argparse.Namespace) -> int:
     from ag2jax import api, pipeline
     from ag2jax.config import load_config
-    from ag2jax.run_precompile import precompile_run
+    from ag2jax.run_precompile import precompile_run, start_compile_process
 
     if args.resume:
         run_dir = pathlib.Path(args.resume).resolve()
@@ -259,6 +271,8 @@ def run(args: argparse.Namespace) -> int:
         return _train_reporting(_Progress(run_dir), resume=run_dir)
     if not args.task:
         raise ValueError("--task is required (or --resume RUN_DIR)")
+    if args.no_precompile and args.compile_process:
+        raise ValueError("--compile-process and --no-precompile exclude each other: pick one")
     over = {
         "camera": args.camera,
         "seed": args.seed,
@@ -286,8 +300,10 @@ def run(args: argparse.Namespace) -> int:
         )
     if cfg.reward != "oracle" and cfg.encoder is None:  # the chain's first stages, saying so
         compile_run = functools.partial(precompile_run, cfg, end=False)  # the run compiles its end
-        enc = pipeline.default_encoder(
-            cfg.profile, after=None if args.no_precompile else compile_run
-        )
+        if args.no_precompile:
+            compile_run = None
+        elif args.compile_process and not _has_default_encoder(cfg.profile):
+            compile_run = start_compile_process(cfg)
+        enc = pipeline.default_encoder(cfg.profile, after=compile_run)
         cfg = cfg.replace(encoder=str(enc))
     return _train_reporting(_Progress(), cfg=cfg)
