@@ -195,6 +195,8 @@ def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
         kw["interact_radius"] = float(cfg.interact_radius)
     if cfg.proxy_speed is not None and cfg.agent == "proxy":
         kw["max_speed"] = float(cfg.proxy_speed)
+    if cfg.proxy_force is not None and cfg.agent == "proxy":
+        kw["max_force"] = float(cfg.proxy_force)
     return make_agent_env(cfg.task, cfg.agent, reward, **kw)
 
 

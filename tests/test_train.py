@@ -249,6 +249,11 @@ def test_env_options_and_cli_set(tmp_path):
     for bad in (0.0, 25.0, "fast"):
         with pytest.raises(ValueError, match="proxy_speed"):
             load_config("pull_drawer", "cpu", {"proxy_speed": bad})
+    assert build_eval_env(cfg).config.max_force == ProxyEnvConfig().max_force == 500.0
+    soft = load_config("pull_drawer", "cpu", {"proxy_force": 50.0})
+    assert build_eval_env(soft).config.max_force == 50.0
+    with pytest.raises(ValueError, match=r"proxy_force must be a force in \(0, 1000\] N"):
+        load_config("pull_drawer", "cpu", {"proxy_force": 0.0})
     assert not build_eval_env(cfg).config.attach_hint  # privileged hint: off by default
     hinted = load_config("pull_drawer", "cpu", {"attach_hint": True})
     assert build_eval_env(hinted).config.attach_hint

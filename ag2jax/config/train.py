@@ -173,6 +173,8 @@ class TrainConfig:
     ``interact_radius``: the proxy's attach distance in m, None for ``ProxyEnvConfig``'s.
     ``proxy_speed``: m/s of the exploring proxy's PD target at |a| = 1, None for
     ``ProxyEnvConfig.max_speed`` (the code's 20 tunnels through doors in MJX: README).
+    ``proxy_force``: N of the attached proxy's push at sigmoid(a[6]) = 1, None for
+    ``ProxyEnvConfig.max_force`` (the code's 500 N); one value for every task.
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
@@ -200,6 +202,7 @@ class TrainConfig:
     retarget: bool = False  # retarget the trained proxy skill to the Panda at the end
     interact_radius: float | None = None  # None: ProxyEnvConfig's
     proxy_speed: float | None = None  # None: ProxyEnvConfig's max_speed
+    proxy_force: float | None = None  # None: ProxyEnvConfig's max_force
     attach_hint: bool = False
     reward_sees_agent: bool = False
     goal_image: str | None = None  # a user's PNG/JPG goal image instead of the task's render
@@ -232,10 +235,11 @@ class TrainConfig:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
         if not isinstance(self.attach_hint, bool):
             raise ValueError(f"attach_hint must be true or false, got {self.attach_hint!r}")
-        for k, hi, what in (("interact_radius", 1, "distance"), ("proxy_speed", 20, "speed")):
+        bounds = (("interact_radius", 1, "distance", "m"), ("proxy_speed", 20, "speed", "m/s"))
+        for k, hi, what, unit in (*bounds, ("proxy_force", 1000, "force", "N")):
             v = getattr(self, k)  # a number or None: check_field_types
             if v is not None and not 0 < v <= hi:
-                raise ValueError(f"{k} must be a {what} in (0, {hi}] (m, m/s) or null, got {v!r}")
+                raise ValueError(f"{k} must be a {what} in (0, {hi}] {unit} or null, got {v!r}")
         if self.encoder_impl not in ENCODER_IMPLS:
             raise ValueError(
                 f"unknown encoder_impl {self.encoder_impl!r}; valid: {list(ENCODER_IMPLS)}"
