@@ -197,6 +197,8 @@ def _agent_env(cfg: TrainConfig, reward=None) -> TaskEnv:
         kw["max_speed"] = float(cfg.proxy_speed)
     if cfg.proxy_force is not None and cfg.agent == "proxy":
         kw["max_force"] = float(cfg.proxy_force)
+    if cfg.end_lost_object and cfg.agent == "proxy":
+        kw["end_lost_object"] = True
     return make_agent_env(cfg.task, cfg.agent, reward, **kw)
 
 

@@ -64,6 +64,11 @@
 #               $W/table2_clips$CLIPS: ours' spread over seeds comes from its demo sample (CPU,
 #               thirty-first session), so whether more clips steady it at the paper's scale
 #               (resumable: a cut pretraining resumes from its checkpoint on the next call)
+#   lostobj     the six free-body tasks ($LOST_TASKS) with `--set end_lost_object=true` (a free
+#               object leaving the scene ends the episode), front / seed 0 on the cold start's
+#               encoder, into $W/lost_runs, their time to success into $W/lost_tts: against the
+#               Table I cells of the same tasks (an image-distance reward scores an object thrown
+#               out of view above its start: benchmarks/results, thirty-first session)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -267,6 +272,15 @@ for phase in "$@"; do
     done
     if [ -n "$CUT" ]; then echo "clips: Table II waits, not at 6000 updates yet:$CUT" | tee -a $W/phases.txt
     else table2_row clips$N ${E#,} 22; fi ;;
+  lostobj)  # the free-body tasks with end_lost_object on, front / seed 0, the cold start's encoder
+    if [ ! -d $ENC ]; then echo "lostobj skipped: no encoder" | tee -a $W/phases.txt; continue; fi
+    for T in ${LOST_TASKS:-pick_up_cube move_kettle pick_up_clutter stack_cube insert_peg pick_up_kettle}; do
+      [ -f $W/lost_runs/$T-front-s0-shaped/summary.json ] && continue
+      [ $(left) -lt 150 ] && { echo "lostobj: $T skipped, $(left) s left" | tee -a $W/phases.txt; continue; }
+      timeout -k 5 $(( $(left) - 10 )) python3 -u -m ag2jax train --task $T --camera front --seed 0 --profile gpu \
+        --encoder $ENC --set end_lost_object=true --out $W/lost_runs 2>&1 | grep -v "^\[ *[0-9]*/" | tee -a $W/lostobj.log | tail -3
+    done
+    python3 benchmarks/time_to_success.py $W/lost_runs --out $W/lost_tts 2>&1 | tail -9 ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

@@ -17,7 +17,7 @@ from proxy_cpu import expert_and_idle
 
 from ag2jax import envs, tasks
 from ag2jax.envs.expert import expert_action
-from ag2jax.envs.proxy_env import PARK_HEIGHT
+from ag2jax.envs.proxy_env import LOST_MARGIN, PARK_HEIGHT
 from ag2jax.scenes import task_families
 from ag2jax.tasks.model import PROXY_RADIUS
 
@@ -154,6 +154,29 @@ def test_attach_hint_is_an_option():
     s = env.reset(jax.random.PRNGKey(0))
     assert env.observation_size == 13
     np.testing.assert_allclose(s.obs[6:9], env.nearest_attach(s.pipeline_state) - s.obs[:3])
+
+
+def test_a_lost_free_object_ends_the_episode_only_with_the_option():
+    """``end_lost_object``: a free body beyond the workspace grown by ``LOST_MARGIN`` ends the
+    episode as a termination (done, not truncated); without the option, or on a joint task,
+    nothing ends. Every free task starts well inside the grown workspace."""
+    on, off = envs.make("pick_up_cube", end_lost_object=True), envs.make("pick_up_cube")
+    s = on.reset(jax.random.PRNGKey(0))
+    a = on.tm.object_qadr
+    hi_x = on.task.workspace[1][0]
+    for dx, lost in ((hi_x + LOST_MARGIN - 0.05, False), (hi_x + LOST_MARGIN + 0.05, True)):
+        d = s.pipeline_state.replace(qpos=s.pipeline_state.qpos.at[a].set(dx))
+        end_on, end_off = on._finish(d, dict(s.info)), off._finish(d, dict(s.info))
+        assert float(end_on.done) == float(lost) and float(end_on.info["truncation"]) == 0.0
+        assert float(end_off.done) == 0.0
+    drawer = envs.make("pull_drawer", end_lost_object=True)
+    assert not bool(drawer.object_lost(drawer.reset(jax.random.PRNGKey(0)).pipeline_state))
+    for name in tasks.all_names():
+        t = tasks.get(name)
+        if t.kind == "free":
+            lo, hi = np.asarray(t.workspace[0]), np.asarray(t.workspace[1])
+            p = np.asarray(t.init[:3])
+            assert np.all(p > lo - LOST_MARGIN + 0.1) and np.all(p < hi + LOST_MARGIN - 0.1), name
 
 
 def test_exploration_moves_target_and_force_is_limited(program):

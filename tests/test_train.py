@@ -254,6 +254,11 @@ def test_env_options_and_cli_set(tmp_path):
     assert build_eval_env(soft).config.max_force == 50.0
     with pytest.raises(ValueError, match=r"proxy_force must be a force in \(0, 1000\] N"):
         load_config("pull_drawer", "cpu", {"proxy_force": 0.0})
+    assert not build_eval_env(cfg).config.end_lost_object  # not in the code: off by default
+    lost = load_config("pick_up_cube", "cpu", {"end_lost_object": True})
+    assert build_eval_env(lost).config.end_lost_object
+    with pytest.raises(ValueError, match="end_lost_object=True needs agent='proxy'"):
+        load_config("pick_up_cube", "cpu", {"end_lost_object": True, "agent": "franka"})
     assert not build_eval_env(cfg).config.attach_hint  # privileged hint: off by default
     hinted = load_config("pull_drawer", "cpu", {"attach_hint": True})
     assert build_eval_env(hinted).config.attach_hint

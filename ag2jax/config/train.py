@@ -177,6 +177,8 @@ class TrainConfig:
     ``ProxyEnvConfig.max_force`` (the code's 500 N); one value for every task.
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
+    ``end_lost_object``: a free object that leaves the scene ends the episode
+    (`ag2jax.envs.proxy_env`; not in the code: a labelled option, off by default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
     observation (not in the paper or its code; a labelled option, off by default).
     ``goal_image`` / ``goal_state`` (at most one): the visual reward's goal embedding comes from
@@ -204,6 +206,7 @@ class TrainConfig:
     proxy_speed: float | None = None  # None: ProxyEnvConfig's max_speed
     proxy_force: float | None = None  # None: ProxyEnvConfig's max_force
     attach_hint: bool = False
+    end_lost_object: bool = False
     reward_sees_agent: bool = False
     goal_image: str | None = None  # a user's PNG/JPG goal image instead of the task's render
     goal_state: tuple[float, ...] | None = None  # a user's goal object state, rendered
@@ -219,6 +222,8 @@ class TrainConfig:
             )
         if self.agent not in AGENTS:
             raise ValueError(f"unknown agent {self.agent!r}; valid: {list(AGENTS)}")
+        if self.end_lost_object and self.agent != "proxy":
+            raise ValueError("end_lost_object=True needs agent='proxy' (the proxy env's option)")
         if self.retarget and self.agent != "proxy":
             raise ValueError(
                 "retarget=True needs agent='proxy' (the robot agent needs no retargeting)"
@@ -233,8 +238,9 @@ class TrainConfig:
             raise ValueError(f"eval_episodes must be >= 1, got {self.eval_episodes}")
         if self.alpha < 0:
             raise ValueError(f"alpha must be >= 0, got {self.alpha}")
-        if not isinstance(self.attach_hint, bool):
-            raise ValueError(f"attach_hint must be true or false, got {self.attach_hint!r}")
+        for k in ("attach_hint", "end_lost_object"):
+            if not isinstance(getattr(self, k), bool):
+                raise ValueError(f"{k} must be true or false, got {getattr(self, k)!r}")
         bounds = (("interact_radius", 1, "distance", "m"), ("proxy_speed", 20, "speed", "m/s"))
         for k, hi, what, unit in (*bounds, ("proxy_force", 1000, "force", "N")):
             v = getattr(self, k)  # a number or None: check_field_types

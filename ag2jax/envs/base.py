@@ -173,6 +173,11 @@ class TaskEnv(Env):
         a = self.tm.object_qadr
         return d.qpos[a : a + self.task.state_size]
 
+    def object_lost(self, d: mjx.Data) -> jax.Array:
+        """Whether the episode ends because the object left the scene (never, unless an env
+        says otherwise: `ag2jax.envs.proxy_env` with ``end_lost_object``)."""
+        return jnp.zeros((), bool)
+
     def object_obs(self, d: mjx.Data) -> jax.Array:
         """Joint (q, q_dot), or free body (position, quaternion, linear + angular velocity)."""
         qa, da = self.tm.object_qadr, self.tm.object_dadr
@@ -247,7 +252,8 @@ class TaskEnv(Env):
 
         A non-finite qpos/qvel swaps this env's data and info for the start state (reward 0,
         done, ``metrics['nan_reset'] = 1``). The horizon and NaN resets are truncations
-        (``info['truncation'] = 1``), never task failures.
+        (``info['truncation'] = 1``), never task failures; an object that left the scene
+        (:meth:`object_lost`) ends the episode as a termination (done, no truncation).
         """
         ok = jnp.all(jnp.isfinite(d.qpos)) & jnp.all(jnp.isfinite(d.qvel))
         step = info["step"] + 1
@@ -262,8 +268,9 @@ class TaskEnv(Env):
         info = jax.tree.map(lambda x0, x: jnp.where(ok, x, x0), {k: fresh[k] for k in info}, info)
         reward = jnp.where(ok, reward, 0.0).astype(jnp.float32)
         nan_reset = (~ok).astype(jnp.float32)
-        done = ((step >= self.episode_length) | ~ok).astype(jnp.float32)
-        info["truncation"] = done
+        truncation = (step >= self.episode_length) | ~ok
+        info["truncation"] = truncation.astype(jnp.float32)
+        done = (truncation | (ok & self.object_lost(d))).astype(jnp.float32)
         return self._state(d, info, reward, done, nan_reset)
 
     # ----------------------------------------------------------------- rendering

@@ -26,6 +26,13 @@ function's own entries. Observation (float32), in order, as Ag2Manip's code give
 ``attach_hint=True`` adds the vector to the nearest attach point: privileged (neither the
 paper nor its code gives it), a labelled option only.
 
+``end_lost_object=True`` ends the episode (a termination, not a truncation) once a free
+object's position leaves the proxy's workspace grown by ``LOST_MARGIN`` on every side: one
+rule for every free-body task, a labelled option (not in the code as released). Why: a
+visual reward of image distance scores an object thrown out of view above the object at its
+start (its start blob is gone from the difference), and the code's push of at least 134 N
+throws a free body at 1.1-2.5 m/s per control step.
+
 A NaN in the physics resets that env to its start state (reward 0, done, counted in
 ``metrics['nan_reset']``) so it never spreads through the batch.
 """
@@ -46,6 +53,7 @@ from ag2jax.tasks.config import TaskConfig
 from ag2jax.tasks.model import ProxyGains, compile_task
 
 PARK_HEIGHT = 5.0  # m above the workspace top: where the sphere waits while attached
+LOST_MARGIN = 0.3  # m beyond the workspace at which ``end_lost_object`` calls a free object lost
 
 
 @dataclasses.dataclass(frozen=True)
@@ -61,6 +69,7 @@ class ProxyEnvConfig:
     max_force: float = 500.0  # N at sigmoid(a[6]) = 1 (the code's 500 N)
     gains: ProxyGains = ProxyGains()
     attach_hint: bool = False  # privileged: the vector to the nearest attach point in the obs
+    end_lost_object: bool = False  # a free object leaving the grown workspace ends the episode
 
     def __post_init__(self):
         if self.interact_radius <= 0 or self.max_speed <= 0 or self.max_force <= 0:
@@ -100,6 +109,12 @@ class ProxyEnv(TaskEnv):
         return 7
 
     # ----------------------------------------------------------------- state helpers
+    def object_lost(self, d: mjx.Data) -> jax.Array:
+        if not self.config.end_lost_object or self.task.kind != "free":
+            return super().object_lost(d)
+        p = self.object_state(d)[:3]
+        return jnp.any((p < self._lo - LOST_MARGIN) | (p > self._hi + LOST_MARGIN))
+
     def proxy_pos(self, d: mjx.Data) -> jax.Array:
         a = self.tm.proxy_qadr
         return d.qpos[a : a + 3]
