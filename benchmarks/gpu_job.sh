@@ -108,6 +108,21 @@ table2_row() {
   seed_frames; timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/progress_consistency.py --resolution 128 \
     --stride 2 --encoders $2 --frames-cache $PWD/.cache/ra23/frames_cache --out $W/table2_$1 2>&1 | tail -$3 | tee -a $W/$1.log
 }
+# pair S D FRAC WORKERS [CLIPS]: seed S's demos in D/demos (CLIPS of them if given, else the
+# profile's), then ours in D and the agent-aware TCN in D-aa pretrained at once, 6000 updates
+# within $M minutes, each on FRAC of the GPU's memory (the seeds and clips phases)
+pair() {
+  mkdir -p $2-aa; [ -e $2-aa/demos ] || ln -s $2/demos $2-aa/demos
+  if [ -n "${5:-}" ] && [ ! -f $2/demos/demos.json ]; then
+    python3 -u -m ag2jax make-demos --profile gpu --clips $5 --seed $1 --workers $4 --out $2/demos
+  fi
+  python3 -u -m ag2jax pretrain --profile gpu --seed $1 --out $2 --data-only --workers $4
+  for v in ours agent_aware; do O=$2; [ $v = agent_aware ] && O=$2-aa
+    XLA_PYTHON_CLIENT_MEM_FRACTION=$3 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
+      --profile gpu --variant $v --seed $1 --out $O --steps 6000 --workers $4 --max-minutes $M &
+  done; wait
+}
+QUIET="pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/"  # progress lines left out of the logs
 trap 'kill $PACKER; pack' EXIT
 # trained DIR: the pretraining in DIR has its encoder and reached 6000 updates (its metrics' last step)
 trained() { [ -f $1/encoder/encoder_config.json ] && tail -1 $1/metrics.csv 2>/dev/null | awk -F, '{exit !($1 >= 6000)}'; }
@@ -237,12 +252,7 @@ for phase in "$@"; do
       PIDS=$!
     fi
     for S in ${SEEDS:-1 2}; do  # each seed its own demos (--seed samples them and seeds the pretraining)
-      D=$AG2JAX_HOME/seed$S; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
-      ( python3 -u -m ag2jax pretrain --profile gpu --seed $S --out $D --data-only --workers 6
-        for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
-          XLA_PYTHON_CLIENT_MEM_FRACTION=0.15 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
-            --profile gpu --variant $v --seed $S --out $O --steps 6000 --workers 6 --max-minutes $M &
-        done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/seed$S.log &
+      pair $S $AG2JAX_HOME/seed$S 0.15 6 2>&1 | grep -v "$QUIET" > $W/seed$S.log &
       PIDS="$PIDS $!"
     done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/seed*.log | tail -8
     # a pretraining cut by its time budget writes its encoder at the step reached: Table II
@@ -257,13 +267,8 @@ for phase in "$@"; do
   clips)  # ours and the agent-aware TCN at $SEEDS (default "0 1 2") on $CLIPS demo clips per seed
     N=${CLIPS:-1080}; if [ $(left) -lt 300 ]; then echo "clips skipped" | tee -a $W/phases.txt; continue; fi
     M=$(python3 -c "print(max(1.0, ($(left) - 150) / 60))"); PIDS=
-    for S in ${SEEDS:-0 1 2}; do D=$AG2JAX_HOME/clips$N-s$S; mkdir -p $D-aa; [ -e $D-aa/demos ] || ln -s $D/demos $D-aa/demos
-      ( [ -f $D/demos/demos.json ] || python3 -u -m ag2jax make-demos --profile gpu --clips $N --seed $S --workers 5 --out $D/demos
-        python3 -u -m ag2jax pretrain --profile gpu --seed $S --out $D --data-only --workers 5
-        for v in ours agent_aware; do O=$D; [ $v = agent_aware ] && O=$D-aa
-          XLA_PYTHON_CLIENT_MEM_FRACTION=0.14 timeout -k 5 $(( $(left) - 100 )) python3 -u -m ag2jax pretrain \
-            --profile gpu --variant $v --seed $S --out $O --steps 6000 --workers 5 --max-minutes $M &
-        done; wait ) 2>&1 | grep -v "pretrain\] step [0-9]*[1-9]00/\|make-demos\] [0-9]*/" > $W/clips$N-s$S.log &
+    for S in ${SEEDS:-0 1 2}; do
+      pair $S $AG2JAX_HOME/clips$N-s$S 0.14 5 $N 2>&1 | grep -v "$QUIET" > $W/clips$N-s$S.log &
       PIDS="$PIDS $!"
     done; wait $PIDS; grep -h "step 6000/6000\|time budget\|rror" $W/clips$N-s*.log | tail -8
     E=; CUT=; for S in ${SEEDS:-0 1 2}; do D=$AG2JAX_HOME/clips$N-s$S

@@ -241,8 +241,11 @@ class TrainConfig:
         for k in ("attach_hint", "end_lost_object"):
             if not isinstance(getattr(self, k), bool):
                 raise ValueError(f"{k} must be true or false, got {getattr(self, k)!r}")
-        bounds = (("interact_radius", 1, "distance", "m"), ("proxy_speed", 20, "speed", "m/s"))
-        for k, hi, what, unit in (*bounds, ("proxy_force", 1000, "force", "N")):
+        for k, hi, what, unit in (
+            ("interact_radius", 1, "distance", "m"),
+            ("proxy_speed", 20, "speed", "m/s"),
+            ("proxy_force", 1000, "force", "N"),
+        ):
             v = getattr(self, k)  # a number or None: check_field_types
             if v is not None and not 0 < v <= hi:
                 raise ValueError(f"{k} must be a {what} in (0, {hi}] {unit} or null, got {v!r}")

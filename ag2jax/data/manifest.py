@@ -102,7 +102,9 @@ def refuse_other_demos(folder: str | pathlib.Path, exclude: Sequence[str], seed:
     from ag2jax.data.demo_scenes import DEMO_VERSION
 
     m = _folder_record(pathlib.Path(folder)) or {}
-    version = folder_demo_version(folder)
+    # a demo folder (demos.json) without a recorded version was made before versions: 1
+    demos = (pathlib.Path(folder) / DEMO_MANIFEST_NAME).is_file()
+    version = int(m.get("demo_version", 1)) if demos else None
     if version not in (None, DEMO_VERSION):
         raise ValueError(
             f"{folder} holds demos of generator version {version}, not "
@@ -114,13 +116,6 @@ def refuse_other_demos(folder: str | pathlib.Path, exclude: Sequence[str], seed:
             f"{folder} holds demos of seed {m['seed']}, not {seed}: choose another --out (or "
             f"--seed {m['seed']})"
         )
-
-
-def folder_demo_version(folder: str | pathlib.Path) -> int | None:
-    """The demo generator version of a demo folder (``demos.json``): recorded, else 1 (made
-    before versions); None for a folder without one (e.g. a user's videos)."""
-    path = pathlib.Path(folder) / DEMO_MANIFEST_NAME
-    return int(json.loads(path.read_text()).get("demo_version", 1)) if path.is_file() else None
 
 
 def folder_demo_set(folder: str | pathlib.Path) -> str | None:

@@ -270,7 +270,7 @@ class TaskEnv(Env):
         nan_reset = (~ok).astype(jnp.float32)
         truncation = (step >= self.episode_length) | ~ok
         info["truncation"] = truncation.astype(jnp.float32)
-        done = (truncation | (ok & self.object_lost(d))).astype(jnp.float32)
+        done = (truncation | self.object_lost(d)).astype(jnp.float32)
         return self._state(d, info, reward, done, nan_reset)
 
     # ----------------------------------------------------------------- rendering
