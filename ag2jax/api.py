@@ -140,7 +140,7 @@ def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.
     """
     if cfg.reward == "oracle":
         return None, None
-    from ag2jax.pipeline import ENCODER_CONFIG, default_paths
+    from ag2jax.pipeline import default_paths, has_encoder
     from ag2jax.vision.encoder_artifact import load_encoder
 
     if cfg.encoder is not None:
@@ -152,7 +152,7 @@ def load_run_encoder(cfg: TrainConfig) -> tuple[tuple[Any, Any] | None, pathlib.
             )
     else:
         path = default_paths(cfg.profile)["encoder"]
-        if not (path / ENCODER_CONFIG).is_file():
+        if not has_encoder(path):
             raise FileNotFoundError(
                 f"no default '{cfg.profile}' encoder at {path}: build it with "
                 f"`python -m ag2jax pretrain --profile {cfg.profile}` (or "

@@ -2,8 +2,8 @@
 
     make_demos -> remove_agent -> pretrain_encoder -> train -> retarget -> (tables: eval/)
 
-Each stage skips its work when its output exists (a demo manifest, a dataset manifest, an
-encoder's ``encoder_config.json``) and says so through ``log``. The CLI, ``make`` and
+Each stage skips its work when its output exists (a demo manifest, a dataset manifest,
+:func:`has_encoder`) and says so through ``log``. The CLI, ``make`` and
 ``ag2jax.train`` call these functions; ``ag2jax.train(cfg)`` never starts a pretraining:
 :func:`default_encoder` builds the default encoder; ``train`` CLI / ``make train`` call it first.
 
@@ -14,17 +14,16 @@ Where the default chain lives (``$AG2JAX_HOME``, else ``~/.cache/ag2jax``)::
     <home>/pretrain-<profile>/encoder        pretrain_encoder
     <home>/demos-<profile>-in-domain/ ...    the same chain on the in-domain demo set
 
-Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (default: demo-only object families
-in sampled rooms, cameras away from every benchmark camera: the encoder never sees an evaluated
-scene) or 'in_domain' (evaluated families jittered around the benchmark: the ablation
-"in-domain demos"; directories suffixed ``-in-domain``). Each stage folder records its demo set
-and families (``demos.json``, the dataset's ``manifest.json``; older folders: inferred); a
-folder of the other set is refused. Leave-family-out (``exclude``, ``pretrain
---exclude-families F,...``): no clip of those families; the chain's directories get the suffix
-``-without-<f1>-<f2>``. Encoder variants on the same demos (Table II): 'ours' (agent removed,
-TCN), 'agent_aware' (agent kept, TCN: our R3M analog, its frames in
-``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss, in
-``pretrain-<profile>-vip``, on the dataset of 'ours').
+Demo sets (``demo_set``, ``--demo-set``): 'out_of_domain' (default: demo-only object families in
+sampled rooms, cameras away from every benchmark camera: the encoder never sees an evaluated scene)
+or 'in_domain' (evaluated families jittered around the benchmark: the ablation "in-domain demos";
+directories suffixed ``-in-domain``). Each stage folder records its demo set and families
+(``demos.json``, the dataset's ``manifest.json``; older folders: inferred); a folder of the other
+set is refused. Leave-family-out (``exclude``, ``pretrain --exclude-families F,...``): no clip of
+those families; the chain's directories get the suffix ``-without-<f1>-<f2>``. Encoder variants on
+the same demos (Table II): 'ours' (agent removed, TCN), 'agent_aware' (agent kept, TCN: our R3M
+analog, its frames in ``pretrain-<profile>-agent_aware/frames``), 'vip' (agent removed, VIP loss,
+in ``pretrain-<profile>-vip``, on the dataset of 'ours').
 """
 
 from __future__ import annotations
@@ -52,6 +51,11 @@ DATASET_MANIFEST = "manifest.json"  # written by the agent-removal preprocessing
 ENCODER_CONFIG = "encoder_config.json"  # written by ag2jax.vision.encoder_artifact.save_encoder
 
 Log = Callable[[str], None] | None
+
+
+def has_encoder(folder: pathlib.Path) -> bool:
+    """Whether ``folder`` holds a saved encoder (its ``encoder_config.json``)."""
+    return (pathlib.Path(folder) / ENCODER_CONFIG).is_file()
 
 
 def _say(log: Log, msg: str) -> None:
@@ -95,12 +99,12 @@ def demo_families(exclude: Sequence[str] = (), demo_set: str = DEFAULT_DEMO_SET)
     return kept
 
 
-def _refuse_other_set(folder: pathlib.Path, demo_set: str) -> None:
-    """ValueError (one line) if ``folder`` holds demos of a set other than ``demo_set``."""
+def _refuse_other_set(folder: pathlib.Path, demo_set: str | None) -> None:
+    """ValueError (one line) if ``folder`` holds another demo set than ``demo_set`` (None: any)."""
     from ag2jax.data.manifest import folder_demo_set
 
     have = folder_demo_set(folder)
-    if have is not None and have != demo_set:
+    if None not in (have, demo_set) and have != demo_set:
         raise ValueError(
             f"{folder} holds {have} demos, not {demo_set}: choose another --out "
             f"(or --demo-set {have})"
@@ -173,7 +177,6 @@ def pretrain_config(
     )
 
 
-# ----------------------------------------------------------------------------- stages
 def make_demos(
     profile: str,
     out: pathlib.Path,
@@ -217,8 +220,7 @@ def remove_agent(
 
     demo_set = folder_demo_set(demos_dir)
     if (out / DATASET_MANIFEST).is_file():
-        if demo_set is not None:
-            _refuse_other_set(out, demo_set)
+        _refuse_other_set(out, demo_set)
         _say(log, f"[pipeline] dataset: {out} exists, skipped")
         return out
     prof = demo_profile(profile)
@@ -283,7 +285,7 @@ def pretrain_encoder(
 
     cfg = pretrain_config(profile, steps, variant, seed)
     paths = chain_paths(profile, out, variant, exclude, demo_set)
-    cold = not (paths["encoder"] / ENCODER_CONFIG).is_file()
+    cold = not has_encoder(paths["encoder"])
     update = (lambda: precompile_train_step(cfg)) if cold else None
     with in_order(update, after_update_compile) as (update_compiled, _):
         data = prepare_data(profile, out, seed, log, variant, workers, exclude, demo_set)
@@ -307,7 +309,7 @@ def default_encoder(
     chain's demos or dataset hold another demo set (e.g. a folder from before demo sets)."""
     paths = default_paths(profile, demo_set=demo_set)
     enc = paths["encoder"]
-    if (enc / ENCODER_CONFIG).is_file():
+    if has_encoder(enc):
         for stage in ("demos", "dataset"):
             _refuse_other_set(paths[stage], demo_set)
         check_default_architecture(enc, profile)

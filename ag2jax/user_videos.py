@@ -20,9 +20,9 @@ from ag2jax.config import demo_profile
 from ag2jax.pipeline import (
     DATASET_MANIFEST,
     DEFAULT_WORKERS,
-    ENCODER_CONFIG,
     ag2jax_home,
     check_variant,
+    has_encoder,
     pretrain_config,
 )
 
@@ -62,7 +62,7 @@ def pretrain_on_videos(
     run = pathlib.Path(out) if out else user_run_dir(profile, videos, variant)
     data = run / ("frames" if masks == "none" else "agent_removed")
     cfg = pretrain_config(profile, steps, variant)
-    with precompiling(cfg, enabled=not (run / "encoder" / ENCODER_CONFIG).is_file()):
+    with precompiling(cfg, enabled=not has_encoder(run / "encoder")):
         if (data / DATASET_MANIFEST).is_file():
             log(f"[pipeline] dataset: {data} exists, skipped")
         else:

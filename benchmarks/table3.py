@@ -98,7 +98,7 @@ def encoder_paths(a: argparse.Namespace) -> dict[str, pathlib.Path]:
     """role -> folder: --quick's tiny encoders, else the given or default folders (SystemExit
     with one line naming the missing folder and the command that makes it)."""
     from ag2jax.imitation.features import quick_encoders
-    from ag2jax.pipeline import default_paths
+    from ag2jax.pipeline import default_paths, has_encoder
 
     if a.quick:
         return quick_encoders(a.out, a.image_size)
@@ -107,7 +107,7 @@ def encoder_paths(a: argparse.Namespace) -> dict[str, pathlib.Path]:
         path = pathlib.Path(
             getattr(a, role) or default_paths(a.profile, variant)["encoder"]
         ).expanduser()
-        if not (path / "encoder_config.json").is_file():
+        if not has_encoder(path):
             flag = f"--{role.replace('_', '-')}"
             raise SystemExit(
                 f"no '{role}' encoder at {path} ({flag}): make it with `python -m ag2jax "

@@ -249,12 +249,6 @@ def check_resume_task(run_dir: pathlib.Path, task_name: str) -> None:
     check_same_task(stored, tasks.get(task_name), f"--resume {run_dir} --task {task_name}")
 
 
-def _has_default_encoder(profile: str) -> bool:
-    from ag2jax import pipeline
-
-    return (pipeline.default_paths(profile)["encoder"] / pipeline.ENCODER_CONFIG).is_file()
-
-
 def run(args: argparse.Namespace) -> int:
     from ag2jax import api, pipeline
     from ag2jax.config import load_config
@@ -302,7 +296,9 @@ def run(args: argparse.Namespace) -> int:
         compile_run = functools.partial(precompile_run, cfg, end=False)  # the run compiles its end
         if args.no_precompile:
             compile_run = None
-        elif args.compile_process and not _has_default_encoder(cfg.profile):
+        elif args.compile_process and not pipeline.has_encoder(
+            pipeline.default_paths(cfg.profile)["encoder"]
+        ):
             compile_run = start_compile_process(cfg)
         enc = pipeline.default_encoder(cfg.profile, after=compile_run)
         cfg = cfg.replace(encoder=str(enc))

@@ -153,12 +153,12 @@ def random_encoder(profile: str) -> pathlib.Path:
 
     from ag2jax.config import check_default_architecture, demo_profile
     from ag2jax.eval.encoders import write_provenance
-    from ag2jax.pipeline import ag2jax_home
+    from ag2jax.pipeline import ag2jax_home, has_encoder
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import init_encoder
 
     path = ag2jax_home() / f"random-init-{profile}" / "encoder"
-    if (path / "encoder_config.json").is_file():
+    if has_encoder(path):
         check_default_architecture(path, profile)
     else:
         p = demo_profile(profile)
@@ -178,7 +178,7 @@ def source_encoder(source: str, profile: str, build: bool, log: Callable) -> pat
         return random_encoder(profile)
     variant, demo_set, flags = SOURCES[source]
     path = pipeline.default_paths(profile, variant, demo_set=demo_set)["encoder"]
-    if (path / pipeline.ENCODER_CONFIG).is_file():
+    if pipeline.has_encoder(path):
         check_default_architecture(path, profile)
         return path
     if not build:

@@ -32,11 +32,12 @@ def quick_encoder(out: pathlib.Path) -> pathlib.Path:
     is needed; reused when already there."""
     import jax
 
+    from ag2jax.pipeline import has_encoder
     from ag2jax.vision.encoder_artifact import save_encoder
     from ag2jax.vision.resnet import EncoderConfig, init_encoder
 
     path = pathlib.Path(out) / "quick_encoder"
-    if not (path / "encoder_config.json").is_file():
+    if not has_encoder(path):
         cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32")
         save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(0), 32), cfg)
     return path

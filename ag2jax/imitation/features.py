@@ -104,12 +104,13 @@ def quick_encoders(out: str | pathlib.Path, image_size: int = 32) -> dict[str, p
     """Random-init ResNet18 artifacts (embedding 128, width :data:`QUICK_WIDTH`) for the three
     pretrained roles under ``out/quick_encoders/`` (init keys 1, 2, 3: three different
     encoders), for --quick runs without pretraining; reused when already there."""
+    from ag2jax.pipeline import has_encoder
     from ag2jax.vision.encoder_artifact import save_encoder
 
     paths = {}
     for i, name in enumerate(("ours", "agent_aware", "vip"), start=1):
         path = pathlib.Path(out) / "quick_encoders" / name
-        if not (path / "encoder_config.json").is_file():
+        if not has_encoder(path):
             cfg = EncoderConfig(depth=18, embed_dim=128, dtype="float32", width=QUICK_WIDTH)
             save_encoder(path, init_encoder(cfg, jax.random.PRNGKey(i), image_size), cfg)
         paths[name] = path
