@@ -32,6 +32,7 @@ from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl import loop
 from ag2jax.rl import ppo as ppo_lib
 from ag2jax.rl.reward import make_reward
+from ag2jax.rl.still_frames import chunks_for
 from ag2jax.run_end import TrainResult, compile_run_end, finish_run
 from ag2jax.run_goal import Goal, describe_goal, goal_state_reward, resolve_goal
 from ag2jax.tasks.config import TaskConfig
@@ -221,6 +222,7 @@ def build_env(
         goal_rgb,
         cfg.reward_sees_agent,
         cfg.encoder_impl,
+        chunks_for(cfg.still_frame_chunks),
     )
     return _agent_env(cfg, reward)
 

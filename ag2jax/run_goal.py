@@ -20,6 +20,7 @@ from ag2jax.io import file_sha256, read_image_rgb
 from ag2jax.render.goal import check_goal_state, read_goal_image, render_goal
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.rl.reward import make_reward
+from ag2jax.rl.still_frames import chunks_for
 
 Log = Callable[[str], None]
 
@@ -111,6 +112,7 @@ def goal_state_reward(cfg: TrainConfig, encoder: tuple[Any, Any] | None) -> Call
             goal,
             cfg.reward_sees_agent,
             cfg.encoder_impl,
+            chunks_for(cfg.still_frame_chunks),
         )(env)
 
     return build

@@ -38,8 +38,18 @@ from ag2jax.tasks.config import (
 )
 
 # reward, train_success: training episodes (the reward being optimised); success, progress:
-# brax evaluation episodes (stochastic policy) on the same task.
-CSV_FIELDS = ("step", "reward", "train_success", "success", "progress", "sps", "elapsed_s")
+# brax evaluation episodes (stochastic policy) on the same task; embedded: the training
+# episodes' share of reward frames embedded (ag2jax.rl.still_frames; nan without it).
+CSV_FIELDS = (
+    "step",
+    "reward",
+    "train_success",
+    "success",
+    "progress",
+    "sps",
+    "elapsed_s",
+    "embedded",
+)
 CONFIG_FILE = "config.json"
 METRICS_FILE = "metrics.csv"
 GOAL_FILE = "goal.png"
@@ -161,6 +171,7 @@ def metrics_row(step: int, m: dict[str, float], elapsed: float, T: int) -> dict[
         "progress": m.get("eval/episode_progress", nan) / T,
         "sps": m.get("training/sps", nan),
         "elapsed_s": elapsed,
+        "embedded": m.get("episode/embedded_per_step", nan),
     }
 
 
@@ -184,7 +195,9 @@ class MetricsLog:
             start_step,
             log,
         )
-        self.rows = read_float_csv(run_dir / METRICS_FILE, start_step, warn=log)
+        rows = read_float_csv(run_dir / METRICS_FILE, start_step, warn=log)
+        blank = dict.fromkeys(CSV_FIELDS, float("nan"))  # a column a run of older code lacks
+        self.rows = [{**blank, **r} for r in rows]
         self.history: list[dict[str, float]] = []
         self.elapsed0 = self.rows[-1]["elapsed_s"] if self.rows else 0.0
         self.t0 = time.time()

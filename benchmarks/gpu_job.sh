@@ -27,6 +27,10 @@
 #               time (a task's seeds share its executable), into the same store, resumable
 #   batchab     pull_drawer front seeds 0,1,2 one run at a time, then the 3 in one program
 #               (`train_runs`), each into its own fresh store: seconds per run of each
+#   stillab     benchmarks/still_frames.py: $STILL_TASKS (default pull_drawer) front / seed 0 at
+#               the paper's 1,966,080 env steps on the cold start's encoder, every frame embedded
+#               (still_frame_chunks=0) against still frames skipped ($STILL_CHUNKS, default "8"),
+#               into $W/still: env steps/s, share embedded, success of each
 #   tables23    on coldtrain's demos: the agent-aware, VIP and in-domain encoders (pretrained at
 #               once, one process each; PRE_TOGETHER=0: one by one), then Table II (all tasks;
 #               its expert frames carried from prepare, missing ones rendered by two processes
@@ -286,6 +290,12 @@ for phase in "$@"; do
         --encoder $ENC --set end_lost_object=true --out $W/lost_runs 2>&1 | grep -v "^\[ *[0-9]*/" | tee -a $W/lostobj.log | tail -3
     done
     python3 benchmarks/time_to_success.py $W/lost_runs --out $W/lost_tts 2>&1 | tail -9 ;;
+  stillab)  # every frame embedded against still frames skipped, same task, seed and encoder
+    if [ ! -d $ENC ] || [ $(left) -lt 150 ]; then echo "stillab skipped" | tee -a $W/phases.txt; continue; fi
+    K=0; for k in ${STILL_CHUNKS:-8}; do K=$K,$k; done
+    timeout -k 5 $(( $(left) - 3 )) python3 -u benchmarks/still_frames.py --profile gpu --encoder $ENC \
+      --tasks ${STILL_TASKS:-pull_drawer} --chunks $K --steps 1966080 --out $W/still 2>&1 \
+      | grep -v "^\[ *[0-9]*/" | tee -a $W/still.log | tail -8 ;;
   tables23)  # in .cache/ra23, kept on a warm machine: a later call goes on where one stopped
     if [ ! -d $ENC ] || [ $(left) -lt 240 ]; then echo "tables23 skipped" | tee -a $W/phases.txt; continue; fi
     # run_all's data and pretraining stages only for encoders still missing (each stage that

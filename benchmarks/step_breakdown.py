@@ -113,9 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         a.envs, a.image_size, a.depth, a.steps, a.repeats = "4", 32, 18, 2, 2
     encoder = bench.workload_encoder(a)
     device = jax.devices()[0].device_kind
-    cfg = load_config(
-        a.task, "gpu" if not a.quick else "cpu", {"camera": a.camera, "image_size": a.image_size}
-    )
+    over = {"camera": a.camera, "image_size": a.image_size}
+    over["still_frame_chunks"] = a.still_frame_chunks
+    cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over)
     print(
         f"device: {device}; {a.task}/{a.camera}, {a.image_size} px, "
         f"ResNet{encoder[1].depth} {encoder[1].dtype}",

@@ -161,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             num_timesteps=2 * a.updates_per_epoch * batch * mb * a.unroll,
         )
         over = {"camera": a.camera, "image_size": a.image_size}
+        over["still_frame_chunks"] = a.still_frame_chunks
         cfg = load_config(a.task, "gpu" if not a.quick else "cpu", over).replace(ppo=ppo)
         vis_env = build_env(cfg.replace(reward="shaped"), encoder)
         caster = bench.reward_caster(vis_env)

@@ -436,6 +436,18 @@ def test_the_encoder_bound_limit_is_env_steps_over_the_measured_encoder_rate(tmp
     assert np.isfinite(rate) and rate > 0
     line = encoder_bound_line(int(rate * 90), 300.0, rate, cfg)
     assert re.search(r"in 5\.0 min; encoder-bound limit 1\.5 min", line), line
+    # a run that skips still frames is bound by the frames it embedded
+    from ag2jax.eval.encoder_bound import embedded_share
+    from ag2jax.io import write_csv
+
+    write_csv(
+        tmp_path / "a" / "metrics.csv",
+        [{"step": 0, "embedded": 0.25}, {"step": 1, "embedded": 0.75}],
+    )
+    write_csv(tmp_path / "b" / "metrics.csv", [{"step": 0, "embedded": float("nan")}])
+    assert embedded_share(tmp_path / "a") == 0.5 and embedded_share(tmp_path / "b") == 1.0
+    line = encoder_bound_line(int(rate * 90), 300.0, rate, cfg, rate * 45)
+    assert re.search(r"limit of the 50% embedded frames 0\.8 min", line), line
     with pytest.raises(ValueError, match="oracle"):
         encoder_images_per_second(load_config("pull_drawer", "cpu", {"reward": "oracle"}))
 

@@ -254,6 +254,10 @@ def test_env_options_and_cli_set(tmp_path):
     assert build_eval_env(soft).config.max_force == 50.0
     with pytest.raises(ValueError, match=r"proxy_force must be a force in \(0, 1000\] N"):
         load_config("pull_drawer", "cpu", {"proxy_force": 0.0})
+    assert cfg.still_frame_chunks is None  # still frames skipped, the default chunk count
+    for bad in (-1, 65, 2.5, "all"):
+        with pytest.raises(ValueError, match="still_frame_chunks must be an int"):
+            load_config("pull_drawer", "cpu", {"still_frame_chunks": bad})
     assert not build_eval_env(cfg).config.end_lost_object  # not in the code: off by default
     lost = load_config("pick_up_cube", "cpu", {"end_lost_object": True})
     assert build_eval_env(lost).config.end_lost_object

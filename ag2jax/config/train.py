@@ -177,6 +177,9 @@ class TrainConfig:
     ``ProxyEnvConfig.max_force`` (the code's 500 N); one value for every task.
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
+    ``still_frame_chunks``: the visual reward embeds only the frames that changed since the
+    env's previous step, in this many chunks (None: ``ag2jax.rl.still_frames``' default; 0:
+    every frame embedded, the A/B of an exact shortcut: the same S_t).
     ``end_lost_object``: a free object that leaves the scene ends the episode
     (`ag2jax.envs.proxy_env`; not in the code: a labelled option, off by default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy
@@ -207,6 +210,7 @@ class TrainConfig:
     proxy_force: float | None = None  # None: ProxyEnvConfig's max_force
     attach_hint: bool = False
     end_lost_object: bool = False
+    still_frame_chunks: int | None = None  # None: ag2jax.rl.still_frames.DEFAULT_CHUNKS
     reward_sees_agent: bool = False
     goal_image: str | None = None  # a user's PNG/JPG goal image instead of the task's render
     goal_state: tuple[float, ...] | None = None  # a user's goal object state, rendered
@@ -249,6 +253,9 @@ class TrainConfig:
             v = getattr(self, k)  # a number or None: check_field_types
             if v is not None and not 0 < v <= hi:
                 raise ValueError(f"{k} must be a {what} in (0, {hi}] {unit} or null, got {v!r}")
+        c = self.still_frame_chunks
+        if c is not None and not (isinstance(c, int) and 0 <= c <= 64):
+            raise ValueError(f"still_frame_chunks must be an int in [0, 64] or null, got {c!r}")
         if self.encoder_impl not in ENCODER_IMPLS:
             raise ValueError(
                 f"unknown encoder_impl {self.encoder_impl!r}; valid: {list(ENCODER_IMPLS)}"

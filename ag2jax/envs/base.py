@@ -195,11 +195,15 @@ class TaskEnv(Env):
         return (info["step"].astype(jnp.float32) / self.episode_length)[None]
 
     def _metrics(self, d, info, nan_reset) -> dict[str, jax.Array]:
+        """Per step; ``embedded_per_step`` (a reward that skips still frames: whether this
+        step's frame was embedded) becomes the episode's share of embedded frames."""
+        still = {"embedded_per_step": info["embedded"]} if "embedded" in info else {}
         return {
             "success": info["success"],
             "progress": self.task.progress(self.object_state(d)),
             "phase": info["phase"],
             "nan_reset": nan_reset,
+            **still,
         }
 
     def _physics(self, d: mjx.Data, n: int) -> mjx.Data:

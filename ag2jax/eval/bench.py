@@ -183,6 +183,13 @@ def add_workload_args(ap: argparse.ArgumentParser) -> None:
         help="random-init ResNet depth (the weights do not change the cost)",
     )
     ap.add_argument("--encoder", default=None, help="use this encoder instead of a random-init one")
+    ap.add_argument(
+        "--still-frame-chunks",
+        type=int,
+        default=0,
+        help="the visual reward's still_frame_chunks (default 0: every frame embedded, the "
+        "encoder-bound cost; training's default skips still frames: benchmarks/still_frames.py)",
+    )
 
 
 def workload_encoder(a: argparse.Namespace) -> tuple[Any, Any]:

@@ -5,6 +5,8 @@ A visual-reward run embeds one rendered frame per env step, so ``N`` env steps t
 
     T_enc = N / R   seconds,
 
+(a run that skips still frames, `ag2jax.rl.still_frames`, embeds only the share ``e`` of its
+frames that changed: ``e N / R``, ``e`` the mean of its ``metrics.csv`` ``embedded`` column),
 ``R`` the reward encoder's images/s on a batch of ``num_envs`` frames at ``image_size`` px, as
 the run applies it (`ag2jax.api.load_run_encoder`: the run's encoder and ``encoder_dtype``;
 `ag2jax.rl.reward.encoder_fn` of ``encoder_impl``). :func:`encoder_images_per_second` measures
@@ -15,6 +17,8 @@ the run applies it (`ag2jax.api.load_run_encoder`: the run's encoder and ``encod
 
 from __future__ import annotations
 
+import math
+import pathlib
 import statistics
 import time
 
@@ -23,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ag2jax.config import TrainConfig
+from ag2jax.io import read_float_csv
 
 
 def encoder_images_per_second(cfg: TrainConfig, repeats: int = 10) -> float:
@@ -48,14 +53,29 @@ def encoder_images_per_second(cfg: TrainConfig, repeats: int = 10) -> float:
     return n / statistics.median(times)
 
 
+def embedded_share(run_dir: str | pathlib.Path | None) -> float:
+    """``e`` of a finished run (module docstring): the mean of its ``metrics.csv``'s finite
+    ``embedded`` values, 1.0 for a run that embedded every frame (no such values)."""
+    rows = read_float_csv(pathlib.Path(run_dir) / "metrics.csv") if run_dir else []
+    e = [r["embedded"] for r in rows if math.isfinite(r.get("embedded", math.nan))]
+    return statistics.fmean(e) if e else 1.0
+
+
 def encoder_bound_line(
-    env_steps: int, seconds: float, images_per_s: float, cfg: TrainConfig
+    env_steps: int,
+    seconds: float,
+    images_per_s: float,
+    cfg: TrainConfig,
+    embedded_steps: float | None = None,
 ) -> str:
-    """One line: the runs' env steps and time beside ``T_enc`` (module docstring)."""
-    bound = env_steps / images_per_s
+    """One line: the runs' env steps and time beside ``T_enc`` (module docstring; of
+    ``embedded_steps`` frames when given, the share embedded said)."""
+    frames = env_steps if embedded_steps is None else embedded_steps
+    bound = frames / images_per_s
+    share = "" if embedded_steps is None else f" of the {frames / env_steps:.0%} embedded frames"
     return (
         f"[table1] {env_steps:,} env steps of visual runs in {seconds / 60:.1f} min; "
-        f"encoder-bound limit {bound / 60:.1f} min ({images_per_s:,.0f} img/s of the reward "
+        f"encoder-bound limit{share} {bound / 60:.1f} min ({images_per_s:,.0f} img/s of the reward "
         f"encoder, {cfg.encoder_impl}, batch {cfg.ppo.num_envs} at {cfg.image_size} px, "
         f"on {jax.devices()[0].device_kind})"
     )

@@ -245,7 +245,11 @@ def run_table(
             order.trained(i)
             took_s = time.monotonic() - start
             longest = max(longest, took_s)
-            visual += [(r, took_s / len(unit)) for r in unit if r.cfg.reward != "oracle"]
+            visual += [
+                (r, took_s / len(unit), s.get("run_dir"))
+                for r, s in zip(unit, summaries)
+                if r.cfg.reward != "oracle"
+            ]
             per = f", {took_s / len(unit):.0f} s per run" if len(unit) > 1 else ""
             own = (compiles.counts(thread=True) - run_start).describe()
             took = f"trained in {took_s:.0f} s{per}; {own}"
@@ -259,12 +263,13 @@ def run_table(
     total = (compiles.counts() - table_start).describe()
     log(f"[table1] compiles for {len(new)} new cell(s): {total}")
     if encoder_bound and visual:
-        from ag2jax.eval.encoder_bound import encoder_bound_line, encoder_images_per_second
+        from ag2jax.eval import encoder_bound as eb
 
         cfg = visual[0][0].cfg
-        steps = sum(r.cfg.ppo.total_steps for r, _ in visual)
-        seconds = sum(t for _, t in visual)
-        log(encoder_bound_line(steps, seconds, encoder_images_per_second(cfg), cfg))
+        steps = sum(r.cfg.ppo.total_steps for r, _, _ in visual)
+        embedded = sum(r.cfg.ppo.total_steps * eb.embedded_share(d) for r, _, d in visual)
+        seconds = sum(t for _, t, _ in visual)
+        log(eb.encoder_bound_line(steps, seconds, eb.encoder_images_per_second(cfg), cfg, embedded))
     if failed:
         raise RetargetingFailed(failed)
     return new

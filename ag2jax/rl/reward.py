@@ -22,7 +22,9 @@ Reward modes (one switch, :data:`REWARD_MODES`):
                   sanity checks ONLY, never a result.
 
 The mode is validated where a run's config is built (``ag2jax.config.check_reward_mode``)
-and by :func:`make_reward`, the one constructor of rewards.
+and by :func:`make_reward`, the one constructor of rewards. A frame equal to the env's previous
+one keeps its similarity instead of being embedded again (``ag2jax.rl.still_frames``; the same
+S_t, fewer encoder calls), unless ``still_chunks`` is 0.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ from ag2jax.envs.base import OracleReward, RewardBuilder, RewardFn, TaskEnv
 from ag2jax.render.goal import render_goal
 from ag2jax.render.raycast import RenderConfig
 from ag2jax.render.view import CameraView
+from ag2jax.rl.still_frames import distance_similarity, reused_similarity
 from ag2jax.vision.resnet import EncoderConfig, embed
 
 VISUAL_MODES = ("shaped", "similarity")
@@ -66,7 +69,9 @@ class VisualReward:
     Per env (vmap adds the batch axis): ``reset`` stores ``beta = S_0`` and ``similarity`` in
     ``info``; ``__call__`` returns the step reward and the new ``similarity``. The env computes
     its start state's reset entries once (``TaskEnv._start_info0``), so the NaN guard does not
-    render a second frame per step.
+    render a second frame per step. ``still_chunks`` K >= 1: ``info`` also keeps the last
+    frame, a still frame is not embedded again (``ag2jax.rl.still_frames``, K chunks of the
+    changed ones) and ``info['embedded']`` says whether this step's was; 0: every frame.
 
     Numerical guard: |beta| is floored at ``eps = max(1e-6, 1e-3 ||z_g||)``. The same frame
     embedded in two differently fused XLA graphs differs by float noise (~1e-7 ||z||); for an
@@ -85,6 +90,7 @@ class VisualReward:
         mode: str = "shaped",
         alpha: float = 3.0,
         impl: str = "reference",
+        still_chunks: int = 0,
     ):
         if mode not in VISUAL_MODES:
             raise ValueError(f"VisualReward mode must be one of {list(VISUAL_MODES)}, got {mode!r}")
@@ -94,6 +100,8 @@ class VisualReward:
         self.renderer, self.camera, self.impl = renderer, camera, impl
         self.variables, self.encoder_cfg = variables, encoder_cfg
         self._embed = encoder_fn(encoder_cfg, impl)
+        self.still_chunks = still_chunks
+        self._reused = reused_similarity(self._embed, still_chunks) if still_chunks else None
         self.z_goal = jnp.asarray(z_goal, jnp.float32)
         self.eps = max(_BETA_EPS, _BETA_REL_EPS * float(jnp.linalg.norm(self.z_goal)))
         self.view = renderer.view(camera)
@@ -123,7 +131,8 @@ class VisualReward:
 
     def structure(self) -> tuple:
         """What the compiled reward depends on besides ``inputs()``."""
-        return ("visual", self.mode, self.alpha, self.impl, self.renderer.cfg, self.encoder_cfg)
+        r = self.renderer.cfg
+        return ("visual", self.mode, self.alpha, self.impl, r, self.encoder_cfg, self.still_chunks)
 
     def embed_frame(self, rgb: jax.Array) -> jax.Array:
         """uint8 [H, W, 3] -> z [K] (``embed`` wants a batch; vmap batches it further)."""
@@ -131,17 +140,27 @@ class VisualReward:
 
     def similarity(self, data: mjx.Data) -> jax.Array:
         """S = -||f(render(data)) - z_g||_2 for one env."""
-        z = self.embed_frame(self.view.render(data).rgb)
-        return -jnp.sqrt(jnp.sum(jnp.square(z - self.z_goal)))
+        return distance_similarity(self.embed_frame(self.view.render(data).rgb), self.z_goal)
 
     def reset(self, env: TaskEnv, data: mjx.Data) -> dict[str, jax.Array]:
-        s0 = self.similarity(data)
-        return {"beta": s0, "similarity": s0}
+        if not self.still_chunks:
+            s0 = self.similarity(data)
+            return {"beta": s0, "similarity": s0}
+        rgb = self.view.render(data).rgb
+        s0 = distance_similarity(self.embed_frame(rgb), self.z_goal)
+        return {"beta": s0, "similarity": s0, "frame": rgb, "embedded": jnp.zeros(())}
 
     def __call__(self, env, data, info):
-        s = self.similarity(data)
+        if self.still_chunks:
+            rgb = self.view.render(data).rgb
+            args = (info["frame"], info["similarity"], self.variables, self.z_goal)
+            s, embedded = self._reused(rgb, *args)
+            extra = {"similarity": s, "frame": rgb, "embedded": embedded.astype(jnp.float32)}
+        else:
+            s = self.similarity(data)
+            extra = {"similarity": s}
         r = shaped_reward(s, info["beta"], self.alpha, self.eps) if self.mode == "shaped" else s
-        return r, {"similarity": s}
+        return r, extra
 
 
 def encoder_fn(cfg: EncoderConfig, impl: str) -> Callable[[Any, jax.Array], jax.Array]:
@@ -175,6 +194,7 @@ def make_reward(
     goal_rgb: np.ndarray | None = None,
     show_agent: bool = False,
     impl: str = "reference",
+    still_chunks: int = 0,
 ) -> RewardFn | RewardBuilder:
     """The reward of ``mode``, to pass as an env's ``reward`` argument.
 
@@ -185,6 +205,7 @@ def make_reward(
     the image as ``goal_rgb``. ``show_agent``: the per-step observation renders show the
     agent (the R3M / VIP baselines as Ag2Manip's code runs them); the goal image never does.
     ``impl``: the inference encoder (:func:`encoder_fn`); the goal is embedded by the same one.
+    ``still_chunks``: :class:`VisualReward`'s (0: every frame embedded).
     """
     check_reward_mode(mode)
     if mode == "oracle":
@@ -200,7 +221,9 @@ def make_reward(
         z_goal = jax.jit(encoder_fn(enc_cfg, impl))(variables, jnp.asarray(goal)[None])[0]
         obs_cfg = RenderConfig(height=image_size, width=image_size, show_agent=show_agent)
         cam = env.task.camera(camera)
-        rf = VisualReward(env.renderer(obs_cfg), cam, variables, enc_cfg, z_goal, mode, alpha, impl)
+        rf = VisualReward(
+            env.renderer(obs_cfg), cam, variables, enc_cfg, z_goal, mode, alpha, impl, still_chunks
+        )
         rf.goal_rgb = np.asarray(goal)
         return rf
 
