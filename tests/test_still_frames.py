@@ -121,3 +121,15 @@ def test_the_env_reward_is_the_same_with_still_frames_skipped(tmp_path):
     assert np.abs(s_still - s_all).max() <= 1e-3 * motion
     assert embedded[:, [1, 3]].sum() == 0  # the idle envs' drawers never moved
     assert embedded[:, [0, 2]].sum() >= 4  # the expert's did
+
+
+def test_the_embedded_share_is_a_metrics_column():
+    import math
+
+    from ag2jax.rl.still_frames import chunks_for
+    from ag2jax.runs import CSV_FIELDS, metrics_row
+
+    row = metrics_row(10, {"episode/embedded_per_step": 0.25, "training/sps": 5.0}, 1.0, 75)
+    assert row["embedded"] == 0.25 and "embedded" in CSV_FIELDS and row["sps"] == 5.0
+    assert math.isnan(metrics_row(10, {}, 1.0, 75)["embedded"])  # every frame embedded
+    assert chunks_for(None) == 0 and chunks_for(8) == 8  # off unless asked for, for now

@@ -48,10 +48,6 @@ def test_shaped_visual_run_writes_everything(tmp_path, encoder_dir):
     assert (res.run_dir / "proxy_trajectory.npz").is_file() and "retarget" not in s
     assert [m["step"] for m in res.metrics] == [0, 800, 1600]
     assert np.isfinite(res.metrics[-1]["episode/sum_reward"])  # training episodes, visual reward
-    # still frames are not embedded again: the share embedded is reported (metrics.csv too),
-    # and the resting drawer's frames (agent hidden) are not embedded in every step
-    assert 0.0 <= res.metrics[-1]["episode/embedded_per_step"] < 1.0
-    assert "embedded" in (res.run_dir / "metrics.csv").read_text().splitlines()[0]
     assert 0.0 <= res.metrics[-1]["eval/episode_final_success"] <= 1.0
     stored = json.loads((res.run_dir / "config.json").read_text())
     assert TrainConfig.from_dict(stored).ppo == cfg.ppo

@@ -177,9 +177,9 @@ class TrainConfig:
     ``ProxyEnvConfig.max_force`` (the code's 500 N); one value for every task.
     ``reward_sees_agent``: the reward's per-step renders show the agent (how Ag2Manip's code
     runs the R3M / VIP baselines; ours hides it, the default).
-    ``still_frame_chunks``: the visual reward embeds only the frames that changed since the
-    env's previous step, in this many chunks (None: ``ag2jax.rl.still_frames``' default; 0:
-    every frame embedded, the A/B of an exact shortcut: the same S_t).
+    ``still_frame_chunks`` K >= 1: the visual reward embeds only the frames that changed since
+    the env's previous step, in K chunks of the envs (``ag2jax.rl.still_frames``: the same
+    S_t); 0: every frame embedded; None: that module's default.
     ``end_lost_object``: a free object that leaves the scene ends the episode
     (`ag2jax.envs.proxy_env`; not in the code: a labelled option, off by default).
     ``attach_hint``: the privileged vector to the nearest attach point in the policy

@@ -22,9 +22,9 @@ Reward modes (one switch, :data:`REWARD_MODES`):
                   sanity checks ONLY, never a result.
 
 The mode is validated where a run's config is built (``ag2jax.config.check_reward_mode``)
-and by :func:`make_reward`, the one constructor of rewards. A frame equal to the env's previous
-one keeps its similarity instead of being embedded again (``ag2jax.rl.still_frames``; the same
-S_t, fewer encoder calls), unless ``still_chunks`` is 0.
+and by :func:`make_reward`, the one constructor of rewards. With ``still_chunks`` K >= 1 a frame
+equal to the env's previous one keeps its similarity instead of being embedded again
+(``ag2jax.rl.still_frames``; the same S_t, fewer encoder calls).
 """
 
 from __future__ import annotations

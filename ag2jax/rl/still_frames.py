@@ -28,11 +28,15 @@ import jax.numpy as jnp
 from jax.custom_batching import custom_vmap
 
 Embed = Callable[[Any, jax.Array], jax.Array]  # (variables, uint8 [B, H, W, 3]) -> z [B, K]
-DEFAULT_CHUNKS = 8  # K: chunks of the N envs' changed frames (TrainConfig.still_frame_chunks)
+# K of TrainConfig.still_frame_chunks = None: 0, every frame embedded, until the shortcut is
+# measured faster on the GPU (on the 'cpu' profile it is slower where objects move: README)
+DEFAULT_CHUNKS = 0
 
 
 def chunks_for(value: int | None) -> int:
-    """K of ``TrainConfig.still_frame_chunks`` (None: :data:`DEFAULT_CHUNKS`; 0: off)."""
+    """K of ``TrainConfig.still_frame_chunks`` (None: :data:`DEFAULT_CHUNKS`; 0: off). None
+    stays what a run's config records, so a later default does not make its cells another
+    config (`ag2jax.eval.cells`: a field at None matches one a cell lacks)."""
     return DEFAULT_CHUNKS if value is None else value
 
 
