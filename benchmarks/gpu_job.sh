@@ -72,7 +72,10 @@
 #               object leaving the scene ends the episode), front / seed 0 on the cold start's
 #               encoder, into $W/lost_runs, their time to success into $W/lost_tts: against the
 #               Table I cells of the same tasks (an image-distance reward scores an object thrown
-#               out of view above its start: benchmarks/results, thirty-first session)
+#               out of view above its start: benchmarks/results, thirty-first session);
+#               LOST_SET=proxy_force=50 runs them under a tenth of the code's push instead
+#               (into $W/lost_runs_proxy_force_50: on the 'cpu' profile it keeps stack_cube's
+#               cube within 0.3 m where the code's force throws it 92 m, thirty-third session)
 # Here, first:  bash benchmarks/gpu_job.sh prepare   (the before-tree, as git is not on the device;
 #               Table II's expert frames: long on a small CPU, resumable)
 # On the device (carry .whl and .cache/gpu): <the install line of ../shared/tools/device-wheels.sh>;
@@ -281,15 +284,18 @@ for phase in "$@"; do
     done
     if [ -n "$CUT" ]; then echo "clips: Table II waits, not at 6000 updates yet:$CUT" | tee -a $W/phases.txt
     else table2_row clips$N ${E#,} 22; fi ;;
-  lostobj)  # the free-body tasks with end_lost_object on, front / seed 0, the cold start's encoder
+  lostobj)  # the free-body tasks with $LOST_SET (default end_lost_object=true), front / seed 0,
+    # the cold start's encoder, into $W/lost_runs (another LOST_SET: $W/lost_runs_<its letters>)
     if [ ! -d $ENC ]; then echo "lostobj skipped: no encoder" | tee -a $W/phases.txt; continue; fi
+    LS=${LOST_SET:-end_lost_object=true}; LD=$W/lost_runs; LT=$W/lost_tts
+    [ -n "${LOST_SET:-}" ] && { LD=${LD}_${LS//[^a-z0-9]/_}; LT=${LT}_${LS//[^a-z0-9]/_}; }
     for T in ${LOST_TASKS:-pick_up_cube move_kettle pick_up_clutter stack_cube insert_peg pick_up_kettle}; do
-      [ -f $W/lost_runs/$T-front-s0-shaped/summary.json ] && continue
+      [ -f $LD/$T-front-s0-shaped/summary.json ] && continue
       [ $(left) -lt 150 ] && { echo "lostobj: $T skipped, $(left) s left" | tee -a $W/phases.txt; continue; }
       timeout -k 5 $(( $(left) - 10 )) python3 -u -m ag2jax train --task $T --camera front --seed 0 --profile gpu \
-        --encoder $ENC --set end_lost_object=true --out $W/lost_runs 2>&1 | grep -v "^\[ *[0-9]*/" | tee -a $W/lostobj.log | tail -3
+        --encoder $ENC --set $LS --out $LD 2>&1 | grep -v "^\[ *[0-9]*/" | tee -a $W/lostobj.log | tail -3
     done
-    python3 benchmarks/time_to_success.py $W/lost_runs --out $W/lost_tts 2>&1 | tail -9 ;;
+    python3 benchmarks/time_to_success.py $LD --out $LT 2>&1 | tail -9 ;;
   stillab)  # every frame embedded against still frames skipped, same task, seed and encoder
     if [ ! -d $ENC ] || [ $(left) -lt 150 ]; then echo "stillab skipped" | tee -a $W/phases.txt; continue; fi
     K=0; for k in ${STILL_CHUNKS:-8}; do K=$K,$k; done
