@@ -188,7 +188,8 @@ def add_workload_args(ap: argparse.ArgumentParser) -> None:
         type=int,
         default=0,
         help="the visual reward's still_frame_chunks (default 0: every frame embedded, the "
-        "encoder-bound cost; training's default skips still frames: benchmarks/still_frames.py)",
+        "encoder-bound cost, as training does by default; K >= 1 skips still frames: "
+        "benchmarks/still_frames.py)",
     )
 
 
