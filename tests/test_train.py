@@ -254,7 +254,7 @@ def test_env_options_and_cli_set(tmp_path):
     assert build_eval_env(soft).config.max_force == 50.0
     with pytest.raises(ValueError, match=r"proxy_force must be a force in \(0, 1000\] N"):
         load_config("pull_drawer", "cpu", {"proxy_force": 0.0})
-    assert cfg.still_frame_chunks is None  # still frames skipped, the default chunk count
+    assert cfg.still_frame_chunks is None  # the still_frames default (every frame embedded)
     for bad in (-1, 65, 2.5, "all"):
         with pytest.raises(ValueError, match="still_frame_chunks must be an int"):
             load_config("pull_drawer", "cpu", {"still_frame_chunks": bad})
